@@ -1,0 +1,48 @@
+"""jkr_jax: effective adhesion of elastomer contacts from their creep function.
+
+Implements Barthel & Frétigny, J. Phys. D 42 (2009) as jit-compiled, vmappable,
+differentiable JAX functions.  See the README for conventions.
+"""
+
+from ._adhesion import (
+    EdgeResponse,
+    coupling,
+    dwell_time,
+    edge_response,
+    g_eff,
+    g_eff_creep_approximation,
+    zone_size,
+)
+from ._creep import (
+    AbstractCreep,
+    AbstractExponentialCreep,
+    CreepFunction,
+    LogNormalSpectrum,
+    PowerLaw,
+    Prony,
+    ThreeElement,
+)
+from ._functionals import phi, phi0, phi1_closing, phi1_opening
+from ._quadrature import TimeQuadrature
+
+__all__ = [
+    "EdgeResponse",
+    "coupling",
+    "dwell_time",
+    "edge_response",
+    "g_eff",
+    "g_eff_creep_approximation",
+    "zone_size",
+    "AbstractCreep",
+    "AbstractExponentialCreep",
+    "CreepFunction",
+    "LogNormalSpectrum",
+    "PowerLaw",
+    "Prony",
+    "ThreeElement",
+    "TimeQuadrature",
+    "phi",
+    "phi0",
+    "phi1_closing",
+    "phi1_opening",
+]

@@ -1,0 +1,327 @@
+"""Dwell time, cohesive-zone size, coupling and effective adhesion versus velocity.
+
+All public functions solve the dwell-time equation once per velocity (see
+`jkr_jax._dwell`) and return quantities of the paper's section on effective
+adhesion:
+
+* receding contact (opening crack):  G_eff/w = φ1,op(∞)/φ1,op(t_r)
+  (Eq_Effective_Adhesion_Receding), coupling C = 2/E_inf*;
+* growing contact (closing crack):   G_eff/w = φ0(t_r)² / (φ1,cl(∞) φ1,cl(t_r))
+  (Eq_Effective_Adhesion_Growing), coupling C = φ0(t_r);
+* cohesive-zone size ε = (2/E_0*) ε0/φ1(t_r) = ε_inf/ψ1(t_r)
+  (Eq_Cohesive_Zone_Size_Normalized_Viscoelastic), and V = ε/t_r.
+"""
+
+import equinox as eqx
+import jax.numpy as jnp
+import numpy as np
+from jaxtyping import Array, ArrayLike, Bool, Float
+
+from ._creep import AbstractCreep
+from ._dwell import SolverConfig, converged, solve_log_dwell
+from ._functionals import DEFAULT_QUADRATURE, normalised_functional
+from ._misc import broadcast_or_raise, cast_floats, check_positive, common_float_dtype, is_concrete
+from ._quadrature import TimeQuadrature
+
+CONTACTS = {"receding": "opening", "growing": "closing"}
+CRACKS = ("opening", "closing")
+DEFAULT_MAX_STEPS = 12
+
+
+class EdgeResponse(eqx.Module):
+    """Everything the contact edge does at velocity V (arrays of V's shape).
+
+    Attributes
+    ----------
+    dwell_time
+        ``t_r``, solving ``V t_r φ1(t_r) = φ(0) ε0``.
+    zone_size
+        Cohesive-zone size ``ε(V) = ε_inf / ψ1(t_r)``, from ``ε0`` (fast) to
+        ``ε_inf = k ε0`` (slow).
+    coupling
+        Coupling coefficient ``C`` between edge stress field and far field:
+        ``φ0(t_r)`` (growing) or ``2/E_inf*`` (receding).
+    g_eff
+        Effective adhesion ``G_eff / w``.
+    converged
+        True where the inputs were valid and the root solve met its tolerance; where
+        False (possible only under ``jit``, where errors cannot be raised) the other
+        fields are finite but meaningless.
+    """
+
+    dwell_time: Float[Array, "..."]
+    zone_size: Float[Array, "..."]
+    coupling: Float[Array, "..."]
+    g_eff: Float[Array, "..."]
+    converged: Bool[Array, "..."]
+
+
+def _check_contact(contact):
+    if contact not in CONTACTS:
+        raise ValueError(f"contact must be 'receding' or 'growing', got {contact!r}")
+    return CONTACTS[contact]
+
+
+def _setup(model, V, eps0, eps_inf):
+    """Validate and cast inputs; return ``(model, V, ε_inf, inputs_ok)`` as arrays.
+
+    Invalid lanes (only possible with traced inputs) are replaced by harmless
+    values so that values and gradients stay NaN-free; they are flagged in ``ok``.
+    """
+    if not isinstance(model, AbstractCreep):
+        raise TypeError(f"model must be a jkr_jax creep model, got {type(model).__name__}")
+    if (eps0 is None) == (eps_inf is None):
+        raise ValueError(
+            "give exactly one length scale: eps0 (cohesive zone size at the instantaneous "
+            "modulus E_0*) or eps_inf (at the relaxed modulus E_inf*, eps_inf = k eps0)"
+        )
+    length_name, length = ("eps0", eps0) if eps_inf is None else ("eps_inf", eps_inf)
+    check_positive("V", V)
+    check_positive(length_name, length)
+    shape = broadcast_or_raise(V=V, **{length_name: length})
+    dtype = common_float_dtype(model, V, length)
+    model, V, length = cast_floats((model, V, length), dtype)
+    V = jnp.broadcast_to(V, shape)
+    length = jnp.broadcast_to(length, shape)
+    ok = (V > 0) & jnp.isfinite(V) & (length > 0) & jnp.isfinite(length) & model.is_valid()
+    V = jnp.where(ok, V, 1.0)
+    length = jnp.where(ok, length, 1.0)
+    if eps_inf is None:  # phi(0) eps0 = phi(inf) eps_inf
+        length = length * jnp.clip(model.k, jnp.finfo(dtype).tiny, 1.0)
+    return model, V, length, ok
+
+
+def _raise_if_failed(ok, what):
+    if is_concrete(ok) and not np.all(np.asarray(ok)):
+        n = int(np.size(ok) - np.count_nonzero(np.asarray(ok)))
+        raise RuntimeError(
+            f"{what}: the dwell-time solve did not converge for {n} of {np.size(ok)} "
+            "velocities; raise max_steps or loosen rtol"
+        )
+
+
+class _Edge(eqx.Module):
+    """Solved dwell-time equation: ``t_r = (ε_inf/V) e^σ``, ``ε = ε_inf e^σ``."""
+
+    model: AbstractCreep
+    V: Array
+    eps_inf: Array
+    sigma: Array
+    ok: Array
+
+    @property
+    def dwell_time(self):
+        return self.eps_inf / self.V * jnp.exp(self.sigma)
+
+    @property
+    def log_dwell_time(self):
+        return jnp.log(self.eps_inf) - jnp.log(self.V) + self.sigma
+
+    @property
+    def zone_size(self):
+        return self.eps_inf * jnp.exp(self.sigma)
+
+
+def _solve(model, V, eps0, eps_inf, crack, quadrature, max_steps, rtol, p=1.0) -> _Edge:
+    if not isinstance(max_steps, int) or max_steps < 1:
+        raise ValueError(f"max_steps must be a positive integer, got {max_steps!r}")
+    if rtol is not None and not rtol > 0:
+        raise ValueError(f"rtol must be positive, got {rtol!r}")
+    model, V, length, ok = _setup(model, V, eps0, eps_inf)
+    log_L = jnp.log(length) - jnp.log(V)
+    cfg = SolverConfig(crack, quadrature, max_steps, rtol, p)
+    sigma, step = solve_log_dwell(cfg, model, log_L)
+    return _Edge(model, V, length, sigma, ok & converged(cfg, sigma, step, log_L))
+
+
+_COMMON_DOC = """
+    Parameters
+    ----------
+    model
+        A creep model (`ThreeElement`, `Prony`, `LogNormalSpectrum`, `PowerLaw`,
+        `CreepFunction`, ...).
+    V
+        Contact-edge velocity ``|da/dt| > 0``, any shape, in length units of the
+        cohesive-zone size per time unit of the model.
+    eps0, eps_inf
+        Exactly one: the cohesive-zone size with the instantaneous modulus (the
+        paper's ε0, so ``V T/ε0`` is its normalised velocity) or with the relaxed
+        modulus (``ε_inf = k ε0 = 4 w E_inf*/(π σ0²)``).  Broadcasts against V.
+    quadrature
+        Time quadrature for creep laws without exponential modes (ignored otherwise).
+    max_steps
+        Most safeguarded Newton steps of the dwell-time solve (default 12; 3–6 are
+        typically used, see ``benchmarks/forward.py``).
+    rtol
+        Tolerance on ``ln t_r``, per unit of ``1 + |ln t_r|`` (default and minimum:
+        4 ulp of the dtype).
+
+    Raises
+    ------
+    ValueError
+        For concrete bad input: V or the length non-positive, infinite or NaN, both or
+        neither length given, shapes that do not broadcast, an unknown contact.
+    RuntimeError
+        Eagerly, if the root solve missed its tolerance (under ``jit`` use
+        `edge_response` and its ``converged`` flag instead).
+"""
+
+
+def edge_response(
+    model: AbstractCreep,
+    V: Float[ArrayLike, "..."],
+    *,
+    eps0: Float[ArrayLike, "..."] | None = None,
+    eps_inf: Float[ArrayLike, "..."] | None = None,
+    contact: str = "receding",
+    quadrature: TimeQuadrature = DEFAULT_QUADRATURE,
+    max_steps: int = DEFAULT_MAX_STEPS,
+    rtol: float | None = None,
+) -> EdgeResponse:
+    """Dwell time, zone size, coupling and G_eff/w of a moving contact edge.
+
+    One dwell-time solve gives all the quantities of the paper's figures 3–6.
+    ``contact`` is ``"receding"`` (peel, JKR unloading; opening crack) or
+    ``"growing"`` (JKR loading; closing crack).  Never raises for a failed solve:
+    check ``converged``.
+    """
+    crack = _check_contact(contact)
+    edge = _solve(model, V, eps0, eps_inf, crack, quadrature, max_steps, rtol)
+    model, log_t_r = edge.model, edge.log_dwell_time
+    psi1 = normalised_functional(model, log_t_r, crack, quadrature)
+    two_over_E = 2.0 / model.E_inf
+    if crack == "opening":  # Eq_Effective_Adhesion_Receding, phi1op(inf) = 2/E_inf
+        g = 1.0 / psi1
+        coupling = jnp.broadcast_to(two_over_E, psi1.shape)
+    else:  # Eq_Effective_Adhesion_Growing, phi1cl(inf) = 2/E_inf
+        psi0 = normalised_functional(model, log_t_r, "coupling", quadrature)
+        g = psi0 * psi0 / psi1
+        coupling = two_over_E * psi0
+    return EdgeResponse(
+        dwell_time=edge.dwell_time,
+        zone_size=edge.zone_size,
+        coupling=coupling,
+        g_eff=g,
+        converged=edge.ok,
+    )
+
+
+edge_response.__doc__ += _COMMON_DOC
+
+
+def _eager(name, response_field):
+    def public(
+        model,
+        V,
+        *,
+        eps0=None,
+        eps_inf=None,
+        contact="receding",
+        quadrature=DEFAULT_QUADRATURE,
+        max_steps=DEFAULT_MAX_STEPS,
+        rtol=None,
+    ):
+        response = edge_response(
+            model,
+            V,
+            eps0=eps0,
+            eps_inf=eps_inf,
+            contact=contact,
+            quadrature=quadrature,
+            max_steps=max_steps,
+            rtol=rtol,
+        )
+        _raise_if_failed(response.converged, name)
+        return getattr(response, response_field)
+
+    public.__name__ = public.__qualname__ = name
+    return public
+
+
+g_eff = _eager("g_eff", "g_eff")
+g_eff.__doc__ = (
+    """Effective adhesion energy ``G_eff/w`` versus contact-edge velocity.
+
+    receding (Eq_Effective_Adhesion_Receding): ``φ1,op(∞)/φ1,op(t_r)``, from 1 (slow)
+    to 1/k (fast); growing (Eq_Effective_Adhesion_Growing):
+    ``φ0(t_r)²/(φ1,cl(∞) φ1,cl(t_r))``, from 1 (slow) to k (fast).
+"""
+    + _COMMON_DOC
+)
+zone_size = _eager("zone_size", "zone_size")
+zone_size.__doc__ = (
+    """Cohesive-zone size ``ε(V) = (2/E_0*) ε0/φ1(t_r)``
+    (Eq_Cohesive_Zone_Size_Normalized_Viscoelastic): ε0 fast, ``k ε0`` slow.
+"""
+    + _COMMON_DOC
+)
+coupling = _eager("coupling", "coupling")
+coupling.__doc__ = (
+    """Coupling coefficient ``C`` between edge stress field and far field:
+    growing ``φ0(t_r)`` (from 2/E_0* fast to 2/E_inf* slow), receding ``2/E_inf*``.
+    Divide by ``2/E_inf*`` for the paper's normalised coupling (figure 5).
+"""
+    + _COMMON_DOC
+)
+
+
+def dwell_time(
+    model: AbstractCreep,
+    V: Float[ArrayLike, "..."],
+    *,
+    eps0: Float[ArrayLike, "..."] | None = None,
+    eps_inf: Float[ArrayLike, "..."] | None = None,
+    crack: str = "opening",
+    quadrature: TimeQuadrature = DEFAULT_QUADRATURE,
+    max_steps: int = DEFAULT_MAX_STEPS,
+    rtol: float | None = None,
+) -> Float[Array, "..."]:
+    """Dwell time ``t_r`` solving ``V t_r φ1(t_r) = φ(0) ε0 = φ(∞) ε_inf``.
+
+    ``crack`` is ``"opening"`` (φ1 = φ1,op: receding contacts) or ``"closing"``
+    (φ1 = φ1,cl: growing contacts).  ``t_r`` lies in ``[ε_inf/V, ε0/V]``.
+    Derivatives (any order, forward and reverse) use the implicit function theorem.
+"""
+    if crack not in CRACKS:
+        raise ValueError(f"crack must be 'opening' or 'closing', got {crack!r}")
+    edge = _solve(model, V, eps0, eps_inf, crack, quadrature, max_steps, rtol)
+    _raise_if_failed(edge.ok, "dwell_time")
+    return edge.dwell_time
+
+
+dwell_time.__doc__ += _COMMON_DOC
+
+
+def g_eff_creep_approximation(
+    model: AbstractCreep,
+    V: Float[ArrayLike, "..."],
+    *,
+    eps0: Float[ArrayLike, "..."] | None = None,
+    eps_inf: Float[ArrayLike, "..."] | None = None,
+    contact: str = "receding",
+    p: float = 1.0 / 3.0,
+    quadrature: TimeQuadrature = DEFAULT_QUADRATURE,
+    max_steps: int = DEFAULT_MAX_STEPS,
+    rtol: float | None = None,
+) -> Float[Array, "..."]:
+    """The literature's creep-function approximation of G_eff/w (appendix B).
+
+    The effective crack-tip compliance is replaced by the creep function at an
+    effective dwell time, ``φ1(t) ≈ φ(p t)`` (Schapery, Greenwood & Johnson; p = 1/3,
+    about 1/4 in Greenwood 2004), in the dwell-time equation and in
+
+    * receding: ``G/w = 2/(E_inf* φ(p t_r))``   (Eq_G_eff_rec_GJ),
+    * growing:  ``G/w = E_inf* φ(p t_r)/2``      (Eq_G_eff_grow_GJ).
+
+    For comparison with `g_eff` (the paper's figure 6).
+"""
+    _check_contact(contact)
+    if not p > 0:
+        raise ValueError(f"p must be positive, got {p!r}")
+    edge = _solve(model, V, eps0, eps_inf, "creep", quadrature, max_steps, rtol, float(p))
+    _raise_if_failed(edge.ok, "g_eff_creep_approximation")
+    psi = 1.0 / jnp.exp(edge.sigma)  # ψ(p t_r) = L / t_r at the root
+    return 1.0 / psi if contact == "receding" else psi
+
+
+g_eff_creep_approximation.__doc__ += _COMMON_DOC

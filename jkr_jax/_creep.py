@@ -1,0 +1,317 @@
+"""Creep models: pytrees whose every floating parameter is differentiable.
+
+A model knows only its creep function and, where it has them, its exponential
+retardation modes; the functionals (`jkr_jax.phi0` & co.) decide how to integrate.
+All models use the paper's contact-mechanics convention (``../shared/physics.md``):
+
+    φ(t) = (2 / E_inf*) ψ(t),     ψ(0) = k = E_inf*/E_0*,   ψ(∞) = 1,
+
+where ψ is the *normalised* creep function returned by `AbstractCreep.normalised`.
+
+Adding a creep law is one class: subclass `AbstractExponentialCreep` and implement
+``modes()`` (exact kernels are then used), or subclass `AbstractCreep` and implement
+``normalised(t)`` (time quadrature is then used), or wrap a function with
+`CreepFunction`.
+"""
+
+import abc
+from collections.abc import Callable
+from typing import Any
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+from jaxtyping import Array, ArrayLike, Float
+
+from ._misc import is_concrete
+from ._quadrature import normal_rule
+
+_asarray = jnp.asarray
+
+
+class AbstractCreep(eqx.Module):
+    """Base class of creep models.
+
+    Subclasses provide ``E_inf`` (reduced relaxed modulus E_inf*, Pa or any unit),
+    ``k`` (ψ(0) = E_inf*/E_0*, in (0, 1]) and ``normalised(t)`` (ψ(t)).
+    """
+
+    E_inf: eqx.AbstractVar[Array]
+    k: eqx.AbstractVar[Array]  # ψ(0) = E_inf*/E_0*: a field or a property
+
+    @abc.abstractmethod
+    def normalised(self, t: Float[ArrayLike, "..."]) -> Float[Array, "..."]:
+        """Normalised creep function ``ψ(t) = E_inf* φ(t) / 2`` (from k to 1)."""
+
+    def phi(self, t: Float[ArrayLike, "..."]) -> Float[Array, "..."]:
+        """Creep function ``φ(t) = (2/E_inf*) ψ(t)``."""
+        return (2.0 / self.E_inf) * self.normalised(t)
+
+    def constraints(self) -> tuple[tuple[str, Any, Any, str], ...]:
+        """``(name, value, ok, rule)`` for each physical constraint of the parameters."""
+        E = self.E_inf
+        return (("E_inf", E, (E > 0) & jnp.isfinite(E), "must be positive and finite"),)
+
+    def is_valid(self) -> Array:
+        """Boolean scalar: every constraint holds (usable under ``jit``)."""
+        ok = jnp.asarray(True)
+        for _, _, cond, _ in self.constraints():
+            ok = ok & jnp.all(cond)
+        return ok
+
+    def __check_init__(self):
+        for name, value, cond, rule in self.constraints():
+            if not is_concrete(value, cond):
+                continue  # traced: flagged by is_valid() instead
+            cond = np.asarray(cond)
+            if not np.all(cond):
+                value = np.asarray(value)
+                if value.ndim:
+                    idx = tuple(int(i) for i in np.argwhere(~np.broadcast_to(cond, value.shape))[0])
+                    shown = f"{name}[{', '.join(map(str, idx))}] = {value[idx]!r}"
+                else:
+                    shown = f"{name} = {value!r}"
+                raise ValueError(f"{type(self).__name__}: {name} {rule}; got {shown}")
+
+
+class AbstractExponentialCreep(AbstractCreep):
+    """A creep law that is a (finite or discretised) sum of exponential modes.
+
+    ``ψ(t) = k + Σ_i c_i (1 − exp(−t/τ_i))`` with ``Σ_i c_i = 1 − k``.  The functionals
+    use the exact per-mode kernels (appendix A of the paper, generalised).
+    """
+
+    @abc.abstractmethod
+    def modes(self) -> tuple[Float[Array, " modes"], Float[Array, " modes"]]:
+        """Weights ``c_i >= 0`` and log retardation times ``ln τ_i``."""
+
+    def normalised(self, t):
+        t = jnp.asarray(t)
+        c, log_tau = self.modes()
+        x = t[..., None] * jnp.exp(-log_tau)
+        return self.k + jnp.sum(c * -jnp.expm1(-x), axis=-1)
+
+
+def _modulus_ratio_constraint(k):
+    return ("k", k, (k > 0) & (k <= 1), "must lie in (0, 1]")
+
+
+def _time_constraint(name, T):
+    return (name, T, (T > 0) & jnp.isfinite(T), "must be positive and finite")
+
+
+class ThreeElement(AbstractExponentialCreep):
+    """Three-element (standard linear) solid, appendix A of the paper.
+
+    ``φ(t) = (2/E_inf*) (1 − (1 − k) exp(−t/T))``.
+
+    Parameters
+    ----------
+    k
+        Ratio of relaxed to instantaneous modulus, in (0, 1] (k = 1: elastic).
+    T
+        Retardation (creep) time, > 0.
+    E_inf
+        Reduced relaxed modulus E_inf* (default 1: compliances in units of 1/E_inf*).
+    """
+
+    k: Array = eqx.field(converter=_asarray)
+    T: Array = eqx.field(converter=_asarray)
+    E_inf: Array = eqx.field(converter=_asarray, default=1.0)
+
+    def modes(self):
+        return jnp.reshape(1.0 - self.k, (1,)), jnp.reshape(jnp.log(self.T), (1,))
+
+    def constraints(self):
+        return (
+            *super().constraints(),
+            _modulus_ratio_constraint(self.k),
+            _time_constraint("T", self.T),
+        )
+
+
+class Prony(AbstractExponentialCreep):
+    """Discrete retardation spectrum (Prony series).
+
+    ``φ(t) = (2/E_inf*) (1 − Σ_i c_i exp(−t/τ_i))``, ``c_i >= 0``, ``Σ c_i < 1``, so
+    ``k = 1 − Σ c_i``.
+
+    Parameters
+    ----------
+    c
+        Mode weights, shape ``(modes,)``.
+    tau
+        Retardation times, same shape, > 0. Any spread is fine (tested over 24 decades).
+    E_inf
+        Reduced relaxed modulus E_inf*.
+    """
+
+    c: Array = eqx.field(converter=_asarray)
+    tau: Array = eqx.field(converter=_asarray)
+    E_inf: Array = eqx.field(converter=_asarray, default=1.0)
+
+    def __check_init__(self):
+        if self.c.ndim != 1 or self.c.shape != self.tau.shape:
+            raise ValueError(
+                "Prony: c and tau must be 1-D arrays of the same length; got shapes "
+                f"c {self.c.shape} and tau {self.tau.shape}"
+            )
+
+    @property
+    def k(self):
+        return 1.0 - jnp.sum(self.c)
+
+    def modes(self):
+        return self.c, jnp.log(self.tau)
+
+    def constraints(self):
+        c = self.c
+        return (
+            *super().constraints(),
+            ("c", c, (c >= 0) & jnp.isfinite(c), "must be non-negative and finite"),
+            ("sum(c)", jnp.sum(c), jnp.sum(c) < 1, "must be < 1 (k = 1 - sum(c) > 0)"),
+            _time_constraint("tau", self.tau),
+        )
+
+
+class LogNormalSpectrum(AbstractExponentialCreep):
+    """Continuous retardation spectrum: a sum of log-normal peaks in τ.
+
+    ``φ(t) = (2/E_inf*) (1 − ∫ L(ln τ) e^{−t/τ} d ln τ)`` with
+    ``L(s) = Σ_j c_j N(s; ln τ_j, σ_j²)``, so ``k = 1 − Σ_j c_j``.
+
+    The integral over ``ln τ`` is a composite Gauss–Legendre rule of ``panels × order``
+    nodes per peak on ``ln τ_j ± half_width σ_j`` applied to the exact per-mode
+    kernels, i.e. the peak is replaced by that many effective exponential modes.
+
+    Parameters
+    ----------
+    c
+        Weight (area) of each peak, shape ``(peaks,)``, ``Σ c_j < 1``.
+    tau
+        Median retardation time of each peak, > 0.
+    sigma
+        Standard deviation of ``ln τ`` of each peak, > 0 (natural-log units; one
+        decade is 2.303).
+    E_inf
+        Reduced relaxed modulus E_inf*.
+    order, panels, half_width
+        Quadrature knobs (static). Defaults 8 × 12 nodes on ±8.5σ give ~1e-13
+        relative accuracy for σ up to 3 (see ``benchmarks/forward.py``).
+    """
+
+    c: Array = eqx.field(converter=_asarray)
+    tau: Array = eqx.field(converter=_asarray)
+    sigma: Array = eqx.field(converter=_asarray)
+    E_inf: Array = eqx.field(converter=_asarray, default=1.0)
+    order: int = eqx.field(static=True, default=8)
+    panels: int = eqx.field(static=True, default=12)
+    half_width: float = eqx.field(static=True, default=8.5)
+
+    def __check_init__(self):
+        if self.c.ndim != 1 or not (self.c.shape == self.tau.shape == self.sigma.shape):
+            raise ValueError(
+                "LogNormalSpectrum: c, tau and sigma must be 1-D arrays of the same "
+                f"length; got shapes c {self.c.shape}, tau {self.tau.shape}, "
+                f"sigma {self.sigma.shape}"
+            )
+        normal_rule(self.order, self.panels, self.half_width)  # validates the knobs
+
+    @property
+    def k(self):
+        return 1.0 - jnp.sum(self.c)
+
+    def modes(self):
+        z, w = normal_rule(self.order, self.panels, self.half_width)
+        dtype = self.c.dtype
+        z, w = jnp.asarray(z, dtype), jnp.asarray(w, dtype)
+        c = self.c[:, None] * w
+        log_tau = jnp.log(self.tau)[:, None] + self.sigma[:, None] * z
+        return c.ravel(), log_tau.ravel()
+
+    def constraints(self):
+        c = self.c
+        return (
+            *super().constraints(),
+            ("c", c, (c >= 0) & jnp.isfinite(c), "must be non-negative and finite"),
+            ("sum(c)", jnp.sum(c), jnp.sum(c) < 1, "must be < 1 (k = 1 - sum(c) > 0)"),
+            _time_constraint("tau", self.tau),
+            _time_constraint("sigma", self.sigma),
+        )
+
+
+def _safe_log(t):
+    """``log t`` with ``log 0 = -inf`` and a zero (not NaN) derivative at ``t = 0``."""
+    positive = t > 0
+    return jnp.where(positive, jnp.log(jnp.where(positive, t, 1.0)), -jnp.inf)
+
+
+class PowerLaw(AbstractCreep):
+    """Power-law creep with plateaus: ``φ(t) = (2/E_inf*)(1 − (1−k)/(1 + (t/T)^n))``.
+
+    Has no exponential form, so its functionals use time quadrature
+    (`TimeQuadrature`).
+
+    Parameters
+    ----------
+    k
+        ψ(0) = E_inf*/E_0*, in (0, 1].
+    T
+        Time of the mid-point of the transition, > 0.
+    n
+        Exponent, > 0 (the transition spans about ``4/n`` e-folds of time).
+    E_inf
+        Reduced relaxed modulus E_inf*.
+    """
+
+    k: Array = eqx.field(converter=_asarray)
+    T: Array = eqx.field(converter=_asarray)
+    n: Array = eqx.field(converter=_asarray)
+    E_inf: Array = eqx.field(converter=_asarray, default=1.0)
+
+    def normalised(self, t):
+        z = self.n * (_safe_log(jnp.asarray(t)) - jnp.log(self.T))
+        return self.k + (1.0 - self.k) * jax.nn.sigmoid(z)
+
+    def constraints(self):
+        n = self.n
+        return (
+            *super().constraints(),
+            _modulus_ratio_constraint(self.k),
+            _time_constraint("T", self.T),
+            ("n", n, (n > 0) & jnp.isfinite(n), "must be positive and finite"),
+        )
+
+
+class CreepFunction(AbstractCreep):
+    """Any JAX-traceable creep law given as a function.
+
+    ``fn(t, params)`` must return the *normalised* creep function
+    ``ψ(t) = E_inf* φ(t)/2``: non-decreasing, with ``ψ(0) = k`` in (0, 1] and
+    ``ψ(∞) = 1``, finite for every ``t >= 0`` (including very large ``t``).
+    ``params`` is any pytree of arrays; gradients flow to it and to ``E_inf``.
+    Functionals use time quadrature (`TimeQuadrature`).
+
+    Examples
+    --------
+    >>> def psi(t, p):  # a stretched exponential
+    ...     return 1.0 - (1.0 - p["k"]) * jnp.exp(-((t / p["T"]) ** p["beta"]))
+    >>> model = CreepFunction(psi, {"k": 0.01, "T": 1.0, "beta": 0.5})
+    """
+
+    fn: Callable = eqx.field(static=True)
+    params: Any
+    E_inf: Array = eqx.field(converter=_asarray, default=1.0)
+
+    @property
+    def k(self):
+        leaves = [x for x in jax.tree.leaves(self.params) if hasattr(x, "dtype")]
+        dtype = leaves[0].dtype if leaves else self.E_inf.dtype
+        return jnp.asarray(self.fn(jnp.zeros((), dtype), self.params))
+
+    def normalised(self, t):
+        return self.fn(jnp.asarray(t), self.params)
+
+    def constraints(self):
+        return (*super().constraints(), _modulus_ratio_constraint(self.k))

@@ -1,0 +1,124 @@
+"""The dwell-time equation and its implicit-function derivatives.
+
+The dwell time ``t_r`` is the time the contact edge takes to cross its own cohesive
+zone, ``V = ε(t_r)/t_r`` (the seed paper misprints this as ``V = ε t_r``; see
+``../shared/physics.md``).  With Eq_Cohesive_Zone_Size_Normalized_Viscoelastic it
+solves
+
+    V t_r φ1(t_r) = φ(0) ε0 = φ(∞) ε_inf,   i.e.   t_r ψ1(t_r) = L := ε_inf / V,
+
+with ψ1 = (E_inf*/2) φ1 ∈ [k, 1].  ``t ψ1(t)`` is increasing, so the root is unique
+and lies in ``[L, L/k]``.  We solve for ``σ = ln(t_r/L) ∈ [0, ln(1/k)]``:
+
+    f(σ) = σ + ln ψ1(L e^σ) = 0,      f' >= 1,
+
+by Newton's method safeguarded by bisection inside the shrinking bracket, started
+from the false-position point of the bracket.  Working with σ keeps every iterate
+finite for any V, ε and τ representable in the dtype, and gives ``t_r = L e^σ``
+to a relative accuracy of a few ulp times ``1 + |ln t_r|``.
+
+Derivatives never go through the iterations: a `jax.custom_jvp` applies the implicit
+function theorem, ``dσ = −(∂f/∂θ · dθ) / (∂f/∂σ)``, and calls the solver itself for
+its primal, so derivatives of every order (forward and reverse) are exact.
+"""
+
+import functools
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+
+from ._creep import AbstractCreep
+from ._functionals import normalised_functional
+from ._quadrature import TimeQuadrature
+
+
+class SolverConfig(NamedTuple):
+    """Static settings of the dwell-time solve (hashable, so usable under ``jit``)."""
+
+    crack: str  # "opening" | "closing" | "creep" (creep-function approximation)
+    quadrature: TimeQuadrature
+    max_steps: int
+    rtol: float | None
+    p: float = 1.0  # time scale factor: ψ1(t) := ψ_F(p t) (1 for the exact functionals)
+
+
+def _compliance(cfg: SolverConfig, model, log_t):
+    if cfg.p != 1.0:
+        log_t = log_t + jnp.log(jnp.asarray(cfg.p, log_t.dtype))
+    return normalised_functional(model, log_t, cfg.crack, cfg.quadrature)
+
+
+def _residual(cfg, model, sigma, log_L):
+    tiny = jnp.finfo(sigma.dtype).tiny  # keeps an invalid model (traced) NaN-free
+    return sigma + jnp.log(jnp.maximum(_compliance(cfg, model, log_L + sigma), tiny))
+
+
+def _tolerance(cfg, sigma, log_L):
+    eps = float(jnp.finfo(sigma.dtype).eps)
+    rtol = 4.0 * eps if cfg.rtol is None else cfg.rtol
+    return jnp.maximum(rtol, 4.0 * eps) * (1.0 + jnp.abs(log_L + sigma))
+
+
+def _bracket_top(model, log_L):
+    tiny = jnp.finfo(log_L.dtype).tiny
+    k = jnp.clip(model.k, tiny, 1.0)
+    return jnp.broadcast_to(-jnp.log(k), log_L.shape)
+
+
+def _newton(cfg: SolverConfig, model: AbstractCreep, log_L):
+    """Safeguarded Newton iterations; returns ``(σ, |last step|, steps taken)``."""
+
+    def f(sigma):
+        return _residual(cfg, model, sigma, log_L)
+
+    lo = jnp.zeros_like(log_L)
+    hi = _bracket_top(model, log_L)
+    f_lo, f_hi = f(lo), f(hi)
+    span = f_hi - f_lo
+    ok_span = span > 0
+    start = lo - f_lo * (hi - lo) / jnp.where(ok_span, span, 1.0)
+    start = jnp.where(ok_span, jnp.clip(start, lo, hi), lo)
+
+    def cond(state):
+        _, _, _, step, i = state
+        return (i < cfg.max_steps) & jnp.any(step > _tolerance(cfg, state[0], log_L))
+
+    def body(state):
+        sigma, lo, hi, _, i = state
+        value, slope = jax.jvp(f, (sigma,), (jnp.ones_like(sigma),))
+        lo = jnp.where(value < 0, sigma, lo)
+        hi = jnp.where(value > 0, sigma, hi)
+        newton = sigma - value / jnp.where(slope > 0, slope, 1.0)
+        inside = (newton >= lo) & (newton <= hi) & (slope > 0)
+        new = jnp.where(inside, newton, 0.5 * (lo + hi))
+        new = jnp.where(value == 0, sigma, new)
+        return new, lo, hi, jnp.abs(new - sigma), i + 1
+
+    inf = jnp.full_like(log_L, jnp.inf)
+    sigma, _, _, step, steps = jax.lax.while_loop(cond, body, (start, lo, hi, inf, 0))
+    return sigma, step, steps
+
+
+@functools.partial(jax.custom_jvp, nondiff_argnums=(0,))
+def solve_log_dwell(cfg: SolverConfig, model: AbstractCreep, log_L):
+    """``σ = ln(t_r / L)`` and the size of the last Newton step (for the flag)."""
+    sigma, step, _ = _newton(cfg, jax.lax.stop_gradient(model), jax.lax.stop_gradient(log_L))
+    return sigma, step
+
+
+@solve_log_dwell.defjvp
+def _solve_log_dwell_jvp(cfg, primals, tangents):
+    model, log_L = primals
+    d_model, d_log_L = tangents
+    sigma, step = solve_log_dwell(cfg, model, log_L)
+    residual = functools.partial(_residual, cfg)
+    _, f_sigma = jax.jvp(lambda s: residual(model, s, log_L), (sigma,), (jnp.ones_like(sigma),))
+    _, f_theta = jax.jvp(lambda m, ll: residual(m, sigma, ll), (model, log_L), (d_model, d_log_L))
+    d_sigma = -f_theta / f_sigma
+    return (sigma, step), (d_sigma, jnp.zeros_like(step))
+
+
+def converged(cfg: SolverConfig, sigma, step, log_L):
+    """Boolean per lane: the last Newton step was within tolerance."""
+    return step <= _tolerance(cfg, sigma, log_L)

@@ -1,0 +1,122 @@
+"""The Barthel–Frétigny functionals of the creep function.
+
+With ``u = τ/t`` (``../shared/physics.md``):
+
+* coupling       φ0(t)    = ∫_0^1 φ(t u) du               (Eq_Phi_0)
+* opening crack  φ1,op(t) = 2 ∫_0^1 (1 − u) φ(t u) du     (Eq_Effective_Compliance_Opening)
+* closing crack  φ1,cl(t) = 2 ∫_0^1 u φ(t u) du           (Eq_Effective_Compliance_Closing)
+
+Exponential models use the exact per-mode kernels (`jkr_jax._kernels`); other laws
+use a graded Gauss–Legendre rule in ``ln u`` (`TimeQuadrature`).  Internally every
+functional is evaluated from ``ln t`` in normalised form (values between k and 1) so
+that the dwell-time solve never forms ``t`` outside the floating range.
+"""
+
+import jax.numpy as jnp
+from jaxtyping import Array, ArrayLike, Float
+
+from ._creep import AbstractCreep, AbstractExponentialCreep, _safe_log
+from ._kernels import complement_kernel, log_x_max
+from ._misc import cast_floats, check_positive, common_float_dtype
+from ._quadrature import TimeQuadrature
+
+DEFAULT_QUADRATURE = TimeQuadrature()
+FUNCTIONALS = ("creep", "coupling", "opening", "closing")
+
+
+def normalised_functional(
+    model: AbstractCreep,
+    log_t: Float[Array, "..."],
+    kind: str,
+    quadrature: TimeQuadrature = DEFAULT_QUADRATURE,
+) -> Float[Array, "..."]:
+    """``(E_inf*/2) F(t)`` for ``F`` = φ, φ0, φ1,op or φ1,cl, from ``ln t``.
+
+    ``model`` and ``log_t`` must share one dtype.  ``log_t = -inf`` means ``t = 0``.
+    """
+    if kind not in FUNCTIONALS:
+        raise ValueError(f"functional must be one of {FUNCTIONALS}, got {kind!r}")
+    if isinstance(model, AbstractExponentialCreep):
+        c, log_tau = model.modes()
+        log_x = jnp.minimum(log_t[..., None] - log_tau, log_x_max(log_t.dtype))
+        x = jnp.exp(log_x)
+        if kind == "creep":
+            terms = -jnp.expm1(-x)
+        else:
+            terms = complement_kernel(kind, x)
+        return model.k + jnp.sum(c * terms, axis=-1)
+    if kind == "creep":
+        return model.normalised(jnp.exp(log_t))
+    u, w = quadrature.rule(kind)
+    log_u = jnp.asarray(jnp.log(u), log_t.dtype)
+    w = jnp.asarray(w, log_t.dtype)
+    big = 0.9 * float(jnp.log(jnp.finfo(log_t.dtype).max))  # keeps t*u finite
+    t_u = jnp.exp(jnp.minimum(log_t[..., None] + log_u, big))
+    return jnp.sum(w * model.normalised(t_u), axis=-1)
+
+
+def _evaluate(kind, model, t, quadrature):
+    check_positive("t", t, allow_zero=True, allow_inf=True)
+    dtype = common_float_dtype(model, t)
+    model, t = cast_floats((model, t), dtype)
+    psi = normalised_functional(model, _safe_log(t), kind, quadrature)
+    return (2.0 / model.E_inf) * psi
+
+
+def phi(
+    model: AbstractCreep,
+    t: Float[ArrayLike, "..."],
+    *,
+    quadrature: TimeQuadrature = DEFAULT_QUADRATURE,
+) -> Float[Array, "..."]:
+    """Creep function φ(t), from ``φ(0) = 2/E_0*`` to ``φ(∞) = 2/E_inf*``.
+
+    Parameters
+    ----------
+    model
+        A creep model (`ThreeElement`, `Prony`, `LogNormalSpectrum`, `PowerLaw`,
+        `CreepFunction`, ...).
+    t
+        Times ``>= 0`` (``inf`` allowed), any shape; the result has that shape and the
+        dtype of ``model`` and ``t`` (the wider of the two).
+    quadrature
+        Unused for φ itself; accepted so all functionals share one signature.
+    """
+    return _evaluate("creep", model, t, quadrature)
+
+
+def phi0(model, t, *, quadrature=DEFAULT_QUADRATURE):
+    """Coupling functional ``φ0(t) = (1/t) ∫_0^t φ(t − τ) dτ`` (Eq_Phi_0).
+
+    The coupling coefficient of a growing contact, ``C = φ0(t_r)``.  Runs from
+    ``φ(0)`` to ``φ(∞)``; short times ``φ0(t) ≈ φ(t/2)``.
+
+    Parameters
+    ----------
+    model
+        A creep model.
+    t
+        Times ``>= 0`` (``inf`` allowed), any shape.
+    quadrature
+        Time quadrature for laws without exponential modes (default `TimeQuadrature()`);
+        exponential models use exact kernels and ignore it.
+    """
+    return _evaluate("coupling", model, t, quadrature)
+
+
+def phi1_opening(model, t, *, quadrature=DEFAULT_QUADRATURE):
+    """Effective crack-tip compliance of an opening crack (Eq_Effective_Compliance_Opening).
+
+    ``φ1,op(t) = (2/t²) ∫_0^t (t − τ) φ(τ) dτ``; short times ``φ1,op(t) ≈ φ(t/3)``.
+    Used for receding contacts (peel, JKR unloading).  Arguments as in `phi0`.
+    """
+    return _evaluate("opening", model, t, quadrature)
+
+
+def phi1_closing(model, t, *, quadrature=DEFAULT_QUADRATURE):
+    """Effective crack-tip compliance of a closing crack (Eq_Effective_Compliance_Closing).
+
+    ``φ1,cl(t) = (2/t²) ∫_0^t τ φ(τ) dτ``; short times ``φ1,cl(t) ≈ φ(2t/3)``.
+    Used for growing contacts (JKR loading).  Arguments as in `phi0`.
+    """
+    return _evaluate("closing", model, t, quadrature)

@@ -1,0 +1,99 @@
+"""Stable per-mode kernels of the Barthel–Frétigny functionals.
+
+For one exponential retardation mode ``exp(-t/tau)`` and ``x = t/tau`` the three
+functionals (Eq_Phi_0, Eq_Effective_Compliance_Opening, Eq_Effective_Compliance_Closing)
+reduce to
+
+    K0(x)  = (1 - e^-x) / x
+    Kop(x) = 2 (x - 1 + e^-x) / x^2
+    Kcl(x) = 2 (1 - (1 + x) e^-x) / x^2
+
+We evaluate their *complements* ``1 - K``.  All three complements are positive and
+vanish like ``x`` at small ``x``, so a functional assembled as
+``k + sum_i c_i (1 - K(x_i))`` is a sum of positive terms, each with full relative
+accuracy: no cancellation survives even for ``k = 1e-6``.
+
+Each complement has two branches selected with the double-``where`` idiom, so the
+branch that is not taken is evaluated on a harmless dummy argument and never poisons
+gradients with NaN or inf:
+
+* ``x < 1``: a Taylor series (Horner form, `_SERIES_TERMS` terms; truncation error
+  below float64 rounding on ``[0, 1)``);
+* ``x >= 1``: the closed form rearranged as ``(2/x)(...)`` so that ``x**2`` is never
+  formed (no overflow up to the largest float), clamped at ``1/eps**2`` beyond which
+  every complement equals 1 to working precision.
+"""
+
+import math
+
+import jax.numpy as jnp
+import numpy as np
+
+_SERIES_TERMS = 18  # alternating series on [0, 1): term 18 is < 1e-17 of the sum
+
+
+def _series_coefficients(kind: str) -> tuple[float, ...]:
+    """Coefficients a_j of ``1 - K(x) = x * sum_j a_j (-x)^j`` (host float64)."""
+    j = np.arange(_SERIES_TERMS, dtype=np.float64)
+    fact = np.array([math.factorial(int(m)) for m in j + 3], dtype=np.float64)
+    if kind == "coupling":  # 1 - K0 = x sum (-x)^j / (j+2)!
+        a = (j + 3) / fact
+    elif kind == "opening":  # 1 - Kop = 2x sum (-x)^j / (j+3)!
+        a = 2.0 / fact
+    elif kind == "closing":  # 1 - Kcl = 2x sum (-x)^j (j+2) / (j+3)!
+        a = 2.0 * (j + 2) / fact
+    else:  # pragma: no cover - guarded by callers
+        raise ValueError(kind)
+    return tuple(float(v) * (-1.0) ** int(m) for m, v in zip(j, a))
+
+
+_COEFFS = {kind: _series_coefficients(kind) for kind in ("coupling", "opening", "closing")}
+KINDS = tuple(_COEFFS)
+
+
+def _series(kind: str, x):
+    acc = jnp.zeros_like(x)
+    for a in reversed(_COEFFS[kind]):
+        acc = acc * x + a
+    return x * acc
+
+
+def _closed(kind: str, x):
+    k0 = -jnp.expm1(-x) / x  # (1 - e^-x)/x, exact to rounding for every x > 0
+    if kind == "coupling":
+        return 1.0 - k0
+    if kind == "opening":
+        return 1.0 - (2.0 / x) * (1.0 - k0)
+    return 1.0 - (2.0 / x) * (k0 - jnp.exp(-x))  # closing
+
+
+def complement_kernel(kind: str, x):
+    """``1 - K(x)`` for ``kind`` in ``{"coupling", "opening", "closing"}``.
+
+    Parameters
+    ----------
+    kind
+        ``"coupling"`` (φ0, Eq_Phi_0), ``"opening"`` (φ1,op,
+        Eq_Effective_Compliance_Opening) or ``"closing"`` (φ1,cl,
+        Eq_Effective_Compliance_Closing).
+    x
+        ``t / tau >= 0``, any floating dtype; ``inf`` is allowed.
+
+    Returns
+    -------
+    Array of the dtype of ``x``: relative accuracy of a few ulp for all ``x`` in
+    ``[0, inf]``, NaN-free values and derivatives.
+    """
+    if kind not in _COEFFS:
+        raise ValueError(f"kernel kind must be one of {KINDS}, got {kind!r}")
+    x = jnp.asarray(x)
+    xmax = 1.0 / float(jnp.finfo(x.dtype).eps) ** 2
+    small = x < 1.0
+    x_small = jnp.where(small, x, 0.5)
+    x_large = jnp.minimum(jnp.where(small, 2.0, x), xmax)
+    return jnp.where(small, _series(kind, x_small), _closed(kind, x_large))
+
+
+def log_x_max(dtype) -> float:
+    """Largest ``log(t/tau)`` worth forming: beyond it every complement is 1."""
+    return 2.0 * math.log(1.0 / float(jnp.finfo(dtype).eps)) + 1.0

@@ -1,0 +1,85 @@
+"""Small helpers shared by the modules: dtypes, concreteness, input checks."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+
+def is_concrete(*xs) -> bool:
+    """True when no leaf of ``xs`` is a tracer (values can be inspected)."""
+    return not any(isinstance(leaf, jax.core.Tracer) for leaf in jax.tree.leaves(xs))
+
+
+def default_float():
+    """JAX's default float dtype (float64 only when x64 is enabled)."""
+    return jnp.zeros(()).dtype
+
+
+def common_float_dtype(*trees):
+    """Widest floating dtype among the non-weakly-typed leaves of ``trees``.
+
+    Python scalars and weakly typed arrays do not vote, so ``ThreeElement(0.01, 1.0)``
+    evaluated at a float32 array computes in float32.  The result is always a
+    floating dtype that JAX can represent (float64 needs x64 enabled).
+    """
+    best = None
+    for leaf in jax.tree.leaves(trees):
+        if not hasattr(leaf, "dtype") or getattr(leaf, "weak_type", False):
+            continue
+        dtype = np.dtype(leaf.dtype)
+        if not jnp.issubdtype(dtype, jnp.floating):
+            continue
+        if best is None or dtype.itemsize > best.itemsize:
+            best = dtype
+    if best is None:
+        return default_float()
+    return jax.dtypes.canonicalize_dtype(best)
+
+
+def cast_floats(tree, dtype):
+    """Cast every floating (or integer) array leaf of ``tree`` to ``dtype``."""
+
+    def cast(leaf):
+        if isinstance(leaf, (bool, np.bool_)):
+            return leaf
+        if not (hasattr(leaf, "dtype") or isinstance(leaf, (int, float))):
+            return leaf
+        arr = jnp.asarray(leaf)
+        if not jnp.issubdtype(arr.dtype, jnp.number):
+            return leaf
+        return arr.astype(dtype)
+
+    return jax.tree.map(cast, tree)
+
+
+def check_positive(name: str, value, *, allow_zero: bool = False, allow_inf: bool = False):
+    """Raise ``ValueError`` naming the first bad entry of ``value`` (if concrete).
+
+    Bad means NaN, negative, zero (unless ``allow_zero``) or infinite (unless
+    ``allow_inf``).
+    """
+    if not is_concrete(value):
+        return
+    arr = np.asarray(value, dtype=np.float64)
+    bad = np.isnan(arr) | (arr < 0)
+    if not allow_zero:
+        bad |= arr == 0
+    if not allow_inf:
+        bad |= np.isinf(arr)
+    if np.any(bad):
+        idx = tuple(int(i) for i in np.argwhere(bad)[0])
+        where = f"{name}[{', '.join(map(str, idx))}]" if arr.ndim else name
+        need = "non-negative" if allow_zero else "positive"
+        need += "" if allow_inf else " and finite"
+        raise ValueError(f"{name} must be {need}; got {where} = {arr[idx]!r}")
+
+
+def broadcast_or_raise(**arrays):
+    """Broadcast named arrays together, raising a ValueError that names their shapes."""
+    shapes = {name: jnp.shape(a) for name, a in arrays.items()}
+    try:
+        shape = jnp.broadcast_shapes(*shapes.values())
+    except ValueError:
+        described = ", ".join(f"{n} {s}" for n, s in shapes.items())
+        raise ValueError(f"shapes do not broadcast together: {described}") from None
+    return shape

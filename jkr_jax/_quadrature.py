@@ -1,0 +1,128 @@
+"""Gauss–Legendre rules, built once on the host in float64 and cast at use.
+
+Two graded composite rules serve the functionals:
+
+* `TimeQuadrature`: integrals ``∫_0^1 w(u) ψ(t u) du`` for creep laws without an
+  exponential form (Eq_Phi_0, Eq_Effective_Compliance_Opening/_Closing after the
+  change of variable ``τ = t u``).  Panels are uniform in ``ln u`` (one decade each by
+  default) down to ``u = 10**-decades``, so a creep feature at a time far shorter than
+  ``t`` is still resolved; the remaining sliver ``[0, 10**-decades]`` is a one-point
+  rule whose weight is exact.
+* `normal_rule`: integrals ``∫ N(z) f(z) dz`` over a standard normal density,
+  truncated at ``±half_width`` and split into equal panels, used to turn a log-normal
+  retardation spectrum into effective exponential modes.
+"""
+
+import dataclasses
+import functools
+import math
+
+import numpy as np
+
+
+@functools.lru_cache(maxsize=None)
+def gauss_legendre(order: int) -> tuple[np.ndarray, np.ndarray]:
+    """Nodes and weights of the ``order``-point Gauss–Legendre rule on ``[-1, 1]``."""
+    if not isinstance(order, int) or order < 1:
+        raise ValueError(f"quadrature order must be a positive integer, got {order!r}")
+    nodes, weights = np.polynomial.legendre.leggauss(order)
+    return nodes, weights
+
+
+def composite(order: int, edges: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Composite Gauss–Legendre rule on consecutive panels ``edges[i]..edges[i+1]``."""
+    nodes, weights = gauss_legendre(order)
+    left, right = edges[:-1, None], edges[1:, None]
+    half = 0.5 * (right - left)
+    x = (0.5 * (left + right) + half * nodes).ravel()
+    w = (half * weights).ravel()
+    return x, w
+
+
+# Weight functions of the three functionals in u = tau / t, with their integrals
+# over [0, a] (used for the sliver next to u = 0).
+_WEIGHTS = {
+    "creep": None,
+    "coupling": (lambda u: np.ones_like(u), lambda a: a),
+    "opening": (lambda u: 2.0 * (1.0 - u), lambda a: 2.0 * a - a * a),
+    "closing": (lambda u: 2.0 * u, lambda a: a * a),
+}
+
+
+@dataclasses.dataclass(frozen=True)
+class TimeQuadrature:
+    """Quadrature in time for creep laws without exponential modes.
+
+    The functionals ``∫_0^1 w(u) ψ(t u) du`` are integrated in ``v = ln u`` on panels
+    of ``1/panels_per_decade`` decades from ``u = 1`` down to ``u = 10**-decades``,
+    with ``order`` Gauss–Legendre nodes per panel.  Cost is proportional to
+    ``order * panels_per_decade * decades`` evaluations of ψ per time.
+
+    Parameters
+    ----------
+    order
+        Gauss–Legendre nodes per panel (default 12).
+    panels_per_decade
+        Panels per decade of ``u`` (default 1).
+    decades
+        Decades of ``u`` covered (default 20). Features of ψ at times shorter than
+        ``t * 10**-decades`` contribute at most ``10**-decades`` to a functional.
+
+    Notes
+    -----
+    With the defaults (241 nodes) the `PowerLaw` functionals agree with mpmath
+    references to 1e-15 (n <= 1), 3e-12 (n = 2) and 2e-8 (n = 4) relative for
+    ``t/T`` in [1e-8, 1e8]; ``order=8`` (161 nodes) gives 1e-11 for n <= 1 but 5e-8
+    at n = 2.  ``benchmarks/forward.py`` prints the error-versus-cost table.
+    """
+
+    order: int = 12
+    panels_per_decade: int = 1
+    decades: int = 20
+
+    def __post_init__(self):
+        for name in ("order", "panels_per_decade", "decades"):
+            value = getattr(self, name)
+            if not isinstance(value, int) or isinstance(value, bool) or value < 1:
+                raise ValueError(
+                    f"TimeQuadrature.{name} must be a positive integer, got {value!r}"
+                )
+
+    @property
+    def size(self) -> int:
+        """Number of evaluations of ψ per time and functional."""
+        return self.order * self.panels_per_decade * self.decades + 1
+
+    def rule(self, kind: str) -> tuple[np.ndarray, np.ndarray]:
+        """Nodes ``u`` in (0, 1) and weights for the functional ``kind`` (float64)."""
+        return _time_rule(self.order, self.panels_per_decade, self.decades, kind)
+
+
+@functools.lru_cache(maxsize=None)
+def _time_rule(order, panels_per_decade, decades, kind):
+    weight, weight_integral = _WEIGHTS[kind]
+    n_panels = panels_per_decade * decades
+    v_min = -decades * math.log(10.0)
+    v, wv = composite(order, np.linspace(v_min, 0.0, n_panels + 1))
+    u = np.exp(v)
+    w = wv * u * weight(u)
+    u_min = math.exp(v_min)
+    u = np.concatenate([[0.5 * u_min], u])
+    w = np.concatenate([[weight_integral(u_min)], w])
+    return u, w
+
+
+@functools.lru_cache(maxsize=None)
+def normal_rule(order: int, panels: int, half_width: float) -> tuple[np.ndarray, np.ndarray]:
+    """Nodes ``z`` and weights for ``∫ N(z) f(z) dz``, normalised to sum to one.
+
+    Renormalising absorbs the truncated tail mass (``erfc(half_width/√2)``), so a
+    constant ``f`` is integrated exactly.
+    """
+    if not isinstance(panels, int) or panels < 1:
+        raise ValueError(f"number of panels must be a positive integer, got {panels!r}")
+    if not half_width > 0:
+        raise ValueError(f"half_width must be positive, got {half_width!r}")
+    z, w = composite(order, np.linspace(-half_width, half_width, panels + 1))
+    w = w * np.exp(-0.5 * z * z)
+    return z, w / w.sum()
