@@ -25,7 +25,7 @@ from ._quadrature import TimeQuadrature
 
 CONTACTS = {"receding": "opening", "growing": "closing"}
 CRACKS = ("opening", "closing")
-DEFAULT_MAX_STEPS = 12
+DEFAULT_MAX_STEPS = 16
 
 
 class EdgeResponse(eqx.Module):
@@ -150,8 +150,9 @@ _COMMON_DOC = """
     quadrature
         Time quadrature for creep laws without exponential modes (ignored otherwise).
     max_steps
-        Most safeguarded Newton steps of the dwell-time solve (default 12; 3–6 are
-        typically used, see ``benchmarks/forward.py``).
+        Most safeguarded Newton steps of the dwell-time solve (default 16). The solve
+        stops as soon as every velocity has converged: 4–5 steps for exponential
+        models, up to 8 for sharply curved laws (``benchmarks/forward.py``).
     rtol
         Tolerance on ``ln t_r``, per unit of ``1 + |ln t_r|`` (default and minimum:
         4 ulp of the dtype).

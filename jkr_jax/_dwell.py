@@ -13,7 +13,7 @@ and lies in ``[L, L/k]``.  We solve for ``σ = ln(t_r/L) ∈ [0, ln(1/k)]``:
     f(σ) = σ + ln ψ1(L e^σ) = 0,      f' >= 1,
 
 by Newton's method safeguarded by bisection inside the shrinking bracket, started
-from the false-position point of the bracket.  Working with σ keeps every iterate
+from the false-position point.  Working with σ keeps every iterate
 finite for any V, ε and τ representable in the dtype, and gives ``t_r = L e^σ``
 to a relative accuracy of a few ulp times ``1 + |ln t_r|``.
 
@@ -29,7 +29,7 @@ import jax
 import jax.numpy as jnp
 
 from ._creep import AbstractCreep
-from ._functionals import normalised_functional
+from ._functionals import normalised_functional, normalised_with_slope
 from ._quadrature import TimeQuadrature
 
 
@@ -43,13 +43,18 @@ class SolverConfig(NamedTuple):
     p: float = 1.0  # time scale factor: ψ1(t) := ψ_F(p t) (1 for the exact functionals)
 
 
-def _compliance(cfg: SolverConfig, model, log_t):
+def _log_time(cfg: SolverConfig, log_t):
     if cfg.p != 1.0:
-        log_t = log_t + jnp.log(jnp.asarray(cfg.p, log_t.dtype))
-    return normalised_functional(model, log_t, cfg.crack, cfg.quadrature)
+        return log_t + jnp.log(jnp.asarray(cfg.p, log_t.dtype))
+    return log_t
+
+
+def _compliance(cfg: SolverConfig, model, log_t):
+    return normalised_functional(model, _log_time(cfg, log_t), cfg.crack, cfg.quadrature)
 
 
 def _residual(cfg, model, sigma, log_L):
+    """``f(σ) = σ + ln ψ1(L e^σ)``; its implicit derivatives give the tangents."""
     tiny = jnp.finfo(sigma.dtype).tiny  # keeps an invalid model (traced) NaN-free
     return sigma + jnp.log(jnp.maximum(_compliance(cfg, model, log_L + sigma), tiny))
 
@@ -57,54 +62,64 @@ def _residual(cfg, model, sigma, log_L):
 def _tolerance(cfg, sigma, log_L):
     eps = float(jnp.finfo(sigma.dtype).eps)
     rtol = 4.0 * eps if cfg.rtol is None else cfg.rtol
-    return jnp.maximum(rtol, 4.0 * eps) * (1.0 + jnp.abs(log_L + sigma))
-
-
-def _bracket_top(model, log_L):
-    tiny = jnp.finfo(log_L.dtype).tiny
-    k = jnp.clip(model.k, tiny, 1.0)
-    return jnp.broadcast_to(-jnp.log(k), log_L.shape)
+    return max(rtol, 4.0 * eps) * (1.0 + jnp.abs(log_L + sigma))
 
 
 def _newton(cfg: SolverConfig, model: AbstractCreep, log_L):
-    """Safeguarded Newton iterations; returns ``(σ, |last step|, steps taken)``."""
+    """Safeguarded Newton iterations; returns ``(σ, |last step|)``.
 
-    def f(sigma):
-        return _residual(cfg, model, sigma, log_L)
-
+    Starts from the false-position point of ``f`` on the bracket ``[0, ln(1/k)]``,
+    then takes ``cfg.max_steps`` Newton steps on f with the slope from
+    `normalised_with_slope`; a step that leaves the current bracket, or is not at
+    most half the previous one, is replaced by bisection (as in rtsafe).
+    """
+    tiny = jnp.finfo(log_L.dtype).tiny
     lo = jnp.zeros_like(log_L)
-    hi = _bracket_top(model, log_L)
-    f_lo, f_hi = f(lo), f(hi)
+    hi = jnp.broadcast_to(-jnp.log(jnp.clip(model.k, tiny, 1.0)), log_L.shape)
+    f_lo = _residual(cfg, model, lo, log_L)
+    f_hi = _residual(cfg, model, hi, log_L)
     span = f_hi - f_lo
     ok_span = span > 0
     start = lo - f_lo * (hi - lo) / jnp.where(ok_span, span, 1.0)
-    start = jnp.where(ok_span, jnp.clip(start, lo, hi), lo)
-
-    def cond(state):
-        _, _, _, step, i = state
-        return (i < cfg.max_steps) & jnp.any(step > _tolerance(cfg, state[0], log_L))
+    sigma = jnp.where(ok_span, jnp.clip(start, lo, hi), lo)
 
     def body(state):
-        sigma, lo, hi, _, i = state
-        value, slope = jax.jvp(f, (sigma,), (jnp.ones_like(sigma),))
+        sigma, lo, hi, previous, _, i = state
+        psi1, slope = normalised_with_slope(
+            model, _log_time(cfg, log_L + sigma), cfg.crack, cfg.quadrature
+        )
+        psi1 = jnp.maximum(psi1, tiny)
+        value = sigma + jnp.log(psi1)  # f(σ)
         lo = jnp.where(value < 0, sigma, lo)
         hi = jnp.where(value > 0, sigma, hi)
-        newton = sigma - value / jnp.where(slope > 0, slope, 1.0)
-        inside = (newton >= lo) & (newton <= hi) & (slope > 0)
-        new = jnp.where(inside, newton, 0.5 * (lo + hi))
+        growth = 1.0 + slope / psi1  # f'(σ) >= 1 for a valid model
+        newton = sigma - value / jnp.where(growth > 0, growth, 1.0)
+        # rtsafe's rule: bisect when Newton leaves the bracket or fails to halve the
+        # step, which rules out the ping-pong of Newton on a strongly curved f.
+        inside = (newton >= lo) & (newton <= hi) & (growth > 0)
+        # (Once converged, rounding-level steps need not shrink.)
+        size = jnp.abs(newton - sigma)
+        shrinking = (size <= 0.5 * previous) | (size <= _tolerance(cfg, sigma, log_L))
+        new = jnp.where(inside & shrinking, newton, 0.5 * (lo + hi))
         new = jnp.where(value == 0, sigma, new)
-        return new, lo, hi, jnp.abs(new - sigma), i + 1
+        step = jnp.abs(new - sigma)
+        return new, lo, hi, step, step <= _tolerance(cfg, new, log_L), i + 1
 
-    inf = jnp.full_like(log_L, jnp.inf)
-    sigma, _, _, step, steps = jax.lax.while_loop(cond, body, (start, lo, hi, inf, 0))
-    return sigma, step, steps
+    def cond(state):
+        *_, done, i = state
+        return (i < cfg.max_steps) & ~jnp.all(done)
+
+    # Stops when every lane has converged (4-5 steps for exponential models from the
+    # false-position start, up to ~8 for sharply curved laws) or after max_steps.
+    state = (sigma, lo, hi, hi - lo, jnp.zeros(log_L.shape, bool), 0)
+    sigma, _, _, step, _, _ = jax.lax.while_loop(cond, body, state)
+    return sigma, step
 
 
 @functools.partial(jax.custom_jvp, nondiff_argnums=(0,))
 def solve_log_dwell(cfg: SolverConfig, model: AbstractCreep, log_L):
     """``σ = ln(t_r / L)`` and the size of the last Newton step (for the flag)."""
-    sigma, step, _ = _newton(cfg, jax.lax.stop_gradient(model), jax.lax.stop_gradient(log_L))
-    return sigma, step
+    return _newton(cfg, jax.lax.stop_gradient(model), jax.lax.stop_gradient(log_L))
 
 
 @solve_log_dwell.defjvp

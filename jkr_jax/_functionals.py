@@ -12,6 +12,9 @@ functional is evaluated from ``ln t`` in normalised form (values between k and 1
 that the dwell-time solve never forms ``t`` outside the floating range.
 """
 
+import math
+
+import jax
 import jax.numpy as jnp
 from jaxtyping import Array, ArrayLike, Float
 
@@ -50,9 +53,33 @@ def normalised_functional(
     u, w = quadrature.rule(kind)
     log_u = jnp.asarray(jnp.log(u), log_t.dtype)
     w = jnp.asarray(w, log_t.dtype)
-    big = 0.9 * float(jnp.log(jnp.finfo(log_t.dtype).max))  # keeps t*u finite
+    big = 0.9 * math.log(float(jnp.finfo(log_t.dtype).max))  # keeps t*u finite
     t_u = jnp.exp(jnp.minimum(log_t[..., None] + log_u, big))
     return jnp.sum(w * model.normalised(t_u), axis=-1)
+
+
+def normalised_with_slope(model, log_t, kind, quadrature=DEFAULT_QUADRATURE):
+    """``(ψ_F(t), t dψ_F/dt)`` for the functional ``kind``, from ``ln t``.
+
+    The logarithmic slopes follow from differentiating the definitions,
+
+        t ψ0' = ψ − ψ0,   t ψ1,op' = 2 (ψ0 − ψ1,op),   t ψ1,cl' = 2 (ψ − ψ1,cl),
+
+    so they cost one more (cheap) functional instead of a derivative pass; for exact
+    modes XLA shares ``x = t/τ`` and the exponentials between the two.
+    """
+    value = normalised_functional(model, log_t, kind, quadrature)
+    if kind == "creep":
+        _, slope = jax.jvp(
+            lambda lt: normalised_functional(model, lt, "creep", quadrature),
+            (log_t,),
+            (jnp.ones_like(log_t),),
+        )
+        return value, slope
+    partner = "coupling" if kind == "opening" else "creep"
+    other = normalised_functional(model, log_t, partner, quadrature)
+    factor = 1.0 if kind == "coupling" else 2.0
+    return value, factor * (other - value)
 
 
 def _evaluate(kind, model, t, quadrature):
