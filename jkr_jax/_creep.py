@@ -69,9 +69,9 @@ class AbstractCreep(eqx.Module):
                 value = np.asarray(value)
                 if value.ndim:
                     idx = tuple(int(i) for i in np.argwhere(~np.broadcast_to(cond, value.shape))[0])
-                    shown = f"{name}[{', '.join(map(str, idx))}] = {value[idx]!r}"
+                    shown = f"{name}[{', '.join(map(str, idx))}] = {float(value[idx])!r}"
                 else:
-                    shown = f"{name} = {value!r}"
+                    shown = f"{name} = {float(value)!r}"
                 raise ValueError(f"{type(self).__name__}: {name} {rule}; got {shown}")
 
 
@@ -197,16 +197,18 @@ class LogNormalSpectrum(AbstractExponentialCreep):
     E_inf
         Reduced relaxed modulus E_inf*.
     order, panels, half_width
-        Quadrature knobs (static). Defaults 8 × 12 nodes on ±8.5σ give ~1e-13
-        relative accuracy for σ up to 3 (see ``benchmarks/forward.py``).
+        Quadrature knobs (static): ``panels`` equal panels of ``order`` nodes on
+        ``ln τ_j ± half_width σ_j``. The defaults (12 × 16 = 192 modes per peak) give
+        1e-12 relative accuracy for σ = 3 (8 × 12 gives 2e-8; 16 × 16, 1e-15); wider
+        peaks need more panels (``benchmarks/forward.py`` prints the table).
     """
 
     c: Array = eqx.field(converter=_asarray)
     tau: Array = eqx.field(converter=_asarray)
     sigma: Array = eqx.field(converter=_asarray)
     E_inf: Array = eqx.field(converter=_asarray, default=1.0)
-    order: int = eqx.field(static=True, default=8)
-    panels: int = eqx.field(static=True, default=12)
+    order: int = eqx.field(static=True, default=12)
+    panels: int = eqx.field(static=True, default=16)
     half_width: float = eqx.field(static=True, default=8.5)
 
     def __check_init__(self):

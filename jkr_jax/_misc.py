@@ -71,7 +71,7 @@ def check_positive(name: str, value, *, allow_zero: bool = False, allow_inf: boo
         where = f"{name}[{', '.join(map(str, idx))}]" if arr.ndim else name
         need = "non-negative" if allow_zero else "positive"
         need += "" if allow_inf else " and finite"
-        raise ValueError(f"{name} must be {need}; got {where} = {arr[idx]!r}")
+        raise ValueError(f"{name} must be {need}; got {where} = {float(arr[idx])!r}")
 
 
 def broadcast_or_raise(**arrays):
