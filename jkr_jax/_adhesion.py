@@ -18,9 +18,15 @@ import numpy as np
 from jaxtyping import Array, ArrayLike, Bool, Float
 
 from ._creep import AbstractCreep
-from ._dwell import SolverConfig, converged, solve_log_dwell
+from ._dwell import SolverConfig, _compliance, converged, solve_log_dwell
 from ._functionals import DEFAULT_QUADRATURE, normalised_functional
-from ._misc import broadcast_or_raise, cast_floats, check_positive, common_float_dtype, is_concrete
+from ._misc import (
+    broadcast_or_raise,
+    cast_floats,
+    check_positive,
+    common_float_dtype,
+    is_concrete,
+)
 from ._quadrature import TimeQuadrature
 
 CONTACTS = {"receding": "opening", "growing": "closing"}
@@ -62,12 +68,8 @@ def _check_contact(contact):
     return CONTACTS[contact]
 
 
-def _setup(model, V, eps0, eps_inf):
-    """Validate and cast inputs; return ``(model, V, ε_inf, inputs_ok)`` as arrays.
-
-    Invalid lanes (only possible with traced inputs) are replaced by harmless
-    values so that values and gradients stay NaN-free; they are flagged in ``ok``.
-    """
+def _validate(model, V, eps0, eps_inf, max_steps, rtol):
+    """Eager checks of the user's input; returns ``(length, relaxed)``."""
     if not isinstance(model, AbstractCreep):
         raise TypeError(f"model must be a jkr_jax creep model, got {type(model).__name__}")
     if (eps0 is None) == (eps_inf is None):
@@ -75,18 +77,33 @@ def _setup(model, V, eps0, eps_inf):
             "give exactly one length scale: eps0 (cohesive zone size at the instantaneous "
             "modulus E_0*) or eps_inf (at the relaxed modulus E_inf*, eps_inf = k eps0)"
         )
-    length_name, length = ("eps0", eps0) if eps_inf is None else ("eps_inf", eps_inf)
+    if not isinstance(max_steps, int) or isinstance(max_steps, bool) or max_steps < 1:
+        raise ValueError(f"max_steps must be a positive integer, got {max_steps!r}")
+    if rtol is not None and not rtol > 0:
+        raise ValueError(f"rtol must be positive, got {rtol!r}")
+    relaxed = eps0 is None
+    length_name, length = ("eps_inf", eps_inf) if relaxed else ("eps0", eps0)
     check_positive("V", V)
     check_positive(length_name, length)
-    shape = broadcast_or_raise(V=V, **{length_name: length})
+    broadcast_or_raise(V=V, **{length_name: length})
+    return length, relaxed
+
+
+def _prepare(model, V, length, relaxed):
+    """Cast and broadcast; return ``(model, V, ε_inf, inputs_ok)`` as arrays.
+
+    Invalid lanes (only possible with traced inputs) are replaced by harmless
+    values so that values and gradients stay NaN-free; they are flagged in ``ok``.
+    """
     dtype = common_float_dtype(model, V, length)
     model, V, length = cast_floats((model, V, length), dtype)
+    shape = jnp.broadcast_shapes(jnp.shape(V), jnp.shape(length))
     V = jnp.broadcast_to(V, shape)
     length = jnp.broadcast_to(length, shape)
     ok = (V > 0) & jnp.isfinite(V) & (length > 0) & jnp.isfinite(length) & model.is_valid()
     V = jnp.where(ok, V, 1.0)
     length = jnp.where(ok, length, 1.0)
-    if eps_inf is None:  # phi(0) eps0 = phi(inf) eps_inf
+    if not relaxed:  # phi(0) eps0 = phi(inf) eps_inf
         length = length * jnp.clip(model.k, jnp.finfo(dtype).tiny, 1.0)
     return model, V, length, ok
 
@@ -100,38 +117,40 @@ def _raise_if_failed(ok, what):
         )
 
 
-class _Edge(eqx.Module):
-    """Solved dwell-time equation: ``t_r = (ε_inf/V) e^σ``, ``ε = ε_inf e^σ``."""
-
-    model: AbstractCreep
-    V: Array
-    eps_inf: Array
-    sigma: Array
-    ok: Array
-
-    @property
-    def dwell_time(self):
-        return self.eps_inf / self.V * jnp.exp(self.sigma)
-
-    @property
-    def log_dwell_time(self):
-        return jnp.log(self.eps_inf) - jnp.log(self.V) + self.sigma
-
-    @property
-    def zone_size(self):
-        return self.eps_inf * jnp.exp(self.sigma)
-
-
-def _solve(model, V, eps0, eps_inf, crack, quadrature, max_steps, rtol, p=1.0) -> _Edge:
-    if not isinstance(max_steps, int) or max_steps < 1:
-        raise ValueError(f"max_steps must be a positive integer, got {max_steps!r}")
-    if rtol is not None and not rtol > 0:
-        raise ValueError(f"rtol must be positive, got {rtol!r}")
-    model, V, length, ok = _setup(model, V, eps0, eps_inf)
-    log_L = jnp.log(length) - jnp.log(V)
-    cfg = SolverConfig(crack, quadrature, max_steps, rtol, p)
+@eqx.filter_jit
+def _edge_core(cfg: SolverConfig, contact: str, model, V, length, relaxed: bool):
+    """Solve the dwell-time equation and assemble the edge response (jit-compiled)."""
+    model, V, eps_inf, ok = _prepare(model, V, length, relaxed)
+    log_L = jnp.log(eps_inf) - jnp.log(V)
     sigma, step = solve_log_dwell(cfg, model, log_L)
-    return _Edge(model, V, length, sigma, ok & converged(cfg, sigma, step, log_L))
+    ok = ok & converged(cfg, sigma, step, log_L)
+    # t_r = (eps_inf/V) e^sigma and eps = V t_r = eps_inf e^sigma, without rounding ln L
+    scale = jnp.exp(sigma)
+    log_t_r = log_L + sigma
+    two_over_E = 2.0 / model.E_inf
+    coupling = jnp.broadcast_to(two_over_E, sigma.shape)  # receding: 2/E_inf
+    if cfg.crack == "creep":  # appendix B: psi(p t_r) in place of psi1
+        psi = _compliance(cfg, model, log_t_r)
+        g = 1.0 / psi if contact == "receding" else psi
+    elif cfg.crack == "opening":  # Eq_Effective_Adhesion_Receding, phi1op(inf) = 2/E_inf
+        g = 1.0 / _compliance(cfg, model, log_t_r)
+    else:  # Eq_Effective_Adhesion_Growing, phi1cl(inf) = 2/E_inf
+        psi0 = normalised_functional(model, log_t_r, "coupling", cfg.quadrature)
+        g = psi0 * psi0 / _compliance(cfg, model, log_t_r)
+        coupling = two_over_E * psi0
+    return EdgeResponse(
+        dwell_time=eps_inf / V * scale,
+        zone_size=eps_inf * scale,
+        coupling=coupling,
+        g_eff=g,
+        converged=ok,
+    )
+
+
+def _respond(model, V, eps0, eps_inf, crack, contact, quadrature, max_steps, rtol, p=1.0):
+    length, relaxed = _validate(model, V, eps0, eps_inf, max_steps, rtol)
+    cfg = SolverConfig(crack, quadrature, max_steps, rtol, p)
+    return _edge_core(cfg, contact, model, V, length, relaxed)
 
 
 _COMMON_DOC = """
@@ -187,24 +206,7 @@ def edge_response(
     check ``converged``.
     """
     crack = _check_contact(contact)
-    edge = _solve(model, V, eps0, eps_inf, crack, quadrature, max_steps, rtol)
-    model, log_t_r = edge.model, edge.log_dwell_time
-    psi1 = normalised_functional(model, log_t_r, crack, quadrature)
-    two_over_E = 2.0 / model.E_inf
-    if crack == "opening":  # Eq_Effective_Adhesion_Receding, phi1op(inf) = 2/E_inf
-        g = 1.0 / psi1
-        coupling = jnp.broadcast_to(two_over_E, psi1.shape)
-    else:  # Eq_Effective_Adhesion_Growing, phi1cl(inf) = 2/E_inf
-        psi0 = normalised_functional(model, log_t_r, "coupling", quadrature)
-        g = psi0 * psi0 / psi1
-        coupling = two_over_E * psi0
-    return EdgeResponse(
-        dwell_time=edge.dwell_time,
-        zone_size=edge.zone_size,
-        coupling=coupling,
-        g_eff=g,
-        converged=edge.ok,
-    )
+    return _respond(model, V, eps0, eps_inf, crack, contact, quadrature, max_steps, rtol)
 
 
 edge_response.__doc__ += _COMMON_DOC
@@ -282,12 +284,13 @@ def dwell_time(
     ``crack`` is ``"opening"`` (φ1 = φ1,op: receding contacts) or ``"closing"``
     (φ1 = φ1,cl: growing contacts).  ``t_r`` lies in ``[ε_inf/V, ε0/V]``.
     Derivatives (any order, forward and reverse) use the implicit function theorem.
-"""
+    """
     if crack not in CRACKS:
         raise ValueError(f"crack must be 'opening' or 'closing', got {crack!r}")
-    edge = _solve(model, V, eps0, eps_inf, crack, quadrature, max_steps, rtol)
-    _raise_if_failed(edge.ok, "dwell_time")
-    return edge.dwell_time
+    contact = {v: k for k, v in CONTACTS.items()}[crack]
+    response = _respond(model, V, eps0, eps_inf, crack, contact, quadrature, max_steps, rtol)
+    _raise_if_failed(response.converged, "dwell_time")
+    return response.dwell_time
 
 
 dwell_time.__doc__ += _COMMON_DOC
@@ -315,14 +318,15 @@ def g_eff_creep_approximation(
     * growing:  ``G/w = E_inf* φ(p t_r)/2``      (Eq_G_eff_grow_GJ).
 
     For comparison with `g_eff` (the paper's figure 6).
-"""
+    """
     _check_contact(contact)
     if not p > 0:
         raise ValueError(f"p must be positive, got {p!r}")
-    edge = _solve(model, V, eps0, eps_inf, "creep", quadrature, max_steps, rtol, float(p))
-    _raise_if_failed(edge.ok, "g_eff_creep_approximation")
-    psi = 1.0 / jnp.exp(edge.sigma)  # ψ(p t_r) = L / t_r at the root
-    return 1.0 / psi if contact == "receding" else psi
+    response = _respond(
+        model, V, eps0, eps_inf, "creep", contact, quadrature, max_steps, rtol, float(p)
+    )
+    _raise_if_failed(response.converged, "g_eff_creep_approximation")
+    return response.g_eff
 
 
 g_eff_creep_approximation.__doc__ += _COMMON_DOC

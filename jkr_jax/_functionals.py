@@ -14,6 +14,7 @@ that the dwell-time solve never forms ``t`` outside the floating range.
 
 import math
 
+import equinox as eqx
 import jax
 import jax.numpy as jnp
 from jaxtyping import Array, ArrayLike, Float
@@ -84,6 +85,11 @@ def normalised_with_slope(model, log_t, kind, quadrature=DEFAULT_QUADRATURE):
 
 def _evaluate(kind, model, t, quadrature):
     check_positive("t", t, allow_zero=True, allow_inf=True)
+    return _evaluate_core(kind, model, t, quadrature)
+
+
+@eqx.filter_jit
+def _evaluate_core(kind, model, t, quadrature):
     dtype = common_float_dtype(model, t)
     model, t = cast_floats((model, t), dtype)
     psi = normalised_functional(model, _safe_log(t), kind, quadrature)

@@ -20,7 +20,7 @@ import math
 import numpy as np
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def gauss_legendre(order: int) -> tuple[np.ndarray, np.ndarray]:
     """Nodes and weights of the ``order``-point Gauss–Legendre rule on ``[-1, 1]``."""
     if not isinstance(order, int) or order < 1:
@@ -84,9 +84,7 @@ class TimeQuadrature:
         for name in ("order", "panels_per_decade", "decades"):
             value = getattr(self, name)
             if not isinstance(value, int) or isinstance(value, bool) or value < 1:
-                raise ValueError(
-                    f"TimeQuadrature.{name} must be a positive integer, got {value!r}"
-                )
+                raise ValueError(f"TimeQuadrature.{name} must be a positive integer, got {value!r}")
 
     @property
     def size(self) -> int:
@@ -98,7 +96,7 @@ class TimeQuadrature:
         return _time_rule(self.order, self.panels_per_decade, self.decades, kind)
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _time_rule(order, panels_per_decade, decades, kind):
     weight, weight_integral = _WEIGHTS[kind]
     n_panels = panels_per_decade * decades
@@ -112,7 +110,7 @@ def _time_rule(order, panels_per_decade, decades, kind):
     return u, w
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def normal_rule(order: int, panels: int, half_width: float) -> tuple[np.ndarray, np.ndarray]:
     """Nodes ``z`` and weights for ``∫ N(z) f(z) dz``, normalised to sum to one.
 

@@ -29,7 +29,9 @@ def complement(kind, x):
 
 def prony_functional(kind, k, c, tau, t):
     """Normalised functional ψ_F(t) = k + Σ c_i (1 - K_F(t/τ_i)) of a Prony series."""
-    return mp.mpf(k) + mp.fsum(mp.mpf(ci) * complement(kind, mp.mpf(t) / mp.mpf(ti)) for ci, ti in zip(c, tau))
+    return mp.mpf(k) + mp.fsum(
+        mp.mpf(ci) * complement(kind, mp.mpf(t) / mp.mpf(ti)) for ci, ti in zip(c, tau)
+    )
 
 
 _WEIGHT = {

@@ -9,7 +9,12 @@ from reference import KINDS, power_law_psi, prony_functional, quadrature_functio
 import jkr_jax as jj
 from jkr_jax._functionals import normalised_functional
 
-FUNCTIONS = {"creep": jj.phi, "coupling": jj.phi0, "opening": jj.phi1_opening, "closing": jj.phi1_closing}
+FUNCTIONS = {
+    "creep": jj.phi,
+    "coupling": jj.phi0,
+    "opening": jj.phi1_opening,
+    "closing": jj.phi1_closing,
+}
 
 
 def _cast(model, dtype):
@@ -81,6 +86,7 @@ def test_log_normal_spectrum_matches_mpmath_double_integral(kind):
         with mp.workdps(20):
             total = 1 - mp.fsum(c)
             for cj, tj, sj in zip(c, tau, sigma):
+
                 def integrand(z, tj=tj, sj=sj):
                     return mp.npdf(z) * complement(kind, ti / (tj * mp.exp(sj * z)))
 
@@ -146,7 +152,9 @@ def test_identity_limits_and_monotonicity(name, dtype):
     ends = jnp.asarray([0.0, jnp.inf], dtype)
     phi_0, phi_inf = 2 * model.k / model.E_inf, 2 / model.E_inf
     for f in FUNCTIONS.values():
-        np.testing.assert_allclose(f(model, ends), [phi_0, phi_inf], rtol=tolerance(dtype, 1e-12, 1e-5))
+        np.testing.assert_allclose(
+            f(model, ends), [phi_0, phi_inf], rtol=tolerance(dtype, 1e-12, 1e-5)
+        )
         values = np.asarray(f(model, t))
         assert np.all(np.diff(values) >= -tolerance(dtype, 1e-15, 1e-6) * values[1:])
         assert np.all((values >= phi_0 * (1 - 1e-6)) & (values <= phi_inf * (1 + 1e-6)))
@@ -158,7 +166,9 @@ def test_short_time_expansions():
     for t, tol in [(1e-2, 1e-3), (1e-3, 1e-5)]:
         t = jnp.asarray(t)
         assert float(jj.phi1_opening(model, t) / jj.phi(model, t / 3)) == pytest.approx(1, abs=tol)
-        assert float(jj.phi1_closing(model, t) / jj.phi(model, 2 * t / 3)) == pytest.approx(1, abs=tol)
+        assert float(jj.phi1_closing(model, t) / jj.phi(model, 2 * t / 3)) == pytest.approx(
+            1, abs=tol
+        )
         assert float(jj.phi0(model, t) / jj.phi(model, t / 2)) == pytest.approx(1, abs=tol)
     # and the expansion is not exact: at t = T the approximation is off by > 1 %
     t = jnp.asarray(1.0)
