@@ -293,7 +293,10 @@ class CreepFunction(AbstractCreep):
     ``ψ(t) = E_inf* φ(t)/2``: non-decreasing, with ``ψ(0) = k`` in (0, 1] and
     ``ψ(∞) = 1``, finite for every ``t >= 0`` (including very large ``t``).
     ``params`` is any pytree of arrays; gradients flow to it and to ``E_inf``.
-    Functionals use time quadrature (`TimeQuadrature`).
+    Functionals use time quadrature (`TimeQuadrature`), which evaluates ``fn`` only at
+    ``t > 0``; ``k = fn(0)`` is used for the bracket of the dwell-time solve and, when
+    the length is given as ``eps0``, for ``eps_inf = k eps0``: gradients then need
+    ``fn`` to be differentiable at ``t = 0`` (prefer ``eps_inf``).
 
     Examples
     --------

@@ -1,0 +1,409 @@
+import functools
+
+import jax
+import jax.numpy as jnp
+import mpmath as mp
+import numpy as np
+import pytest
+from conftest import tolerance
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+from jax.test_util import check_grads
+from reference import dwell_time as mp_dwell_time
+from reference import power_law_psi, prony_functional, quadrature_functional
+
+import jkr_jax as jj
+
+CRACK = {"receding": "opening", "growing": "closing"}
+
+
+def _cast(model, dtype):
+    return jax.tree.map(lambda x: jnp.asarray(x, dtype), model)
+
+
+def _mp_g_eff(contact, psi):
+    """G_eff/w from mpmath normalised functionals psi(kind, t) at t_r."""
+
+    def g(t):
+        if contact == "receding":
+            return 1 / psi("opening", t)
+        return psi("coupling", t) ** 2 / psi("closing", t)
+
+    return g
+
+
+@functools.cache
+def _three_element_reference(k, contact):
+    v_hat = np.logspace(-10, 10, 21)  # V T / eps0, with T = 1 and eps0 = 1
+
+    def psi(kind, t):
+        return prony_functional(kind, k, [1 - k], [1.0], t)
+
+    t_r, g = [], []
+    with mp.workdps(40):
+        for V in v_hat:
+            t = mp_dwell_time(lambda s: psi(CRACK[contact], s), k * 1.0, V, k)
+            t_r.append(float(t))
+            g.append(float(_mp_g_eff(contact, psi)(t)))
+    return v_hat, np.array(t_r), np.array(g)
+
+
+@pytest.mark.parametrize("contact", ["receding", "growing"])
+@pytest.mark.parametrize("k", [1e-4, 0.01, 0.5, 0.9])
+def test_three_element_dwell_time_and_g_eff_match_mpmath(k, contact, dtype):
+    v_hat, t_want, g_want = _three_element_reference(k, contact)
+    model = _cast(jj.ThreeElement(k, 1.0), dtype)
+    V = jnp.asarray(v_hat, dtype)
+    eps0 = jnp.asarray(1.0, dtype)
+    response = jj.edge_response(model, V, eps0=eps0, contact=contact)
+    assert bool(jnp.all(response.converged))
+    assert response.g_eff.dtype == dtype
+    tol = tolerance(dtype, 1e-10, 1e-4)
+    np.testing.assert_allclose(response.dwell_time, t_want, rtol=tol)
+    np.testing.assert_allclose(response.g_eff, g_want, rtol=tol)
+    t_r = jj.dwell_time(model, V, eps0=eps0, crack=CRACK[contact])
+    np.testing.assert_allclose(t_r, t_want, rtol=tol)
+
+
+def test_eps_inf_and_eps0_give_the_same_answer():
+    model = jj.ThreeElement(0.02, 3.0)
+    V = jnp.logspace(-6, 6, 13)
+    for contact in ["receding", "growing"]:
+        a = jj.g_eff(model, V, eps0=2.0, contact=contact)
+        b = jj.g_eff(model, V, eps_inf=0.04, contact=contact)
+        np.testing.assert_allclose(a, b, rtol=1e-13)
+
+
+@pytest.mark.parametrize("contact", ["receding", "growing"])
+def test_prony_over_24_decades_matches_mpmath(contact):
+    c = [0.25, 0.125, 0.25, 0.25, 0.125 - 2.0**-12]
+    tau = [1e-12, 1e-6, 1.0, 1e6, 1e12]
+    k = float(1 - mp.fsum(c))
+    model = jj.Prony(jnp.asarray(c), jnp.asarray(tau))
+    V = np.logspace(-14, 14, 15)
+    got = jj.edge_response(model, jnp.asarray(V), eps_inf=1e-3, contact=contact)
+
+    def psi(kind, t):
+        return prony_functional(kind, k, c, tau, t)
+
+    with mp.workdps(40):
+        t_want = [mp_dwell_time(lambda s: psi(CRACK[contact], s), 1e-3, v, k) for v in V]
+        g_want = [float(_mp_g_eff(contact, psi)(t)) for t in t_want]
+    np.testing.assert_allclose(got.dwell_time, [float(t) for t in t_want], rtol=1e-10)
+    np.testing.assert_allclose(got.g_eff, g_want, rtol=1e-10)
+
+
+@pytest.mark.parametrize("contact", ["receding", "growing"])
+def test_power_law_g_eff_matches_mpmath(contact):
+    k, T, n = 0.01, 1.0, 0.5
+    model = jj.PowerLaw(k, T, n)
+    V = np.logspace(-6, 6, 5)
+    psi_t = power_law_psi(k, T, n)
+
+    def psi(kind, t):
+        return quadrature_functional(kind, psi_t, t)
+
+    with mp.workdps(20):
+        t_want = [mp_dwell_time(lambda s: psi(CRACK[contact], s), k, v, k) for v in V]
+        g_want = [float(_mp_g_eff(contact, psi)(t)) for t in t_want]
+    got = jj.g_eff(model, jnp.asarray(V), eps0=1.0, contact=contact)
+    np.testing.assert_allclose(got, g_want, rtol=1e-8)
+
+
+def test_paper_limits_and_transition_k001():
+    model = jj.ThreeElement(0.01, 1.0)
+    V = jnp.logspace(-6, 6, 241)
+    receding = jj.g_eff(model, V, eps0=1.0, contact="receding")
+    growing = jj.g_eff(model, V, eps0=1.0, contact="growing")
+    assert float(receding[0]) == pytest.approx(1.0, rel=1e-3)
+    assert float(receding[-1]) == pytest.approx(100.0, rel=1e-3)
+    assert float(growing[0]) == pytest.approx(1.0, rel=1e-3)
+    assert float(growing[-1]) == pytest.approx(0.01, rel=1e-3)
+    # geometric mid-points of the transitions sit near V T / eps0 ~ 1
+    mid_receding = float(V[jnp.argmin(jnp.abs(jnp.log(receding) - jnp.log(10.0)))])
+    mid_growing = float(V[jnp.argmin(jnp.abs(jnp.log(growing) - jnp.log(0.1)))])
+    assert 0.05 < mid_receding < 5 and 0.05 < mid_growing < 5
+
+
+def test_zone_sizes_collapse_under_a_factor_two_velocity_rescaling():
+    model = jj.ThreeElement(0.01, 1.0)
+    V = jnp.logspace(-4, 4, 161)
+    opening = jj.zone_size(model, V, eps0=1.0, contact="receding")
+    ends = jj.zone_size(model, jnp.asarray([1e-8, 1e8]), eps0=1.0)
+    np.testing.assert_allclose(ends, [0.01, 1.0], rtol=1e-5)  # k eps0 slow, eps0 fast
+
+    def mismatch(factor):
+        closing = jj.zone_size(model, factor * V, eps0=1.0, contact="growing")
+        return float(jnp.max(jnp.abs(jnp.log(opening / closing))))
+
+    factors = np.logspace(-1, 1, 81)
+    best = factors[np.argmin([mismatch(f) for f in factors])]
+    assert 1.5 < best < 3.0
+    assert mismatch(best) < 0.1 < 0.25 < mismatch(1.0)
+
+
+def test_coupling_coefficients():
+    model = jj.ThreeElement(0.01, 1.0, E_inf=4.0)
+    V = jnp.logspace(-6, 6, 25)
+    growing = jj.coupling(model, V, eps0=1.0, contact="growing")
+    receding = jj.coupling(model, V, eps0=1.0, contact="receding")
+    np.testing.assert_allclose(receding, 0.5)  # 2/E_inf
+    assert float(growing[0]) == pytest.approx(0.5, rel=1e-3)
+    assert float(growing[-1]) == pytest.approx(0.5 * 0.01, rel=1e-3)  # 2/E_0
+    r = jj.edge_response(model, V, eps0=1.0, contact="growing")
+    np.testing.assert_allclose(r.coupling, jj.phi0(model, r.dwell_time), rtol=1e-13)
+
+
+def test_creep_function_approximation_agrees_at_short_dwell_times_only():
+    model = jj.ThreeElement(0.01, 1.0)
+    fast, slow = jnp.asarray([1e3, 1e4]), jnp.asarray([1e-2, 3e-2])
+    for V, close in [(fast, True), (slow, False)]:
+        exact = jj.g_eff(model, V, eps0=1.0)
+        approx = jj.g_eff_creep_approximation(model, V, eps0=1.0, p=1 / 3)
+        gap = float(jnp.max(jnp.abs(approx / exact - 1)))
+        assert (gap < 1e-3) if close else (gap > 0.05)
+    # p is a real knob, and the growing form is E_inf phi(p t_r) / 2
+    quarter = jj.g_eff_creep_approximation(model, fast, eps0=1.0, p=0.25)
+    assert float(jnp.max(jnp.abs(quarter / jj.g_eff(model, fast, eps0=1.0) - 1))) > 1e-3
+    grow = jj.g_eff_creep_approximation(model, fast, eps0=1.0, contact="growing")
+    t = jj.dwell_time(model, fast, eps0=1.0)  # not the same t_r, but same order
+    assert np.all((np.asarray(grow) > 0.01) & (np.asarray(grow) < 1.0))
+    assert np.all(np.asarray(t) > 0)
+
+
+# --- properties over random spectra -------------------------------------------------
+
+
+@st.composite
+def prony_models(draw):
+    n = draw(st.integers(1, 5))
+    log_tau = draw(st.lists(st.floats(-10, 10), min_size=n, max_size=n))
+    raw = draw(st.lists(st.floats(0.01, 1.0), min_size=n, max_size=n))
+    k = draw(st.floats(1e-4, 0.95))
+    c = (1 - k) * np.asarray(raw) / np.sum(raw)
+    return jj.Prony(jnp.asarray(c), jnp.asarray(10.0 ** np.asarray(log_tau)))
+
+
+V_GRID = jnp.logspace(-14, 14, 57)
+
+
+@settings(max_examples=30, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(prony_models())
+def test_bounds_monotonicity_and_dwell_identity(model):
+    k = float(model.k)
+    for contact, crack in CRACK.items():
+        r = jj.edge_response(model, V_GRID, eps_inf=1.0, contact=contact)
+        assert bool(jnp.all(r.converged))
+        g = np.asarray(r.g_eff)
+        if contact == "receding":
+            assert np.all((g >= 1 - 1e-12) & (g <= (1 + 1e-12) / k))
+            assert np.all(np.diff(g) >= -1e-12 * g[1:])
+        else:
+            assert np.all((g >= k * (1 - 1e-12)) & (g <= 1 + 1e-12))
+            assert np.all(np.diff(g) <= 1e-12 * g[1:])
+        t = np.asarray(r.dwell_time)
+        L = 1.0 / np.asarray(V_GRID)
+        assert np.all((t >= L * (1 - 1e-12)) & (t <= L / k * (1 + 1e-12)))
+        assert np.all(np.diff(t) < 0)
+        # the dwell-time equation itself: V t_r phi1(t_r) = phi(inf) eps_inf
+        phi1 = jj.phi1_opening if crack == "opening" else jj.phi1_closing
+        lhs = V_GRID * r.dwell_time * phi1(model, r.dwell_time)
+        np.testing.assert_allclose(lhs, 2.0 / model.E_inf, rtol=1e-12)
+        # zone size from eps_inf (slow) to eps0 = eps_inf/k (fast), V = eps / t_r
+        np.testing.assert_allclose(r.zone_size, V_GRID * r.dwell_time, rtol=1e-13)
+
+
+@settings(max_examples=20, deadline=None)
+@given(st.floats(1e-12, 1e-3), st.floats(-8, 8))
+def test_nearly_elastic_material_has_no_rate_effect(deficit, log_tau):
+    model = jj.Prony(jnp.asarray([deficit]), jnp.asarray([10.0**log_tau]))
+    for contact in CRACK:
+        g = jj.g_eff(model, V_GRID, eps0=1.0, contact=contact)
+        np.testing.assert_allclose(g, 1.0, rtol=2 * deficit)
+
+
+def test_elastic_limit_k_equal_one_is_allowed():
+    model = jj.ThreeElement(1.0, 1.0)
+    for contact in CRACK:
+        np.testing.assert_array_equal(jj.g_eff(model, V_GRID, eps0=1.0, contact=contact), 1.0)
+    np.testing.assert_allclose(jj.dwell_time(model, V_GRID, eps0=1.0), 1.0 / V_GRID, rtol=1e-15)
+
+
+# --- gradients ----------------------------------------------------------------------
+
+
+def _g(model_fn, contact):
+    def f(params, V):
+        return jj.g_eff(model_fn(*params), V, eps0=1.3, contact=contact)
+
+    return f
+
+
+GRAD_CASES = {
+    "three_element": (lambda k, T, E: jj.ThreeElement(k, T, E), (0.05, 2.0, 1.5)),
+    # retardation times enter as ln tau so one finite-difference step suits them all
+    "prony": (
+        lambda c, log_tau, E: jj.Prony(c, jnp.exp(log_tau), E),
+        (jnp.asarray([0.3, 0.4, 0.2]), jnp.log(jnp.asarray([1e-3, 1.0, 1e3])), 2.0),
+    ),
+    "power_law": (lambda k, T, n: jj.PowerLaw(k, T, n), (0.05, 1.0, 0.7)),
+    "log_normal": (
+        lambda c, log_tau, s: jj.LogNormalSpectrum(c, jnp.exp(log_tau), s, order=8, panels=8),
+        (jnp.asarray([0.5, 0.4]), jnp.log(jnp.asarray([1e-2, 10.0])), jnp.asarray([1.0, 0.5])),
+    ),
+}
+
+
+@pytest.mark.parametrize("contact", ["receding", "growing"])
+@pytest.mark.parametrize("name", GRAD_CASES)
+def test_gradients_through_the_root_solve_match_finite_differences(name, contact):
+    model_fn, params = GRAD_CASES[name]
+    params = tuple(jnp.asarray(p, jnp.float64) for p in params)
+    f = _g(model_fn, contact)
+    V = jnp.asarray([0.03, 1.0, 40.0])
+    order = 2 if name == "three_element" else 1
+    check_grads(f, (params, V), order=order, modes=("fwd", "rev"), atol=1e-6, rtol=1e-6, eps=1e-6)
+
+
+def test_dwell_time_gradient_matches_implicit_function_theorem():
+    # d t_r / dV = -t_r / (V (1 + t phi1'/phi1)) from differentiating V t phi1(t) = const
+    model = jj.ThreeElement(0.01, 1.0)
+    V = jnp.asarray(0.7)
+    t = jj.dwell_time(model, V, eps0=1.0)
+    dt_dV = jax.grad(lambda v: jj.dwell_time(model, v, eps0=1.0))(V)
+    slope = jax.grad(lambda s: jnp.log(jj.phi1_opening(model, jnp.exp(s))))(jnp.log(t))
+    assert float(dt_dV) == pytest.approx(float(-t / (V * (1 + slope))), rel=1e-12)
+
+
+def test_creep_function_parameters_get_gradients():
+    def psi(t, p):
+        return 1.0 - (1.0 - p["k"]) * jnp.exp(-((t / p["T"]) ** p["beta"]))
+
+    def f(params):
+        # eps_inf, not eps0: eps0 needs dk/dparams = d psi(0)/dparams, and (t/T)**beta
+        # has no finite beta-derivative at t = 0
+        model = jj.CreepFunction(psi, params)
+        return jnp.sum(jj.g_eff(model, jnp.asarray([0.1, 10.0]), eps_inf=0.05))
+
+    params = {"k": jnp.asarray(0.05), "T": jnp.asarray(1.0), "beta": jnp.asarray(0.6)}
+    check_grads(f, (params,), order=1, modes=("rev",), atol=1e-5, rtol=1e-5, eps=1e-6)
+
+
+@pytest.mark.parametrize("k", [1e-6, 1 - 1e-6])
+def test_values_and_gradients_are_finite_at_the_extremes(k, dtype):
+    V = jnp.asarray(np.logspace(-12, 12, 49), dtype)
+    tau = jnp.asarray(np.logspace(-12, 12, 4), dtype)
+    c = jnp.full((4,), (1 - k) / 4, dtype)
+    eps0 = jnp.asarray(1.0, dtype)
+    for contact in CRACK:
+
+        def loss(c, tau, V):
+            return jnp.sum(jnp.log(jj.g_eff(jj.Prony(c, tau), V, eps0=eps0, contact=contact)))
+
+        value = loss(c, tau, V)
+        grads = jax.grad(loss, argnums=(0, 1, 2))(c, tau, V)
+        assert np.isfinite(float(value))
+        for g in grads:
+            assert np.all(np.isfinite(np.asarray(g))), (contact, g)
+
+        def loss3(k_, T, V):
+            model = jj.ThreeElement(k_, T)
+            return jnp.sum(jj.g_eff(model, V, eps0=eps0, contact=contact))
+
+        for T in [1e-12, 1e12]:
+            grads = jax.grad(loss3, argnums=(0, 1, 2))(
+                jnp.asarray(k, dtype), jnp.asarray(T, dtype), V
+            )
+            for g in grads:
+                assert np.all(np.isfinite(np.asarray(g))), (contact, T, g)
+
+
+# --- bad input ----------------------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    "make,match",
+    [
+        (lambda: jj.ThreeElement(0.0, 1.0), r"k must lie in \(0, 1\]; got k = 0.0"),
+        (lambda: jj.ThreeElement(1.5, 1.0), "got k = 1.5"),
+        (lambda: jj.ThreeElement(jnp.nan, 1.0), "got k = nan"),
+        (lambda: jj.ThreeElement(0.1, -2.0), "T must be positive and finite; got T = -2.0"),
+        (lambda: jj.ThreeElement(0.1, 1.0, E_inf=0.0), "E_inf"),
+        (lambda: jj.Prony(jnp.asarray([0.6, 0.5]), jnp.asarray([1.0, 2.0])), r"sum\(c\)"),
+        (lambda: jj.Prony(jnp.asarray([0.6, -0.1]), jnp.asarray([1.0, 2.0])), r"c\[1\] = -0.1"),
+        (lambda: jj.Prony(jnp.asarray([0.1, 0.2]), jnp.asarray([1.0, 0.0])), r"tau\[1\] = 0.0"),
+        (lambda: jj.Prony(jnp.asarray([0.1, 0.2]), jnp.asarray([1.0])), "same length"),
+        (lambda: jj.PowerLaw(0.1, 1.0, -1.0), "n must be positive"),
+        (
+            lambda: jj.LogNormalSpectrum(
+                jnp.asarray([0.1]), jnp.asarray([1.0]), jnp.asarray([0.0])
+            ),
+            "sigma",
+        ),
+    ],
+)
+def test_bad_model_parameters_raise_naming_the_value(make, match):
+    with pytest.raises(ValueError, match=match):
+        make()
+
+
+def test_bad_call_arguments_raise_clear_errors():
+    model = jj.ThreeElement(0.01, 1.0)
+    with pytest.raises(ValueError, match=r"V must be positive and finite; got V\[1\] = -1.0"):
+        jj.g_eff(model, jnp.asarray([1.0, -1.0]), eps0=1.0)
+    with pytest.raises(ValueError, match="V = 0.0"):
+        jj.g_eff(model, 0.0, eps0=1.0)
+    with pytest.raises(ValueError, match="nan"):
+        jj.dwell_time(model, jnp.asarray([jnp.nan]), eps0=1.0)
+    with pytest.raises(ValueError, match="eps0 must be positive"):
+        jj.g_eff(model, 1.0, eps0=-1.0)
+    with pytest.raises(ValueError, match="exactly one length"):
+        jj.g_eff(model, 1.0)
+    with pytest.raises(ValueError, match="exactly one length"):
+        jj.g_eff(model, 1.0, eps0=1.0, eps_inf=0.01)
+    with pytest.raises(ValueError, match="contact must be"):
+        jj.g_eff(model, 1.0, eps0=1.0, contact="sideways")
+    with pytest.raises(ValueError, match="crack must be"):
+        jj.dwell_time(model, 1.0, eps0=1.0, crack="receding")
+    with pytest.raises(ValueError, match="do not broadcast"):
+        jj.g_eff(model, jnp.ones(3), eps0=jnp.ones(2))
+    with pytest.raises(ValueError, match="max_steps"):
+        jj.g_eff(model, 1.0, eps0=1.0, max_steps=0)
+    with pytest.raises(TypeError, match="creep model"):
+        jj.g_eff("rubber", 1.0, eps0=1.0)
+
+
+def test_too_few_steps_is_reported_not_returned_as_garbage():
+    model = jj.ThreeElement(1e-4, 1.0)
+    V = jnp.logspace(-3, 3, 7)
+    with pytest.raises(RuntimeError, match="did not converge"):
+        jj.g_eff(model, V, eps0=1.0, max_steps=1)
+    r = jj.edge_response(model, V, eps0=1.0, max_steps=1)
+    assert not bool(jnp.all(r.converged))
+
+
+def test_inside_jit_bad_input_gives_finite_flagged_results():
+    @jax.jit
+    def f(k, V):
+        return jj.edge_response(jj.ThreeElement(k, 1.0), V, eps0=1.0)
+
+    r = f(jnp.asarray(0.01), jnp.asarray([1.0, -1.0, jnp.nan, jnp.inf]))
+    np.testing.assert_array_equal(r.converged, [True, False, False, False])
+    for leaf in (r.g_eff, r.dwell_time, r.zone_size, r.coupling):
+        assert np.all(np.isfinite(np.asarray(leaf)))
+    r = f(jnp.asarray(-0.5), jnp.asarray([1.0]))
+    assert not bool(r.converged[0]) and np.all(np.isfinite(np.asarray(r.g_eff)))
+    grads = jax.grad(lambda k: jnp.sum(f(k, jnp.asarray([1.0, -1.0])).g_eff))(jnp.asarray(0.01))
+    assert np.isfinite(float(grads))
+
+
+def test_vmap_over_velocities_and_models():
+    model = jj.ThreeElement(0.01, 1.0)
+    V = jnp.logspace(-3, 3, 9)
+    direct = jj.g_eff(model, V, eps0=1.0)
+    mapped = jax.vmap(lambda v: jj.edge_response(model, v, eps0=1.0).g_eff)(V)
+    np.testing.assert_allclose(mapped, direct, rtol=1e-14)
+    ks = jnp.asarray([0.01, 0.1, 0.5])
+    per_k = jax.vmap(lambda k: jj.edge_response(jj.ThreeElement(k, 1.0), V, eps0=1.0).g_eff)(ks)
+    for i, k in enumerate(ks):
+        np.testing.assert_allclose(per_k[i], jj.g_eff(jj.ThreeElement(k, 1.0), V, eps0=1.0))
