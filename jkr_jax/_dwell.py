@@ -28,8 +28,9 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 
-from ._creep import AbstractCreep
+from ._creep import AbstractCreep, AbstractExponentialCreep
 from ._functionals import normalised_functional, normalised_with_slope
+from ._misc import cast_floats
 from ._quadrature import TimeQuadrature
 
 
@@ -65,26 +66,36 @@ def _tolerance(cfg, sigma, log_L):
     return max(rtol, 4.0 * eps) * (1.0 + jnp.abs(log_L + sigma))
 
 
-def _newton(cfg: SolverConfig, model: AbstractCreep, log_L):
-    """Safeguarded Newton iterations; returns ``(σ, |last step|)``.
+# Newton's error after a step of size h is about C h^2 with C = |f''/(2 f')|; for the
+# smooth, sigmoid-like ln ψ1(ln t) of any creep law C is O(1), so we allow 100.
+_QUADRATIC_CONSTANT = 100.0
 
-    Starts from the false-position point of ``f`` on the bracket ``[0, ln(1/k)]``,
-    then takes ``cfg.max_steps`` Newton steps on f with the slope from
+
+def _newton(cfg: SolverConfig, model: AbstractCreep, log_L, start=None):
+    """Safeguarded Newton iterations; returns ``(σ, error estimate)``.
+
+    Starts from ``start`` or else from the false-position point of ``f`` on the
+    bracket ``[0, ln(1/k)]``, then takes Newton steps on f with the slope from
     `normalised_with_slope`; a step that leaves the current bracket, or is not at
-    most half the previous one, is replaced by bisection (as in rtsafe).
+    most half the previous one, is replaced by bisection (as in rtsafe).  Stops when
+    every lane's error estimate (``C h²`` after a Newton step of size h, ``h`` after
+    a bisection) is within tolerance, or after ``cfg.max_steps`` steps.
     """
     tiny = jnp.finfo(log_L.dtype).tiny
     lo = jnp.zeros_like(log_L)
     hi = jnp.broadcast_to(-jnp.log(jnp.clip(model.k, tiny, 1.0)), log_L.shape)
-    f_lo = _residual(cfg, model, lo, log_L)
-    f_hi = _residual(cfg, model, hi, log_L)
-    span = f_hi - f_lo
-    ok_span = span > 0
-    start = lo - f_lo * (hi - lo) / jnp.where(ok_span, span, 1.0)
-    sigma = jnp.where(ok_span, jnp.clip(start, lo, hi), lo)
+    if start is None:
+        f_lo = _residual(cfg, model, lo, log_L)
+        f_hi = _residual(cfg, model, hi, log_L)
+        span = f_hi - f_lo
+        ok_span = span > 0
+        start = lo - f_lo * (hi - lo) / jnp.where(ok_span, span, 1.0)
+        sigma = jnp.where(ok_span, jnp.clip(start, lo, hi), lo)
+    else:
+        sigma = jnp.clip(start, lo, hi)
 
     def body(state):
-        sigma, lo, hi, previous, _, i = state
+        sigma, lo, hi, previous, _, _, i = state
         psi1, slope = normalised_with_slope(
             model, _log_time(cfg, log_L + sigma), cfg.crack, cfg.quadrature
         )
@@ -96,30 +107,63 @@ def _newton(cfg: SolverConfig, model: AbstractCreep, log_L):
         newton = sigma - value / jnp.where(growth > 0, growth, 1.0)
         # rtsafe's rule: bisect when Newton leaves the bracket or fails to halve the
         # step, which rules out the ping-pong of Newton on a strongly curved f.
-        inside = (newton >= lo) & (newton <= hi) & (growth > 0)
         # (Once converged, rounding-level steps need not shrink.)
+        tol = _tolerance(cfg, sigma, log_L)
+        inside = (newton >= lo) & (newton <= hi) & (growth > 0)
         size = jnp.abs(newton - sigma)
-        shrinking = (size <= 0.5 * previous) | (size <= _tolerance(cfg, sigma, log_L))
-        new = jnp.where(inside & shrinking, newton, 0.5 * (lo + hi))
+        use_newton = inside & ((size <= 0.5 * previous) | (size <= tol))
+        new = jnp.where(use_newton, newton, 0.5 * (lo + hi))
         new = jnp.where(value == 0, sigma, new)
         step = jnp.abs(new - sigma)
-        return new, lo, hi, step, step <= _tolerance(cfg, new, log_L), i + 1
+        error = jnp.where(use_newton, jnp.minimum(step, _QUADRATIC_CONSTANT * step * step), step)
+        return new, lo, hi, step, error, error <= tol, i + 1
 
     def cond(state):
         *_, done, i = state
         return (i < cfg.max_steps) & ~jnp.all(done)
 
-    # Stops when every lane has converged (4-5 steps for exponential models from the
-    # false-position start, up to ~8 for sharply curved laws) or after max_steps.
-    state = (sigma, lo, hi, hi - lo, jnp.zeros(log_L.shape, bool), 0)
-    sigma, _, _, step, _, _ = jax.lax.while_loop(cond, body, state)
-    return sigma, step
+    inf = jnp.full_like(log_L, jnp.inf)
+    state = (sigma, lo, hi, hi - lo, inf, jnp.zeros(log_L.shape, bool), 0)
+    sigma, _, _, _, error, _, _ = jax.lax.while_loop(cond, body, state)
+    return sigma, error
+
+
+class _Modes(AbstractExponentialCreep):
+    """Bare exponential modes with a given k (for the low-precision pre-solve)."""
+
+    k: jax.Array
+    c: jax.Array
+    log_tau: jax.Array
+    E_inf: jax.Array
+
+    def modes(self):
+        return self.c, self.log_tau
+
+
+def _in_float32(model: AbstractCreep) -> AbstractCreep:
+    """The model in float32; k is rounded from its float64 value, not recomputed."""
+    f32 = jnp.float32
+    if isinstance(model, AbstractExponentialCreep):
+        c, log_tau = model.modes()
+        return _Modes(
+            model.k.astype(f32), c.astype(f32), log_tau.astype(f32), model.E_inf.astype(f32)
+        )
+    return cast_floats(model, f32)
 
 
 @functools.partial(jax.custom_jvp, nondiff_argnums=(0,))
 def solve_log_dwell(cfg: SolverConfig, model: AbstractCreep, log_L):
-    """``σ = ln(t_r / L)`` and the size of the last Newton step (for the flag)."""
-    return _newton(cfg, jax.lax.stop_gradient(model), jax.lax.stop_gradient(log_L))
+    """``σ = ln(t_r / L)`` and an estimate of its error (for the flag).
+
+    In float64 the root is first found in float32 (about three times cheaper per
+    step on CPUs), then polished in float64 by one or two Newton steps, which
+    double the number of correct digits each.
+    """
+    model, log_L = jax.lax.stop_gradient((model, log_L))
+    if log_L.dtype == jnp.float64:
+        rough, _ = _newton(cfg, _in_float32(model), log_L.astype(jnp.float32))
+        return _newton(cfg, model, log_L, rough.astype(jnp.float64))
+    return _newton(cfg, model, log_L)
 
 
 @solve_log_dwell.defjvp
@@ -134,6 +178,6 @@ def _solve_log_dwell_jvp(cfg, primals, tangents):
     return (sigma, step), (d_sigma, jnp.zeros_like(step))
 
 
-def converged(cfg: SolverConfig, sigma, step, log_L):
-    """Boolean per lane: the last Newton step was within tolerance."""
-    return step <= _tolerance(cfg, sigma, log_L)
+def converged(cfg: SolverConfig, sigma, error, log_L):
+    """Boolean per lane: the estimated error of σ is within tolerance."""
+    return error <= _tolerance(cfg, sigma, log_L)

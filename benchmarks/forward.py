@@ -1,0 +1,315 @@
+"""Speed and accuracy of the forward model, side by side in one run.
+
+    python benchmarks/forward.py            # full run (1e6 velocities), ~2 minutes
+    python benchmarks/forward.py --quick    # small sizes, for a smoke test
+
+Prints tables and writes ``benchmarks/results/forward.csv`` (one row per measurement)
+and ``forward.md`` (the same tables with the machine they were measured on).
+Times are medians over repeats, after a warm-up call that compiles; compile time is
+reported separately.  Ratios compare measurements taken in this same run.
+"""
+
+import argparse
+import os
+import platform
+import statistics
+import sys
+import tempfile
+import time
+
+import jax
+
+jax.config.update("jax_enable_x64", True)  # a script, not the library: float64 available
+
+import jax.numpy as jnp  # noqa: E402
+import mpmath as mp  # noqa: E402
+import numpy as np  # noqa: E402
+from scipy import integrate, optimize  # noqa: E402
+
+sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", "tests"))
+import reference  # noqa: E402
+
+import jkr_jax as jj  # noqa: E402
+
+RESULTS = os.path.join(os.path.dirname(__file__), "results")
+
+
+def timed(fn, *args, repeats=5):
+    """(compile+first-call seconds, median seconds of later calls)."""
+    t0 = time.perf_counter()
+    jax.block_until_ready(fn(*args))
+    first = time.perf_counter() - t0
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        jax.block_until_ready(fn(*args))
+        times.append(time.perf_counter() - t0)
+    return first, statistics.median(times)
+
+
+def models(dtype):
+    return {
+        "ThreeElement": jj.ThreeElement(jnp.asarray(0.01, dtype), jnp.asarray(1.0, dtype)),
+        "Prony16": jj.Prony(
+            jnp.full((16,), 0.99 / 16, dtype), jnp.logspace(-8, 8, 16, dtype=dtype)
+        ),
+    }
+
+
+def mp_g_eff(model, V, contact):
+    """mpmath reference for an exponential model, eps0 = 1."""
+    c, log_tau = (np.asarray(a, np.float64) for a in model.modes())
+    tau = np.exp(log_tau)
+    k = float(model.k)
+    crack = "opening" if contact == "receding" else "closing"
+
+    def psi(kind, t):
+        return reference.prony_functional(kind, k, c, tau, t)
+
+    out = []
+    with mp.workdps(30):
+        for v in V:
+            t = reference.dwell_time(lambda s: psi(crack, s), k, float(v), k)
+            if contact == "receding":
+                out.append(float(1 / psi("opening", t)))
+            else:
+                out.append(float(psi("coupling", t) ** 2 / psi("closing", t)))
+    return np.array(out)
+
+
+def scipy_g_eff(model, V):
+    """What a user would write: quad for phi1,op inside brentq, one velocity at a time."""
+    c, log_tau = (np.asarray(a, np.float64) for a in model.modes())
+    tau = np.exp(log_tau)
+    k = float(model.k)
+
+    def psi(t):
+        return k + np.sum(c * -np.expm1(-t / tau))
+
+    def psi_op(t):
+        # a careful user: relative tolerance only, and the modes' times as break points
+        points = tau / t
+        points = points[(points > 0) & (points < 1)]
+        return integrate.quad(
+            lambda u: 2 * (1 - u) * psi(t * u),
+            0,
+            1,
+            points=points if len(points) else None,
+            epsabs=0,
+            epsrel=1e-10,
+            limit=200,
+        )[0]
+
+    out = []
+    for v in V:
+        L = k / v
+        t = optimize.brentq(lambda t, L=L: t * psi_op(t) - L, L, L / k, xtol=1e-300, rtol=1e-13)
+        out.append(1 / psi_op(t))
+    return np.array(out)
+
+
+def sweep_benchmarks(rows, n_velocities, n_scipy, n_reference):
+    for dtype in (jnp.float64, jnp.float32):
+        for name, model in models(dtype).items():
+            V = jnp.logspace(-6, 6, n_velocities, dtype=dtype)
+            eps0 = jnp.asarray(1.0, dtype)
+
+            @jax.jit
+            def sweep(model, V, eps0=eps0):
+                return jax.vmap(lambda v: jj.edge_response(model, v, eps0=eps0).g_eff)(V)
+
+            compile_s, run_s = timed(sweep, model, V)
+            g = np.asarray(sweep(model, V), np.float64)
+            pick = np.linspace(0, n_velocities - 1, n_reference).astype(int)
+            ref = mp_g_eff(model, np.asarray(V, np.float64)[pick], "receding")
+            err = float(np.max(np.abs(g[pick] / ref - 1)))
+            row = dict(
+                section="sweep",
+                model=name,
+                dtype=jnp.dtype(dtype).name,
+                n=n_velocities,
+                seconds=run_s,
+                per_point_s=run_s / n_velocities,
+                compile_s=compile_s,
+                max_rel_err=err,
+            )
+            if dtype == jnp.float64:
+                sub = np.asarray(V, np.float64)[
+                    np.linspace(0, n_velocities - 1, n_scipy).astype(int)
+                ]
+                t0 = time.perf_counter()
+                g_scipy = scipy_g_eff(model, sub)
+                scipy_per_point = (time.perf_counter() - t0) / n_scipy
+                ref_sub = mp_g_eff(model, sub[: min(5, n_scipy)], "receding")
+                row["scipy_per_point_s"] = scipy_per_point
+                row["speedup_vs_scipy"] = scipy_per_point / row["per_point_s"]
+                row["scipy_max_rel_err"] = float(
+                    np.max(np.abs(g_scipy[: len(ref_sub)] / ref_sub - 1))
+                )
+            rows.append(row)
+            print_row(row)
+
+
+def gradient_benchmarks(rows, n):
+    for name, model in models(jnp.float64).items():
+        V = jnp.logspace(-6, 6, n)
+
+        def loss(model, V):
+            return jnp.sum(jnp.log(jj.edge_response(model, V, eps0=1.0).g_eff))
+
+        fwd = jax.jit(loss)
+        rev = jax.jit(jax.grad(loss))
+        _, t_fwd = timed(fwd, model, V)
+        _, t_rev = timed(rev, model, V)
+        row = dict(
+            section="gradient",
+            model=name,
+            dtype="float64",
+            n=n,
+            seconds=t_rev,
+            forward_s=t_fwd,
+            grad_over_forward=t_rev / t_fwd,
+        )
+        rows.append(row)
+        print_row(row)
+
+
+def knob_benchmarks(rows, n):
+    """Accuracy against mpmath and cost of each approximation knob."""
+    V = jnp.logspace(-6, 6, n)
+    # time quadrature (PowerLaw functionals) against mpmath
+    t = np.logspace(-8, 8, 9)
+    for expo in (0.5, 2.0):
+        model = jj.PowerLaw(0.01, 1.0, expo)
+        psi = reference.power_law_psi(0.01, 1.0, expo)
+        with mp.workdps(25):
+            want = np.array(
+                [float(2 * reference.quadrature_functional("opening", psi, x)) for x in t]
+            )
+        for order, ppd in [(4, 1), (8, 1), (12, 1), (8, 2), (16, 1)]:
+            quad = jj.TimeQuadrature(order=order, panels_per_decade=ppd)
+            err = float(
+                np.max(np.abs(np.asarray(jj.phi1_opening(model, t, quadrature=quad)) / want - 1))
+            )
+            fn = jax.jit(lambda m, V, q=quad: jj.edge_response(m, V, eps0=1.0, quadrature=q).g_eff)
+            _, secs = timed(fn, model, V, repeats=3)
+            row = dict(
+                section="knob",
+                model=f"PowerLaw n={expo}",
+                knob=f"TimeQuadrature(order={order}, panels_per_decade={ppd}) [{quad.size} nodes]",
+                dtype="float64",
+                n=n,
+                seconds=secs,
+                max_rel_err=err,
+                default=(quad == jj.TimeQuadrature()),
+            )
+            rows.append(row)
+            print_row(row)
+    # log-normal spectrum discretisation (sigma = 3) against a fine rule
+    base = dict(
+        c=jnp.asarray([0.6, 0.39]), tau=jnp.asarray([1e-3, 10.0]), sigma=jnp.asarray([1.0, 3.0])
+    )
+    fine = jj.LogNormalSpectrum(**base, order=16, panels=48)
+    ref = np.asarray(jj.g_eff(fine, V, eps0=1.0))
+    for order, panels in [(8, 12), (8, 16), (12, 16), (8, 32), (16, 16)]:
+        model = jj.LogNormalSpectrum(**base, order=order, panels=panels)
+        fn = jax.jit(lambda m, V: jj.edge_response(m, V, eps0=1.0).g_eff)
+        _, secs = timed(fn, model, V, repeats=3)
+        err = float(np.max(np.abs(np.asarray(fn(model, V)) / ref - 1)))
+        row = dict(
+            section="knob",
+            model="LogNormalSpectrum sigma=3",
+            knob=f"order={order}, panels={panels} [{2 * order * panels} modes]",
+            dtype="float64",
+            n=n,
+            seconds=secs,
+            max_rel_err=err,
+            default=(order, panels) == (12, 16),
+        )
+        rows.append(row)
+        print_row(row)
+    # root-solve steps: error against a 40-step solve, k = 1e-4
+    model = jj.ThreeElement(1e-4, 1.0)
+    ref = np.asarray(jj.edge_response(model, V, eps0=1.0, max_steps=40).g_eff)
+    for steps in (2, 3, 4, 6, 16):
+        fn = jax.jit(lambda m, V, s=steps: jj.edge_response(m, V, eps0=1.0, max_steps=s).g_eff)
+        _, secs = timed(fn, model, V, repeats=3)
+        err = float(np.max(np.abs(np.asarray(fn(model, V)) / ref - 1)))
+        row = dict(
+            section="knob",
+            model="ThreeElement k=1e-4",
+            knob=f"max_steps={steps}",
+            dtype="float64",
+            n=n,
+            seconds=secs,
+            max_rel_err=err,
+            default=steps == 16,
+        )
+        rows.append(row)
+        print_row(row)
+
+
+def print_row(row):
+    keys = [k for k in row if k != "section"]
+    print(f"[{row['section']}] " + "  ".join(f"{k}={_fmt(row[k])}" for k in keys), flush=True)
+
+
+def _fmt(value):
+    if isinstance(value, float):
+        return f"{value:.3g}"
+    return str(value)
+
+
+def write_results(rows, out_dir, machine):
+    os.makedirs(out_dir, exist_ok=True)
+    keys = []
+    for row in rows:
+        keys += [k for k in row if k not in keys]
+    csv_lines = [",".join(keys)] + [",".join(_csv(row.get(k, "")) for k in keys) for row in rows]
+    md = [f"# Forward-model benchmark\n\n{machine}\n"]
+    for section in dict.fromkeys(r["section"] for r in rows):
+        sub = [r for r in rows if r["section"] == section]
+        cols = [k for k in keys if any(k in r for r in sub) and k != "section"]
+        md.append(f"\n## {section}\n\n| " + " | ".join(cols) + " |\n|" + "---|" * len(cols))
+        md += ["| " + " | ".join(_fmt(r.get(k, "")) for k in cols) + " |" for r in sub]
+    for name, text in (
+        ("forward.csv", "\n".join(csv_lines) + "\n"),
+        ("forward.md", "\n".join(md) + "\n"),
+    ):
+        fd, tmp = tempfile.mkstemp(dir=out_dir, suffix=".tmp")
+        with os.fdopen(fd, "w") as handle:
+            handle.write(text)
+        os.replace(tmp, os.path.join(out_dir, name))
+
+
+def _csv(value):
+    text = _fmt(value) if not isinstance(value, float) else repr(value)
+    return f'"{text}"' if "," in text else text
+
+
+def machine_description():
+    return (
+        f"Machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
+        f"Python {platform.python_version()}, jax {jax.__version__} "
+        f"({jax.devices()[0].platform}), numpy {np.__version__}."
+    )
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--quick", action="store_true", help="small sizes (smoke test)")
+    parser.add_argument("--out", default=RESULTS, help="results folder")
+    args = parser.parse_args(argv)
+    n = 10_000 if args.quick else 1_000_000
+    machine = machine_description()
+    print(machine)
+    rows = []
+    sweep_benchmarks(rows, n, n_scipy=5 if args.quick else 100, n_reference=5 if args.quick else 25)
+    gradient_benchmarks(rows, 100 if args.quick else 10_000)
+    knob_benchmarks(rows, 200 if args.quick else 10_000)
+    write_results(rows, args.out, machine)
+    print(f"wrote {os.path.join(args.out, 'forward.csv')} and forward.md")
+
+
+if __name__ == "__main__":
+    main()
