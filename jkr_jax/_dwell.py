@@ -160,10 +160,41 @@ def solve_log_dwell(cfg: SolverConfig, model: AbstractCreep, log_L):
     double the number of correct digits each.
     """
     model, log_L = jax.lax.stop_gradient((model, log_L))
+    return _batch_friendly_solver(cfg)(model, log_L)
+
+
+def _solve(cfg, model, log_L):
     if log_L.dtype == jnp.float64:
         rough, _ = _newton(cfg, _in_float32(model), log_L.astype(jnp.float32))
         return _newton(cfg, model, log_L, rough.astype(jnp.float64))
     return _newton(cfg, model, log_L)
+
+
+@functools.cache
+def _batch_friendly_solver(cfg: SolverConfig):
+    """`_solve` whose ``vmap`` over velocities alone is a call on the whole batch.
+
+    The solver is elementwise in ``log_L``, so a batch of velocities needs no
+    batching at all; JAX's generic rule for a while loop with a per-lane stopping
+    test would instead add a select per carried array and step.  When the model is
+    batched too (``vmap`` over materials), the generic rule is used.
+    """
+    solve = jax.custom_batching.custom_vmap(functools.partial(_solve, cfg))
+
+    @solve.def_vmap
+    def _rule(axis_size, in_batched, model, log_L):
+        model_batched, log_L_batched = in_batched
+        if not any(jax.tree.leaves(model_batched)):
+            if not log_L_batched:
+                log_L = jnp.broadcast_to(log_L, (axis_size, *log_L.shape))
+            return _solve(cfg, model, log_L), (True, True)
+        model_axes = jax.tree.map(lambda b: 0 if b else None, model_batched)
+        out = jax.vmap(
+            functools.partial(_solve, cfg), in_axes=(model_axes, 0 if log_L_batched else None)
+        )(model, log_L)
+        return out, (True, True)
+
+    return solve
 
 
 @solve_log_dwell.defjvp
