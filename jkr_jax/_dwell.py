@@ -29,7 +29,11 @@ import jax
 import jax.numpy as jnp
 
 from ._creep import AbstractCreep, AbstractExponentialCreep
-from ._functionals import normalised_functional, normalised_with_slope
+from ._functionals import (
+    normalised_functional,
+    normalised_with_slope,
+    normalised_with_two_slopes,
+)
 from ._misc import cast_floats
 from ._quadrature import TimeQuadrature
 
@@ -66,12 +70,14 @@ def _tolerance(cfg, sigma, log_L):
     return max(rtol, 4.0 * eps) * (1.0 + jnp.abs(log_L + sigma))
 
 
-# Newton's error after a step of size h is about C h^2 with C = |f''/(2 f')|; for the
-# smooth, sigmoid-like ln ψ1(ln t) of any creep law C is O(1), so we allow 100.
+# Newton's error after a step of size h is about C h^2 with C = |f''/(2 f')| (Halley's:
+# C h^3); for the smooth, sigmoid-like ln ψ1(ln t) of creep laws C is O(1), so we
+# allow 100.  Laws with much sharper transitions (PowerLaw with n >= 4) can then be
+# flagged converged at ~1e-13 rather than at the 4-ulp tolerance.
 _QUADRATIC_CONSTANT = 100.0
 
 
-def _newton(cfg: SolverConfig, model: AbstractCreep, log_L, start=None):
+def _newton(cfg: SolverConfig, model: AbstractCreep, log_L, start=None, start_error=None):
     """Safeguarded Newton iterations; returns ``(σ, error estimate)``.
 
     Starts from ``start`` or else from the false-position point of ``f`` on the
@@ -122,8 +128,9 @@ def _newton(cfg: SolverConfig, model: AbstractCreep, log_L, start=None):
         *_, done, i = state
         return (i < cfg.max_steps) & ~jnp.all(done)
 
-    inf = jnp.full_like(log_L, jnp.inf)
-    state = (sigma, lo, hi, hi - lo, inf, jnp.zeros(log_L.shape, bool), 0)
+    error = jnp.full_like(log_L, jnp.inf) if start_error is None else start_error
+    done = error <= _tolerance(cfg, sigma, log_L)
+    state = (sigma, lo, hi, hi - lo, error, done, 0)
     sigma, _, _, _, error, _, _ = jax.lax.while_loop(cond, body, state)
     return sigma, error
 
@@ -156,17 +163,43 @@ def solve_log_dwell(cfg: SolverConfig, model: AbstractCreep, log_L):
     """``σ = ln(t_r / L)`` and an estimate of its error (for the flag).
 
     In float64 the root is first found in float32 (about three times cheaper per
-    step on CPUs), then polished in float64 by one or two Newton steps, which
-    double the number of correct digits each.
+    step on CPUs), then polished in float64 by one Halley step, which triples the
+    number of correct digits, and Newton steps only where that was not enough.
     """
     model, log_L = jax.lax.stop_gradient((model, log_L))
     return _batch_friendly_solver(cfg)(model, log_L)
 
 
+def _halley_polish(cfg, model, log_L, sigma):
+    """One Halley step (cubic convergence) from a float32 root; with its error estimate.
+
+    From the ~1e-6 error of a float32 root one step reaches float64 rounding.
+    Where the step is not small (the rough solve failed) it is skipped and flagged
+    with an infinite error, so the safeguarded Newton loop takes over.
+    """
+    tiny = jnp.finfo(log_L.dtype).tiny
+    psi1, d1, d2 = normalised_with_two_slopes(
+        model, _log_time(cfg, log_L + sigma), cfg.crack, cfg.quadrature
+    )
+    psi1 = jnp.maximum(psi1, tiny)
+    f = sigma + jnp.log(psi1)
+    g1, g2 = d1 / psi1, d2 / psi1
+    f1, f2 = 1.0 + g1, g2 - g1 * g1
+    denominator = 2.0 * f1 * f1 - f * f2
+    step = -2.0 * f * f1 / jnp.where(denominator > 0, denominator, 1.0)
+    small = (jnp.abs(step) < 1e-3) & (denominator > 0)
+    hi = -jnp.log(jnp.clip(model.k, tiny, 1.0))
+    polished = jnp.clip(sigma + jnp.where(small, step, 0.0), 0.0, hi)
+    size = jnp.abs(step)
+    error = jnp.where(small, jnp.minimum(size, _QUADRATIC_CONSTANT * size**3), jnp.inf)
+    return polished, error
+
+
 def _solve(cfg, model, log_L):
-    if log_L.dtype == jnp.float64:
+    if log_L.dtype == jnp.float64 and cfg.crack != "creep":
         rough, _ = _newton(cfg, _in_float32(model), log_L.astype(jnp.float32))
-        return _newton(cfg, model, log_L, rough.astype(jnp.float64))
+        sigma, error = _halley_polish(cfg, model, log_L, rough.astype(jnp.float64))
+        return _newton(cfg, model, log_L, sigma, error)
     return _newton(cfg, model, log_L)
 
 

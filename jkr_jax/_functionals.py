@@ -83,6 +83,24 @@ def normalised_with_slope(model, log_t, kind, quadrature=DEFAULT_QUADRATURE):
     return value, factor * (other - value)
 
 
+def normalised_with_two_slopes(model, log_t, kind, quadrature=DEFAULT_QUADRATURE):
+    """``(ψ_F, D ψ_F, D² ψ_F)`` with ``D = t d/dt``, for ``kind`` opening or closing.
+
+    Differentiating the identities of `normalised_with_slope` once more,
+    ``D²ψ1,op = 2 (Dψ0 − Dψ1,op)`` with ``Dψ0 = ψ − ψ0``, and
+    ``D²ψ1,cl = 2 (Dψ − Dψ1,cl)``, where only ``Dψ`` needs a derivative of ψ itself.
+    """
+    value, slope = normalised_with_slope(model, log_t, kind, quadrature)
+    if kind == "opening":
+        psi = normalised_functional(model, log_t, "creep", quadrature)
+        psi0 = normalised_functional(model, log_t, "coupling", quadrature)
+        return value, slope, 2.0 * ((psi - psi0) - slope)
+    if kind == "closing":
+        _, d_psi = normalised_with_slope(model, log_t, "creep", quadrature)
+        return value, slope, 2.0 * (d_psi - slope)
+    raise ValueError(f"second slopes are for opening/closing, got {kind!r}")
+
+
 def _evaluate(kind, model, t, quadrature):
     check_positive("t", t, allow_zero=True, allow_inf=True)
     return _evaluate_core(kind, model, t, quadrature)

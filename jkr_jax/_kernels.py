@@ -51,9 +51,18 @@ _COEFFS = {kind: _series_coefficients(kind) for kind in ("coupling", "opening", 
 KINDS = tuple(_COEFFS)
 
 
+def _series_terms(dtype) -> int:
+    """Terms needed on [0, 1): the j-th is below (j+3)!^-1 of the first term's scale."""
+    eps = float(jnp.finfo(dtype).eps)
+    for j in range(_SERIES_TERMS):
+        if 6.0 / math.factorial(j + 3) < 0.25 * eps:
+            return j
+    return _SERIES_TERMS
+
+
 def _series(kind: str, x):
     acc = jnp.zeros_like(x)
-    for a in reversed(_COEFFS[kind]):
+    for a in reversed(_COEFFS[kind][: _series_terms(x.dtype)]):
         acc = acc * x + a
     return x * acc
 
