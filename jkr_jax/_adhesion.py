@@ -169,12 +169,13 @@ _COMMON_DOC = """
     quadrature
         Time quadrature for creep laws without exponential modes (ignored otherwise).
     max_steps
-        Most safeguarded Newton steps of the dwell-time solve (default 16). The solve
-        stops as soon as every velocity has converged: 4–5 steps for exponential
-        models, up to 8 for sharply curved laws (``benchmarks/forward.py``).
+        Most safeguarded Newton steps per stage of the dwell-time solve (default 16).
+        The solve stops as soon as every velocity has converged: in float32 4–5
+        steps for exponential models, up to 8 for sharply curved laws; in float64 a
+        float32 solve is followed by one Halley step (``benchmarks/forward.py``).
     rtol
-        Tolerance on ``ln t_r``, per unit of ``1 + |ln t_r|`` (default and minimum:
-        4 ulp of the dtype).
+        Tolerance on the estimated error of ``ln t_r``, per unit of
+        ``1 + |ln t_r|`` (default and minimum: 4 ulp of the dtype).
 
     Raises
     ------
