@@ -117,6 +117,9 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     try:
         return args.func(args)
+    except BrokenPipeError:  # e.g. `jkr-jax demo | head`: the reader left, not an error
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 0
     except (ValueError, FileExistsError, OSError, RuntimeError) as error:
         print(f"jkr-jax {args.command}: error: {error}", file=sys.stderr)
         return 2
