@@ -101,6 +101,15 @@ def _time_constraint(name, T):
     return (name, T, (T > 0) & jnp.isfinite(T), "must be positive and finite")
 
 
+def _weights_and_times_constraints(c, tau):
+    """Constraints of a spectrum given by weights ``c`` and times ``tau``."""
+    return (
+        ("c", c, (c >= 0) & jnp.isfinite(c), "must be non-negative and finite"),
+        ("sum(c)", jnp.sum(c), jnp.sum(c) < 1, "must be < 1 (k = 1 - sum(c) > 0)"),
+        _time_constraint("tau", tau),
+    )
+
+
 class ThreeElement(AbstractExponentialCreep):
     """Three-element (standard linear) solid, appendix A of the paper.
 
@@ -166,13 +175,7 @@ class Prony(AbstractExponentialCreep):
         return self.c, jnp.log(self.tau)
 
     def constraints(self):
-        c = self.c
-        return (
-            *super().constraints(),
-            ("c", c, (c >= 0) & jnp.isfinite(c), "must be non-negative and finite"),
-            ("sum(c)", jnp.sum(c), jnp.sum(c) < 1, "must be < 1 (k = 1 - sum(c) > 0)"),
-            _time_constraint("tau", self.tau),
-        )
+        return (*super().constraints(), *_weights_and_times_constraints(self.c, self.tau))
 
 
 class LogNormalSpectrum(AbstractExponentialCreep):
@@ -233,12 +236,9 @@ class LogNormalSpectrum(AbstractExponentialCreep):
         return c.ravel(), log_tau.ravel()
 
     def constraints(self):
-        c = self.c
         return (
             *super().constraints(),
-            ("c", c, (c >= 0) & jnp.isfinite(c), "must be non-negative and finite"),
-            ("sum(c)", jnp.sum(c), jnp.sum(c) < 1, "must be < 1 (k = 1 - sum(c) > 0)"),
-            _time_constraint("tau", self.tau),
+            *_weights_and_times_constraints(self.c, self.tau),
             _time_constraint("sigma", self.sigma),
         )
 
