@@ -214,17 +214,19 @@ edge_response.__doc__ += _COMMON_DOC
 
 
 def _eager(name, response_field):
+    """A public function returning one field of `edge_response`, raising on failure."""
+
     def public(
-        model,
-        V,
+        model: AbstractCreep,
+        V: Float[ArrayLike, "..."],
         *,
-        eps0=None,
-        eps_inf=None,
-        contact="receding",
-        quadrature=DEFAULT_QUADRATURE,
-        max_steps=DEFAULT_MAX_STEPS,
-        rtol=None,
-    ):
+        eps0: Float[ArrayLike, "..."] | None = None,
+        eps_inf: Float[ArrayLike, "..."] | None = None,
+        contact: str = "receding",
+        quadrature: TimeQuadrature = DEFAULT_QUADRATURE,
+        max_steps: int = DEFAULT_MAX_STEPS,
+        rtol: float | None = None,
+    ) -> Float[Array, "..."]:
         response = edge_response(
             model,
             V,

@@ -103,7 +103,7 @@ def _newton(cfg: SolverConfig, model: AbstractCreep, log_L, start=None, start_er
     def body(state):
         sigma, lo, hi, previous, _, _, i = state
         psi1, slope = normalised_with_slope(
-            model, _log_time(cfg, log_L + sigma), cfg.crack, cfg.quadrature
+            model, _log_time(cfg, log_L + sigma), cfg.crack, cfg.quadrature, fast=True
         )
         psi1 = jnp.maximum(psi1, tiny)
         value = sigma + jnp.log(psi1)  # f(σ)
@@ -179,7 +179,7 @@ def _halley_polish(cfg, model, log_L, sigma):
     """
     tiny = jnp.finfo(log_L.dtype).tiny
     psi1, d1, d2 = normalised_with_two_slopes(
-        model, _log_time(cfg, log_L + sigma), cfg.crack, cfg.quadrature
+        model, _log_time(cfg, log_L + sigma), cfg.crack, cfg.quadrature, fast=True
     )
     psi1 = jnp.maximum(psi1, tiny)
     f = sigma + jnp.log(psi1)

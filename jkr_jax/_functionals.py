@@ -33,17 +33,26 @@ def normalised_functional(
     log_t: Float[Array, "..."],
     kind: str,
     quadrature: TimeQuadrature = DEFAULT_QUADRATURE,
+    *,
+    fast: bool = False,
 ) -> Float[Array, "..."]:
     """``(E_inf*/2) F(t)`` for ``F`` = φ, φ0, φ1,op or φ1,cl, from ``ln t``.
 
     ``model`` and ``log_t`` must share one dtype.  ``log_t = -inf`` means ``t = 0``.
+    ``fast=True`` forms ``x = t/τ`` as ``t · (1/τ)`` (one exponential per time rather
+    than per mode); the values are the same but derivatives through an overflowing
+    product would not be finite, so only the (non-differentiated) root solve uses it.
     """
     if kind not in FUNCTIONALS:
         raise ValueError(f"functional must be one of {FUNCTIONALS}, got {kind!r}")
     if isinstance(model, AbstractExponentialCreep):
         c, log_tau = model.modes()
-        log_x = jnp.minimum(log_t[..., None] - log_tau, log_x_max(log_t.dtype))
-        x = jnp.exp(log_x)
+        if fast:
+            big = 0.9 * math.log(float(jnp.finfo(log_t.dtype).max))
+            x = jnp.exp(jnp.minimum(log_t, big))[..., None] * jnp.exp(-log_tau)
+        else:
+            log_x = jnp.minimum(log_t[..., None] - log_tau, log_x_max(log_t.dtype))
+            x = jnp.exp(log_x)
         if kind == "creep":
             terms = -jnp.expm1(-x)
         else:
@@ -59,7 +68,7 @@ def normalised_functional(
     return jnp.sum(w * model.normalised(t_u), axis=-1)
 
 
-def normalised_with_slope(model, log_t, kind, quadrature=DEFAULT_QUADRATURE):
+def normalised_with_slope(model, log_t, kind, quadrature=DEFAULT_QUADRATURE, *, fast=False):
     """``(ψ_F(t), t dψ_F/dt)`` for the functional ``kind``, from ``ln t``.
 
     The logarithmic slopes follow from differentiating the definitions,
@@ -69,34 +78,34 @@ def normalised_with_slope(model, log_t, kind, quadrature=DEFAULT_QUADRATURE):
     so they cost one more (cheap) functional instead of a derivative pass; for exact
     modes XLA shares ``x = t/τ`` and the exponentials between the two.
     """
-    value = normalised_functional(model, log_t, kind, quadrature)
+    value = normalised_functional(model, log_t, kind, quadrature, fast=fast)
     if kind == "creep":
         _, slope = jax.jvp(
-            lambda lt: normalised_functional(model, lt, "creep", quadrature),
+            lambda lt: normalised_functional(model, lt, "creep", quadrature, fast=fast),
             (log_t,),
             (jnp.ones_like(log_t),),
         )
         return value, slope
     partner = "coupling" if kind == "opening" else "creep"
-    other = normalised_functional(model, log_t, partner, quadrature)
+    other = normalised_functional(model, log_t, partner, quadrature, fast=fast)
     factor = 1.0 if kind == "coupling" else 2.0
     return value, factor * (other - value)
 
 
-def normalised_with_two_slopes(model, log_t, kind, quadrature=DEFAULT_QUADRATURE):
+def normalised_with_two_slopes(model, log_t, kind, quadrature=DEFAULT_QUADRATURE, *, fast=False):
     """``(ψ_F, D ψ_F, D² ψ_F)`` with ``D = t d/dt``, for ``kind`` opening or closing.
 
     Differentiating the identities of `normalised_with_slope` once more,
     ``D²ψ1,op = 2 (Dψ0 − Dψ1,op)`` with ``Dψ0 = ψ − ψ0``, and
     ``D²ψ1,cl = 2 (Dψ − Dψ1,cl)``, where only ``Dψ`` needs a derivative of ψ itself.
     """
-    value, slope = normalised_with_slope(model, log_t, kind, quadrature)
+    value, slope = normalised_with_slope(model, log_t, kind, quadrature, fast=fast)
     if kind == "opening":
-        psi = normalised_functional(model, log_t, "creep", quadrature)
-        psi0 = normalised_functional(model, log_t, "coupling", quadrature)
+        psi = normalised_functional(model, log_t, "creep", quadrature, fast=fast)
+        psi0 = normalised_functional(model, log_t, "coupling", quadrature, fast=fast)
         return value, slope, 2.0 * ((psi - psi0) - slope)
     if kind == "closing":
-        _, d_psi = normalised_with_slope(model, log_t, "creep", quadrature)
+        _, d_psi = normalised_with_slope(model, log_t, "creep", quadrature, fast=fast)
         return value, slope, 2.0 * (d_psi - slope)
     raise ValueError(f"second slopes are for opening/closing, got {kind!r}")
 
@@ -136,7 +145,12 @@ def phi(
     return _evaluate("creep", model, t, quadrature)
 
 
-def phi0(model, t, *, quadrature=DEFAULT_QUADRATURE):
+def phi0(
+    model: AbstractCreep,
+    t: Float[ArrayLike, "..."],
+    *,
+    quadrature: TimeQuadrature = DEFAULT_QUADRATURE,
+) -> Float[Array, "..."]:
     """Coupling functional ``φ0(t) = (1/t) ∫_0^t φ(t − τ) dτ`` (Eq_Phi_0).
 
     The coupling coefficient of a growing contact, ``C = φ0(t_r)``.  Runs from
@@ -155,7 +169,12 @@ def phi0(model, t, *, quadrature=DEFAULT_QUADRATURE):
     return _evaluate("coupling", model, t, quadrature)
 
 
-def phi1_opening(model, t, *, quadrature=DEFAULT_QUADRATURE):
+def phi1_opening(
+    model: AbstractCreep,
+    t: Float[ArrayLike, "..."],
+    *,
+    quadrature: TimeQuadrature = DEFAULT_QUADRATURE,
+) -> Float[Array, "..."]:
     """Effective crack-tip compliance of an opening crack (Eq_Effective_Compliance_Opening).
 
     ``φ1,op(t) = (2/t²) ∫_0^t (t − τ) φ(τ) dτ``; short times ``φ1,op(t) ≈ φ(t/3)``.
@@ -164,7 +183,12 @@ def phi1_opening(model, t, *, quadrature=DEFAULT_QUADRATURE):
     return _evaluate("opening", model, t, quadrature)
 
 
-def phi1_closing(model, t, *, quadrature=DEFAULT_QUADRATURE):
+def phi1_closing(
+    model: AbstractCreep,
+    t: Float[ArrayLike, "..."],
+    *,
+    quadrature: TimeQuadrature = DEFAULT_QUADRATURE,
+) -> Float[Array, "..."]:
     """Effective crack-tip compliance of a closing crack (Eq_Effective_Compliance_Closing).
 
     ``φ1,cl(t) = (2/t²) ∫_0^t τ φ(τ) dτ``; short times ``φ1,cl(t) ≈ φ(2t/3)``.

@@ -68,12 +68,15 @@ def _series(kind: str, x):
 
 
 def _closed(kind: str, x):
-    k0 = -jnp.expm1(-x) / x  # (1 - e^-x)/x, exact to rounding for every x > 0
+    e = jnp.expm1(-x)
+    inv = 1.0 / x  # one division, shared (by XLA) between kernels of the same x
+    k0 = -e * inv  # (1 - e^-x)/x, exact to rounding for every x > 0
     if kind == "coupling":
         return 1.0 - k0
     if kind == "opening":
-        return 1.0 - (2.0 / x) * (1.0 - k0)
-    return 1.0 - (2.0 / x) * (k0 - jnp.exp(-x))  # closing
+        return 1.0 - 2.0 * inv * (1.0 - k0)
+    # closing; e^-x = 1 + expm1(-x) is accurate enough for x >= 1 (one exp fewer)
+    return 1.0 - 2.0 * inv * (k0 - (1.0 + e))
 
 
 def complement_kernel(kind: str, x):
