@@ -174,19 +174,21 @@ def gradient_benchmarks(rows, n):
         print_row(row)
 
 
-def knob_benchmarks(rows, n):
+def knob_benchmarks(rows, n, quick=False):
     """Accuracy against mpmath and cost of each approximation knob."""
     V = jnp.logspace(-6, 6, n)
     # time quadrature (PowerLaw functionals) against mpmath
     t = np.logspace(-8, 8, 9)
-    for expo in (0.5, 2.0):
+    for expo in (2.0,) if quick else (0.5, 2.0):
         model = jj.PowerLaw(0.01, 1.0, expo)
         psi = reference.power_law_psi(0.01, 1.0, expo)
         with mp.workdps(25):
             want = np.array(
                 [float(2 * reference.quadrature_functional("opening", psi, x)) for x in t]
             )
-        for order, ppd in [(4, 1), (8, 1), (12, 1), (8, 2), (16, 1)]:
+        for order, ppd in (
+            [(8, 1), (12, 1)] if quick else [(4, 1), (8, 1), (12, 1), (8, 2), (16, 1)]
+        ):
             quad = jj.TimeQuadrature(order=order, panels_per_decade=ppd)
             err = float(
                 np.max(np.abs(np.asarray(jj.phi1_opening(model, t, quadrature=quad)) / want - 1))
@@ -211,7 +213,8 @@ def knob_benchmarks(rows, n):
     )
     fine = jj.LogNormalSpectrum(**base, order=16, panels=48)
     ref = np.asarray(jj.g_eff(fine, V, eps0=1.0))
-    for order, panels in [(8, 12), (8, 16), (12, 16), (8, 32), (16, 16)]:
+    settings = [(8, 12), (12, 16)] if quick else [(8, 12), (8, 16), (12, 16), (8, 32), (16, 16)]
+    for order, panels in settings:
         model = jj.LogNormalSpectrum(**base, order=order, panels=panels)
         fn = jax.jit(lambda m, V: jj.edge_response(m, V, eps0=1.0).g_eff)
         _, secs = timed(fn, model, V, repeats=3)
@@ -231,7 +234,7 @@ def knob_benchmarks(rows, n):
     # root-solve steps: error against a 40-step solve, k = 1e-4
     model = jj.ThreeElement(1e-4, 1.0)
     ref = np.asarray(jj.edge_response(model, V, eps0=1.0, max_steps=40).g_eff)
-    for steps in (2, 3, 4, 6, 16):
+    for steps in (2, 16) if quick else (2, 3, 4, 6, 16):
         fn = jax.jit(lambda m, V, s=steps: jj.edge_response(m, V, eps0=1.0, max_steps=s).g_eff)
         _, secs = timed(fn, model, V, repeats=3)
         err = float(np.max(np.abs(np.asarray(fn(model, V)) / ref - 1)))
@@ -306,7 +309,7 @@ def main(argv=None):
     rows = []
     sweep_benchmarks(rows, n, n_scipy=5 if args.quick else 100, n_reference=5 if args.quick else 25)
     gradient_benchmarks(rows, 100 if args.quick else 10_000)
-    knob_benchmarks(rows, 200 if args.quick else 10_000)
+    knob_benchmarks(rows, 200 if args.quick else 10_000, quick=args.quick)
     write_results(rows, args.out, machine)
     print(f"wrote {os.path.join(args.out, 'forward.csv')} and forward.md")
 
