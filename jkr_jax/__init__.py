@@ -13,6 +13,17 @@ from ._adhesion import (
     g_eff_creep_approximation,
     zone_size,
 )
+from ._contact import (
+    ContactState,
+    PullOff,
+    hertz_force,
+    hertz_penetration,
+    jkr_force,
+    jkr_penetration,
+    jkr_pull_off,
+    jkr_stress_intensity,
+    viscoelastic_contact,
+)
 from ._creep import (
     AbstractCreep,
     AbstractExponentialCreep,
@@ -26,6 +37,15 @@ from ._functionals import phi, phi0, phi1_closing, phi1_opening
 from ._quadrature import TimeQuadrature
 
 __all__ = [
+    "ContactState",
+    "PullOff",
+    "hertz_force",
+    "hertz_penetration",
+    "jkr_force",
+    "jkr_penetration",
+    "jkr_pull_off",
+    "jkr_stress_intensity",
+    "viscoelastic_contact",
     "EdgeResponse",
     "coupling",
     "dwell_time",
