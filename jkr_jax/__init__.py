@@ -35,8 +35,13 @@ from ._creep import (
 )
 from ._functionals import phi, phi0, phi1_closing, phi1_opening
 from ._quadrature import TimeQuadrature
+from ._reduce import AdhesionData, local_slope, reduce_jkr, reduce_peel
 
 __all__ = [
+    "AdhesionData",
+    "local_slope",
+    "reduce_jkr",
+    "reduce_peel",
     "ContactState",
     "PullOff",
     "hertz_force",

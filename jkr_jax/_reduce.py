@@ -1,0 +1,204 @@
+"""Reduce raw JKR and peel measurements to effective adhesion versus velocity.
+
+This is the edge of the package (NumPy, not JAX): it turns measured columns into
+the ``(V, G, contact)`` points the inverse fit consumes.
+
+* JKR (sphere of radius R, reduced relaxed modulus E∞*): with ``F_H = 4E∞* a³/(3R)``,
+  ``G = (F_H(a) − F)² / (8π E∞* a³)`` — exactly the G_eff of both viscoelastic force
+  equations (Eq_Force_Viscoelastic_Growing/_Receding; see ``../shared/physics.md``) —
+  and ``V = |da/dt|`` from a local polynomial (Savitzky–Golay) fit of a(t) that
+  accepts non-uniform sampling. Each point is labelled growing (da/dt > 0) or
+  receding; points whose slope is not distinguishable from zero (|da/dt| below
+  ``rest_sigmas`` standard errors of the local fit) are at rest and dropped.
+* Peel (strip of width b at angle θ): ``G = (F/b)(1 − cos θ)`` for an inextensible
+  arm, plus Kendall's elastic-arm term ``F²/(2 b² h E)`` when the arm thickness h and
+  modulus E are given; the peel front recedes at the given velocity.
+"""
+
+import dataclasses
+
+import numpy as np
+
+CONTACT_LABELS = ("receding", "growing")
+
+
+@dataclasses.dataclass(frozen=True)
+class AdhesionData:
+    """Effective adhesion points: velocity (m/s), G (J/m²), contact label, and origin.
+
+    ``time`` and ``radius`` are the raw samples the points came from (JKR), or
+    ``None`` (peel).
+    """
+
+    velocity: np.ndarray
+    G: np.ndarray
+    contact: np.ndarray
+    time: np.ndarray | None = None
+    radius: np.ndarray | None = None
+
+    def __len__(self):
+        return len(self.velocity)
+
+
+def _column(name, values, *, positive=False, length=None):
+    arr = np.asarray(values, dtype=np.float64)
+    if arr.ndim != 1:
+        raise ValueError(f"{name} must be a 1-D column, got shape {arr.shape}")
+    if length is not None and len(arr) != length:
+        raise ValueError(f"{name} has {len(arr)} values but the time column has {length}")
+    bad = ~np.isfinite(arr)
+    if positive:
+        bad |= arr <= 0
+    if np.any(bad):
+        i = int(np.argmax(bad))
+        need = "positive and finite" if positive else "finite"
+        raise ValueError(f"{name} must be {need}; got {name}[{i}] = {float(arr[i])!r}")
+    return arr
+
+
+def _positive_scalar(name, value):
+    value = float(value)
+    if not (np.isfinite(value) and value > 0):
+        raise ValueError(f"{name} must be positive and finite, got {value!r}")
+    return value
+
+
+def local_slope(t, y, *, window: int = 11, order: int = 2):
+    """Slope dy/dt and its standard error from local polynomial least squares.
+
+    At each sample a polynomial of degree ``order`` is fitted to the ``window``
+    nearest samples (a Savitzky–Golay filter, valid for non-uniform ``t``; the
+    window slides inward at the ends).
+
+    Returns
+    -------
+    slope, stderr : ndarray
+    """
+    t = np.asarray(t, np.float64)
+    y = np.asarray(y, np.float64)
+    n = len(t)
+    if not isinstance(window, int) or window < order + 2 or window > n:
+        raise ValueError(
+            f"window must be an integer in [order + 2, len(t)] = [{order + 2}, {n}], got {window!r}"
+        )
+    start = np.clip(np.arange(n) - window // 2, 0, n - window)
+    idx = start[:, None] + np.arange(window)  # (n, window)
+    scale = np.maximum(np.ptp(t[idx], axis=1, keepdims=True), np.finfo(float).tiny)
+    dt = (t[idx] - t[:, None]) / scale  # centred, scaled abscissae
+    X = dt[..., None] ** np.arange(order + 1)  # (n, window, order+1)
+    XtX = np.einsum("nwi,nwj->nij", X, X)
+    Xty = np.einsum("nwi,nw->ni", X, y[idx])
+    coef = np.linalg.solve(XtX, Xty[..., None])[..., 0]
+    residual = y[idx] - np.einsum("nwi,ni->nw", X, coef)
+    dof = window - (order + 1)
+    s2 = np.sum(residual**2, axis=1) / dof
+    cov11 = np.linalg.inv(XtX)[:, 1, 1]
+    slope = coef[:, 1] / scale[:, 0]
+    stderr = np.sqrt(s2 * cov11) / scale[:, 0]
+    return slope, stderr
+
+
+def reduce_jkr(
+    time,
+    radius,
+    force,
+    *,
+    R: float,
+    E_inf: float,
+    window: int = 11,
+    order: int = 2,
+    rest_sigmas: float = 3.0,
+) -> AdhesionData:
+    """G(V) from a JKR test: contact radius a(t) and force F(t) (SI units).
+
+    Parameters
+    ----------
+    time, radius, force
+        Columns of equal length; time strictly increasing, radius > 0, force in N
+        (positive in compression).
+    R
+        Sphere radius (m).
+    E_inf
+        Reduced relaxed modulus E∞* = E∞/(1 − ν²) (Pa).
+    window, order
+        Savitzky–Golay window (samples) and polynomial degree for da/dt.
+    rest_sigmas
+        Points with ``|da/dt|`` below this many standard errors are at rest and dropped.
+    """
+    t = _column("time", time)
+    n = len(t)
+    if n < 3:
+        raise ValueError(f"need at least 3 samples, got {n}")
+    if np.any(np.diff(t) <= 0):
+        i = int(np.argmax(np.diff(t) <= 0))
+        raise ValueError(
+            f"time must be strictly increasing; time[{i + 1}] = {float(t[i + 1])!r} "
+            f"follows time[{i}] = {float(t[i])!r}"
+        )
+    a = _column("radius", radius, positive=True, length=n)
+    F = _column("force", force, length=n)
+    R = _positive_scalar("R", R)
+    E_inf = _positive_scalar("E_inf", E_inf)
+    slope, stderr = local_slope(t, a, window=window, order=order)
+    moving = np.abs(slope) > rest_sigmas * stderr
+    F_H = 4.0 * E_inf * a**3 / (3.0 * R)
+    G = (F_H - F) ** 2 / (8.0 * np.pi * E_inf * a**3)
+    keep = moving & (G > 0)
+    contact = np.where(slope > 0, "growing", "receding")
+    return AdhesionData(
+        velocity=np.abs(slope)[keep],
+        G=G[keep],
+        contact=contact[keep],
+        time=t[keep],
+        radius=a[keep],
+    )
+
+
+def reduce_peel(
+    force,
+    *,
+    angle: float,
+    width: float,
+    velocity=None,
+    crosshead_speed=None,
+    arm_thickness: float | None = None,
+    arm_modulus: float | None = None,
+) -> AdhesionData:
+    """G(V) from a steady peel test.
+
+    Parameters
+    ----------
+    force
+        Peel force(s), N (> 0), one per test or per steady plateau.
+    angle
+        Peel angle θ in degrees, in (0, 180].
+    width
+        Strip width b, m.
+    velocity, crosshead_speed
+        Exactly one: the peel-front (crack) velocity, m/s, or the speed at which the
+        arm is pulled along the peel direction, from which ``V = v/(1 − cos θ)``
+        (inextensible arm).  Scalars or one per force.
+    arm_thickness, arm_modulus
+        Both or neither: the elastic-arm (Kendall) correction ``+F²/(2 b² h E)``.
+    """
+    F = _column("force", np.atleast_1d(force), positive=True)
+    theta = float(angle)
+    if not 0 < theta <= 180:
+        raise ValueError(f"angle must be in (0, 180] degrees, got {angle!r}")
+    b = _positive_scalar("width", width)
+    one_minus_cos = 1.0 - np.cos(np.deg2rad(theta))
+    if (velocity is None) == (crosshead_speed is None):
+        raise ValueError("give exactly one of velocity (peel front) and crosshead_speed")
+    if velocity is not None:
+        V = _column("velocity", np.broadcast_to(velocity, F.shape), positive=True)
+    else:
+        v = _column("crosshead_speed", np.broadcast_to(crosshead_speed, F.shape), positive=True)
+        V = v / one_minus_cos
+    G = F / b * one_minus_cos
+    if (arm_thickness is None) != (arm_modulus is None):
+        raise ValueError("give both arm_thickness and arm_modulus, or neither")
+    if arm_thickness is not None:
+        h = _positive_scalar("arm_thickness", arm_thickness)
+        E = _positive_scalar("arm_modulus", arm_modulus)
+        G = G + F**2 / (2.0 * b**2 * h * E)
+    return AdhesionData(velocity=V, G=G, contact=np.full(F.shape, "receding"))
