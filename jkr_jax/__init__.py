@@ -34,10 +34,18 @@ from ._creep import (
     ThreeElement,
 )
 from ._functionals import phi, phi0, phi1_closing, phi1_opening
+from ._kinetics import GROWING, JUMP_IN, RECEDING, REST, SNAP_OFF, EdgeKinetics, edge_kinetics
 from ._quadrature import TimeQuadrature
 from ._reduce import AdhesionData, local_slope, reduce_jkr, reduce_peel
 
 __all__ = [
+    "EdgeKinetics",
+    "GROWING",
+    "JUMP_IN",
+    "RECEDING",
+    "REST",
+    "SNAP_OFF",
+    "edge_kinetics",
     "AdhesionData",
     "local_slope",
     "reduce_jkr",
