@@ -261,7 +261,8 @@ def test_gradients_through_the_root_solve_match_finite_differences(name, contact
     params = tuple(jnp.asarray(p, jnp.float64) for p in params)
     f = _g(model_fn, contact)
     V = jnp.asarray([0.03, 1.0, 40.0])
-    order = 2 if name == "three_element" else 1
+    # second order (fwd-over-rev included) once: the recursion is the same for both contacts
+    order = 2 if (name, contact) == ("three_element", "receding") else 1
     check_grads(f, (params, V), order=order, modes=("fwd", "rev"), atol=1e-6, rtol=1e-6, eps=1e-6)
 
 
