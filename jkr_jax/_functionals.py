@@ -12,15 +12,13 @@ functional is evaluated from ``ln t`` in normalised form (values between k and 1
 that the dwell-time solve never forms ``t`` outside the floating range.
 """
 
-import math
-
 import equinox as eqx
 import jax
 import jax.numpy as jnp
 from jaxtyping import Array, ArrayLike, Float
 
 from ._creep import AbstractCreep, AbstractExponentialCreep, _safe_log
-from ._kernels import complement_kernel, log_x_max
+from ._kernels import complement_kernel, log_float_max, log_x_max
 from ._misc import cast_floats, check_positive, common_float_dtype
 from ._quadrature import TimeQuadrature
 
@@ -48,8 +46,8 @@ def normalised_functional(
     if isinstance(model, AbstractExponentialCreep):
         c, log_tau = model.modes()
         if fast:
-            big = 0.9 * math.log(float(jnp.finfo(log_t.dtype).max))
-            x = jnp.exp(jnp.minimum(log_t, big))[..., None] * jnp.exp(-log_tau)
+            x = jnp.exp(jnp.minimum(log_t, log_float_max(log_t.dtype)))[..., None]
+            x = x * jnp.exp(-log_tau)
         else:
             log_x = jnp.minimum(log_t[..., None] - log_tau, log_x_max(log_t.dtype))
             x = jnp.exp(log_x)
@@ -63,8 +61,7 @@ def normalised_functional(
     u, w = quadrature.rule(kind)
     log_u = jnp.asarray(jnp.log(u), log_t.dtype)
     w = jnp.asarray(w, log_t.dtype)
-    big = 0.9 * math.log(float(jnp.finfo(log_t.dtype).max))  # keeps t*u finite
-    t_u = jnp.exp(jnp.minimum(log_t[..., None] + log_u, big))
+    t_u = jnp.exp(jnp.minimum(log_t[..., None] + log_u, log_float_max(log_t.dtype)))
     return jnp.sum(w * model.normalised(t_u), axis=-1)
 
 

@@ -106,6 +106,11 @@ def complement_kernel(kind: str, x):
     return jnp.where(small, _series(kind, x_small), _closed(kind, x_large))
 
 
+def log_float_max(dtype) -> float:
+    """A logarithm safely below overflow: ``exp`` of it is finite in ``dtype``."""
+    return 0.9 * math.log(float(jnp.finfo(dtype).max))
+
+
 def log_x_max(dtype) -> float:
     """Largest ``log(t/tau)`` worth forming: beyond it every complement is 1."""
     return 2.0 * math.log(1.0 / float(jnp.finfo(dtype).eps)) + 1.0

@@ -27,6 +27,7 @@ from jaxtyping import Array, ArrayLike, Float, Int
 from ._adhesion import _validate
 from ._creep import AbstractCreep
 from ._functionals import DEFAULT_QUADRATURE, normalised_functional
+from ._kernels import log_float_max
 from ._misc import cast_floats, check_positive, common_float_dtype
 from ._quadrature import TimeQuadrature
 
@@ -51,7 +52,7 @@ def _log_dwell_for(contact, quadrature, model, log_rho):
     """
     model, log_rho = jax.lax.stop_gradient((model, log_rho))
     dtype = log_rho.dtype
-    bound = 0.9 * math.log(float(jnp.finfo(dtype).max))
+    bound = log_float_max(dtype)
     steps = int(math.ceil(math.log2(2 * bound / (float(jnp.finfo(dtype).eps)))))
     sign = -1.0 if contact == "receding" else 1.0  # make the function increasing
 
