@@ -68,8 +68,8 @@ def _check_contact(contact):
     return CONTACTS[contact]
 
 
-def _validate(model, V, eps0, eps_inf, max_steps, rtol):
-    """Eager checks of the user's input; returns ``(length, relaxed)``."""
+def validate_model_and_length(model, eps0, eps_inf):
+    """Eager checks of the model and of the one length given; ``(name, length)``."""
     if not isinstance(model, AbstractCreep):
         raise TypeError(f"model must be a jkr_jax creep model, got {type(model).__name__}")
     if (eps0 is None) == (eps_inf is None):
@@ -77,16 +77,21 @@ def _validate(model, V, eps0, eps_inf, max_steps, rtol):
             "give exactly one length scale: eps0 (cohesive zone size at the instantaneous "
             "modulus E_0*) or eps_inf (at the relaxed modulus E_inf*, eps_inf = k eps0)"
         )
+    name, length = ("eps_inf", eps_inf) if eps0 is None else ("eps0", eps0)
+    check_positive(name, length)
+    return name, length
+
+
+def _validate(model, V, eps0, eps_inf, max_steps, rtol):
+    """Eager checks of the user's input; returns ``(length, relaxed)``."""
+    length_name, length = validate_model_and_length(model, eps0, eps_inf)
     if not isinstance(max_steps, int) or isinstance(max_steps, bool) or max_steps < 1:
         raise ValueError(f"max_steps must be a positive integer, got {max_steps!r}")
     if rtol is not None and not rtol > 0:
         raise ValueError(f"rtol must be positive, got {rtol!r}")
-    relaxed = eps0 is None
-    length_name, length = ("eps_inf", eps_inf) if relaxed else ("eps0", eps0)
     check_positive("V", V)
-    check_positive(length_name, length)
     broadcast_or_raise(V=V, **{length_name: length})
-    return length, relaxed
+    return length, length_name == "eps_inf"
 
 
 def _prepare(model, V, length, relaxed):

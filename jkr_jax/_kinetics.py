@@ -24,7 +24,7 @@ import jax
 import jax.numpy as jnp
 from jaxtyping import Array, ArrayLike, Float, Int
 
-from ._adhesion import _validate
+from ._adhesion import validate_model_and_length
 from ._creep import AbstractCreep
 from ._functionals import DEFAULT_QUADRATURE, normalised_functional
 from ._kernels import log_float_max
@@ -135,8 +135,8 @@ def edge_kinetics(
     """
     check_positive("a", a)
     check_positive("w", w)
-    # the same checks of model and length as g_eff (V is not an input here)
-    length, relaxed = _validate(model, 1.0, eps0, eps_inf, 1, None)
+    length_name, length = validate_model_and_length(model, eps0, eps_inf)
+    relaxed = length_name == "eps_inf"
     dtype = common_float_dtype(model, a, d, w, length)
     model, a, d, w, length = cast_floats((model, a, d, w, length), dtype)
     a, d = jnp.broadcast_arrays(a, d)

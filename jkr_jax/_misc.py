@@ -52,6 +52,13 @@ def cast_floats(tree, dtype):
     return jax.tree.map(cast, tree)
 
 
+def _raise_first_bad(name, arr, bad, need):
+    if np.any(bad):
+        idx = tuple(int(i) for i in np.argwhere(bad)[0])
+        where = f"{name}[{', '.join(map(str, idx))}]" if arr.ndim else name
+        raise ValueError(f"{name} must be {need}; got {where} = {float(arr[idx])!r}")
+
+
 def check_positive(name: str, value, *, allow_zero: bool = False, allow_inf: bool = False):
     """Raise ``ValueError`` naming the first bad entry of ``value`` (if concrete).
 
@@ -66,12 +73,17 @@ def check_positive(name: str, value, *, allow_zero: bool = False, allow_inf: boo
         bad |= arr == 0
     if not allow_inf:
         bad |= np.isinf(arr)
-    if np.any(bad):
-        idx = tuple(int(i) for i in np.argwhere(bad)[0])
-        where = f"{name}[{', '.join(map(str, idx))}]" if arr.ndim else name
-        need = "non-negative" if allow_zero else "positive"
-        need += "" if allow_inf else " and finite"
-        raise ValueError(f"{name} must be {need}; got {where} = {float(arr[idx])!r}")
+    need = "non-negative" if allow_zero else "positive"
+    need += "" if allow_inf else " and finite"
+    _raise_first_bad(name, arr, bad, need)
+
+
+def check_finite(name: str, value):
+    """Raise ``ValueError`` naming the first NaN or infinite entry of ``value``."""
+    if not is_concrete(value):
+        return
+    arr = np.asarray(value, dtype=np.float64)
+    _raise_first_bad(name, arr, ~np.isfinite(arr), "finite")
 
 
 def broadcast_or_raise(**arrays):

@@ -19,6 +19,8 @@ import dataclasses
 
 import numpy as np
 
+from ._misc import check_finite, check_positive
+
 CONTACT_LABELS = ("receding", "growing")
 
 
@@ -46,21 +48,13 @@ def _column(name, values, *, positive=False, length=None):
         raise ValueError(f"{name} must be a 1-D column, got shape {arr.shape}")
     if length is not None and len(arr) != length:
         raise ValueError(f"{name} has {len(arr)} values but the time column has {length}")
-    bad = ~np.isfinite(arr)
-    if positive:
-        bad |= arr <= 0
-    if np.any(bad):
-        i = int(np.argmax(bad))
-        need = "positive and finite" if positive else "finite"
-        raise ValueError(f"{name} must be {need}; got {name}[{i}] = {float(arr[i])!r}")
+    (check_positive if positive else check_finite)(name, arr)
     return arr
 
 
 def _positive_scalar(name, value):
-    value = float(value)
-    if not (np.isfinite(value) and value > 0):
-        raise ValueError(f"{name} must be positive and finite, got {value!r}")
-    return value
+    check_positive(name, value)
+    return float(value)
 
 
 def local_slope(t, y, *, window: int = 11, order: int = 2):
