@@ -13,6 +13,7 @@ from ._adhesion import (
     g_eff_creep_approximation,
     zone_size,
 )
+from ._batch import fit_many
 from ._contact import (
     ContactState,
     PullOff,
@@ -33,12 +34,19 @@ from ._creep import (
     Prony,
     ThreeElement,
 )
+from ._fit import Band, FitResult, fit
 from ._functionals import phi, phi0, phi1_closing, phi1_opening
+from ._inverse import IdentifiabilityWarning
 from ._kinetics import GROWING, JUMP_IN, RECEDING, REST, SNAP_OFF, EdgeKinetics, edge_kinetics
 from ._quadrature import TimeQuadrature
 from ._reduce import AdhesionData, local_slope, reduce_jkr, reduce_peel
 
 __all__ = [
+    "Band",
+    "FitResult",
+    "IdentifiabilityWarning",
+    "fit",
+    "fit_many",
     "EdgeKinetics",
     "GROWING",
     "JUMP_IN",

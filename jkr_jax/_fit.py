@@ -1,0 +1,519 @@
+"""`fit`: recover w and the retardation spectrum from ``(V, G, contact)`` points.
+
+The mathematics (parameterisation, objective, optimiser, choice of λ, Laplace
+covariance) lives in `jkr_jax._inverse`; this module checks the user's input on
+the host, builds the problem, runs it in float64 and wraps the answer in a
+`FitResult` that knows its uncertainty.
+"""
+
+import dataclasses
+import math
+import warnings
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from jaxtyping import ArrayLike, Float
+
+from . import _inverse as inv
+from ._creep import Prony
+from ._inverse import IdentifiabilityWarning
+from ._misc import check_positive
+
+DEFAULT_LAM_GRID = tuple(float(x) for x in np.logspace(4.0, -6.0, 21))
+_Z95 = 1.959963984540054
+
+
+def x64():
+    """Context in which JAX computes in float64 (the global flag is left alone)."""
+    if callable(getattr(jax, "enable_x64", None)):
+        return jax.enable_x64(True)
+    from jax.experimental import enable_x64  # older JAX
+
+    return enable_x64()
+
+
+class Band(NamedTuple):
+    """A curve with its pointwise credible band (the delta method, in log space)."""
+
+    value: np.ndarray
+    lower: np.ndarray
+    upper: np.ndarray
+
+
+def _z(level):
+    if not 0.0 < level < 1.0:
+        raise ValueError(f"level must lie in (0, 1), got {level!r}")
+    from statistics import NormalDist
+
+    return NormalDist().inv_cdf(0.5 + 0.5 * level)
+
+
+def _log_band(log_value, jac, cov, level):
+    """Band of ``exp(f)`` with ``f`` linearised: ``f ± z sqrt(jᵀ Cov j)``."""
+    sd = np.sqrt(np.maximum(np.einsum("...i,ij,...j->...", jac, cov, jac), 0.0))
+    z = _z(level)
+    return Band(np.exp(log_value), np.exp(log_value - z * sd), np.exp(log_value + z * sd))
+
+
+class FitResult:
+    """The fitted material, its uncertainty and the fit's diagnostics.
+
+    Attributes
+    ----------
+    w, k
+        Fitted intrinsic adhesion energy (units of G) and modulus ratio
+        ``E_inf*/E_0*``; ``w_sd``, ``k_sd`` their standard deviations (Laplace).
+    model
+        The fitted `Prony` spectrum (``E_inf`` as given, else 1): so
+        ``phi(model, t) / phi(model, inf)`` is the recovered ψ(t).
+    tau
+        The retardation-time grid (fitted times when ``free_tau``).
+    theta, covariance
+        Parameter vector ``(ln w, z_1…z_M[, u_1…u_M])`` and its covariance.
+    eps_inf
+        Cohesive-zone size at the relaxed modulus used (fitted when σ0 was given).
+    lam, lam_rule, scan
+        Chosen regularisation weight, the rule that chose it, and the scan: a dict
+        of arrays ``lam, rss, penalty, dof, gcv, log_evidence`` (one per λ).
+    residuals
+        ``(ln G_model − ln G)/s`` per point (s the relative uncertainty; 1 if none).
+    chi2, dof, reduced_chi2
+        ``Σ residuals²``, the effective number of parameters γ and ``chi2/(N − γ)``
+        (near 1 for a good fit when σ was given).
+    noise, relative_noise
+        Variance factor s² of the covariance (1 with given σ, else ``RSS/(N − γ)``)
+        and, without σ, the estimated relative noise of G (standard deviation of
+        ln G), else None.
+    dwell_window
+        ``(t_min, t_max)``: the dwell times the data probe.  ψ(t) is constrained by
+        the data there and extrapolated (by the smoothness prior) outside.
+    identified
+        ``{"k": bool, "w": bool}``: whether the fast (for k) and slow (for w)
+        plateaus are reached by the fitted curve and the parameter is tight.
+    warnings
+        Human-readable identifiability and convergence warnings (also issued).
+    converged, iterations, rounds, newton_step
+        Optimiser diagnostics at the chosen λ: converged (which also requires every
+        dwell-time solve at the data to have converged), L-BFGS iterations and
+        Gauss–Newton rounds used, and the remaining Newton step in standard
+        deviations (``max |C⁻¹∇f|``).
+    """
+
+    def __init__(self, solution, problem, cfg, data):
+        self._solution = solution
+        self._problem = problem
+        self._cfg = cfg
+        self.V, self.G, self.growing = data
+        s = solution
+        theta = np.asarray(s.theta)
+        self.theta = theta
+        self.covariance = np.asarray(s.covariance)
+        log_w = float(s.log_w)
+        self.w = math.exp(log_w)
+        self.k = math.exp(float(s.log_k))
+        self.tau = np.exp(np.asarray(s.log_tau))
+        self.model = Prony(c=s.c, tau=jnp.exp(s.log_tau), E_inf=problem.E_inf)
+        self.w_sd = self.w * math.sqrt(max(self.covariance[0, 0], 0.0))
+        self.k_sd = self.k * math.sqrt(max(float(s.log_k_var), 0.0))
+        log_eps = float(problem.log_length) + (log_w if cfg.length == "sigma0" else 0.0)
+        self.eps_inf = math.exp(log_eps)
+        self.lam = float(s.lam)
+        self.lam_rule = cfg.rule
+        self.scan = {
+            "lam": np.asarray(problem.lams),
+            **{
+                f: np.asarray(getattr(s.scan, f))
+                for f in ("rss", "penalty", "dof", "gcv", "log_evidence")
+            },
+        }
+        weight = np.asarray(problem.inv_s) > 0
+        self.residuals = np.asarray(s.residuals)[weight]
+        self._log_model = np.asarray(s.log_model)[weight]
+        self.chi2 = float(np.sum(self.residuals**2))
+        self.dof = float(s.scan.dof[s.index])
+        n = int(weight.sum())
+        self.reduced_chi2 = self.chi2 / max(n - self.dof, 1.0)
+        self.noise = float(s.noise)
+        # relative noise sd of G: estimated from the residuals when σ was not given
+        scale = 1.0 / float(np.asarray(problem.inv_s)[weight][0])
+        self.relative_noise = None if cfg.known_noise else scale * math.sqrt(self.noise)
+        t_r = np.asarray(s.dwell_time)[weight]
+        self.dwell_window = (float(t_r.min()), float(t_r.max()))
+        self.iterations = int(s.minimum.iterations)
+        self.rounds = int(s.minimum.rounds)
+        self.newton_step = float(s.minimum.linear.newton_step)
+        self.converged = bool(s.minimum.converged) and bool(np.all(s.edge_converged))
+        self.identified, self.warnings = self._diagnose()
+
+    # ---------------------------------------------------------------- diagnostics
+    def _diagnose(self):
+        V, growing = self.V, self.growing
+        notes = []
+        fast, slow = np.argmax(V), np.argmin(V)
+        g = np.exp(self._log_model) / self.w  # fitted G/w at the data
+        log_k = math.log(self.k)
+
+        def reach(i, plateau):
+            """Fraction of the way (in ln G/w) from slow (0) to fast (1) at point i."""
+            sign = 1.0 if growing[i] else -1.0  # growing: G/w -> k; receding: -> 1/k
+            return math.log(g[i]) / (sign * log_k) if log_k < -1e-12 else plateau
+
+        fast_reach, slow_reach = reach(fast, 1.0), reach(slow, 0.0)
+        k_ok = fast_reach >= 0.9 and self.k_sd <= 0.25 * self.k
+        w_ok = slow_reach <= 0.1 and self.w_sd <= 0.1 * self.w
+        if not k_ok:
+            notes.append(
+                f"k is not identified: at the fastest point (V = {V[fast]:.3g}) the fitted curve "
+                f"is {100 * fast_reach:.0f} % of the way to its fast plateau (k = {self.k:.3g} "
+                f"± {self.k_sd:.2g}); measure faster to fix k"
+            )
+        if not w_ok:
+            notes.append(
+                f"w is not identified: at the slowest point (V = {V[slow]:.3g}) the fitted curve "
+                f"is {100 * slow_reach:.0f} % of the way from its slow plateau (w = {self.w:.3g} "
+                f"± {self.w_sd:.2g}); measure slower to fix w"
+            )
+        if not self.converged:
+            notes.append(
+                f"the optimiser did not meet its stopping criterion in {self.rounds} rounds "
+                f"of L-BFGS ({self.iterations} iterations; Newton step {self.newton_step:.2g} "
+                "standard deviations); raise max_rounds or max_iter"
+            )
+        return {"k": k_ok, "w": w_ok}, tuple(notes)
+
+    # ---------------------------------------------------------------- curves
+    def _curve(self, V, growing, level):
+        cfg = dataclasses.replace(
+            self._cfg, receding=bool((~growing).any()), growing=bool(growing.any())
+        )
+        theta, problem = self._solution.theta, self._problem
+        with x64():
+            log_V, grow = jnp.log(jnp.asarray(V)), jnp.asarray(growing)
+
+            def log_g(th):
+                return inv.edge(th, problem, cfg, log_V, grow)[0]
+
+            value = np.asarray(log_g(theta))
+            jac = np.asarray(jax.jacfwd(log_g)(theta))
+        return _log_band(value, jac, self.covariance, level)
+
+    def g_eff(self, V, contact="receding", level: float = 0.95) -> Band:
+        """Fitted ``G(V) = w g_eff(V)`` (units of the data) with its credible band.
+
+        ``contact``: ``"receding"``/``"growing"``, or one label (or boolean, True =
+        receding) per velocity.  ``level`` is the band's probability (0.95).
+        """
+        V = np.asarray(V, dtype=np.float64)
+        check_positive("V", V)
+        flat = V.reshape(-1)
+        growing = inv.parse_contact(contact, flat.size)
+        band = self._curve(flat, growing, level)
+        return Band(*(x.reshape(V.shape) for x in band))
+
+    def creep(self, t, level: float = 0.95) -> Band:
+        """Recovered normalised creep function ``ψ(t) = φ(t)/φ(∞)`` with its band."""
+        t = np.asarray(t, dtype=np.float64)
+        check_positive("t", t, allow_zero=True)
+        problem, cfg = self._problem, self._cfg
+
+        def log_psi(theta):
+            return jnp.log(inv.model_of(theta, problem, cfg).normalised(jnp.asarray(t)))
+
+        with x64():
+            value = np.asarray(log_psi(self._solution.theta))
+            jac = np.asarray(jax.jacfwd(log_psi)(self._solution.theta))
+        return _log_band(value, jac, self.covariance, level)
+
+    def __repr__(self):
+        return (
+            f"FitResult(w={self.w:.4g} ± {self.w_sd:.2g}, k={self.k:.4g} ± {self.k_sd:.2g}, "
+            f"modes={self.tau.size}, lam={self.lam:.3g} ({self.lam_rule}), "
+            f"reduced_chi2={self.reduced_chi2:.3g}, converged={self.converged})"
+        )
+
+
+# ---------------------------------------------------------------------- the fit
+
+
+class Prepared(NamedTuple):
+    problem: inv.Problem
+    cfg: inv.FitConfig
+    data: tuple  # (V, G, growing) as NumPy arrays
+
+
+def _rule_and_lams(lam, lam_grid, known_noise):
+    if isinstance(lam, str):
+        if lam not in ("auto", "gcv", "evidence"):
+            raise ValueError(f"lam must be 'auto', 'gcv', 'evidence' or a number >= 0, got {lam!r}")
+        rule = "evidence" if lam == "auto" else lam
+        grid = np.asarray(lam_grid, dtype=np.float64).reshape(-1)
+        if grid.size < 2:
+            raise ValueError(f"lam_grid needs at least 2 values to choose from, got {grid.size}")
+        check_positive("lam_grid", grid)
+        return rule, np.sort(grid)[::-1]  # descending: smooth first, then warm starts
+    lam = float(lam)
+    check_positive("lam", lam, allow_zero=True)
+    return "fixed", np.array([lam])
+
+
+def _tau_grid(tau, V, eps_inf0, modes_per_decade, margin_decades, n_modes):
+    if tau is not None:
+        tau = np.asarray(tau, dtype=np.float64)
+        if tau.ndim != 1 or tau.size < 1:
+            raise ValueError(f"tau must be a non-empty 1-D grid of times, got shape {tau.shape}")
+        check_positive("tau", tau)
+        if np.any(np.diff(tau) <= 0):
+            raise ValueError("tau must be strictly increasing")
+        return tau
+    check_positive("modes_per_decade", modes_per_decade)
+    check_positive("margin_decades", margin_decades, allow_zero=True)
+    lo = math.log10(eps_inf0 / V.max()) - margin_decades
+    hi = math.log10(eps_inf0 / V.min()) + margin_decades
+    if n_modes is None:
+        n_modes = max(3, math.ceil((hi - lo) * modes_per_decade) + 1)
+    elif not isinstance(n_modes, int) or n_modes < 1:
+        raise ValueError(f"n_modes must be a positive integer, got {n_modes!r}")
+    return np.logspace(lo, hi, n_modes)
+
+
+NOISE_GUESS = 0.03  # relative noise of G assumed before it is estimated
+
+
+def solve_scaled(solve, problem, cfg):
+    """Solve; without given σ, rescale the residuals by the estimated noise and re-solve.
+
+    Residuals must be in units of their noise for the priors (ridge, λ grid) to
+    mean the same thing whatever the noise level: without σ they start in units
+    of `NOISE_GUESS` and are rescaled by the estimate ``sqrt(RSS/(N − γ))`` until
+    it agrees with the scale used within a factor 2 (at most two re-solves, no
+    recompilation).  Works for one problem or a batch.
+    """
+    solution = solve(problem, cfg)
+    for _ in range(2 if not cfg.known_noise else 0):
+        factor = np.sqrt(np.asarray(solution.noise))
+        if np.all((factor >= 0.5) & (factor <= 2.0)):
+            break
+        inv_s = problem.inv_s / jnp.asarray(factor, problem.inv_s.dtype)[..., None]
+        problem = dataclasses.replace(problem, inv_s=inv_s)
+        solution = solve(problem, cfg)
+    return problem, solution
+
+
+_START_FACTORS = ((1.0, 1.0), (1.0, 0.1), (1.0, 5.0), (0.8, 0.01), (1.25, 0.3), (0.9, 3.0))
+
+
+def prepare(
+    V,
+    G,
+    contact,
+    *,
+    sigma,
+    eps_inf,
+    sigma0,
+    E_inf,
+    lam,
+    lam_grid,
+    tau,
+    n_modes,
+    modes_per_decade,
+    margin_decades,
+    free_tau,
+    ridge,
+    n_starts,
+    w_init,
+    k_init,
+    max_iter,
+    max_rounds,
+    gtol,
+    ftol,
+    patience,
+    memory,
+    callback,
+) -> Prepared:
+    """Check everything the user gave and build one specimen's problem (host side)."""
+    V = inv.column("V", V)
+    n = V.size
+    if n < 2:
+        raise ValueError(f"need at least 2 data points, got {n}")
+    G = inv.column("G", G, n)
+    growing = inv.parse_contact(contact, n)
+    known_noise = sigma is not None
+    inv_s = G / inv.column("sigma", sigma, n) if known_noise else np.full(n, 1.0 / NOISE_GUESS)
+    length, log_length, E = inv.length_setting(eps_inf, sigma0, E_inf)
+    for name, value in (("w_init", w_init), ("k_init", k_init)):
+        if value is not None:
+            check_positive(name, value)
+    if k_init is not None and not k_init < 1:
+        raise ValueError(f"k_init must lie in (0, 1), got {k_init!r}")
+    w0, k0 = inv.initial_guess(V, G, growing, w_init, k_init)
+    eps0 = math.exp(log_length) * (w0 if length == "sigma0" else 1.0)
+    grid = _tau_grid(tau, V, eps0, modes_per_decade, margin_decades, n_modes)
+    M = grid.size
+    P = 1 + M * (2 if free_tau else 1)
+    rule, lams = _rule_and_lams(lam, lam_grid, known_noise)
+    if rule == "fixed" and lams[0] == 0 and n < P:
+        raise ValueError(
+            f"{n} data points cannot fix {P} free parameters without regularisation (lam=0): "
+            "use fewer modes (tau, modes_per_decade) or lam='auto'"
+        )
+    if rule != "fixed" and M < 3:
+        raise ValueError(f"smoothness regularisation needs at least 3 modes, got {M}")
+    if not isinstance(n_starts, int) or n_starts < 1:
+        raise ValueError(f"n_starts must be a positive integer, got {n_starts!r}")
+    ints = {"max_iter": max_iter, "max_rounds": max_rounds, "patience": patience}
+    for name, value in {**ints, "memory": memory}.items():
+        if not isinstance(value, int) or value < 1:
+            raise ValueError(f"{name} must be a positive integer, got {value!r}")
+    check_positive("ridge", ridge)
+    check_positive("gtol", gtol)
+    check_positive("ftol", ftol)
+    factors = [_START_FACTORS[i % len(_START_FACTORS)] for i in range(n_starts)]
+    starts = np.stack(
+        [
+            inv.theta_from(w0 * fw, float(np.clip(k0 * fk, 1e-6, 0.9)), M, free_tau)
+            for fw, fk in factors
+        ]
+    )
+    cfg = inv.FitConfig(
+        receding=bool((~growing).any()),
+        growing=bool(growing.any()),
+        length=length,
+        free_tau=bool(free_tau),
+        rule=rule,
+        known_noise=known_noise,
+        max_iter=max_iter,
+        gtol=float(gtol),
+        ftol=float(ftol),
+        patience=patience,
+        memory=memory,
+        max_rounds=max_rounds,
+        callback=callback,
+    )
+    with x64():
+        f64 = lambda x: jnp.asarray(x, dtype=jnp.float64)  # noqa: E731
+        problem = inv.Problem(
+            log_V=f64(np.log(V)),
+            log_G=f64(np.log(G)),
+            inv_s=f64(inv_s),
+            growing=jnp.asarray(growing),
+            log_tau=f64(np.log(grid)),
+            log_length=f64(log_length),
+            E_inf=f64(E),
+            starts=f64(starts),
+            lams=f64(lams),
+            ridge=f64(ridge),
+        )
+    return Prepared(problem, cfg, (V, G, growing))
+
+
+def _issue(result):
+    for note in result.warnings:
+        category = RuntimeWarning if note.startswith("the optimiser") else IdentifiabilityWarning
+        warnings.warn(note, category, stacklevel=3)
+
+
+def fit(
+    V: Float[ArrayLike, " N"],
+    G: Float[ArrayLike, " N"],
+    contact,
+    *,
+    sigma: Float[ArrayLike, " N"] | float | None = None,
+    eps_inf: float | None = None,
+    sigma0: float | None = None,
+    E_inf: float | None = None,
+    lam: str | float = "auto",
+    lam_grid=DEFAULT_LAM_GRID,
+    tau: Float[ArrayLike, " M"] | None = None,
+    n_modes: int | None = None,
+    modes_per_decade: float = 2.0,
+    margin_decades: float = 1.5,
+    free_tau: bool = False,
+    ridge: float = 1e-6,
+    n_starts: int = 4,
+    w_init: float | None = None,
+    k_init: float | None = None,
+    max_iter: int = 500,
+    max_rounds: int = 8,
+    gtol: float = 1e-3,
+    ftol: float = 1e-13,
+    patience: int = 10,
+    memory: int = 10,
+    callback=None,
+) -> FitResult:
+    """Fit w and a retardation spectrum to effective-adhesion data.
+
+    The model is ``G = w g_eff(V)``, with g_eff of Eq_Effective_Adhesion_Receding
+    (``contact`` receding: peel, JKR unloading) or Eq_Effective_Adhesion_Growing
+    (growing: JKR loading) for a `Prony` spectrum on a log-spaced grid of times;
+    points of both kinds share one material.  See `jkr_jax._inverse` for the
+    parameterisation, objective, optimiser and uncertainty.
+
+    Parameters
+    ----------
+    V, G
+        Contact-edge velocities (m/s, > 0) and measured adhesion energies (J/m², > 0).
+    contact
+        ``"receding"``/``"growing"`` for all points, one label per point, or booleans
+        (True = receding).
+    sigma
+        Standard uncertainty of G (same units; scalar or per point).  Without it the
+        noise level is estimated from the residuals.
+    eps_inf
+        Cohesive-zone size at the relaxed modulus (m): this fixes the absolute time
+        scale (``../shared/physics.md``, identifiability).  Or give
+    sigma0, E_inf
+        the cohesive stress and the reduced relaxed modulus (Pa), and
+        ``eps_inf = 4 w E_inf/(π σ0²)`` follows with the fitted w.  ``E_inf`` alone
+        (with eps_inf) only sets the model's modulus.
+    lam
+        Smoothness weight: ``"auto"`` (= ``"evidence"``: the linearised Bayesian
+        evidence, with the noise level marginalised when sigma is not given),
+        ``"gcv"`` (generalised cross-validation) or a fixed number ``>= 0``.
+    lam_grid
+        The λ values scanned (default ``10^4 … 10^-6``, two per decade).
+    tau, n_modes, modes_per_decade, margin_decades
+        The retardation-time grid: explicit, or log-spaced spanning the probed
+        window ``[eps_inf/V_max, eps_inf/V_min]`` widened by ``margin_decades`` on each
+        side, with ``n_modes`` modes or else ``modes_per_decade`` per decade
+        (defaults 2 per decade, 1.5 decades).
+    free_tau
+        Also fit each time within its grid cell.
+    ridge
+        Weight μ of a weak Gaussian prior pulling every z (and u) to 0, i.e. each
+        weight to k, so spectrum directions the data do not fix (beyond the probed
+        window) stay finite.  The default 1e-6 is far below the curvature any data
+        point contributes.
+    n_starts, w_init, k_init
+        Starts vmapped at the first λ (the first from the heuristic guess, or from
+        ``w_init``/``k_init`` when given; the others scaled from it).
+    max_iter, max_rounds, gtol, ftol, patience, memory
+        Converged when the Newton step is below ``gtol`` standard deviations of every
+        parameter (``max |C⁻¹∇f| <= gtol`` with ``C Cᵀ`` the Gauss–Newton Hessian).
+        Each of at most ``max_rounds`` rounds refactors that Hessian and runs
+        ``optax.lbfgs`` (``memory`` pairs) in the whitened parameters until their
+        gradient is below ``gtol``, f changes by less than ``ftol (1 + f)`` for
+        ``patience`` iterations in a row, or ``max_iter`` iterations.
+    callback
+        Called as ``callback(iteration, objective, grad_norm)`` from inside the
+        compiled loop (``jax.debug.callback``) to report progress.
+
+    Returns
+    -------
+    FitResult
+
+    Raises
+    ------
+    ValueError
+        Non-positive or non-finite V, G or sigma; unknown contact labels;
+        mismatched lengths; a missing length scale; fewer points than free
+        parameters with ``lam=0``; bad knobs.
+    """
+    options = {k: v for k, v in locals().items() if k not in ("V", "G", "contact")}
+    prepared = prepare(V, G, contact, **options)
+    with x64():
+        problem, solution = solve_scaled(inv.solve_jit, *prepared[:2])
+        result = FitResult(solution, problem, *prepared[1:])
+    _issue(result)
+    return result

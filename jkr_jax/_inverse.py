@@ -1,0 +1,468 @@
+"""Inverse fit: the retardation spectrum and w from adhesion-versus-velocity data.
+
+The data are points ``(V, G, contact)``; the model is ``G = w · g_eff(V)`` with
+``g_eff`` the paper's effective adhesion (Eq_Effective_Adhesion_Receding /
+_Growing) of a Prony spectrum on a fixed log-spaced grid of retardation times.
+
+Parameterisation (physics valid by construction)
+    ``θ = (ln w, z_1 … z_M [, u_1 … u_M])``: softmax-with-slack weights
+    ``c_i = e^{z_i} / (1 + Σ e^{z_j})`` and ``k = 1 / (1 + Σ e^{z_j})``, so every
+    ``c_i > 0`` and ``Σ c_i = 1 − k < 1``; ``w = e^{ln w} > 0``.  With free times,
+    ``ln τ_i = ln τ_i⁰ + (h/2) tanh u_i`` keeps each time inside its own grid cell
+    of width h (ordered, never colliding).
+
+Objective
+    ``½ Σ_j r_j² + ½ λ Σ (Δ² z)² + ½ μ (|z|² + |u|²)`` with ``r_j = (ln G_model − ln G_j)/s_j`` and
+    ``s_j = σ_j/G_j`` the relative uncertainty (1 when none is given).  ``Δ²`` is
+    the second difference along the ln τ grid: Tikhonov smoothness of the
+    log-spectrum ``ln c_i = z_i − const`` (pyReSpect's choice); it leaves a constant
+    and a linear trend of z free, so modes outside the probed window could drift
+    (taking k to 0): the weak ridge μ (default 1e-6, far below the curvature any
+    data point gives) pulls what the data do not fix towards ``c_i = k``.
+
+Regularisation weight
+    A descending scan of λ, each fit warm-started from the previous one, scored
+    by the Bayesian evidence of the linearised problem (the noise variance
+    marginalised when σ is not given), or by generalised cross-validation; the
+    user can fix λ.
+
+Optimiser
+    ``optax.lbfgs`` (zoom line search) inside ``lax.while_loop``s, preconditioned
+    by the Gauss–Newton Hessian (see `minimise`), jit-compiled end to end; several
+    starts at the first λ.  It stops when the Newton step is below ``gtol``
+    standard deviations in every direction (``max |C⁻¹∇f| ≤ gtol``, ``H = CCᵀ``).
+
+Uncertainty
+    Gauss–Newton/Laplace: ``Cov θ = s² (JᵀJ + λ ΔᵀΔ)⁻¹`` at the optimum (J the
+    Jacobian of the residuals, by JAX); ``s² = 1`` with given σ, else the residual
+    variance ``RSS/(N − γ)`` with γ the effective number of parameters.  Bands on
+    ψ(t) and G(V) follow by the delta method in log space (so they stay positive).
+"""
+
+import math
+from collections.abc import Callable
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+import optax
+from jaxtyping import Array, Float
+
+from ._adhesion import edge_response
+from ._creep import Prony
+from ._misc import check_positive
+
+_LABELS = {"receding": False, "growing": True}
+
+
+class IdentifiabilityWarning(UserWarning):
+    """The data cannot fix a fitted quantity (k or w); see ``FitResult.identified``."""
+
+
+class FitConfig(eqx.Module):
+    """Static settings of the fit (hashable: one compilation per configuration)."""
+
+    receding: bool
+    growing: bool
+    length: str  # "eps_inf" (known) or "sigma0" (eps_inf = w x a known factor)
+    free_tau: bool
+    rule: str  # "evidence", "gcv" or "fixed"
+    known_noise: bool
+    max_iter: int
+    gtol: float
+    ftol: float
+    patience: int
+    memory: int
+    max_rounds: int
+    callback: Callable | None = None  # progress: callback(iteration, objective, grad_norm)
+
+
+class Problem(eqx.Module):
+    """The arrays of one specimen (padded points carry ``weight = 0``)."""
+
+    log_V: Float[Array, " N"]
+    log_G: Float[Array, " N"]
+    inv_s: Float[Array, " N"]  # 1/(relative uncertainty); 0 on padding
+    growing: Array  # bool (N,)
+    log_tau: Float[Array, " M"]
+    log_length: Float[Array, ""]  # ln eps_inf, or ln(4 E_inf/(pi sigma0^2))
+    E_inf: Float[Array, ""]
+    starts: Float[Array, "S P"]
+    lams: Float[Array, " L"]
+    ridge: Float[Array, ""]  # μ: weak prior pulling z (and u) to 0
+
+
+# --------------------------------------------------------------------------- model
+
+
+def _split(theta, M):
+    return theta[0], theta[1 : M + 1], theta[M + 1 :]
+
+
+def spectrum(theta, problem: Problem, cfg: FitConfig):
+    """``(ln w, c, ln k, ln τ)`` of a parameter vector."""
+    M = problem.log_tau.shape[0]
+    log_w, z, u = _split(theta, M)
+    log_norm = jnp.logaddexp(0.0, jax.nn.logsumexp(z))  # ln(1 + Σ e^z)
+    c = jnp.exp(z - log_norm)
+    log_tau = problem.log_tau
+    if cfg.free_tau:
+        h = (log_tau[-1] - log_tau[0]) / max(M - 1, 1)
+        log_tau = log_tau + 0.5 * h * jnp.tanh(u)
+    return log_w, c, -log_norm, log_tau
+
+
+def model_of(theta, problem: Problem, cfg: FitConfig) -> Prony:
+    _, c, _, log_tau = spectrum(theta, problem, cfg)
+    return Prony(c=c, tau=jnp.exp(log_tau), E_inf=problem.E_inf)
+
+
+def edge(theta, problem, cfg, log_V, growing):
+    """``(ln G_model, t_r, converged)`` at velocities ``exp(log_V)``."""
+    log_w = theta[0]
+    model = model_of(theta, problem, cfg)
+    log_eps = problem.log_length + (log_w if cfg.length == "sigma0" else 0.0)
+    V, eps = jnp.exp(log_V), jnp.exp(log_eps)
+    responses = {}
+    if cfg.receding:
+        responses[False] = edge_response(model, V, eps_inf=eps, contact="receding")
+    if cfg.growing:
+        responses[True] = edge_response(model, V, eps_inf=eps, contact="growing")
+    if len(responses) == 2:
+        r = jax.tree.map(lambda g, o: jnp.where(growing, g, o), responses[True], responses[False])
+    else:
+        (r,) = responses.values()
+    return log_w + jnp.log(r.g_eff), r.dwell_time, r.converged
+
+
+def residuals(theta, problem: Problem, cfg: FitConfig):
+    """Weighted log residuals ``(ln G_model − ln G)/s`` (0 on padded points)."""
+    log_g, _, _ = edge(theta, problem, cfg, problem.log_V, problem.growing)
+    return jnp.where(problem.inv_s > 0, (log_g - problem.log_G) * problem.inv_s, 0.0)
+
+
+def _smoothness_matrix(M, P):
+    """``Δ²`` acting on the z block of θ, shape (M − 2, P)."""
+    L = np.zeros((max(M - 2, 0), P))
+    for i in range(M - 2):
+        L[i, 1 + i : 4 + i] = (1.0, -2.0, 1.0)
+    return L
+
+
+def prior_precision(lam, problem: Problem, P, dtype):
+    """``λ ΔᵀΔ + μ D`` (D = 1 on the z and u blocks, 0 on ln w), shape (P, P)."""
+    L = jnp.asarray(_smoothness_matrix(problem.log_tau.shape[0], P), dtype)
+    D = jnp.diag(jnp.asarray(np.r_[0.0, np.ones(P - 1)], dtype))
+    return L, lam * (L.T @ L) + problem.ridge * D
+
+
+def objective(theta, lam, problem: Problem, cfg: FitConfig):
+    """``½|r|² + ½ θᵀ Q θ``: data misfit plus the smoothness and ridge priors."""
+    r = residuals(theta, problem, cfg)
+    _, Q = prior_precision(lam, problem, theta.shape[0], theta.dtype)
+    return 0.5 * jnp.sum(r * r) + 0.5 * theta @ (Q @ theta)
+
+
+# ----------------------------------------------------------------------- optimiser
+
+
+class Linearised(eqx.Module):
+    """The Gauss–Newton picture at one point θ of the objective with weight λ."""
+
+    rss: Array  # Σ r²
+    penalty: Array  # Σ (Δ² z)²
+    dof: Array  # γ = tr(J H⁻¹ Jᵀ), effective number of parameters
+    gcv: Array
+    log_evidence: Array
+    hessian: Array  # JᵀJ + λ ΔᵀΔ (+ a whisper of ridge)
+    newton_step: Array  # max |C⁻¹ ∇f|, H = C Cᵀ: the Newton step in standard deviations
+
+
+PRECONDITIONER_RIDGE = 1e-6
+
+
+def _regularised(H, ridge=1e-12):
+    """Ridge relative to the largest curvature: unfixed directions stay invertible."""
+    scale = jnp.maximum(jnp.max(jnp.abs(jnp.diag(H))), 1.0)
+    return H + ridge * scale * jnp.eye(H.shape[0], dtype=H.dtype)
+
+
+def linearise(theta, lam, problem: Problem, cfg: FitConfig) -> Linearised:
+    """Residual Jacobian (forward mode), GN Hessian and the λ-choice scores at θ."""
+    J, r = jax.jacfwd(lambda th: (residuals(th, problem, cfg),) * 2, has_aux=True)(theta)
+    L, Q = prior_precision(lam, problem, theta.shape[0], theta.dtype)
+    JtJ = J.T @ J
+    H = _regularised(JtJ + Q)
+    chol = jnp.linalg.cholesky(H)
+    dof = jnp.trace(jax.scipy.linalg.cho_solve((chol, True), JtJ))
+    n = jnp.sum(problem.inv_s > 0)
+    rss = jnp.sum(r * r)
+    d = L @ theta
+    penalty = jnp.sum(d * d)
+    misfit = rss + theta @ (Q @ theta)
+    gcv = n * rss / jnp.maximum(n - dof, 1.0) ** 2
+    # linearised evidence: Gaussian likelihood and prior; the prior on ln w is flat
+    # (its constant drops out).  Unknown noise: σ² marginalised (Jeffreys prior).
+    logdet_H = 2.0 * jnp.sum(jnp.log(jnp.diag(chol)))
+    Qs = Q[1:, 1:]
+    logdet_Q = 2.0 * jnp.sum(jnp.log(jnp.diag(jnp.linalg.cholesky(_regularised(Qs)))))
+    fit_term = -0.5 * misfit if cfg.known_noise else -0.5 * n * jnp.log(misfit)
+    log_evidence = fit_term - 0.5 * logdet_H + 0.5 * logdet_Q
+    grad = J.T @ r + Q @ theta
+    # measured in the preconditioner's metric: a direction fixed a million times
+    # more weakly than the best one counts as unfixed, not as unconverged
+    chol_pre = jnp.linalg.cholesky(_regularised(H, PRECONDITIONER_RIDGE))
+    step = jax.scipy.linalg.solve_triangular(chol_pre, grad, lower=True)
+    return Linearised(rss, penalty, dof, gcv, log_evidence, H, jnp.max(jnp.abs(step)))
+
+
+class Minimum(eqx.Module):
+    theta: Array
+    value: Array
+    iterations: Array  # L-BFGS iterations, all rounds
+    rounds: Array  # Gauss–Newton preconditioner updates
+    converged: Array
+    linear: Linearised  # at theta
+
+
+def _lbfgs(fun, xi0, limit, cfg: FitConfig):
+    """optax L-BFGS (zoom line search) from ``xi0`` for at most ``limit`` iterations."""
+    opt = optax.lbfgs(memory_size=cfg.memory)
+    value_and_grad = optax.value_and_grad_from_state(fun)
+    tree_get = optax.tree_utils.tree_get
+
+    def cond(carry):
+        _, state, it, stall = carry
+        gnorm = jnp.max(jnp.abs(tree_get(state, "grad")))
+        going = (gnorm > 0.1 * cfg.gtol) & (stall < cfg.patience)  # margin for the outer test
+        return (it < limit) & ((it == 0) | going)
+
+    def body(carry):
+        xi, state, it, stall = carry
+        value, grad = value_and_grad(xi, state=state)
+        updates, state = opt.update(grad, state, xi, value=value, grad=grad, value_fn=fun)
+        xi = optax.apply_updates(xi, updates)
+        new = tree_get(state, "value")  # f at the new point
+        small = jnp.abs(new - value) <= cfg.ftol * (1.0 + jnp.abs(new))
+        stall = jnp.where(small, stall + 1, 0)
+        if cfg.callback is not None:
+            jax.debug.callback(cfg.callback, it, new, jnp.max(jnp.abs(tree_get(state, "grad"))))
+        return xi, state, it + 1, stall
+
+    init = (xi0, opt.init(xi0), jnp.asarray(0), jnp.asarray(0))
+    xi, _, it, _ = jax.lax.while_loop(cond, body, init)
+    return xi, it
+
+
+def minimise(lam, theta0, problem: Problem, cfg: FitConfig) -> Minimum:
+    """Minimise the objective at weight λ: Gauss–Newton-preconditioned L-BFGS.
+
+    Each round factors the Gauss–Newton Hessian at the current point, ``H = C Cᵀ``,
+    and runs optax L-BFGS in ``ξ = Cᵀ (θ − θ_round)``, where the objective is close
+    to ``½|ξ|²`` + const: the line search and the L-BFGS memory then work on a
+    well-conditioned problem however differently the data fix each parameter.
+    Converged when the Newton step at the end of a round is below ``gtol``
+    standard deviations in every direction (``max |C⁻¹ ∇f| <= gtol``); at most
+    ``max_rounds`` rounds of ``max_iter`` iterations each.  Round 0 only
+    linearises at the start.
+    """
+
+    def fun_at(theta_ref, chol):
+        def to_theta(xi):
+            return theta_ref + jax.scipy.linalg.solve_triangular(chol.T, xi, lower=False)
+
+        return to_theta, lambda xi: objective(to_theta(xi), lam, problem, cfg)
+
+    def cond(carry):
+        _, _, rounds, _, done = carry
+        return (rounds <= cfg.max_rounds) & ~done
+
+    def body(carry):
+        theta, lin, rounds, total, _ = carry
+        # a firmer ridge for the preconditioner than for the covariance: a step
+        # along a direction nothing fixes stays a few units of z long
+        chol = jnp.linalg.cholesky(_regularised(lin.hessian, PRECONDITIONER_RIDGE))
+        to_theta, fun = fun_at(theta, chol)
+        xi, it = _lbfgs(fun, jnp.zeros_like(theta), jnp.where(rounds == 0, 0, cfg.max_iter), cfg)
+        theta = to_theta(xi)
+        lin = linearise(theta, lam, problem, cfg)
+        return theta, lin, rounds + 1, total + it, lin.newton_step <= cfg.gtol
+
+    lin0 = eqx.filter_eval_shape(linearise, theta0, lam, problem, cfg)
+    lin0 = jax.tree.map(lambda x: jnp.zeros(x.shape, x.dtype), lin0)
+    lin0 = eqx.tree_at(lambda t: t.hessian, lin0, jnp.eye(theta0.shape[0], dtype=theta0.dtype))
+    init = (theta0, lin0, jnp.asarray(0), jnp.asarray(0), jnp.asarray(False))
+    theta, lin, rounds, total, done = jax.lax.while_loop(cond, body, init)
+    value = 0.5 * (lin.rss + lam * lin.penalty)
+    return Minimum(theta, value, total, rounds - 1, done, lin)
+
+
+class Solution(eqx.Module):
+    """Everything `fit` computes on the device for one specimen."""
+
+    theta: Array
+    covariance: Array
+    noise: Array  # s² multiplying (JᵀJ + λΔᵀΔ)⁻¹
+    lam: Array
+    index: Array  # position of the chosen λ in the scan
+    scan_theta: Array
+    scan: Linearised  # one entry per λ (hessian dropped)
+    minimum: Minimum  # of the chosen λ
+    log_model: Array  # ln G_model at the data
+    residuals: Array
+    dwell_time: Array
+    edge_converged: Array
+    log_k_var: Array  # variance of ln k
+    log_w: Array
+    c: Array
+    log_k: Array
+    log_tau: Array
+
+
+def _path(problem: Problem, cfg: FitConfig) -> Minimum:
+    """Minima along the descending λ scan, one per λ.
+
+    One ``lax.scan`` runs the starts at the first λ (keeping the best) and then
+    each further λ warm-started from the previous minimum, so the optimiser is
+    traced (and compiled) once.
+    """
+    starts, lams = problem.starts, problem.lams
+    S, P = starts.shape
+    lam_seq = jnp.concatenate([jnp.full(S, lams[0]), lams[1:]])
+    start_seq = jnp.concatenate([starts, jnp.zeros((lams.shape[0] - 1, P), starts.dtype)])
+    fresh_seq = jnp.arange(lam_seq.shape[0]) < S
+
+    def step(carry, x):
+        best_theta, best_value = carry
+        lam, start, fresh = x
+        theta0 = jnp.where(fresh, start, best_theta)
+        m = minimise(lam, theta0, problem, cfg)
+        value = jnp.where(jnp.isfinite(m.value), m.value, jnp.inf)
+        take = ~fresh | (value < best_value)
+        carry = (jnp.where(take, m.theta, best_theta), jnp.where(take, value, best_value))
+        return carry, m
+
+    init = (starts[0], jnp.asarray(jnp.inf, starts.dtype))
+    _, mins = jax.lax.scan(step, init, (lam_seq, start_seq, fresh_seq))
+    best = jnp.argmin(jnp.where(jnp.isfinite(mins.value[:S]), mins.value[:S], jnp.inf))
+    return jax.tree.map(lambda x: jnp.concatenate([x[best][None], x[S:]]), mins)
+
+
+def solve(problem: Problem, cfg: FitConfig) -> Solution:
+    """Multi-start, λ scan, choice of λ, Laplace covariance and diagnostics."""
+    lams = problem.lams
+    mins = _path(problem, cfg)
+    lins = mins.linear
+    if cfg.rule == "gcv":
+        index = jnp.argmin(jnp.where(jnp.isfinite(lins.gcv), lins.gcv, jnp.inf))
+    elif cfg.rule == "evidence":
+        index = jnp.argmax(jnp.where(jnp.isfinite(lins.log_evidence), lins.log_evidence, -jnp.inf))
+    else:
+        index = jnp.asarray(0)
+    chosen = jax.tree.map(lambda x: x[index], mins)
+    lin = jax.tree.map(lambda x: x[index], lins)
+    theta = chosen.theta
+    n = jnp.sum(problem.inv_s > 0)
+    noise = jnp.asarray(1.0 if cfg.known_noise else lin.rss / jnp.maximum(n - lin.dof, 1.0))
+    cov = noise * jnp.linalg.inv(_regularised(lin.hessian))
+    cov = 0.5 * (cov + cov.T)
+    log_g, t_r, ok = edge(theta, problem, cfg, problem.log_V, problem.growing)
+    grad_log_k = jax.grad(lambda th: spectrum(th, problem, cfg)[2])(theta)
+    return Solution(
+        theta=theta,
+        covariance=cov,
+        noise=noise.astype(theta.dtype),
+        lam=lams[index],
+        index=index,
+        scan_theta=mins.theta,
+        scan=eqx.tree_at(lambda s: s.hessian, lins, jnp.zeros(())),
+        minimum=chosen,
+        log_model=log_g,
+        residuals=jnp.where(problem.inv_s > 0, (log_g - problem.log_G) * problem.inv_s, 0.0),
+        dwell_time=t_r,
+        edge_converged=ok | (problem.inv_s == 0),
+        log_k_var=grad_log_k @ cov @ grad_log_k,
+        **dict(zip(("log_w", "c", "log_k", "log_tau"), spectrum(theta, problem, cfg))),
+    )
+
+
+solve_jit = eqx.filter_jit(solve)
+
+
+# ------------------------------------------------------------------ host-side input
+
+
+def parse_contact(contact, n):
+    """``contact`` as a boolean 'growing' array; strings or booleans (True = receding)."""
+    arr = np.asarray(contact)
+    if arr.ndim == 0:
+        arr = np.full(n, arr.item(), dtype=arr.dtype)
+    if arr.shape != (n,):
+        raise ValueError(f"contact has shape {arr.shape} but V has {n} points")
+    if arr.dtype == bool:
+        return ~arr
+    labels = np.char.lower(np.char.strip(arr.astype(str)))
+    unknown = sorted(set(labels.tolist()) - set(_LABELS))
+    if unknown:
+        raise ValueError(
+            f"unknown contact label(s) {unknown}; use 'receding' or 'growing' (or booleans, "
+            "True = receding)"
+        )
+    return labels == "growing"
+
+
+def column(name, values, n=None):
+    arr = np.asarray(values, dtype=np.float64)
+    if arr.ndim == 0 and n is not None:
+        arr = np.full(n, float(arr))
+    if arr.ndim != 1:
+        raise ValueError(f"{name} must be a 1-D array of points, got shape {arr.shape}")
+    if n is not None and arr.shape[0] != n:
+        raise ValueError(f"{name} has {arr.shape[0]} values but V has {n}")
+    check_positive(name, arr)
+    return arr
+
+
+def length_setting(eps_inf, sigma0, E_inf):
+    """``(kind, ln length, E_inf)`` from the user's length-scale keywords."""
+    if eps_inf is not None:
+        if sigma0 is not None:
+            raise ValueError("give eps_inf or (sigma0 and E_inf), not both")
+        check_positive("eps_inf", eps_inf)
+        E = 1.0 if E_inf is None else float(E_inf)
+        check_positive("E_inf", E)
+        return "eps_inf", math.log(float(eps_inf)), E
+    if sigma0 is None or E_inf is None:
+        raise ValueError(
+            "missing length scale: give eps_inf (cohesive-zone size at the relaxed modulus, "
+            "metres) or both sigma0 (Pa) and E_inf (Pa), from which eps_inf = 4 w E_inf/(pi "
+            "sigma0^2) follows with the fitted w"
+        )
+    check_positive("sigma0", sigma0)
+    check_positive("E_inf", E_inf)
+    return "sigma0", math.log(4.0 * float(E_inf) / (math.pi * float(sigma0) ** 2)), float(E_inf)
+
+
+def initial_guess(V, G, growing, w_init=None, k_init=None):
+    """Heuristic ``(w, k)``: receding G lie above w (up to w/k), growing below (to w k)."""
+    rec, gro = G[~growing], G[growing]
+    if w_init is None:
+        if rec.size and gro.size:
+            w_init = math.sqrt(rec.min() * gro.max()) if rec.min() >= gro.max() else rec.min()
+        elif rec.size:
+            w_init = 0.95 * rec.min()
+        else:
+            w_init = 1.05 * gro.max()
+    if k_init is None:
+        ratios = [w_init / rec.max()] if rec.size else []
+        ratios += [gro.min() / w_init] if gro.size else []
+        k_init = min(ratios)
+    k_init = float(np.clip(k_init, 1e-6, 0.9))
+    return float(w_init), k_init
+
+
+def theta_from(w, k, M, free_tau):
+    z = np.full(M, math.log((1.0 - k) / (M * k)))
+    parts = [np.array([math.log(w)]), z] + ([np.zeros(M)] if free_tau else [])
+    return np.concatenate(parts)
