@@ -6,6 +6,7 @@ the host, builds the problem, runs it in float64 and wraps the answer in a
 `FitResult` that knows its uncertainty.
 """
 
+import contextlib
 import dataclasses
 import math
 import warnings
@@ -25,13 +26,21 @@ DEFAULT_LAM_GRID = tuple(float(x) for x in np.logspace(4.0, -6.0, 21))
 _Z95 = 1.959963984540054
 
 
+@contextlib.contextmanager
 def x64():
-    """Context in which JAX computes in float64 (the global flag is left alone)."""
-    if callable(getattr(jax, "enable_x64", None)):
-        return jax.enable_x64(True)
-    from jax.experimental import enable_x64  # older JAX
+    """Context in which JAX computes in float64 (the global flags are left alone).
 
-    return enable_x64()
+    Type promotion is also set to "standard" inside it: optax's L-BFGS mixes
+    integer widths, which a caller's "strict" promotion would reject.
+    """
+    if callable(getattr(jax, "enable_x64", None)):
+        enable = jax.enable_x64(True)
+    else:  # older JAX
+        from jax.experimental import enable_x64
+
+        enable = enable_x64()
+    with enable, jax.numpy_dtype_promotion("standard"):
+        yield
 
 
 class Band(NamedTuple):
@@ -225,6 +234,26 @@ class FitResult:
             value = np.asarray(log_psi(self._solution.theta))
             jac = np.asarray(jax.jacfwd(log_psi)(self._solution.theta))
         return _log_band(value, jac, self.covariance, level)
+
+    def creep_time(self, fraction: float = 0.5) -> float:
+        """Time at which ψ has gone ``fraction`` of the way from k to 1.
+
+        A model-independent characteristic retardation time: for a single mode
+        (`ThreeElement`) it is ``T ln(1/(1 − fraction))``, ``T ln 2`` at one half.
+        """
+        if not 0.0 < fraction < 1.0:
+            raise ValueError(f"fraction must lie in (0, 1), got {fraction!r}")
+        target = self.k + fraction * (1.0 - self.k)
+        c, tau = np.asarray(self.model.c), self.tau
+
+        def psi(t):
+            return 1.0 - np.sum(c * np.exp(-t / tau))
+
+        lo, hi = math.log(tau[0]) - 40.0, math.log(tau[-1]) + 40.0
+        for _ in range(200):  # bisection in ln t: ψ is increasing
+            mid = 0.5 * (lo + hi)
+            lo, hi = (mid, hi) if psi(math.exp(mid)) < target else (lo, mid)
+        return math.exp(0.5 * (lo + hi))
 
     def __repr__(self):
         return (
@@ -427,7 +456,7 @@ def fit(
     lam_grid=DEFAULT_LAM_GRID,
     tau: Float[ArrayLike, " M"] | None = None,
     n_modes: int | None = None,
-    modes_per_decade: float = 2.0,
+    modes_per_decade: float = 3.0,
     margin_decades: float = 1.5,
     free_tau: bool = False,
     ridge: float = 1e-6,
@@ -477,7 +506,8 @@ def fit(
         The retardation-time grid: explicit, or log-spaced spanning the probed
         window ``[eps_inf/V_max, eps_inf/V_min]`` widened by ``margin_decades`` on each
         side, with ``n_modes`` modes or else ``modes_per_decade`` per decade
-        (defaults 2 per decade, 1.5 decades).
+        (defaults 3 per decade, 1.5 decades; coarser grids bias the spectrum and
+        make the bands overconfident).
     free_tau
         Also fit each time within its grid cell.
     ridge

@@ -196,7 +196,7 @@ def linearise(theta, lam, problem: Problem, cfg: FitConfig) -> Linearised:
     H = _regularised(JtJ + Q)
     chol = jnp.linalg.cholesky(H)
     dof = jnp.trace(jax.scipy.linalg.cho_solve((chol, True), JtJ))
-    n = jnp.sum(problem.inv_s > 0)
+    n = jnp.sum(problem.inv_s > 0).astype(theta.dtype)
     rss = jnp.sum(r * r)
     d = L @ theta
     penalty = jnp.sum(d * d)
@@ -363,7 +363,7 @@ def solve(problem: Problem, cfg: FitConfig) -> Solution:
     chosen = jax.tree.map(lambda x: x[index], mins)
     lin = jax.tree.map(lambda x: x[index], lins)
     theta = chosen.theta
-    n = jnp.sum(problem.inv_s > 0)
+    n = jnp.sum(problem.inv_s > 0).astype(theta.dtype)
     noise = jnp.asarray(1.0 if cfg.known_noise else lin.rss / jnp.maximum(n - lin.dof, 1.0))
     cov = noise * jnp.linalg.inv(_regularised(lin.hessian))
     cov = 0.5 * (cov + cov.T)

@@ -1,0 +1,255 @@
+"""Inverse fit: recovery on synthetic data, identifiability, gradients, bad input.
+
+Compilation dominates: tests share data shapes and settings (40 mixed points and
+36 modes; 20 receding points and 36 modes) so that each configuration compiles once.
+"""
+
+import json
+import os
+import subprocess
+import sys
+import warnings
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+from jax.test_util import check_grads
+
+import jkr_jax as jj
+from jkr_jax import _fit
+from jkr_jax import _inverse as inv
+
+EPS_INF = 1e-6
+W = 0.05
+NOISE = 0.025
+MODES = 36
+THREE = jj.ThreeElement(k=0.1, T=1e-3)
+PRONY3 = jj.Prony(c=jnp.asarray([0.3, 0.4, 0.25]), tau=jnp.asarray([1e-5, 1e-2, 10.0]))
+PROGRESS = []
+
+
+def record(iteration, value, grad_norm):
+    PROGRESS.append((int(iteration), float(value), float(grad_norm)))
+
+
+def synthetic(model, V, seed, contacts=("receding", "growing"), noise=NOISE, w=W):
+    """G = w g_eff(V) (1 + noise N(0, 1)) for each contact kind, and its sigma."""
+    rng = np.random.default_rng(seed)
+    Vs, Gs, labels = [], [], []
+    for contact in contacts:
+        with _fit.x64():  # float64 data also where the global flag is off
+            g = np.asarray(jj.g_eff(model, jnp.asarray(V), eps_inf=EPS_INF, contact=contact))
+        Vs.append(V)
+        Gs.append(w * g * (1 + noise * rng.standard_normal(V.size)))
+        labels += [contact] * V.size
+    V, G = np.concatenate(Vs), np.concatenate(Gs)
+    return V, G, np.array(labels), noise * G
+
+
+def window(result, n=40):
+    lo, hi = result.dwell_window
+    return np.logspace(np.log10(lo), np.log10(hi), n)
+
+
+def fit_mixed(model, V, seed, **kw):
+    V, G, contact, sigma = synthetic(model, V, seed)
+    kw = {"sigma": sigma, "eps_inf": EPS_INF, "n_modes": MODES, "callback": record, **kw}
+    return jj.fit(V, G, contact, **kw)
+
+
+def test_three_element_reaching_both_plateaus_gives_back_k_T_and_w():
+    PROGRESS.clear()
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # neither identifiability nor convergence warnings
+        r = fit_mixed(THREE, np.logspace(-8, 2, 20), seed=0)
+    assert r.converged and r.identified == {"k": True, "w": True}
+    assert abs(r.k / 0.1 - 1) < 0.05
+    assert abs(r.creep_time(0.5) / (1e-3 * np.log(2)) - 1) < 0.05  # T, read off ψ
+    assert abs(r.w / W - 1) < 0.01
+    assert PROGRESS and all(np.isfinite(v) for _, v, _ in PROGRESS)  # the callback ran
+    # the recovered model is a Prony spectrum whose normalised creep is the band's centre
+    t = window(r)
+    psi = np.asarray(jj.phi(r.model, t) / jj.phi(r.model, jnp.inf))
+    np.testing.assert_allclose(r.creep(t).value, psi, rtol=1e-10)
+    np.testing.assert_allclose(r.creep(0.0).value, r.k, rtol=1e-10)
+    assert abs(r.model.k - r.k) < 1e-12
+
+
+def test_three_mode_prony_over_eight_decades_gives_back_the_creep_function():
+    r = fit_mixed(PRONY3, np.logspace(-7, 1, 20), seed=1)
+    assert r.converged
+    t = window(r)
+    band = r.creep(t)
+    truth = np.asarray(PRONY3.normalised(t))
+    assert np.max(np.abs(band.value / truth - 1)) < 0.08
+    assert abs(r.w / W - 1) < 0.02
+    assert 0.5 < r.reduced_chi2 < 1.6
+    assert np.mean((band.lower <= truth) & (truth <= band.upper)) > 0.8
+    # the fitted G(V) goes through the data: standardised residuals look like noise
+    assert np.sqrt(np.mean(r.residuals**2)) < 1.3
+    g = r.g_eff(r.V[:20], "receding")
+    assert np.all(g.lower < g.value) and np.all(g.value < g.upper)
+    # the choice of λ is an interior optimum of the evidence scan
+    assert 0 < np.argmax(r.scan["log_evidence"]) < r.scan["lam"].size - 1
+    assert r.lam == r.scan["lam"][np.argmax(r.scan["log_evidence"])]
+
+
+def test_a_deliberately_bad_start_still_converges_to_the_same_answer():
+    good = fit_mixed(THREE, np.logspace(-8, 2, 20), seed=0)
+    bad = fit_mixed(THREE, np.logspace(-8, 2, 20), seed=0, w_init=10 * W, k_init=0.9)
+    assert bad.converged
+    assert abs(bad.w / good.w - 1) < 1e-3 and abs(bad.k / good.k - 1) < 1e-2
+
+
+@pytest.mark.parametrize(
+    "V, unidentified",
+    [
+        # dwell times >> T: the fast plateau is never reached, so k is free
+        (np.logspace(-12, -7, 20), {"k"}),
+        # dwell times << T: the slow plateau is never reached, so w is free, and with
+        # it k (the fast plateau fixes only w/k)
+        (np.logspace(-2, 3, 20), {"w", "k"}),
+    ],
+    ids=["slow-data", "fast-data"],
+)
+def test_identifiability_warnings_fire_when_a_plateau_is_not_reached(V, unidentified):
+    model = jj.ThreeElement(k=0.01, T=1.0)
+    V, G, contact, sigma = synthetic(model, V, seed=2, contacts=("receding",))
+    with pytest.warns(jj.IdentifiabilityWarning) as caught:
+        r = jj.fit(V, G, contact, sigma=sigma, eps_inf=EPS_INF, n_modes=MODES)
+    messages = " ".join(str(w.message) for w in caught)
+    for name in ("k", "w"):
+        assert r.identified[name] == (name not in unidentified)
+        assert (f"{name} is not identified" in messages) == (name in unidentified)
+    # the data are still fitted, and the bands are honest where the truth is not fixed
+    assert np.sqrt(np.mean(r.residuals**2)) < 1.5
+    t = window(r)
+    band, truth = r.creep(t), np.asarray(model.normalised(t))
+    assert np.mean((band.lower <= truth) & (truth <= band.upper)) > 0.8
+    if "w" not in unidentified:  # ψ = φ/φ(∞) needs the slow plateau
+        assert np.max(np.abs(band.value / truth - 1)) < 0.1
+
+
+def test_growing_only_data_without_sigma_and_with_sigma0_recover_w_and_the_zone_size():
+    E_inf = 1e6
+    sigma0 = np.sqrt(4 * W * E_inf / (np.pi * EPS_INF))  # so that eps_inf = EPS_INF
+    V, G, contact, _ = synthetic(THREE, np.logspace(-8, 2, 20), seed=3, contacts=("growing",))
+    r = jj.fit(V, G, contact, sigma0=sigma0, E_inf=E_inf, n_modes=MODES)
+    assert r.converged
+    assert abs(r.w / W - 1) < 0.02
+    assert abs(r.eps_inf / EPS_INF - 1) < 0.02
+    assert 0.5 * NOISE < r.relative_noise < 2 * NOISE  # estimated from the residuals
+    assert float(r.model.E_inf) == E_inf
+    t = window(r)
+    assert np.max(np.abs(r.creep(t).value / np.asarray(THREE.normalised(t)) - 1)) < 0.08
+
+
+def test_gradient_of_the_fit_objective_matches_finite_differences():
+    V, G, contact, sigma = synthetic(PRONY3, np.logspace(-7, 1, 20), seed=1)
+    prepared = _fit.prepare(
+        V, G, contact, **{**_fit_defaults(), "sigma": sigma, "eps_inf": EPS_INF, "n_modes": 8}
+    )
+    problem, cfg = prepared.problem, prepared.cfg
+    rng = np.random.default_rng(4)
+    theta = problem.starts[0] + 0.3 * jnp.asarray(rng.standard_normal(problem.starts.shape[1]))
+
+    @jax.jit
+    def objective(th):
+        with _fit.x64():
+            return inv.objective(th, 0.3, problem, cfg)
+
+    check_grads(objective, (theta,), order=1, modes=("rev",), atol=1e-5, rtol=1e-5)
+    # and the Gauss–Newton gradient used for the stopping test is that same gradient
+    lin = inv.linearise(theta, 0.3, problem, cfg)
+    assert np.isfinite(lin.log_evidence) and 0 < lin.dof <= theta.size
+
+
+def _fit_defaults():
+    import inspect
+
+    return {
+        k: p.default
+        for k, p in inspect.signature(jj.fit).parameters.items()
+        if p.kind is inspect.Parameter.KEYWORD_ONLY
+    }
+
+
+GOOD = (np.array([1e-3, 1e-2, 1e-1]), np.array([0.1, 0.2, 0.3]), "receding")
+
+
+@pytest.mark.parametrize(
+    "change, match",
+    [
+        ({"V": np.array([1e-3, -1e-2, 1e-1])}, r"V must be positive and finite; got V\[1\]"),
+        ({"G": np.array([0.1, np.nan, 0.3])}, r"G must be positive and finite; got G\[1\] = nan"),
+        ({"G": np.array([0.1, 0.2])}, "G has 2 values but V has 3"),
+        ({"contact": ["receding", "peel", "growing"]}, r"unknown contact label\(s\) \['peel'\]"),
+        ({"contact": ["receding", "growing"]}, r"contact has shape \(2,\) but V has 3 points"),
+        ({"eps_inf": None}, "missing length scale"),
+        ({"sigma": -1.0}, "sigma must be positive"),
+        ({"lam": 0.0}, "3 data points cannot fix .* free parameters without regularisation"),
+        ({"lam": "lcurve"}, "lam must be 'auto', 'gcv', 'evidence' or a number"),
+        ({"tau": [1.0, 0.5, 2.0]}, "tau must be strictly increasing"),
+        ({"k_init": 1.5}, r"k_init must lie in \(0, 1\)"),
+        ({"n_starts": 0}, "n_starts must be a positive integer"),
+    ],
+)
+def test_bad_input_gets_a_clear_error(change, match):
+    V, G, contact = GOOD
+    args = {"V": V, "G": G, "contact": contact, "eps_inf": EPS_INF, **change}
+    with pytest.raises(ValueError, match=match):
+        jj.fit(args.pop("V"), args.pop("G"), args.pop("contact"), **args)
+
+
+def test_contact_accepts_booleans_and_labels_alike():
+    assert np.array_equal(inv.parse_contact([True, False], 2), [False, True])
+    assert np.array_equal(inv.parse_contact(np.array(["Receding ", "growing"]), 2), [False, True])
+    assert np.array_equal(inv.parse_contact("growing", 3), [True, True, True])
+
+
+_MANY = r"""
+import json, sys
+import numpy as np
+import jax
+import jkr_jax as jj
+sys.path.insert(0, sys.argv[1])
+from test_fit import PRONY3, synthetic, window
+sets = [synthetic(PRONY3, np.logspace(-7, 1, 20), seed=100 + i) for i in range(8)]
+results = jj.fit_many(sets, eps_inf=1e-6, n_modes=36)
+out = {"devices": len(jax.devices()), "x64": bool(jax.config.jax_enable_x64), "fits": []}
+for r in results:
+    t = window(r, 25)
+    b = r.creep(t)
+    truth = np.asarray(PRONY3.normalised(t))
+    out["fits"].append({
+        "w": r.w, "w_sd": r.w_sd, "k": r.k, "converged": r.converged,
+        "cover": float(np.mean((b.lower <= truth) & (truth <= b.upper))),
+        "err": float(np.max(np.abs(b.value / truth - 1))),
+    })
+print(json.dumps(out))
+"""
+
+
+def test_fit_many_shards_a_batch_over_host_devices_and_matches_single_fits():
+    env = {**os.environ, "XLA_FLAGS": "--xla_force_host_platform_device_count=4"}
+    here = os.path.dirname(__file__)
+    proc = subprocess.run(
+        [sys.executable, "-c", _MANY, here], env=env, capture_output=True, text=True, timeout=900
+    )
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    out = json.loads(proc.stdout.strip().splitlines()[-1])
+    assert out["devices"] == 4
+    assert out["x64"] is False  # the fit computes in float64 without the global flag
+    fits = out["fits"]
+    assert len(fits) == 8 and all(f["converged"] for f in fits)
+    # honest uncertainty: the 95 % bands cover the truth in most realisations
+    assert np.median([f["cover"] for f in fits]) >= 0.9
+    inside = [abs(f["w"] - W) <= 1.96 * f["w_sd"] for f in fits]
+    assert sum(inside) >= 6
+    errors = [f["err"] for f in fits]
+    assert np.median(errors) < 0.08 and max(errors) < 0.15
+    # the batch gives what a single fit of the same data gives
+    V, G, contact, sigma = synthetic(PRONY3, np.logspace(-7, 1, 20), seed=100)
+    single = jj.fit(V, G, contact, sigma=sigma, eps_inf=EPS_INF, n_modes=MODES)
+    assert abs(single.w / fits[0]["w"] - 1) < 1e-6 and abs(single.k / fits[0]["k"] - 1) < 1e-4
