@@ -11,10 +11,7 @@ reported separately.  Ratios compare measurements taken in this same run.
 
 import argparse
 import os
-import platform
-import statistics
 import sys
-import tempfile
 import time
 
 import jax
@@ -27,24 +24,13 @@ import numpy as np  # noqa: E402
 from scipy import integrate, optimize  # noqa: E402
 
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", "tests"))
+sys.path.insert(0, os.path.dirname(__file__))
 import reference  # noqa: E402
+from _common import machine_description, print_row, timed, write_results  # noqa: E402
 
 import jkr_jax as jj  # noqa: E402
 
 RESULTS = os.path.join(os.path.dirname(__file__), "results")
-
-
-def timed(fn, *args, repeats=5):
-    """(compile+first-call seconds, median seconds of later calls)."""
-    t0 = time.perf_counter()
-    jax.block_until_ready(fn(*args))
-    first = time.perf_counter() - t0
-    times = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        jax.block_until_ready(fn(*args))
-        times.append(time.perf_counter() - t0)
-    return first, statistics.median(times)
 
 
 def models(dtype):
@@ -252,52 +238,6 @@ def knob_benchmarks(rows, n, quick=False):
         print_row(row)
 
 
-def print_row(row):
-    keys = [k for k in row if k != "section"]
-    print(f"[{row['section']}] " + "  ".join(f"{k}={_fmt(row[k])}" for k in keys), flush=True)
-
-
-def _fmt(value):
-    if isinstance(value, float):
-        return f"{value:.3g}"
-    return str(value)
-
-
-def write_results(rows, out_dir, machine):
-    os.makedirs(out_dir, exist_ok=True)
-    keys = []
-    for row in rows:
-        keys += [k for k in row if k not in keys]
-    csv_lines = [",".join(keys)] + [",".join(_csv(row.get(k, "")) for k in keys) for row in rows]
-    md = [f"# Forward-model benchmark\n\n{machine}\n"]
-    for section in dict.fromkeys(r["section"] for r in rows):
-        sub = [r for r in rows if r["section"] == section]
-        cols = [k for k in keys if any(k in r for r in sub) and k != "section"]
-        md.append(f"\n## {section}\n\n| " + " | ".join(cols) + " |\n|" + "---|" * len(cols))
-        md += ["| " + " | ".join(_fmt(r.get(k, "")) for k in cols) + " |" for r in sub]
-    for name, text in (
-        ("forward.csv", "\n".join(csv_lines) + "\n"),
-        ("forward.md", "\n".join(md) + "\n"),
-    ):
-        fd, tmp = tempfile.mkstemp(dir=out_dir, suffix=".tmp")
-        with os.fdopen(fd, "w") as handle:
-            handle.write(text)
-        os.replace(tmp, os.path.join(out_dir, name))
-
-
-def _csv(value):
-    text = _fmt(value) if not isinstance(value, float) else repr(value)
-    return f'"{text}"' if "," in text else text
-
-
-def machine_description():
-    return (
-        f"Machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
-        f"Python {platform.python_version()}, jax {jax.__version__} "
-        f"({jax.devices()[0].platform}), numpy {np.__version__}."
-    )
-
-
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--quick", action="store_true", help="small sizes (smoke test)")
@@ -310,7 +250,7 @@ def main(argv=None):
     sweep_benchmarks(rows, n, n_scipy=5 if args.quick else 100, n_reference=5 if args.quick else 25)
     gradient_benchmarks(rows, 100 if args.quick else 10_000)
     knob_benchmarks(rows, 200 if args.quick else 10_000, quick=args.quick)
-    write_results(rows, args.out, machine)
+    write_results(rows, args.out, machine, "forward", "Forward-model benchmark")
     print(f"wrote {os.path.join(args.out, 'forward.csv')} and forward.md")
 
 

@@ -66,6 +66,9 @@ def _log_band(log_value, jac, cov, level):
     return Band(np.exp(log_value), np.exp(log_value - z * sd), np.exp(log_value + z * sd))
 
 
+REACH = 0.8  # a plateau counts as reached 80 % of the way there in ln(G/w)
+
+
 class FitResult:
     """The fitted material, its uncertainty and the fit's diagnostics.
 
@@ -99,8 +102,11 @@ class FitResult:
         ``(t_min, t_max)``: the dwell times the data probe.  ψ(t) is constrained by
         the data there and extrapolated (by the smoothness prior) outside.
     identified
-        ``{"k": bool, "w": bool}``: whether the fast (for k) and slow (for w)
-        plateaus are reached by the fitted curve and the parameter is tight.
+        ``{"k": bool, "w": bool}``: whether the fitted curve reaches the fast (for k)
+        and slow (for w) plateau within the data — 80 % of the way there in
+        ln(G/w) at the fastest (slowest) point — and the parameter is tight (k to
+        25 %, w to 10 %, one standard deviation).  Without the slow plateau k is
+        not fixed either: the fast plateau fixes only w/k.
     warnings
         Human-readable identifiability and convergence warnings (also issued).
     converged, iterations, rounds, newton_step
@@ -170,8 +176,8 @@ class FitResult:
             return math.log(g[i]) / (sign * log_k) if log_k < -1e-12 else plateau
 
         fast_reach, slow_reach = reach(fast, 1.0), reach(slow, 0.0)
-        k_ok = fast_reach >= 0.9 and self.k_sd <= 0.25 * self.k
-        w_ok = slow_reach <= 0.1 and self.w_sd <= 0.1 * self.w
+        k_ok = fast_reach >= REACH and self.k_sd <= 0.25 * self.k
+        w_ok = slow_reach <= 1.0 - REACH and self.w_sd <= 0.1 * self.w
         if not k_ok:
             notes.append(
                 f"k is not identified: at the fastest point (V = {V[fast]:.3g}) the fitted curve "

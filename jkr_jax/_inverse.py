@@ -325,7 +325,9 @@ def _path(problem: Problem, cfg: FitConfig) -> Minimum:
 
     One ``lax.scan`` runs the starts at the first λ (keeping the best) and then
     each further λ warm-started from the previous minimum, so the optimiser is
-    traced (and compiled) once.
+    traced (and compiled) once.  The starts run one after another rather than
+    vmapped: a vmapped while loop runs every start as long as the slowest one, and
+    a second trace of the optimiser would double the compile time.
     """
     starts, lams = problem.starts, problem.lams
     S, P = starts.shape

@@ -1,0 +1,70 @@
+"""Timing, printing and result files shared by the benchmark scripts."""
+
+import os
+import platform
+import statistics
+import tempfile
+import time
+
+import jax
+import numpy as np
+
+
+def timed(fn, *args, repeats=5):
+    """(compile+first-call seconds, median seconds of later calls)."""
+    t0 = time.perf_counter()
+    jax.block_until_ready(fn(*args))
+    first = time.perf_counter() - t0
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        jax.block_until_ready(fn(*args))
+        times.append(time.perf_counter() - t0)
+    return first, statistics.median(times)
+
+
+def print_row(row):
+    keys = [k for k in row if k != "section"]
+    print(f"[{row['section']}] " + "  ".join(f"{k}={_fmt(row[k])}" for k in keys), flush=True)
+
+
+def _fmt(value):
+    if isinstance(value, float):
+        return f"{value:.3g}"
+    return str(value)
+
+
+def write_results(rows, out_dir, machine, name, title):
+    """Write ``name.csv`` (one row per measurement) and ``name.md``, atomically."""
+    os.makedirs(out_dir, exist_ok=True)
+    keys = []
+    for row in rows:
+        keys += [k for k in row if k not in keys]
+    csv_lines = [",".join(keys)] + [",".join(_csv(row.get(k, "")) for k in keys) for row in rows]
+    md = [f"# {title}\n\n{machine}\n"]
+    for section in dict.fromkeys(r["section"] for r in rows):
+        sub = [r for r in rows if r["section"] == section]
+        cols = [k for k in keys if any(k in r for r in sub) and k != "section"]
+        md.append(f"\n## {section}\n\n| " + " | ".join(cols) + " |\n|" + "---|" * len(cols))
+        md += ["| " + " | ".join(_fmt(r.get(k, "")) for k in cols) + " |" for r in sub]
+    for filename, text in (
+        (f"{name}.csv", "\n".join(csv_lines) + "\n"),
+        (f"{name}.md", "\n".join(md) + "\n"),
+    ):
+        fd, tmp = tempfile.mkstemp(dir=out_dir, suffix=".tmp")
+        with os.fdopen(fd, "w") as handle:
+            handle.write(text)
+        os.replace(tmp, os.path.join(out_dir, filename))
+
+
+def _csv(value):
+    text = _fmt(value) if not isinstance(value, float) else repr(value)
+    return f'"{text}"' if "," in text else text
+
+
+def machine_description():
+    return (
+        f"Machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
+        f"Python {platform.python_version()}, jax {jax.__version__} "
+        f"({jax.devices()[0].platform}), numpy {np.__version__}."
+    )

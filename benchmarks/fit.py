@@ -1,0 +1,239 @@
+"""Speed and accuracy of the inverse fit, next to a scipy baseline, in one run.
+
+    python benchmarks/fit.py            # full run (64-specimen batch), a few minutes
+    python benchmarks/fit.py --quick    # 16-mode fits and the scipy baseline only
+
+The problem: a 3-mode Prony material (k = 0.05, times 1e-5, 1e-2, 10 s), w = 0.05,
+eps_inf = 1 µm, 20 receding + 20 growing points over 8 decades of velocity with
+2.5 % noise and its σ given.  Recovery error is the largest relative error of ψ(t)
+over the probed dwell-time window, and that of w.
+
+Sections:
+
+* ``fit``: `jkr_jax.fit` with λ chosen (evidence scan) and with λ fixed at that
+  choice, 16 modes (the issue's size) and the default grid.
+* ``baseline``: ``scipy.optimize.least_squares`` (trust-region reflective) on the
+  same residuals, parameterisation, priors, λ and start, with a finite-difference
+  Jacobian (what a scipy user writes) and with JAX's Jacobian (the strongest scipy
+  can do); ``time_ratio`` is its time over ours at the same fixed λ.
+* ``batch``: `jkr_jax.fit_many` over many specimens on all host devices (the
+  script starts JAX with one CPU device per core) next to a loop of `fit`.
+* ``knob``: cost and error of the grid density (modes per decade), with the
+  fraction of the 95 % band that covers the truth.
+
+Times are medians over repeats after a compiling call (reported separately).
+Writes ``benchmarks/results/fit.csv`` and ``fit.md``.
+"""
+
+import argparse
+import os
+import statistics
+import sys
+import time
+import warnings
+
+if __name__ == "__main__":  # one CPU device per core, before JAX starts
+    os.environ.setdefault(
+        "XLA_FLAGS", f"--xla_force_host_platform_device_count={os.cpu_count() or 1}"
+    )
+
+import jax  # noqa: E402
+import jax.numpy as jnp  # noqa: E402
+import numpy as np  # noqa: E402
+from scipy import optimize  # noqa: E402
+
+sys.path.insert(0, os.path.dirname(__file__))
+from _common import machine_description, print_row, write_results  # noqa: E402
+
+import jkr_jax as jj  # noqa: E402
+from jkr_jax import _fit  # noqa: E402
+from jkr_jax import _inverse as inv  # noqa: E402
+
+RESULTS = os.path.join(os.path.dirname(__file__), "results")
+EPS_INF, W, NOISE = 1e-6, 0.05, 0.025
+TRUTH = jj.Prony(c=jnp.asarray([0.3, 0.4, 0.25]), tau=jnp.asarray([1e-5, 1e-2, 10.0]))
+
+
+def dataset(seed, n_per_side=20):
+    rng = np.random.default_rng(seed)
+    V = np.logspace(-7, 1, n_per_side)
+    Vs, Gs, labels = [], [], []
+    with _fit.x64():
+        for contact in ("receding", "growing"):
+            g = np.asarray(jj.g_eff(TRUTH, jnp.asarray(V), eps_inf=EPS_INF, contact=contact))
+            Vs.append(V)
+            Gs.append(W * g * (1 + NOISE * rng.standard_normal(V.size)))
+            labels += [contact] * V.size
+    G = np.concatenate(Gs)
+    return np.concatenate(Vs), G, np.array(labels), NOISE * G
+
+
+def errors(w, model, window):
+    t = np.logspace(np.log10(window[0]), np.log10(window[1]), 60)
+    with _fit.x64():
+        psi = np.asarray(model.normalised(jnp.asarray(t)))
+        truth = np.asarray(TRUTH.normalised(jnp.asarray(t)))
+    return float(np.max(np.abs(psi / truth - 1))), abs(w / W - 1)
+
+
+def median_time(fn, repeats):
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        out = fn()
+        times.append(time.perf_counter() - t0)
+    return statistics.median(times), out
+
+
+def run_fit(data, repeats, **kw):
+    V, G, contact, sigma = data
+    t0 = time.perf_counter()
+    jj.fit(V, G, contact, sigma=sigma, eps_inf=EPS_INF, **kw)
+    first = time.perf_counter() - t0
+    seconds, r = median_time(
+        lambda: jj.fit(V, G, contact, sigma=sigma, eps_inf=EPS_INF, **kw), repeats
+    )
+    return first, seconds, r
+
+
+def fit_benchmarks(rows, data, repeats, quick=False):
+    chosen = None
+    cases = [("lam chosen", {"n_modes": 16})] + ([] if quick else [("default grid", {})])
+    for label, kw in cases:
+        first, seconds, r = run_fit(data, repeats, **kw)
+        psi_err, w_err = errors(r.w, r.model, r.dwell_window)
+        rows.append(
+            dict(section="fit", case=label, modes=r.tau.size, points=len(data[0]),
+                 lam=r.lam, compile_s=max(first - seconds, 0.0), seconds=seconds, psi_err=psi_err,
+                 w_err=w_err, reduced_chi2=r.reduced_chi2, converged=r.converged)
+        )  # fmt: skip
+        print_row(rows[-1])
+        if chosen is None:
+            chosen = r
+    first, seconds, r = run_fit(data, repeats, n_modes=16, lam=chosen.lam, n_starts=1)
+    psi_err, w_err = errors(r.w, r.model, r.dwell_window)
+    rows.append(
+        dict(section="fit", case="lam fixed", modes=16, points=len(data[0]), lam=r.lam,
+             compile_s=max(first - seconds, 0.0), seconds=seconds, psi_err=psi_err, w_err=w_err,
+             reduced_chi2=r.reduced_chi2, converged=r.converged)
+    )  # fmt: skip
+    print_row(rows[-1])
+    return chosen, seconds
+
+
+def scipy_benchmarks(rows, data, lam, ours_seconds, repeats):
+    """least_squares on the very same objective: residuals and the priors as rows."""
+    V, G, contact, sigma = data
+    opts = {**_fit_defaults(), "sigma": sigma, "eps_inf": EPS_INF, "n_modes": 16, "lam": lam}
+    prepared = _fit.prepare(V, G, contact, **opts)
+    problem, cfg = prepared.problem, prepared.cfg
+    P = problem.starts.shape[1]
+    with _fit.x64():
+        L, Q = inv.prior_precision(problem.lams[0], problem, P, jnp.float64)
+        root_Q = jnp.linalg.cholesky(inv._regularised(Q)).T  # θᵀQθ = |root_Q θ|²
+
+        @jax.jit
+        def stacked(theta):
+            return jnp.concatenate([inv.residuals(theta, problem, cfg), root_Q @ theta])
+
+        jac = jax.jit(jax.jacfwd(stacked))
+        start = np.asarray(problem.starts[0])
+        stacked(start), jac(start)  # compile
+
+        def residual(theta):
+            with _fit.x64():
+                return np.asarray(stacked(jnp.asarray(theta)))
+
+        def jacobian(theta):
+            with _fit.x64():
+                return np.asarray(jac(jnp.asarray(theta)))
+
+        for label, jac_arg in (("scipy 2-point", "2-point"), ("scipy + JAX jacobian", jacobian)):
+            seconds, sol = median_time(
+                lambda j=jac_arg: optimize.least_squares(residual, start, jac=j, method="trf"),
+                repeats,
+            )
+            theta = jnp.asarray(sol.x)
+            log_w, c, _, log_tau = inv.spectrum(theta, problem, cfg)
+            model = jj.Prony(c=c, tau=jnp.exp(log_tau))
+            t_r = np.asarray(inv.edge(theta, problem, cfg, problem.log_V, problem.growing)[1])
+            psi_err, w_err = errors(float(jnp.exp(log_w)), model, (t_r.min(), t_r.max()))
+            rows.append(
+                dict(section="baseline", case=label, modes=16, points=len(V), seconds=seconds,
+                     time_ratio=seconds / ours_seconds, psi_err=psi_err, w_err=w_err,
+                     evaluations=int(sol.nfev), success=bool(sol.success))
+            )  # fmt: skip
+            print_row(rows[-1])
+
+
+def batch_benchmarks(rows, n_specimens):
+    sets = [dataset(1000 + i) for i in range(n_specimens)]
+    kw = {"eps_inf": EPS_INF, "n_modes": 16}
+    jj.fit_many(sets, **kw)  # compile (the batch shape is part of the compiled program)
+    t0 = time.perf_counter()
+    many = jj.fit_many(sets, **kw)
+    batch = time.perf_counter() - t0
+    jj.fit(*sets[0][:3], sigma=sets[0][3], **kw)  # compile
+    t0 = time.perf_counter()
+    singles = [jj.fit(*s[:3], sigma=s[3], **kw) for s in sets]
+    loop = time.perf_counter() - t0
+    same = max(abs(a.w / b.w - 1) for a, b in zip(many, singles))
+    err = statistics.median(errors(r.w, r.model, r.dwell_window)[0] for r in many)
+    rows.append(
+        dict(section="batch", specimens=n_specimens, devices=len(jax.devices()), seconds=batch,
+             per_specimen=batch / n_specimens, loop_of_fit_s=loop, speedup=loop / batch,
+             max_w_difference=same, median_psi_err=err)
+    )  # fmt: skip
+    print_row(rows[-1])
+
+
+def knob_benchmarks(rows, data, densities, repeats):
+    for per_decade in densities:
+        first, seconds, r = run_fit(data, repeats, modes_per_decade=per_decade)
+        psi_err, w_err = errors(r.w, r.model, r.dwell_window)
+        t = np.logspace(*np.log10(r.dwell_window), 40)
+        band = r.creep(t)
+        with _fit.x64():
+            truth = np.asarray(TRUTH.normalised(jnp.asarray(t)))
+        cover = float(np.mean((band.lower <= truth) & (truth <= band.upper)))
+        rows.append(
+            dict(section="knob", knob="modes_per_decade", value=per_decade, modes=r.tau.size,
+                 default=per_decade == 3.0, compile_s=max(first - seconds, 0.0), seconds=seconds,
+                 psi_err=psi_err, w_err=w_err, band_cover=cover)
+        )  # fmt: skip
+        print_row(rows[-1])
+
+
+def _fit_defaults():
+    import inspect
+
+    return {
+        k: p.default
+        for k, p in inspect.signature(jj.fit).parameters.items()
+        if p.kind is inspect.Parameter.KEYWORD_ONLY
+    }
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--quick", action="store_true", help="small sizes (smoke test)")
+    parser.add_argument("--out", default=RESULTS, help="results folder")
+    args = parser.parse_args(argv)
+    machine = machine_description() + f" {len(jax.devices())} JAX devices."
+    print(machine)
+    repeats = 1 if args.quick else 3
+    rows = []
+    data = dataset(0)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", jj.IdentifiabilityWarning)
+        chosen, fixed_seconds = fit_benchmarks(rows, data, repeats, quick=args.quick)
+        scipy_benchmarks(rows, data, chosen.lam, fixed_seconds, repeats)
+        if not args.quick:  # each needs compilations of its own
+            batch_benchmarks(rows, 64)
+            knob_benchmarks(rows, data, (1.5, 2.0, 3.0, 4.0), repeats)
+    write_results(rows, args.out, machine, "fit", "Inverse-fit benchmark")
+    print(f"wrote {os.path.join(args.out, 'fit.csv')} and fit.md")
+
+
+if __name__ == "__main__":
+    main()
