@@ -136,10 +136,14 @@ def edge(theta, problem, cfg, log_V, growing):
     return log_w + jnp.log(r.g_eff), r.dwell_time, r.converged
 
 
+def _weighted(log_g, problem: Problem):
+    return jnp.where(problem.inv_s > 0, (log_g - problem.log_G) * problem.inv_s, 0.0)
+
+
 def residuals(theta, problem: Problem, cfg: FitConfig):
     """Weighted log residuals ``(ln G_model − ln G)/s`` (0 on padded points)."""
     log_g, _, _ = edge(theta, problem, cfg, problem.log_V, problem.growing)
-    return jnp.where(problem.inv_s > 0, (log_g - problem.log_G) * problem.inv_s, 0.0)
+    return _weighted(log_g, problem)
 
 
 def _smoothness_matrix(M, P):
@@ -381,7 +385,7 @@ def solve(problem: Problem, cfg: FitConfig) -> Solution:
         scan=eqx.tree_at(lambda s: s.hessian, lins, jnp.zeros(())),
         minimum=chosen,
         log_model=log_g,
-        residuals=jnp.where(problem.inv_s > 0, (log_g - problem.log_G) * problem.inv_s, 0.0),
+        residuals=_weighted(log_g, problem),
         dwell_time=t_r,
         edge_converged=ok | (problem.inv_s == 0),
         log_k_var=grad_log_k @ cov @ grad_log_k,
