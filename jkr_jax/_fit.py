@@ -230,36 +230,22 @@ class FitResult:
     def creep(self, t, level: float = 0.95) -> Band:
         """Recovered normalised creep function ``ψ(t) = φ(t)/φ(∞)`` with its band.
 
-        The band is linearised in ``logit ψ = ln ψ − ln(1 − ψ)``, so it stays inside
-        (0, 1) as ψ does; where ``1 − ψ`` underflows (t far beyond the slowest mode)
-        the band closes on ψ = 1.
+        The band is linearised in ln ψ and its upper edge capped at 1, the bound ψ
+        has by construction.  (A band in logit ψ would claim relative knowledge of
+        1 − ψ far below what any G can resolve, where ψ is within 1e-5 of 1.)
         """
         t = np.asarray(t, dtype=np.float64)
         check_positive("t", t, allow_zero=True)
         problem, cfg = self._problem, self._cfg
-        tiny = np.finfo(np.float64).tiny
 
-        def logit_psi(theta):
-            _, c, log_k, log_tau = inv.spectrum(theta, problem, cfg)
-            tt = jnp.asarray(t)[..., None]
-            # 1 − ψ = Σ c_i e^{−t/τ_i} summed directly: no cancellation near ψ = 1
-            one_minus = jnp.sum(c * jnp.exp(-tt / jnp.exp(log_tau)), axis=-1)
-            safe = jnp.where(one_minus > tiny, one_minus, 1.0)  # double where: finite jac
-            logit = jnp.log1p(-safe) - jnp.log(safe)
-            return jnp.where(one_minus > tiny, logit, jnp.inf)
+        def log_psi(theta):
+            return jnp.log(inv.model_of(theta, problem, cfg).normalised(jnp.asarray(t)))
 
         with x64():
-            value = np.asarray(logit_psi(self._solution.theta))
-            jac = np.asarray(jax.jacfwd(logit_psi)(self._solution.theta))
-        jac = np.where(np.isfinite(value)[..., None], jac, 0.0)
-        sd = np.sqrt(np.maximum(np.einsum("...i,ij,...j->...", jac, self.covariance, jac), 0.0))
-        z = _z(level)
-
-        def expit(x):
-            return 1.0 / (1.0 + np.exp(-x))
-
-        with np.errstate(over="ignore"):
-            return Band(expit(value), expit(value - z * sd), expit(value + z * sd))
+            value = np.asarray(log_psi(self._solution.theta))
+            jac = np.asarray(jax.jacfwd(log_psi)(self._solution.theta))
+        band = _log_band(value, jac, self.covariance, level)
+        return band._replace(upper=np.minimum(band.upper, 1.0))
 
     def creep_time(self, fraction: float = 0.5) -> float:
         """Time at which ψ has gone ``fraction`` of the way from k to 1.
