@@ -124,7 +124,7 @@ def fit_benchmarks(rows, data, repeats, quick=False):
 def scipy_benchmarks(rows, data, lam, ours_seconds, repeats):
     """least_squares on the very same objective: residuals and the priors as rows."""
     V, G, contact, sigma = data
-    opts = {**_fit_defaults(), "sigma": sigma, "eps_inf": EPS_INF, "n_modes": 16, "lam": lam}
+    opts = {**_fit.fit_defaults(), "sigma": sigma, "eps_inf": EPS_INF, "n_modes": 16, "lam": lam}
     prepared = _fit.prepare(V, G, contact, **opts)
     problem, cfg = prepared.problem, prepared.cfg
     P = problem.starts.shape[1]
@@ -202,16 +202,6 @@ def knob_benchmarks(rows, data, densities, repeats):
                  psi_err=psi_err, w_err=w_err, band_cover=cover)
         )  # fmt: skip
         print_row(rows[-1])
-
-
-def _fit_defaults():
-    import inspect
-
-    return {
-        k: p.default
-        for k, p in inspect.signature(jj.fit).parameters.items()
-        if p.kind is inspect.Parameter.KEYWORD_ONLY
-    }
 
 
 def main(argv=None):

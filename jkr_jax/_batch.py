@@ -11,7 +11,6 @@ over the processes of a multi-host run.
 
 import dataclasses
 import functools
-import inspect
 import math
 from collections.abc import Sequence
 
@@ -22,14 +21,10 @@ import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
 from . import _inverse as inv
-from ._fit import FitResult, _issue, fit, prepare, solve_scaled, x64
+from ._fit import FitResult, _issue, fit_defaults, prepare, solve_scaled, x64
 from ._reduce import AdhesionData
 
-_FIT_OPTIONS = {
-    name: p.default
-    for name, p in inspect.signature(fit).parameters.items()
-    if p.kind is inspect.Parameter.KEYWORD_ONLY
-}
+_FIT_OPTIONS = fit_defaults()
 _PER_SPECIMEN = ("sigma", "eps_inf", "sigma0", "E_inf", "w_init", "k_init", "tau")
 
 

@@ -8,6 +8,7 @@ the host, builds the problem, runs it in float64 and wraps the answer in a
 
 import contextlib
 import dataclasses
+import inspect
 import math
 import warnings
 from typing import NamedTuple
@@ -559,3 +560,12 @@ def fit(
         result = FitResult(solution, problem, *prepared[1:])
     _issue(result)
     return result
+
+
+def fit_defaults() -> dict:
+    """The keyword-only options of `fit` with their defaults (for `prepare` callers)."""
+    return {
+        name: p.default
+        for name, p in inspect.signature(fit).parameters.items()
+        if p.kind is inspect.Parameter.KEYWORD_ONLY
+    }

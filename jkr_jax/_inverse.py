@@ -371,7 +371,7 @@ def solve(problem: Problem, cfg: FitConfig) -> Solution:
     theta = chosen.theta
     n = jnp.sum(problem.inv_s > 0).astype(theta.dtype)
     noise = jnp.asarray(1.0 if cfg.known_noise else lin.rss / jnp.maximum(n - lin.dof, 1.0))
-    cov = noise * jnp.linalg.inv(_regularised(lin.hessian))
+    cov = noise * jnp.linalg.inv(lin.hessian)  # already carries the whisper of ridge
     cov = 0.5 * (cov + cov.T)
     log_g, t_r, ok = edge(theta, problem, cfg, problem.log_V, problem.growing)
     grad_log_k = jax.grad(lambda th: spectrum(th, problem, cfg)[2])(theta)

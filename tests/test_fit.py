@@ -148,7 +148,7 @@ def test_growing_only_data_without_sigma_and_with_sigma0_recover_w_and_the_zone_
 def test_gradient_of_the_fit_objective_matches_finite_differences():
     V, G, contact, sigma = synthetic(PRONY3, np.logspace(-7, 1, 20), seed=1)
     prepared = _fit.prepare(
-        V, G, contact, **{**_fit_defaults(), "sigma": sigma, "eps_inf": EPS_INF, "n_modes": 8}
+        V, G, contact, **{**_fit.fit_defaults(), "sigma": sigma, "eps_inf": EPS_INF, "n_modes": 8}
     )
     problem, cfg = prepared.problem, prepared.cfg
     rng = np.random.default_rng(4)
@@ -163,16 +163,6 @@ def test_gradient_of_the_fit_objective_matches_finite_differences():
     # and the Gauss–Newton gradient used for the stopping test is that same gradient
     lin = inv.linearise(theta, 0.3, problem, cfg)
     assert np.isfinite(lin.log_evidence) and 0 < lin.dof <= theta.size
-
-
-def _fit_defaults():
-    import inspect
-
-    return {
-        k: p.default
-        for k, p in inspect.signature(jj.fit).parameters.items()
-        if p.kind is inspect.Parameter.KEYWORD_ONLY
-    }
 
 
 GOOD = (np.array([1e-3, 1e-2, 1e-1]), np.array([0.1, 0.2, 0.3]), "receding")
