@@ -1,0 +1,591 @@
+"""A full viscoelastic JKR cycle: integrate the contact-edge kinetics in time.
+
+Given an imposed history of the penetration δ(t) (displacement control) or of the force
+F(t) (load control), piecewise linear through ``(times, values)``, the contact radius
+obeys ``da/dt = V(a, t)``: the edge velocity that the flat-punch displacement
+``d(a, t)`` imposes (`jkr_jax.edge_kinetics`; ``../shared/physics.md``, edge
+kinetics).  With ``r = d/d_eq`` the edge is at rest at ``r = 1``, grows for
+``√k < r < 1`` and recedes for ``1 < r < 1/√k``; the speed diverges at both ends.
+
+Near those ends the ODE is arbitrarily stiff (an edge at ``r → 1/√k`` moves at
+``V ∝ 1/(1/√k − r)``), so the integration switches between modes (diffrax, adaptive
+Tsit5, the history's kinks as step-size jump points; events end each segment):
+
+* ``slow``: the kinetics ODE in ``ln a`` while ``G/w = r²`` stays inside the band
+  ``[k(1 + f), (1 − f)/k]``, ``f = fast_tolerance``;
+* ``fast receding`` / ``fast growing``: at the band's ends the edge moves faster than
+  the speed ``V_f`` at which ``G_eff`` is within ``f`` of its instantaneous limit
+  (``w/k`` receding, ``k w`` growing).  There ``G`` is held at the band's end and the
+  radius follows the algebraic branch ``r(a, t) = r*``: ``d ln a/dt = −∂_t r/∂_{ln a} r``
+  (non-stiff; samples are projected back onto the branch).  The segment ends when the
+  branch's speed falls back to ``V_f`` (return to ``slow``, continuous in a and V) or at
+  a fold (``∂_{ln a} r = 0``, located by Newton in (a, t)), where no nearby radius can
+  carry the load: the edge jumps, at fixed far field, to the nearest stable radius on
+  the branch (inward: snap-off; outward: jump-in) or, when none exists inward, the
+  contact separates (pull-off);
+* ``quasi-static``: when the whole band lies within ``f`` of ``w`` (``k`` close to 1)
+  the edge follows relaxed JKR, ``r = 1``;
+* ``separated``: under displacement control contact is made again (jump-in on the fast
+  growing branch from ``a = 0``) when δ rises through 0; under load control the history
+  ends at separation.
+
+The error of the fast modes is at most ``f`` in G (``1e-4`` by default); it is the
+knob that trades accuracy for steps.  The jumps are instantaneous: the kinetics has no
+finite-speed state there (``../shared/physics.md``).
+"""
+
+import dataclasses
+import math
+
+import diffrax as dfx
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+import optimistix as optx
+
+from ._adhesion import validate_model_and_length
+from ._creep import AbstractCreep
+from ._kinetics import GROWING, RECEDING, REST, edge_kinetics
+from ._misc import check_finite, check_positive
+
+CONTROLS = ("displacement", "load")
+SLOW, FAST_RECEDING, FAST_GROWING, QUASI_STATIC, SEPARATED = (
+    "slow",
+    "fast receding",
+    "fast growing",
+    "quasi-static",
+    "separated",
+)
+MODES = (SLOW, FAST_RECEDING, FAST_GROWING, QUASI_STATIC, SEPARATED)
+FOLD_SLOPE = 1e-3  # a fast segment ends when ∂r/∂ln a falls to this (then Newton to 0)
+MAX_SEGMENTS = 10_000
+
+
+class _Scene(eqx.Module):
+    """Everything a segment needs: the material, the history, the fast-branch levels."""
+
+    model: AbstractCreep
+    knots_t: jax.Array
+    knots_v: jax.Array
+    R: jax.Array
+    w: jax.Array
+    eps_inf: jax.Array
+    r_grow: jax.Array  # r at the growing end of the slow band (the fast growing branch)
+    r_recede: jax.Array  # r at the receding end
+    v_grow: jax.Array  # edge speeds there
+    v_recede: jax.Array
+    control: str = eqx.field(static=True)
+
+    def imposed(self, t):
+        return jnp.interp(t, self.knots_t, self.knots_v)
+
+    def d(self, a, t):
+        """Flat-punch displacement at radius ``a`` under the imposed far field."""
+        E = self.model.E_inf
+        if self.control == "displacement":
+            return a * a / self.R - self.imposed(t)
+        return (4.0 * E * a**3 / (3.0 * self.R) - self.imposed(t)) / (2.0 * E * a)
+
+    def d_eq(self, a):
+        return jnp.sqrt(2.0 * jnp.pi * a * self.w / self.model.E_inf)
+
+    def ratio(self, y, t):
+        """``r = d/d_eq`` at ``a = e^y`` (signed; ``G/w = r²`` for a moving edge)."""
+        a = jnp.exp(y)
+        return self.d(a, t) / self.d_eq(a)
+
+    def slopes(self, y, t):
+        """``(∂r/∂ln a, ∂r/∂t)``."""
+        r_y = jax.grad(self.ratio, argnums=0)(y, t)
+        r_t = jax.grad(self.ratio, argnums=1)(y, t)
+        return r_y, r_t
+
+    def slow_rate(self, y, t):
+        """``d ln a/dt`` from the kinetics, with r clipped into the slow band."""
+        a = jnp.exp(y)
+        r = jnp.clip(self.ratio(y, t), self.r_grow, self.r_recede)
+        kin = edge_kinetics(self.model, a, r * self.d_eq(a), w=self.w, eps_inf=self.eps_inf)
+        return kin.velocity / a
+
+    def branch_rate(self, y, t):
+        """``d ln a/dt`` along ``r(a, t) = const`` (a fast branch)."""
+        r_y, r_t = self.slopes(y, t)
+        return -r_t / jnp.maximum(r_y, 0.1 * FOLD_SLOPE)
+
+    def force(self, a, t):
+        E = self.model.E_inf
+        if self.control == "load":
+            return self.imposed(t)
+        return 4.0 * E * a**3 / (3.0 * self.R) - 2.0 * E * a * self.d(a, t)
+
+    def penetration(self, a, t):
+        if self.control == "displacement":
+            return self.imposed(t)
+        return a * a / self.R - self.d(a, t)
+
+
+def _events(scene: _Scene, mode: str):
+    """Event conditions of a segment in ``mode`` (each fires on a downcrossing)."""
+
+    def below_grow(t, y, args, **kw):
+        return scene.ratio(y, t) - scene.r_grow
+
+    def above_recede(t, y, args, **kw):
+        return scene.r_recede - scene.ratio(y, t)
+
+    def fold(t, y, args, **kw):
+        return scene.slopes(y, t)[0] - FOLD_SLOPE
+
+    def slowed_receding(t, y, args, **kw):
+        return -scene.branch_rate(y, t) * jnp.exp(y) - scene.v_recede
+
+    def slowed_growing(t, y, args, **kw):
+        return scene.branch_rate(y, t) * jnp.exp(y) - scene.v_grow
+
+    return {
+        SLOW: [below_grow, above_recede],
+        FAST_RECEDING: [fold, slowed_receding],
+        FAST_GROWING: [fold, slowed_growing],
+        QUASI_STATIC: [fold],
+    }[mode]
+
+
+@eqx.filter_jit
+def _segment(scene: _Scene, mode: str, t0, y0, t1, ts, rtol, atol, max_steps: int):
+    """Integrate one segment from ``(t0, y0)`` until ``t1`` or the first event."""
+    rate = scene.slow_rate if mode == SLOW else scene.branch_rate
+    conditions = _events(scene, mode)
+    span = scene.knots_t[-1] - scene.knots_t[0]
+    return dfx.diffeqsolve(
+        dfx.ODETerm(lambda t, y, args: rate(y, t)),
+        dfx.Tsit5(),
+        t0=t0,
+        t1=t1,
+        dt0=None,
+        y0=y0,
+        saveat=dfx.SaveAt(subs=[dfx.SubSaveAt(ts=jnp.clip(ts, t0, t1)), dfx.SubSaveAt(t1=True)]),
+        stepsize_controller=dfx.PIDController(rtol=rtol, atol=atol, jump_ts=scene.knots_t),
+        # one scalar condition (the first to fall to 0), so that bisection can locate it
+        event=dfx.Event(
+            lambda t, y, args, **kw: jnp.min(jnp.stack([c(t, y, args) for c in conditions])),
+            root_finder=optx.Bisection(rtol=1e-12, atol=1e-13 * span),
+            direction=False,
+        ),
+        max_steps=max_steps,
+        throw=False,
+    )
+
+
+@eqx.filter_jit
+def _ratio_and_slopes(scene: _Scene, y, t):
+    r = scene.ratio(y, t)
+    r_y, r_t = jnp.vectorize(scene.slopes)(y, t)
+    return r, r_y, r_t
+
+
+def _project(scene, y, t, target, iterations=8):
+    """Newton in ln a onto ``r(a, t) = target`` from ``y``; returns ``(y, ∂r/∂ln a)``."""
+    for _ in range(iterations):
+        r, r_y, _ = (float(v) for v in _ratio_and_slopes(scene, jnp.asarray(y), jnp.asarray(t)))
+        if r_y <= 0:
+            break
+        y = y - (r - target) / r_y
+    r, r_y, _ = (float(v) for v in _ratio_and_slopes(scene, jnp.asarray(y), jnp.asarray(t)))
+    return y, r_y, abs(r - target)
+
+
+def _stable_root(scene, t, target, y_from, outward):
+    """Nearest stable radius (``∂r/∂ln a > 0``) with ``r = target`` beyond ``y_from``.
+
+    Outward the ratio must rise through the target, inward fall through it.  Returns
+    ``ln a`` or None (inward: the contact separates).
+    """
+    offsets = np.linspace(0.0, 20.0, 8001)
+    grid = y_from + offsets if outward else y_from - offsets
+    r, _, _ = _ratio_and_slopes(scene, jnp.asarray(grid), jnp.full_like(grid, t))
+    h = np.asarray(r) - target
+    cross = (h[:-1] < 0) & (h[1:] >= 0) if outward else (h[:-1] > 0) & (h[1:] <= 0)
+    hits = np.nonzero(cross)[0]
+    if hits.size == 0:
+        return None
+    i = hits[0]
+    lo, hi = grid[i], grid[i + 1]
+    for _ in range(60):  # bisection between the bracketing grid points
+        mid = 0.5 * (lo + hi)
+        h_mid = float(_ratio_and_slopes(scene, jnp.asarray(mid), jnp.asarray(t))[0]) - target
+        if (h_mid < 0) == outward:
+            lo = mid
+        else:
+            hi = mid
+    return 0.5 * (lo + hi)
+
+
+def _fold_point(scene, y, t, target):
+    """Newton in (ln a, t) for ``r = target``, ``∂r/∂ln a = 0`` near ``(y, t)``."""
+
+    def residual(x):
+        r = scene.ratio(x[0], x[1])
+        return jnp.stack([r - target, scene.slopes(x[0], x[1])[0]])
+
+    step = jax.jit(lambda x: x - jnp.linalg.solve(jax.jacfwd(residual)(x), residual(x)))
+    x = jnp.asarray([y, t])
+    for _ in range(20):
+        x_new = step(x)
+        if not bool(jnp.all(jnp.isfinite(x_new))):
+            break
+        done = abs(float(x_new[1] - x[1])) <= 1e-14 * max(1.0, abs(float(x[1])))
+        x = x_new
+        if done:
+            break
+    return float(x[0]), float(x[1])
+
+
+@dataclasses.dataclass(frozen=True)
+class CycleResult:
+    """Samples of a simulated JKR cycle (NumPy arrays on ``time``).
+
+    Attributes
+    ----------
+    time, radius, penetration, force
+        ``a = 0`` out of contact, where the force is 0 (displacement control) or NaN
+        (load control: the imposed force cannot be carried, the history ends).
+    G, velocity
+        ``G = w r²`` at the edge (the G_eff the edge runs at, J/m²) and the signed
+        ``da/dt``; NaN out of contact.
+    regime
+        ``GROWING`` (1), ``RECEDING`` (−1) or ``REST`` (0) per sample.
+    mode
+        The integration mode per sample (see the module docstring).
+    events
+        ``(time, kind, a_before, a_after)`` for each ``"jump-in"``, ``"snap-off"``,
+        ``"separation"`` and ``"contact"`` (contact made from a = 0).
+    segments
+        ``(mode, t_start, t_end)`` of each integrated segment.
+    pull_off_force
+        Most tensile force of the cycle (samples, refined on fast branches).
+    separation_force
+        Force just before the first separation (None if the contact held).
+    steps
+        Accepted ODE steps over all segments.
+    """
+
+    time: np.ndarray
+    radius: np.ndarray
+    penetration: np.ndarray
+    force: np.ndarray
+    G: np.ndarray
+    velocity: np.ndarray
+    regime: np.ndarray
+    mode: np.ndarray
+    events: tuple
+    segments: tuple
+    pull_off_force: float
+    separation_force: float | None
+    steps: int
+    control: str
+
+
+def _check_history(times, values):
+    times = np.asarray(times, dtype=np.float64)
+    values = np.asarray(values, dtype=np.float64)
+    if times.ndim != 1 or times.shape != values.shape or times.size < 2:
+        raise ValueError(
+            f"times and values must be 1-D of the same length >= 2, got shapes {times.shape} "
+            f"and {values.shape}"
+        )
+    check_finite("times", times)
+    check_finite("values", values)
+    steps = np.diff(times)
+    if np.any(steps <= 0):
+        i = int(np.argmax(steps <= 0))
+        raise ValueError(
+            f"times must be strictly increasing; times[{i + 1}] = {times[i + 1]!r} follows "
+            f"times[{i}] = {times[i]!r}"
+        )
+    return times, values
+
+
+def _band_speed(model, R, w, eps, r):
+    """|V| of an edge running at ratio r (independent of a)."""
+    a = jnp.asarray(R)
+    d = r * jnp.sqrt(2.0 * jnp.pi * a * w / model.E_inf)
+    return jnp.abs(edge_kinetics(model, a, d, w=w, eps_inf=eps).velocity)
+
+
+def _scene(model, times, values, control, R, w, eps, fast_tolerance):
+    k = float(model.k)
+    f = fast_tolerance
+    quasi = k * (1.0 + f) >= 1.0 or (1.0 - f) / k <= 1.0
+    if quasi:
+        r_grow = r_recede = 1.0
+        v_grow = v_recede = 0.0
+    else:
+        r_grow, r_recede = math.sqrt(k * (1.0 + f)), math.sqrt((1.0 - f) / k)
+        v_grow = float(_band_speed(model, R, w, eps, r_grow))
+        v_recede = float(_band_speed(model, R, w, eps, r_recede))
+    arr = jnp.asarray
+    scene = _Scene(
+        model, arr(times), arr(values), arr(float(R)), arr(float(w)), arr(eps),
+        arr(r_grow), arr(r_recede), arr(v_grow), arr(v_recede), control,
+    )  # fmt: skip
+    return scene, quasi
+
+
+def _next_contact(times, values, t):
+    """First time after ``t`` at which δ rises from below 0 to 0 (None if never)."""
+    below = float(np.interp(t, times, values)) < 0
+    knots = np.concatenate([[t], times[times > t]])
+    vals = np.interp(knots, times, values)
+    for t0, t1, v0, v1 in zip(knots[:-1], knots[1:], vals[:-1], vals[1:]):
+        below = below or v0 < 0 or v1 < 0
+        if below and v1 >= 0 and v1 > v0:
+            start = t0 if v0 >= 0 else t0 + (0.0 - v0) / (v1 - v0) * (t1 - t0)
+            if v0 < 0 or start > t:
+                return start
+    return None
+
+
+def jkr_cycle(
+    model: AbstractCreep,
+    times,
+    values,
+    *,
+    control: str = "displacement",
+    R: float,
+    w: float,
+    eps0: float | None = None,
+    eps_inf: float | None = None,
+    n_save: int = 1000,
+    fast_tolerance: float = 1e-4,
+    rtol: float = 1e-8,
+    atol: float = 1e-10,
+    max_steps: int = 20_000,
+) -> CycleResult:
+    """Simulate a viscoelastic JKR contact under an imposed penetration or force history.
+
+    Parameters
+    ----------
+    model
+        Creep model; ``E_inf`` is the reduced relaxed modulus E∞* (Pa).
+    times, values
+        Knots of the piecewise-linear history: δ(t) (m) for ``control="displacement"``,
+        F(t) (N, compressive positive) for ``"load"``; ``times`` strictly increasing.
+        The contact starts at rest in relaxed JKR equilibrium with the first value, or,
+        under displacement control with δ < 0, out of contact.
+    control
+        ``"displacement"`` or ``"load"``.
+    R, w
+        Sphere radius and reversible adhesion energy.
+    eps0, eps_inf
+        Exactly one cohesive-zone length (see `jkr_jax.g_eff`).
+    n_save
+        Number of equally spaced output times.
+    fast_tolerance
+        ``f``: the edge is put on its fast branch (G held at ``w(1 − f)/k`` receding,
+        ``k w (1 + f)`` growing) where G_eff is within ``f`` of its instantaneous
+        limit; also the width below which k is treated as elastic.  The model error it
+        adds is at most ``f`` in G; smaller values cost stiffer slow segments.
+    rtol, atol, max_steps
+        diffrax's PID step-size controller tolerances (on ln a) and step budget per
+        segment.
+
+    Returns
+    -------
+    CycleResult
+
+    Notes
+    -----
+    The edge kinetics comes from Eq_Cohesive_Zone_Viscolastic with
+    Eq_Penetration_Viscoelastic_Growing/_Receding (see `jkr_jax.edge_kinetics`); the
+    force and penetration are those of Eq_Force_Viscoelastic_*.
+    """
+    if control not in CONTROLS:
+        raise ValueError(f"control must be 'displacement' or 'load', got {control!r}")
+    length_name, length = validate_model_and_length(model, eps0, eps_inf)
+    times, values = _check_history(times, values)
+    check_positive("R", R)
+    check_positive("w", w)
+    if isinstance(n_save, bool) or not isinstance(n_save, int) or n_save < 2:
+        raise ValueError(f"n_save must be an integer >= 2, got {n_save!r}")
+    if not 0 < fast_tolerance < 1:
+        raise ValueError(f"fast_tolerance must lie in (0, 1), got {fast_tolerance!r}")
+    from ._fit import x64
+
+    with x64():
+        model = jax.tree.map(
+            lambda x: jnp.asarray(x, jnp.float64) if eqx.is_inexact_array_like(x) else x, model
+        )
+        k = float(model.k)
+        eps = float(length) if length_name == "eps_inf" else float(length) * k
+        scene, quasi = _scene(model, times, values, control, R, w, eps, fast_tolerance)
+        return _simulate(scene, quasi, times, values, n_save, rtol, atol, max_steps)
+
+
+def _simulate(scene, quasi, times, values, n_save, rtol, atol, max_steps):
+    ts = np.linspace(times[0], times[-1], n_save)
+    t_end = float(times[-1])
+    y_samples = np.full(n_save, np.nan)
+    mode_samples = np.full(n_save, SEPARATED, dtype=object)
+    events, segments = [], []
+    scale = (float(scene.w) * float(scene.R) ** 2 / float(scene.model.E_inf)) ** (1 / 3)
+    targets = {FAST_RECEDING: float(scene.r_recede), FAST_GROWING: float(scene.r_grow)}
+    targets[QUASI_STATIC] = 1.0
+    separation_force = None
+
+    def jump(t, y, branch):
+        """The edge cannot stay at (t, y) on ``branch``: jump along it, or separate."""
+        nonlocal separation_force
+        rate = float(scene.branch_rate(jnp.asarray(y), jnp.asarray(t)))
+        receding = branch == FAST_RECEDING or (branch == QUASI_STATIC and rate < 0)
+        y_new = _stable_root(scene, t, targets[branch], y, outward=not receding)
+        a = math.exp(y)
+        if y_new is None:
+            if separation_force is None:
+                separation_force = float(scene.force(jnp.asarray(a), jnp.asarray(t)))
+            events.append((t, "separation", a, 0.0))
+            return SEPARATED, None
+        events.append((t, "snap-off" if receding else "jump-in", a, math.exp(y_new)))
+        return place(t, y_new, branch)
+
+    def place(t, y, mode):
+        """Start ``mode`` at (t, y), or the mode the edge actually takes there."""
+        if mode == SLOW:  # strictly inside the band, so that both events can fire
+            r = float(scene.ratio(jnp.asarray(y), jnp.asarray(t)))
+            lo, hi = targets[FAST_GROWING] * (1 + 1e-9), targets[FAST_RECEDING] * (1 - 1e-9)
+            if not lo < r < hi:
+                y = _project(scene, y, t, min(max(r, lo), hi))[0]
+            return SLOW, y
+        y_on, slope, miss = _project(scene, y, t, targets[mode])
+        if not (slope > FOLD_SLOPE and miss < 1e-6):
+            return jump(t, y, mode)
+        still_fast = [float(c(jnp.asarray(t), jnp.asarray(y_on), None)) > 0
+                      for c in _events(scene, mode)]  # fmt: skip
+        if not all(still_fast):  # slower than the band's edge speed: the kinetics ODE
+            return place(t, y_on, SLOW)
+        return mode, y_on
+
+    t, steps = float(times[0]), 0
+    if scene.control == "displacement" and values[0] < 0:
+        mode, y = SEPARATED, None
+    else:
+        y = _stable_root(scene, t, 1.0, math.log(1e4 * scale), outward=False)
+        if y is None:
+            raise ValueError(
+                f"no relaxed JKR contact carries the first value {values[0]!r}: start the "
+                "history in contact (or, under displacement control, at δ < 0)"
+            )
+        mode = QUASI_STATIC if quasi else SLOW
+    for _ in range(MAX_SEGMENTS):
+        if t >= t_end:
+            break
+        if mode == SEPARATED:
+            t_contact = _next_contact(times, values, t) if scene.control == "displacement" else None
+            segments.append((SEPARATED, t, t_end if t_contact is None else t_contact))
+            if t_contact is None:
+                break
+            t = t_contact
+            branch = QUASI_STATIC if quasi else FAST_GROWING
+            y = _stable_root(scene, t, targets[branch], math.log(1e-6 * scale), outward=True)
+            events.append((t, "contact", 0.0, math.exp(y)))
+            mode, y = place(t, y, branch)
+            continue
+        sol = _segment(scene, mode, t, y, t_end, jnp.asarray(ts), rtol, atol, max_steps)
+        if sol.result == dfx.RESULTS.max_steps_reached:
+            raise RuntimeError(
+                f"a {mode} segment from t = {t!r} needed more than max_steps = {max_steps} "
+                "steps; raise max_steps or fast_tolerance"
+            )
+        steps += int(sol.stats["num_accepted_steps"])
+        (_, t_last), (y_saved, y_last) = sol.ts, sol.ys
+        t_stop, y_stop = float(t_last[0]), float(y_last[0])
+        span = (ts >= t) & (ts <= t_stop)
+        y_samples[span] = np.asarray(y_saved)[span]
+        mode_samples[span] = mode
+        segments.append((mode, t, t_stop))
+        if not bool(sol.event_mask) or t_stop >= t_end:
+            break
+        values_at_stop = [float(c(t_last[0], y_last[0], None)) for c in _events(scene, mode)]
+        which = int(np.argmin(values_at_stop))
+        if mode == SLOW:
+            mode, y = place(t_stop, y_stop, FAST_GROWING if which == 0 else FAST_RECEDING)
+        elif which == 0:  # fold of a fast branch: locate it exactly, then jump or separate
+            y_f, t_f = _fold_point(scene, y_stop, t_stop, targets[mode])
+            if abs(t_f - t_stop) < 1e-3 * (t_end - float(times[0])):
+                y_stop, t_stop = y_f, t_f
+            mode, y = jump(t_stop, y_stop, mode)
+        else:  # the branch slowed to the band's edge speed: back to the kinetics ODE
+            mode, y = place(t_stop, y_stop, SLOW)
+        t = t_stop
+    else:
+        raise RuntimeError(f"the cycle needed more than {MAX_SEGMENTS} segments")
+    return _assemble(
+        scene, targets, ts, y_samples, mode_samples, events, segments, separation_force, steps
+    )
+
+
+def _assemble(scene, targets, ts, y, modes, events, segments, separation_force, steps):
+    contact = np.isfinite(y) & (modes != SEPARATED)
+    fast = np.isin(modes, list(targets))
+    y = np.where(contact, y, 0.0)
+    for i in np.nonzero(fast & contact)[0]:  # back onto the algebraic branch, exactly
+        y[i] = _project(scene, y[i], ts[i], targets[modes[i]])[0]
+    a = np.exp(y)
+    A, T = jnp.asarray(a), jnp.asarray(ts)
+    slow_rate = np.asarray(jax.jit(jnp.vectorize(scene.slow_rate))(jnp.asarray(y), T))
+    branch_rate = np.asarray(jax.jit(jnp.vectorize(scene.branch_rate))(jnp.asarray(y), T))
+    velocity = a * np.where(fast, branch_rate, slow_rate)
+    r = np.asarray(scene.ratio(jnp.asarray(y), T))
+    G = float(scene.w) * np.where(fast, [targets.get(m, 1.0) for m in modes], r) ** 2
+    force = np.asarray(scene.force(A, T))
+    penetration = np.asarray(scene.penetration(A, T))
+    nan = np.full_like(ts, np.nan)
+    load = scene.control == "load"
+    force = np.where(contact, force, np.nan if load else 0.0)
+    candidates = [f for f in force[contact]] + ([separation_force] if separation_force else [])
+    pull_off = min(candidates) if candidates else float("nan")
+    i = int(np.nanargmin(np.where(contact, force, np.inf))) if contact.any() else None
+    if i is not None and fast[i] and 0 < i < len(ts) - 1 and fast[i - 1] and fast[i + 1]:
+        pull_off = min(pull_off, _refine_minimum(scene, targets[modes[i]], ts, y, i))
+    regime = np.where(velocity > 0, GROWING, np.where(velocity < 0, RECEDING, REST))
+    return CycleResult(
+        time=ts,
+        radius=np.where(contact, a, 0.0),
+        penetration=np.where(contact | ~load, penetration, np.nan),
+        force=force,
+        G=np.where(contact, G, nan),
+        velocity=np.where(contact, velocity, nan),
+        regime=np.where(contact, regime, REST),
+        mode=modes.astype(str),
+        events=tuple(events),
+        segments=tuple(segments),
+        pull_off_force=float(pull_off),
+        separation_force=separation_force,
+        steps=steps,
+        control=scene.control,
+    )
+
+
+def _refine_minimum(scene, target, ts, y, i):
+    """Golden-section search of the force minimum along a fast branch near sample i."""
+
+    def force_at(t):
+        y_t = _project(scene, np.interp(t, ts, y), t, target)[0]
+        return float(scene.force(jnp.asarray(math.exp(y_t)), t))
+
+    lo, hi = ts[i - 1], ts[i + 1]
+    g = (math.sqrt(5) - 1) / 2
+    c, d = hi - g * (hi - lo), lo + g * (hi - lo)
+    fc, fd = force_at(c), force_at(d)
+    for _ in range(60):
+        if fc < fd:
+            hi, d, fd = d, c, fc
+            c = hi - g * (hi - lo)
+            fc = force_at(c)
+        else:
+            lo, c, fc = c, d, fd
+            d = lo + g * (hi - lo)
+            fd = force_at(d)
+        if hi - lo < 1e-12 * max(1.0, abs(hi)):
+            break
+    return min(fc, fd)
