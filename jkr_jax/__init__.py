@@ -34,6 +34,7 @@ from ._creep import (
     Prony,
     ThreeElement,
 )
+from ._cycle import CycleResult, CycleTrace, jkr_cycle
 from ._fit import Band, FitResult, fit
 from ._functionals import phi, phi0, phi1_closing, phi1_opening
 from ._inverse import IdentifiabilityWarning
@@ -47,6 +48,9 @@ __all__ = [
     "IdentifiabilityWarning",
     "fit",
     "fit_many",
+    "CycleResult",
+    "CycleTrace",
+    "jkr_cycle",
     "EdgeKinetics",
     "GROWING",
     "JUMP_IN",

@@ -35,6 +35,7 @@ finite-speed state there (``../shared/physics.md``).
 """
 
 import dataclasses
+import functools
 import math
 
 import diffrax as dfx
@@ -90,9 +91,16 @@ class _Scene(eqx.Module):
     def d_eq(self, a):
         return jnp.sqrt(2.0 * jnp.pi * a * self.w / self.model.E_inf)
 
+    def radius(self, y):
+        """``a = e^y``, with y held within 60 e-folds of the JKR scale (w R²/E∞*)^(1/3):
+        a rejected trial step of the ODE solver may wander far off, and must not
+        overflow (its NaN gradients would poison the kept steps' through ``where``)."""
+        ln_scale = jax.lax.stop_gradient(jnp.log(self.w * self.R**2 / self.model.E_inf) / 3)
+        return jnp.exp(jnp.clip(y, ln_scale - 60.0, ln_scale + 60.0))
+
     def ratio(self, y, t):
         """``r = d/d_eq`` at ``a = e^y`` (signed; ``G/w = r²`` for a moving edge)."""
-        a = jnp.exp(y)
+        a = self.radius(y)
         return self.d(a, t) / self.d_eq(a)
 
     def slopes(self, y, t):
@@ -103,7 +111,7 @@ class _Scene(eqx.Module):
 
     def slow_rate(self, y, t):
         """``d ln a/dt`` from the kinetics, with r clipped into the slow band."""
-        a = jnp.exp(y)
+        a = self.radius(y)
         r = jnp.clip(self.ratio(y, t), self.r_grow, self.r_recede)
         kin = edge_kinetics(self.model, a, r * self.d_eq(a), w=self.w, eps_inf=self.eps_inf)
         return kin.velocity / a
@@ -152,11 +160,19 @@ def _events(scene: _Scene, mode: str):
 
 
 @eqx.filter_jit
-def _segment(scene: _Scene, mode: str, t0, y0, t1, ts, rtol, atol, max_steps: int):
-    """Integrate one segment from ``(t0, y0)`` until ``t1`` or the first event."""
+def _segment(scene: _Scene, mode: str, t0, y0, t1, ts, rtol, atol, max_steps: int, events=True):
+    """Integrate one segment from ``(t0, y0)`` until ``t1`` or (with events) the first
+    event.  Without events it is the differentiable replay of a known segment."""
     rate = scene.slow_rate if mode == SLOW else scene.branch_rate
     conditions = _events(scene, mode)
     span = scene.knots_t[-1] - scene.knots_t[0]
+    event = None
+    if events:  # one scalar condition (the first to fall to 0), so that bisection works
+        event = dfx.Event(
+            lambda t, y, args, **kw: jnp.min(jnp.stack([c(t, y, args) for c in conditions])),
+            root_finder=optx.Bisection(rtol=1e-12, atol=1e-13 * span),
+            direction=False,
+        )
     return dfx.diffeqsolve(
         dfx.ODETerm(lambda t, y, args: rate(y, t)),
         dfx.Tsit5(),
@@ -164,14 +180,12 @@ def _segment(scene: _Scene, mode: str, t0, y0, t1, ts, rtol, atol, max_steps: in
         t1=t1,
         dt0=None,
         y0=y0,
-        saveat=dfx.SaveAt(subs=[dfx.SubSaveAt(ts=jnp.clip(ts, t0, t1)), dfx.SubSaveAt(t1=True)]),
-        stepsize_controller=dfx.PIDController(rtol=rtol, atol=atol, jump_ts=scene.knots_t),
-        # one scalar condition (the first to fall to 0), so that bisection can locate it
-        event=dfx.Event(
-            lambda t, y, args, **kw: jnp.min(jnp.stack([c(t, y, args) for c in conditions])),
-            root_finder=optx.Bisection(rtol=1e-12, atol=1e-13 * span),
-            direction=False,
+        saveat=dfx.SaveAt(
+            subs=[dfx.SubSaveAt(ts=jnp.clip(ts, t0, t1)), dfx.SubSaveAt(t1=True)]
+            + ([dfx.SubSaveAt(steps=True)] if events else [])
         ),
+        stepsize_controller=dfx.PIDController(rtol=rtol, atol=atol, jump_ts=scene.knots_t),
+        event=event,
         max_steps=max_steps,
         throw=False,
     )
@@ -221,6 +235,52 @@ def _stable_root(scene, t, target, y_from, outward):
     return 0.5 * (lo + hi)
 
 
+def _tail_start(scene, t_steps, y_steps, target):
+    """Where the last, monotone run of a slow segment towards its event begins.
+
+    Near a band end the edge speed diverges, so the sensitivity of ln a to the
+    material blows up as the event nears; `replay` integrates that last run with r as
+    the independent variable instead (regular there).  Returns the time of the
+    earliest step point of the run within half the band of the event, or NaN.
+    """
+    keep = np.isfinite(t_steps)
+    t_steps, y_steps = t_steps[keep], y_steps[keep]
+    r, r_y, r_t = (np.asarray(v) for v in _ratio_and_slopes(scene, jnp.asarray(y_steps),
+                                                             jnp.asarray(t_steps)))  # fmt: skip
+    rate = np.asarray(jax.jit(jnp.vectorize(scene.slow_rate))(y_steps, t_steps))
+    toward = np.sign(target - 1.0) * (r_y * rate + r_t) > 0  # r runs toward the end
+    near = np.abs(target - r) < 0.5 * abs(target - 1.0)
+    ok = toward & near
+    j = len(ok) - 1
+    while j > 0 and ok[j - 1]:
+        j -= 1
+    return float(t_steps[j]) if ok[j] and j < len(ok) - 1 else math.nan
+
+
+def _tail(scene, y_x, t_x, target, rtol, atol, max_steps):
+    """(t, ln a) where r reaches ``target``, from (t_x, y_x): ODE in r (regular)."""
+
+    def field(r, state, args):
+        t, y = state
+        rate = scene.slow_rate(y, t)
+        r_y, r_t = scene.slopes(y, t)
+        r_dot = r_y * rate + r_t
+        return jnp.stack([1.0, rate]) / r_dot
+
+    r_x = scene.ratio(y_x, t_x)
+    sol = dfx.diffeqsolve(
+        dfx.ODETerm(field),
+        dfx.Tsit5(),
+        t0=r_x,
+        t1=target,
+        dt0=None,
+        y0=jnp.stack([t_x, y_x]),
+        stepsize_controller=dfx.PIDController(rtol=rtol, atol=atol),
+        max_steps=max_steps,
+    )
+    return sol.ys[0, 0], sol.ys[0, 1]
+
+
 def _fold_point(scene, y, t, target):
     """Newton in (ln a, t) for ``r = target``, ``∂r/∂ln a = 0`` near ``(y, t)``."""
 
@@ -239,6 +299,31 @@ def _fold_point(scene, y, t, target):
         if done:
             break
     return float(x[0]), float(x[1])
+
+
+class CycleTrace(eqx.Module):
+    """Differentiable outputs of a replayed cycle (see `CycleResult.replay`)."""
+
+    radius: jax.Array
+    force: jax.Array
+    pull_off_force: jax.Array
+    separation_force: jax.Array  # NaN if the contact held
+
+
+@dataclasses.dataclass(frozen=True)
+class _Piece:
+    """One integrated segment as the simulation took it (what `replay` repeats)."""
+
+    mode: str
+    t0: float
+    t1: float
+    start: str  # "initial" (relaxed JKR root at t0), "root" (on mode's branch), "continue"
+    y0: float
+    end: str  # "end" of the history, "event" (condition ``which``), "fold" (exact fold)
+    which: int
+    y1: float
+    then: str  # what follows: "move" (same edge), "separate"
+    t_tail: float  # slow pieces: start of the final run integrated in r (NaN: none)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -261,13 +346,16 @@ class CycleResult:
         ``(time, kind, a_before, a_after)`` for each ``"jump-in"``, ``"snap-off"``,
         ``"separation"`` and ``"contact"`` (contact made from a = 0).
     segments
-        ``(mode, t_start, t_end)`` of each integrated segment.
+        ``(mode, t_start, t_end)`` of each segment.
     pull_off_force
-        Most tensile force of the cycle (samples, refined on fast branches).
+        Most tensile force of the cycle (over the samples, refined on fast branches,
+        and the force at separation).
     separation_force
         Force just before the first separation (None if the contact held).
     steps
         Accepted ODE steps over all segments.
+    control
+        ``"displacement"`` or ``"load"``.
     """
 
     time: np.ndarray
@@ -284,6 +372,24 @@ class CycleResult:
     separation_force: float | None
     steps: int
     control: str
+    _setting: "_Setting" = dataclasses.field(repr=False)
+    _plan: tuple = dataclasses.field(repr=False)
+    _pull_off_at: tuple = dataclasses.field(repr=False)
+    _solver: tuple = dataclasses.field(repr=False)
+
+    def replay(self, model: AbstractCreep) -> CycleTrace:
+        """The same cycle for ``model`` as JAX arrays, differentiable in its parameters.
+
+        The sequence of modes, events and jumps is the one this simulation took; event
+        times, jump targets and the samples follow ``model`` to first order (implicit
+        differentiation at each event).  Valid for models near the simulated one, e.g.
+        ``jax.grad(lambda m: result.replay(m).pull_off_force)(model)``.  Runs in
+        float64 (enable x64 for gradients in float64 outside).
+        """
+        from ._fit import x64
+
+        with x64():
+            return _replay(_scene(_in_float64(model), self._setting), self)
 
 
 def _check_history(times, values):
@@ -313,23 +419,49 @@ def _band_speed(model, R, w, eps, r):
     return jnp.abs(edge_kinetics(model, a, d, w=w, eps_inf=eps).velocity)
 
 
-def _scene(model, times, values, control, R, w, eps, fast_tolerance):
-    k = float(model.k)
-    f = fast_tolerance
-    quasi = k * (1.0 + f) >= 1.0 or (1.0 - f) / k <= 1.0
-    if quasi:
-        r_grow = r_recede = 1.0
-        v_grow = v_recede = 0.0
+@dataclasses.dataclass(frozen=True)
+class _Setting:
+    """What defines a cycle apart from the material (hashable: reused by `replay`)."""
+
+    times: tuple
+    values: tuple
+    control: str
+    R: float
+    w: float
+    length: float
+    relaxed: bool  # the length is eps_inf (else eps0, eps_inf = k eps0)
+    fast_tolerance: float
+    quasi: bool  # k so close to 1 that the whole band lies within fast_tolerance of w
+
+
+def _scene(model, setting: _Setting) -> _Scene:
+    """The scene for ``model`` (traceable in the model's parameters)."""
+    k = model.k
+    f = setting.fast_tolerance
+    eps = setting.length if setting.relaxed else setting.length * k
+    one = jnp.ones_like(k)
+    if setting.quasi:
+        r_grow = r_recede = one
+        v_grow = v_recede = 0.0 * one
     else:
-        r_grow, r_recede = math.sqrt(k * (1.0 + f)), math.sqrt((1.0 - f) / k)
-        v_grow = float(_band_speed(model, R, w, eps, r_grow))
-        v_recede = float(_band_speed(model, R, w, eps, r_recede))
+        r_grow, r_recede = jnp.sqrt(k * (1.0 + f)), jnp.sqrt((1.0 - f) / k)
+        v_grow = _band_speed(model, setting.R, setting.w, eps, r_grow)
+        v_recede = _band_speed(model, setting.R, setting.w, eps, r_recede)
     arr = jnp.asarray
-    scene = _Scene(
-        model, arr(times), arr(values), arr(float(R)), arr(float(w)), arr(eps),
-        arr(r_grow), arr(r_recede), arr(v_grow), arr(v_recede), control,
+    return _Scene(
+        model, arr(setting.times), arr(setting.values), arr(setting.R), arr(setting.w),
+        arr(eps), r_grow, r_recede, v_grow, v_recede, setting.control,
     )  # fmt: skip
-    return scene, quasi
+
+
+def _in_float64(model):
+    def cast(x):
+        floating = isinstance(x, jax.Array | np.ndarray | float | np.floating)
+        if floating and jnp.issubdtype(jnp.result_type(x), jnp.inexact):
+            return jnp.asarray(x, jnp.float64)
+        return x
+
+    return jax.tree.map(cast, model)
 
 
 def _next_contact(times, values, t):
@@ -413,49 +545,62 @@ def jkr_cycle(
     from ._fit import x64
 
     with x64():
-        model = jax.tree.map(
-            lambda x: jnp.asarray(x, jnp.float64) if eqx.is_inexact_array_like(x) else x, model
-        )
-        k = float(model.k)
-        eps = float(length) if length_name == "eps_inf" else float(length) * k
-        scene, quasi = _scene(model, times, values, control, R, w, eps, fast_tolerance)
-        return _simulate(scene, quasi, times, values, n_save, rtol, atol, max_steps)
+        model = _in_float64(model)
+        k, f = float(model.k), fast_tolerance
+        setting = _Setting(
+            tuple(times.tolist()), tuple(values.tolist()), control, float(R), float(w),
+            float(length), length_name == "eps_inf", f, k * (1 + f) >= 1 or (1 - f) / k <= 1,
+        )  # fmt: skip
+        return _simulate(_scene(model, setting), setting, n_save, rtol, atol, max_steps)
 
 
-def _simulate(scene, quasi, times, values, n_save, rtol, atol, max_steps):
+def _targets(scene):
+    """The ratio each edge-following mode holds."""
+    return {
+        FAST_RECEDING: scene.r_recede,
+        FAST_GROWING: scene.r_grow,
+        QUASI_STATIC: jnp.ones_like(scene.r_grow),
+    }
+
+
+def _simulate(scene, setting, n_save, rtol, atol, max_steps):
+    times, values = np.asarray(setting.times), np.asarray(setting.values)
     ts = np.linspace(times[0], times[-1], n_save)
     t_end = float(times[-1])
     y_samples = np.full(n_save, np.nan)
     mode_samples = np.full(n_save, SEPARATED, dtype=object)
-    events, segments = [], []
-    scale = (float(scene.w) * float(scene.R) ** 2 / float(scene.model.E_inf)) ** (1 / 3)
-    targets = {FAST_RECEDING: float(scene.r_recede), FAST_GROWING: float(scene.r_grow)}
-    targets[QUASI_STATIC] = 1.0
-    separation_force = None
+    events, segments, plan = [], [], []
+    scale = (setting.w * setting.R**2 / float(scene.model.E_inf)) ** (1 / 3)
+    targets = {mode: float(r) for mode, r in _targets(scene).items()}
+    separation = None  # (force, time, ln a) at the first separation
 
     def jump(t, y, branch):
         """The edge cannot stay at (t, y) on ``branch``: jump along it, or separate."""
-        nonlocal separation_force
+        nonlocal separation
         rate = float(scene.branch_rate(jnp.asarray(y), jnp.asarray(t)))
         receding = branch == FAST_RECEDING or (branch == QUASI_STATIC and rate < 0)
         y_new = _stable_root(scene, t, targets[branch], y, outward=not receding)
         a = math.exp(y)
         if y_new is None:
-            if separation_force is None:
-                separation_force = float(scene.force(jnp.asarray(a), jnp.asarray(t)))
+            if separation is None:
+                separation = (float(scene.force(jnp.asarray(a), jnp.asarray(t))), t, y)
             events.append((t, "separation", a, 0.0))
-            return SEPARATED, None
+            return SEPARATED, None, None
         events.append((t, "snap-off" if receding else "jump-in", a, math.exp(y_new)))
         return place(t, y_new, branch)
 
     def place(t, y, mode):
-        """Start ``mode`` at (t, y), or the mode the edge actually takes there."""
+        """Start ``mode`` at (t, y), or the mode the edge actually takes there.
+
+        Returns ``(mode, y, start)`` with start "root" when y was solved on the mode's
+        branch, "continue" when the edge carries on from y.
+        """
         if mode == SLOW:  # strictly inside the band, so that both events can fire
             r = float(scene.ratio(jnp.asarray(y), jnp.asarray(t)))
             lo, hi = targets[FAST_GROWING] * (1 + 1e-9), targets[FAST_RECEDING] * (1 - 1e-9)
             if not lo < r < hi:
                 y = _project(scene, y, t, min(max(r, lo), hi))[0]
-            return SLOW, y
+            return SLOW, y, "continue"
         y_on, slope, miss = _project(scene, y, t, targets[mode])
         if not (slope > FOLD_SLOPE and miss < 1e-6):
             return jump(t, y, mode)
@@ -463,11 +608,11 @@ def _simulate(scene, quasi, times, values, n_save, rtol, atol, max_steps):
                       for c in _events(scene, mode)]  # fmt: skip
         if not all(still_fast):  # slower than the band's edge speed: the kinetics ODE
             return place(t, y_on, SLOW)
-        return mode, y_on
+        return mode, y_on, "root"
 
     t, steps = float(times[0]), 0
-    if scene.control == "displacement" and values[0] < 0:
-        mode, y = SEPARATED, None
+    if setting.control == "displacement" and values[0] < 0:
+        mode, y, start = SEPARATED, None, None
     else:
         y = _stable_root(scene, t, 1.0, math.log(1e4 * scale), outward=False)
         if y is None:
@@ -475,20 +620,24 @@ def _simulate(scene, quasi, times, values, n_save, rtol, atol, max_steps):
                 f"no relaxed JKR contact carries the first value {values[0]!r}: start the "
                 "history in contact (or, under displacement control, at δ < 0)"
             )
-        mode = QUASI_STATIC if quasi else SLOW
+        mode, start = (QUASI_STATIC if setting.quasi else SLOW), "initial"
     for _ in range(MAX_SEGMENTS):
         if t >= t_end:
             break
         if mode == SEPARATED:
-            t_contact = _next_contact(times, values, t) if scene.control == "displacement" else None
+            t_contact = None
+            if setting.control == "displacement":
+                t_contact = _next_contact(times, values, t)
             segments.append((SEPARATED, t, t_end if t_contact is None else t_contact))
             if t_contact is None:
                 break
             t = t_contact
-            branch = QUASI_STATIC if quasi else FAST_GROWING
+            branch = QUASI_STATIC if setting.quasi else FAST_GROWING
             y = _stable_root(scene, t, targets[branch], math.log(1e-6 * scale), outward=True)
             events.append((t, "contact", 0.0, math.exp(y)))
-            mode, y = place(t, y, branch)
+            mode, y, start = place(t, y, branch)
+            if start == "continue":  # slow from the contact on: solved on the branch
+                start = "root"  # (replay: the contact radius is a root of r = r_grow)
             continue
         sol = _segment(scene, mode, t, y, t_end, jnp.asarray(ts), rtol, atol, max_steps)
         if sol.result == dfx.RESULTS.max_steps_reached:
@@ -497,95 +646,207 @@ def _simulate(scene, quasi, times, values, n_save, rtol, atol, max_steps):
                 "steps; raise max_steps or fast_tolerance"
             )
         steps += int(sol.stats["num_accepted_steps"])
-        (_, t_last), (y_saved, y_last) = sol.ts, sol.ys
+        (_, t_last, t_steps), (y_saved, y_last, y_steps) = sol.ts, sol.ys
         t_stop, y_stop = float(t_last[0]), float(y_last[0])
         span = (ts >= t) & (ts <= t_stop)
         y_samples[span] = np.asarray(y_saved)[span]
         mode_samples[span] = mode
         segments.append((mode, t, t_stop))
+        piece = dict(mode=mode, t0=t, t1=t_stop, start=start, y0=y, y1=y_stop, which=-1)
+        piece.update(t_tail=math.nan)
         if not bool(sol.event_mask) or t_stop >= t_end:
+            plan.append(_Piece(**piece, end="end", then="move"))
             break
-        values_at_stop = [float(c(t_last[0], y_last[0], None)) for c in _events(scene, mode)]
-        which = int(np.argmin(values_at_stop))
+        at_stop = [float(c(t_last[0], y_last[0], None)) for c in _events(scene, mode)]
+        which = int(np.argmin(at_stop))
+        end = "event"
         if mode == SLOW:
-            mode, y = place(t_stop, y_stop, FAST_GROWING if which == 0 else FAST_RECEDING)
+            branch = FAST_GROWING if which == 0 else FAST_RECEDING
+            t_tail = _tail_start(scene, np.asarray(t_steps), np.asarray(y_steps), targets[branch])
+            piece.update(t_tail=t_tail)
+            new = place(t_stop, y_stop, branch)
         elif which == 0:  # fold of a fast branch: locate it exactly, then jump or separate
             y_f, t_f = _fold_point(scene, y_stop, t_stop, targets[mode])
             if abs(t_f - t_stop) < 1e-3 * (t_end - float(times[0])):
-                y_stop, t_stop = y_f, t_f
-            mode, y = jump(t_stop, y_stop, mode)
+                y_stop, t_stop, end = y_f, t_f, "fold"
+            new = jump(t_stop, y_stop, mode)
         else:  # the branch slowed to the band's edge speed: back to the kinetics ODE
-            mode, y = place(t_stop, y_stop, SLOW)
-        t = t_stop
+            new = place(t_stop, y_stop, SLOW)
+        piece.update(t1=t_stop, y1=y_stop, which=which)
+        then = "separate" if new[0] == SEPARATED else "move"
+        plan.append(_Piece(**piece, end=end, then=then))
+        (mode, y, start), t = new, t_stop
     else:
         raise RuntimeError(f"the cycle needed more than {MAX_SEGMENTS} segments")
     return _assemble(
-        scene, targets, ts, y_samples, mode_samples, events, segments, separation_force, steps
-    )
+        scene, setting, targets, ts, y_samples, mode_samples, events, segments, plan,
+        separation, steps, (rtol, atol, max_steps),
+    )  # fmt: skip
 
 
-def _assemble(scene, targets, ts, y, modes, events, segments, separation_force, steps):
+def _assemble(scene, setting, targets, ts, y, modes, events, segments, plan, separation,
+              steps, solver):  # fmt: skip
     contact = np.isfinite(y) & (modes != SEPARATED)
     fast = np.isin(modes, list(targets))
     y = np.where(contact, y, 0.0)
     for i in np.nonzero(fast & contact)[0]:  # back onto the algebraic branch, exactly
         y[i] = _project(scene, y[i], ts[i], targets[modes[i]])[0]
     a = np.exp(y)
-    A, T = jnp.asarray(a), jnp.asarray(ts)
-    slow_rate = np.asarray(jax.jit(jnp.vectorize(scene.slow_rate))(jnp.asarray(y), T))
-    branch_rate = np.asarray(jax.jit(jnp.vectorize(scene.branch_rate))(jnp.asarray(y), T))
+    Y, T = jnp.asarray(y), jnp.asarray(ts)
+    slow_rate = np.asarray(jax.jit(jnp.vectorize(scene.slow_rate))(Y, T))
+    branch_rate = np.asarray(jax.jit(jnp.vectorize(scene.branch_rate))(Y, T))
     velocity = a * np.where(fast, branch_rate, slow_rate)
-    r = np.asarray(scene.ratio(jnp.asarray(y), T))
-    G = float(scene.w) * np.where(fast, [targets.get(m, 1.0) for m in modes], r) ** 2
-    force = np.asarray(scene.force(A, T))
-    penetration = np.asarray(scene.penetration(A, T))
-    nan = np.full_like(ts, np.nan)
-    load = scene.control == "load"
-    force = np.where(contact, force, np.nan if load else 0.0)
-    candidates = [f for f in force[contact]] + ([separation_force] if separation_force else [])
-    pull_off = min(candidates) if candidates else float("nan")
-    i = int(np.nanargmin(np.where(contact, force, np.inf))) if contact.any() else None
-    if i is not None and fast[i] and 0 < i < len(ts) - 1 and fast[i - 1] and fast[i + 1]:
-        pull_off = min(pull_off, _refine_minimum(scene, targets[modes[i]], ts, y, i))
+    r = np.asarray(scene.ratio(Y, T))
+    G = setting.w * np.where(fast, [targets.get(m, 1.0) for m in modes], r) ** 2
+    load = setting.control == "load"
+    force = np.where(contact, np.asarray(scene.force(jnp.asarray(a), T)), np.nan if load else 0)
+    penetration = np.asarray(scene.penetration(jnp.asarray(a), T))
+    # the most tensile force: a sample, a refined point on a fast branch, or separation
+    pull_off, pull_off_at = math.inf, ("none",)
+    if contact.any():
+        i = int(np.argmin(np.where(contact, force, np.inf)))
+        pull_off, pull_off_at = float(force[i]), ("sample", i)
+        if 0 < i < len(ts) - 1 and fast[i - 1] and fast[i] and fast[i + 1]:
+            t_min, y_min, f_min = _refine_minimum(scene, targets[modes[i]], ts, y, i)
+            if f_min < pull_off:
+                pull_off, pull_off_at = f_min, ("branch", t_min, y_min, modes[i])
+    if separation is not None and separation[0] < pull_off:
+        pull_off, pull_off_at = separation[0], ("separation",)
     regime = np.where(velocity > 0, GROWING, np.where(velocity < 0, RECEDING, REST))
     return CycleResult(
         time=ts,
         radius=np.where(contact, a, 0.0),
         penetration=np.where(contact | ~load, penetration, np.nan),
         force=force,
-        G=np.where(contact, G, nan),
-        velocity=np.where(contact, velocity, nan),
+        G=np.where(contact, G, np.nan),
+        velocity=np.where(contact, velocity, np.nan),
         regime=np.where(contact, regime, REST),
         mode=modes.astype(str),
         events=tuple(events),
         segments=tuple(segments),
-        pull_off_force=float(pull_off),
-        separation_force=separation_force,
+        pull_off_force=float(pull_off) if math.isfinite(pull_off) else math.nan,
+        separation_force=None if separation is None else separation[0],
         steps=steps,
-        control=scene.control,
+        control=setting.control,
+        _setting=setting,
+        _plan=tuple(plan),
+        _pull_off_at=pull_off_at,
+        _solver=solver,
     )
 
 
 def _refine_minimum(scene, target, ts, y, i):
-    """Golden-section search of the force minimum along a fast branch near sample i."""
+    """Golden-section search of the force minimum along a fast branch near sample i;
+    returns ``(t, ln a, force)``."""
 
-    def force_at(t):
-        y_t = _project(scene, np.interp(t, ts, y), t, target)[0]
-        return float(scene.force(jnp.asarray(math.exp(y_t)), t))
+    def at(t):
+        y_t = _project(scene, float(np.interp(t, ts, y)), t, target)[0]
+        return y_t, float(scene.force(jnp.asarray(math.exp(y_t)), jnp.asarray(t)))
 
-    lo, hi = ts[i - 1], ts[i + 1]
+    lo, hi = float(ts[i - 1]), float(ts[i + 1])
     g = (math.sqrt(5) - 1) / 2
     c, d = hi - g * (hi - lo), lo + g * (hi - lo)
-    fc, fd = force_at(c), force_at(d)
-    for _ in range(60):
+    fc, fd = at(c)[1], at(d)[1]
+    for _ in range(80):
         if fc < fd:
             hi, d, fd = d, c, fc
             c = hi - g * (hi - lo)
-            fc = force_at(c)
+            fc = at(c)[1]
         else:
             lo, c, fc = c, d, fd
             d = lo + g * (hi - lo)
-            fd = force_at(d)
-        if hi - lo < 1e-12 * max(1.0, abs(hi)):
+            fd = at(d)[1]
+        if hi - lo < 1e-13 * max(1.0, abs(hi)):
             break
-    return min(fc, fd)
+    t = c if fc < fd else d
+    y_t, f_t = at(t)
+    return t, y_t, f_t
+
+
+# --- differentiable replay -------------------------------------------------------------
+
+
+def _on_branch(scene, y, t, target):
+    """One Newton step onto ``r(y, t) = target`` from a point (nearly) on it.
+
+    From the simulated root its value is that root; its derivative is the implicit
+    one, ``−(∂r − ∂target)/∂_y r`` (also in t when t is traced).
+    """
+    r_y = jax.lax.stop_gradient(scene.slopes(y, t)[0])
+    return y - (scene.ratio(y, t) - target) / r_y
+
+
+def _fold_on(scene, y, t, target):
+    """One Newton step in (y, t) onto the fold ``r = target``, ``∂_y r = 0``."""
+
+    def residual(x):
+        return jnp.stack([scene.ratio(x[0], x[1]) - target, scene.slopes(x[0], x[1])[0]])
+
+    x = jnp.stack([jnp.asarray(y), jnp.asarray(t)])
+    J = jax.lax.stop_gradient(jax.jacfwd(residual)(x))
+    x = x - jnp.linalg.solve(J, residual(x))
+    return x[0], x[1]
+
+
+def _replay(scene, result):
+    rtol, atol, max_steps = result._solver
+    ts = jnp.asarray(result.time)
+    targets = _targets(scene)
+    y = jnp.zeros_like(ts)
+    t_s = y_s = None
+    separation, separated, seen = jnp.asarray(jnp.nan), True, False
+    for piece in result._plan:
+        rate = scene.slow_rate if piece.mode == SLOW else scene.branch_rate
+        if piece.start == "initial":
+            y_s = _on_branch(scene, jnp.asarray(piece.y0), jnp.asarray(piece.t0), 1.0)
+            t_s = jnp.asarray(piece.t0)
+        elif piece.start == "root":  # solved on the branch at the (traced) start time
+            if separated:  # contact made from a = 0 at a time the history fixes
+                t_s = jnp.asarray(piece.t0)
+            branch = FAST_GROWING if piece.mode == SLOW else piece.mode
+            y_s = _on_branch(scene, jnp.asarray(piece.y0), t_s, targets[branch])
+        t0, t1 = jnp.asarray(piece.t0), jnp.asarray(piece.t1)
+        y0 = y_s - rate(y_s, t_s) * (t_s - t0)  # the start time's sensitivity
+        sol = _segment(scene, piece.mode, t0, y0, t1, ts, rtol, atol, max_steps, events=False)
+        (_, _), (y_saved, y_last) = sol.ts, sol.ys
+        span = (result.time >= piece.t0) & (result.time <= piece.t1)
+        if piece.mode != SLOW:
+            onto = functools.partial(_on_branch, scene, target=targets[piece.mode])
+            y_saved = jax.vmap(onto)(y_saved, ts)
+        y = jnp.where(span, y_saved, y)
+        y1 = y_last[0]
+        if piece.end == "event" and piece.mode == SLOW and math.isfinite(piece.t_tail):
+            t_x = jnp.asarray(piece.t_tail)
+            sol_x = _segment(scene, SLOW, t0, y0, t_x, ts, rtol, atol, max_steps, events=False)
+            target = scene.r_grow if piece.which == 0 else scene.r_recede
+            t_e, y_e = _tail(scene, sol_x.ys[1][0], t_x, target, rtol, atol, max_steps)
+        elif piece.end == "event":
+            condition = functools.partial(_events(scene, piece.mode)[piece.which], args=None)
+            c = condition(t1, y1)
+            slope = jax.grad(condition, argnums=(0, 1))(t1, y1)
+            dc_dt = jax.lax.stop_gradient(slope[0] + slope[1] * rate(y1, t1))
+            t_e = t1 - c / dc_dt
+            y_e = y1 + jax.lax.stop_gradient(rate(y1, t1)) * (t_e - t1)
+        elif piece.end == "fold":
+            y_e, t_e = _fold_on(scene, y1, t1, targets[piece.mode])
+        else:
+            break
+        separated = piece.then == "separate"
+        if separated and not seen:
+            separation, seen = scene.force(jnp.exp(y_e), t_e), True
+        t_s, y_s = t_e, y_e
+    contact = result.radius > 0
+    radius = jnp.where(contact, jnp.exp(y), 0.0)
+    force = jnp.where(contact, scene.force(radius, ts), 0.0)
+    kind = result._pull_off_at[0]
+    if kind == "sample":
+        pull_off = force[result._pull_off_at[1]]
+    elif kind == "branch":
+        _, t_min, y_min, mode = result._pull_off_at
+        a_min = jnp.exp(_on_branch(scene, jnp.asarray(y_min), jnp.asarray(t_min), targets[mode]))
+        pull_off = scene.force(a_min, jnp.asarray(t_min))
+    elif kind == "separation":
+        pull_off = separation
+    else:
+        pull_off = jnp.asarray(jnp.nan)
+    return CycleTrace(radius, force, pull_off, separation)
