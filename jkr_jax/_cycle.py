@@ -406,8 +406,8 @@ def _check_history(times, values):
     if np.any(steps <= 0):
         i = int(np.argmax(steps <= 0))
         raise ValueError(
-            f"times must be strictly increasing; times[{i + 1}] = {times[i + 1]!r} follows "
-            f"times[{i}] = {times[i]!r}"
+            f"times must be strictly increasing; times[{i + 1}] = {float(times[i + 1])!r} "
+            f"follows times[{i}] = {float(times[i])!r}"
         )
     return times, values
 

@@ -1,0 +1,182 @@
+"""The full JKR cycle: elastic limit, relaxed limit, hysteresis, round trip, gradients."""
+
+import math
+
+import jax
+import numpy as np
+import pytest
+
+import jkr_jax as jj
+
+R, E, W, EPS_INF = 2e-3, 1.0e6, 0.04, 1e-6
+N_SAVE = 400  # one sample grid for every test, so the segment solvers compile once
+# approach from out of contact, hold, retract (displacement control, m)
+APPROACH = [0.0, 10.0, 15.0, 25.0], [-1e-6, 6e-6, 6e-6, -12e-6]
+# load, hold, pull (load control, N)
+LOADING = [0.0, 10.0, 15.0, 25.0], [0.0, 1e-3, 1e-3, -3e-3]
+
+
+def cycle(model, history, control, **kw):
+    times, values = history
+    kw.setdefault("n_save", N_SAVE)
+    return jj.jkr_cycle(model, times, values, control=control, R=R, w=W, eps_inf=EPS_INF, **kw)
+
+
+def scaled(history, factor):
+    """The same history run ``factor`` times slower."""
+    return [factor * t for t in history[0]], history[1]
+
+
+@pytest.mark.parametrize("k", [1.0, 1 - 1e-12])
+def test_elastic_limit_is_jkr_under_load_control(k):
+    res = cycle(jj.ThreeElement(k, 1.0, E_inf=E), LOADING, "load")
+    assert set(res.mode) <= {"quasi-static", "separated"}
+    assert res.separation_force == pytest.approx(-1.5 * math.pi * W * R, rel=1e-10)
+    assert res.pull_off_force == pytest.approx(-1.5 * math.pi * W * R, rel=1e-10)
+    pull = jj.jkr_pull_off(R, E, W, control="load")
+    (t_sep, kind, a_sep, _) = res.events[-1]
+    assert kind == "separation" and a_sep == pytest.approx(float(pull.radius), rel=1e-6)
+    c = res.radius > 0
+    a = res.radius[c]
+    np.testing.assert_allclose(res.force[c], jj.jkr_force(a, R, E, W), rtol=1e-10, atol=1e-16)
+    np.testing.assert_allclose(
+        res.penetration[c], jj.jkr_penetration(a, R, E, W), rtol=1e-10, atol=1e-16
+    )
+    assert np.all(np.isnan(res.force[~c])) and np.all(res.time[~c] > t_sep)
+
+
+def test_elastic_limit_is_jkr_under_displacement_control():
+    res = cycle(jj.ThreeElement(1.0, 1.0, E_inf=E), APPROACH, "displacement")
+    kinds = [e[1] for e in res.events]
+    assert kinds == ["contact", "separation"]
+    # contact at delta = 0 jumps to the JKR radius there, a^3 = 2 pi w R^2 / E
+    assert res.events[0][3] == pytest.approx((2 * math.pi * W * R**2 / E) ** (1 / 3), rel=1e-10)
+    # most tensile force -3/2 pi w R on the way; separation at d delta/da = 0, -5/6 pi w R
+    assert res.pull_off_force == pytest.approx(-1.5 * math.pi * W * R, rel=1e-10)
+    assert res.separation_force == pytest.approx(-5 / 6 * math.pi * W * R, rel=1e-10)
+    c = res.radius > 0
+    a = res.radius[c]
+    np.testing.assert_allclose(res.force[c], jj.jkr_force(a, R, E, W), rtol=1e-10, atol=1e-16)
+    np.testing.assert_allclose(res.penetration[c], jj.jkr_penetration(a, R, E, W), rtol=1e-10)
+    assert np.all(res.force[~c] == 0)
+
+
+def loop_area(res):
+    """Energy dissipated over the cycle, ∫ F dδ (J): F = 0 before contact and after
+    separation, so the work done on the unloaded-to-unloaded history."""
+    return np.trapezoid(res.force, res.penetration)
+
+
+def test_hysteresis_grows_with_rate_and_vanishes_at_low_rates():
+    model = jj.ThreeElement(0.1, 1.0, E_inf=E)
+    areas, splits = [], []
+    for factor in [1e4, 10.0, 1.0]:  # slower to faster
+        res = cycle(model, scaled(APPROACH, factor), "displacement")
+        c = res.radius > 0
+        areas.append(loop_area(res))
+        receding = np.median(res.G[c & (res.regime == jj.RECEDING)])
+        growing = np.median(res.G[c & (res.regime == jj.GROWING)])
+        splits.append(receding / growing)  # 1 when loading and unloading coincide
+        if factor == 1e4:  # vanishing rate: both branches on relaxed JKR
+            assert splits[-1] == pytest.approx(1.0, abs=0.01)
+            bulk = np.abs(res.G[c] / W - 1)
+            assert np.percentile(bulk, 90) < 0.01  # (the jump-in and the run-away at
+            # separation are fast even at vanishing rates)
+            after_jump = np.nonzero(c)[0][1:]  # the first sample is the jump-in itself
+            np.testing.assert_allclose(
+                res.force[after_jump],
+                jj.jkr_force(res.radius[after_jump], R, E, W),
+                atol=0.01 * np.max(np.abs(res.force[c])),
+            )
+    assert 1 < splits[0] < splits[1] < splits[2]
+    # the elastic instabilities (jump-in, separation) dissipate even at vanishing rates
+    assert 0 < areas[0] < areas[1] < areas[2]
+
+
+def test_faster_retraction_pulls_harder():
+    model = jj.ThreeElement(0.1, 1.0, E_inf=E)
+    forces = [cycle(model, scaled(LOADING, f), "load").separation_force for f in (10.0, 1.0)]
+    relaxed = -1.5 * math.pi * W * R
+    assert relaxed > forces[0] > forces[1] > relaxed / 0.1  # bounded by the w/k limit
+
+
+def test_fast_retraction_rides_the_fast_branch_and_separates_at_w_over_k():
+    """Retracting far faster than the material relaxes: G = w(1 - f)/k at separation."""
+    k, f = 0.1, 1e-4
+    history = [0.0, 10.0, 15.0, 15.001], [-1e-6, 6e-6, 6e-6, -60e-6]
+    res = cycle(jj.ThreeElement(k, 1.0, E_inf=E), history, "displacement", fast_tolerance=f)
+    assert "fast receding" in set(res.mode) or any(s[0] == "fast receding" for s in res.segments)
+    w_fast = W * (1 - f) / k
+    assert res.separation_force == pytest.approx(-5 / 6 * math.pi * w_fast * R, rel=1e-3)
+
+
+def test_round_trip_reduced_g_matches_g_eff():
+    """Simulate, add noise to a(t) and F(t), reduce: G(V) is g_eff(V) where the edge moves."""
+    model = jj.ThreeElement(0.1, 1.0, E_inf=E)
+    rng = np.random.default_rng(0)
+    res = cycle(model, APPROACH, "displacement")
+    c = res.radius > 0
+    a = res.radius[c] * (1 + 1e-5 * rng.standard_normal(c.sum()))
+    F = res.force[c] + 1e-5 * np.abs(res.force[c]).max() * rng.standard_normal(c.sum())
+    data = jj.reduce_jkr(res.time[c], a, F, R=R, E_inf=E, window=15)
+    assert {"growing", "receding"} <= set(data.contact)
+    for contact in ("growing", "receding"):
+        sel = data.contact == contact
+        g = jj.g_eff(model, data.velocity[sel], contact=contact, eps_inf=EPS_INF)
+        err = np.abs(data.G[sel] / (W * np.asarray(g)) - 1)
+        assert np.median(err) < 0.02, contact
+
+
+def test_pull_off_gradient_matches_finite_differences_load_control():
+    k, T = 0.1, 1.0
+    res = cycle(jj.ThreeElement(k, T, E_inf=E), LOADING, "load")
+    grad = jax.grad(lambda m: res.replay(m).pull_off_force)(jj.ThreeElement(k, T, E_inf=E))
+    tight = dict(rtol=1e-11, atol=1e-13)
+    h = 1e-3
+    fd_k = (
+        cycle(jj.ThreeElement(k * (1 + h), T, E_inf=E), LOADING, "load", **tight).pull_off_force
+        - cycle(jj.ThreeElement(k * (1 - h), T, E_inf=E), LOADING, "load", **tight).pull_off_force
+    ) / (2 * h * k)
+    fd_T = (
+        cycle(jj.ThreeElement(k, T * (1 + h), E_inf=E), LOADING, "load", **tight).pull_off_force
+        - cycle(jj.ThreeElement(k, T * (1 - h), E_inf=E), LOADING, "load", **tight).pull_off_force
+    ) / (2 * h * T)
+    assert float(grad.k) == pytest.approx(fd_k, rel=2e-3)
+    assert float(grad.T) == pytest.approx(fd_T, rel=2e-3)
+
+
+def test_replay_reproduces_the_simulation():
+    model = jj.ThreeElement(0.1, 1.0, E_inf=E)
+    res = cycle(model, APPROACH, "displacement")
+    trace = res.replay(model)
+    np.testing.assert_allclose(np.asarray(trace.radius), res.radius, rtol=1e-7, atol=1e-12)
+    assert float(trace.pull_off_force) == pytest.approx(res.pull_off_force, rel=1e-7)
+
+
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        (dict(times=[0.0, 2.0, 1.0], values=[0.0, 1.0, 2.0]), r"times\[2\] = 1.0 follows"),
+        (dict(times=[0.0, 1.0, 2.0], values=[0.0, 1.0]), "same length"),
+        (dict(times=[0.0, np.nan], values=[0.0, 1.0]), "finite"),
+        (dict(times=[0.0, 1.0], values=[0.0, np.inf]), "finite"),
+        (dict(R=-1.0), "R must be"),
+        (dict(w=0.0), "w must be"),
+        (dict(control="force"), "control must be"),
+        (dict(n_save=1), "n_save"),
+        (dict(fast_tolerance=2.0), "fast_tolerance"),
+    ],
+)
+def test_bad_input_is_named(kwargs, match):
+    args = dict(times=[0.0, 1.0], values=[1e-6, 0.0], R=R, w=W, eps_inf=EPS_INF)
+    args.update(kwargs)
+    with pytest.raises(ValueError, match=match):
+        jj.jkr_cycle(jj.ThreeElement(0.1, 1.0, E_inf=E), **args)
+
+
+def test_no_contact_to_start_from_is_an_error():
+    with pytest.raises(ValueError, match="no relaxed JKR contact"):
+        jj.jkr_cycle(
+            jj.ThreeElement(0.1, 1.0, E_inf=E), [0.0, 1.0], [-1.0, -1.0], control="load",
+            R=R, w=W, eps_inf=EPS_INF,
+        )  # fmt: skip
