@@ -27,6 +27,17 @@ def scaled(history, factor):
     return [factor * t for t in history[0]], history[1]
 
 
+MATERIAL = dict(k=0.1, T=1.0, E_inf=E)
+SLOWNESS = (1e4, 10.0, 1.0, 0.1)  # the approach-retract cycle run this many times slower
+
+
+@pytest.fixture(scope="module")
+def approach_cycles():
+    """The three-element material through the approach-retract cycle at four rates."""
+    model = jj.ThreeElement(**MATERIAL)
+    return {f: cycle(model, scaled(APPROACH, f), "displacement") for f in SLOWNESS}
+
+
 @pytest.mark.parametrize("k", [1.0, 1 - 1e-12])
 def test_elastic_limit_is_jkr_under_load_control(k):
     res = cycle(jj.ThreeElement(k, 1.0, E_inf=E), LOADING, "load")
@@ -67,11 +78,10 @@ def loop_area(res):
     return np.trapezoid(res.force, res.penetration)
 
 
-def test_hysteresis_grows_with_rate_and_vanishes_at_low_rates():
-    model = jj.ThreeElement(0.1, 1.0, E_inf=E)
+def test_hysteresis_grows_with_rate_and_vanishes_at_low_rates(approach_cycles):
     areas, splits = [], []
     for factor in [1e4, 10.0, 1.0]:  # slower to faster
-        res = cycle(model, scaled(APPROACH, factor), "displacement")
+        res = approach_cycles[factor]
         c = res.radius > 0
         areas.append(loop_area(res))
         receding = np.median(res.G[c & (res.regime == jj.RECEDING)])
@@ -110,21 +120,40 @@ def test_fast_retraction_rides_the_fast_branch_and_separates_at_w_over_k():
     assert res.separation_force == pytest.approx(-5 / 6 * math.pi * w_fast * R, rel=1e-3)
 
 
-def test_round_trip_reduced_g_matches_g_eff():
-    """Simulate, add noise to a(t) and F(t), reduce: G(V) is g_eff(V) where the edge moves."""
-    model = jj.ThreeElement(0.1, 1.0, E_inf=E)
-    rng = np.random.default_rng(0)
-    res = cycle(model, APPROACH, "displacement")
+def reduced(res, noise, rng):
+    """The JKR data reduction of a simulated cycle with relative noise on a and F."""
     c = res.radius > 0
-    a = res.radius[c] * (1 + 1e-5 * rng.standard_normal(c.sum()))
-    F = res.force[c] + 1e-5 * np.abs(res.force[c]).max() * rng.standard_normal(c.sum())
-    data = jj.reduce_jkr(res.time[c], a, F, R=R, E_inf=E, window=15)
+    a = res.radius[c] * (1 + noise * rng.standard_normal(c.sum()))
+    F = res.force[c] + noise * np.abs(res.force[c]).max() * rng.standard_normal(c.sum())
+    return jj.reduce_jkr(res.time[c], a, F, R=R, E_inf=E, window=15)
+
+
+def test_round_trip_reduced_g_matches_g_eff(approach_cycles):
+    """Simulate, add noise to a(t) and F(t), reduce: G(V) is g_eff(V) where the edge moves."""
+    model = jj.ThreeElement(**MATERIAL)
+    data = reduced(approach_cycles[1.0], 1e-4, np.random.default_rng(0))
     assert {"growing", "receding"} <= set(data.contact)
     for contact in ("growing", "receding"):
         sel = data.contact == contact
         g = jj.g_eff(model, data.velocity[sel], contact=contact, eps_inf=EPS_INF)
         err = np.abs(data.G[sel] / (W * np.asarray(g)) - 1)
-        assert np.median(err) < 0.02, contact
+        # the edge moves steadily except just after the jump-in and before separation
+        assert np.median(err) < 0.005 and np.percentile(err, 80) < 0.02, contact
+
+
+def test_end_to_end_simulate_reduce_fit_recovers_the_creep_function(approach_cycles):
+    model = jj.ThreeElement(**MATERIAL)
+    rng = np.random.default_rng(1)
+    parts = [reduced(approach_cycles[f], 1e-4, rng) for f in (10.0, 1.0, 0.1)]
+    V = np.concatenate([d.velocity for d in parts])
+    G = np.concatenate([d.G for d in parts])
+    contact = np.concatenate([d.contact for d in parts])
+    result = jj.fit(V, G, contact, eps_inf=EPS_INF, E_inf=E, n_starts=1)
+    assert result.w == pytest.approx(W, rel=0.01)
+    lo, hi = result.dwell_window
+    t = np.geomspace(lo, hi, 25)
+    psi = np.asarray(result.creep(t).value)
+    np.testing.assert_allclose(psi, np.asarray(model.normalised(t)), rtol=0.05)
 
 
 def test_pull_off_gradient_matches_finite_differences_load_control():
@@ -145,9 +174,9 @@ def test_pull_off_gradient_matches_finite_differences_load_control():
     assert float(grad.T) == pytest.approx(fd_T, rel=2e-3)
 
 
-def test_replay_reproduces_the_simulation():
-    model = jj.ThreeElement(0.1, 1.0, E_inf=E)
-    res = cycle(model, APPROACH, "displacement")
+def test_replay_reproduces_the_simulation(approach_cycles):
+    model = jj.ThreeElement(**MATERIAL)
+    res = approach_cycles[1.0]
     trace = res.replay(model)
     np.testing.assert_allclose(np.asarray(trace.radius), res.radius, rtol=1e-7, atol=1e-12)
     assert float(trace.pull_off_force) == pytest.approx(res.pull_off_force, rel=1e-7)
