@@ -160,15 +160,14 @@ def test_pull_off_gradient_matches_finite_differences_load_control():
     k, T = 0.1, 1.0
     res = cycle(jj.ThreeElement(k, T, E_inf=E), LOADING, "load")
     grad = jax.grad(lambda m: res.replay(m).pull_off_force)(jj.ThreeElement(k, T, E_inf=E))
-    tight = dict(rtol=1e-11, atol=1e-13)
     h = 1e-3
     fd_k = (
-        cycle(jj.ThreeElement(k * (1 + h), T, E_inf=E), LOADING, "load", **tight).pull_off_force
-        - cycle(jj.ThreeElement(k * (1 - h), T, E_inf=E), LOADING, "load", **tight).pull_off_force
+        cycle(jj.ThreeElement(k * (1 + h), T, E_inf=E), LOADING, "load").pull_off_force
+        - cycle(jj.ThreeElement(k * (1 - h), T, E_inf=E), LOADING, "load").pull_off_force
     ) / (2 * h * k)
     fd_T = (
-        cycle(jj.ThreeElement(k, T * (1 + h), E_inf=E), LOADING, "load", **tight).pull_off_force
-        - cycle(jj.ThreeElement(k, T * (1 - h), E_inf=E), LOADING, "load", **tight).pull_off_force
+        cycle(jj.ThreeElement(k, T * (1 + h), E_inf=E), LOADING, "load").pull_off_force
+        - cycle(jj.ThreeElement(k, T * (1 - h), E_inf=E), LOADING, "load").pull_off_force
     ) / (2 * h * T)
     assert float(grad.k) == pytest.approx(fd_k, rel=2e-3)
     assert float(grad.T) == pytest.approx(fd_T, rel=2e-3)
