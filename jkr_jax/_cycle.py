@@ -29,8 +29,10 @@ Tsit5, the history's kinks as step-size jump points; events end each segment):
   growing branch from ``a = 0``) when δ rises through 0; under load control the history
   ends at separation.
 
-The error of the fast modes is at most ``f`` in G (``1e-4`` by default); it is the
-knob that trades accuracy for steps.  The jumps are instantaneous: the kinetics has no
+On a fast branch G is within ``f`` of its true value (``1e-4`` by default); forces
+that depend on when the edge reaches the branch move by a few ``f`` (the separation
+force by 2.2 f in ``benchmarks/cycle.py``).  It is the knob that trades accuracy for
+steps.  The jumps are instantaneous: the kinetics has no
 finite-speed state there (``../shared/physics.md``).
 """
 
@@ -162,7 +164,8 @@ def _events(scene: _Scene, mode: str):
 @eqx.filter_jit
 def _segment(scene: _Scene, mode: str, t0, y0, t1, ts, rtol, atol, max_steps: int, events=True):
     """Integrate one segment from ``(t0, y0)`` until ``t1`` or (with events) the first
-    event.  Without events it is the differentiable replay of a known segment."""
+    event.  Without events it is the differentiable replay of a known segment.  The
+    tolerances are arrays (traced), so that changing them does not recompile."""
     rate = scene.slow_rate if mode == SLOW else scene.branch_rate
     conditions = _events(scene, mode)
     span = scene.knots_t[-1] - scene.knots_t[0]
@@ -189,6 +192,12 @@ def _segment(scene: _Scene, mode: str, t0, y0, t1, ts, rtol, atol, max_steps: in
         max_steps=max_steps,
         throw=False,
     )
+
+
+@eqx.filter_jit
+def _rates(scene: _Scene, y, t):
+    """``(slow_rate, branch_rate)`` at arrays of points."""
+    return jnp.vectorize(scene.slow_rate)(y, t), jnp.vectorize(scene.branch_rate)(y, t)
 
 
 @eqx.filter_jit
@@ -247,7 +256,7 @@ def _tail_start(scene, t_steps, y_steps, target):
     t_steps, y_steps = t_steps[keep], y_steps[keep]
     r, r_y, r_t = (np.asarray(v) for v in _ratio_and_slopes(scene, jnp.asarray(y_steps),
                                                              jnp.asarray(t_steps)))  # fmt: skip
-    rate = np.asarray(jax.jit(jnp.vectorize(scene.slow_rate))(y_steps, t_steps))
+    rate = np.asarray(_rates(scene, jnp.asarray(y_steps), jnp.asarray(t_steps))[0])
     toward = np.sign(target - 1.0) * (r_y * rate + r_t) > 0  # r runs toward the end
     near = np.abs(target - r) < 0.5 * abs(target - 1.0)
     ok = toward & near
@@ -283,22 +292,16 @@ def _tail(scene, y_x, t_x, target, rtol, atol, max_steps):
 
 def _fold_point(scene, y, t, target):
     """Newton in (ln a, t) for ``r = target``, ``∂r/∂ln a = 0`` near ``(y, t)``."""
-
-    def residual(x):
-        r = scene.ratio(x[0], x[1])
-        return jnp.stack([r - target, scene.slopes(x[0], x[1])[0]])
-
-    step = jax.jit(lambda x: x - jnp.linalg.solve(jax.jacfwd(residual)(x), residual(x)))
-    x = jnp.asarray([y, t])
+    y, t = jnp.asarray(y), jnp.asarray(t)
     for _ in range(20):
-        x_new = step(x)
-        if not bool(jnp.all(jnp.isfinite(x_new))):
+        y_new, t_new = _fold_step(scene, y, t, jnp.asarray(target))
+        if not bool(jnp.isfinite(y_new) & jnp.isfinite(t_new)):
             break
-        done = abs(float(x_new[1] - x[1])) <= 1e-14 * max(1.0, abs(float(x[1])))
-        x = x_new
+        done = abs(float(t_new - t)) <= 1e-14 * max(1.0, abs(float(t)))
+        y, t = y_new, t_new
         if done:
             break
-    return float(x[0]), float(x[1])
+    return float(y), float(t)
 
 
 class CycleTrace(eqx.Module):
@@ -517,7 +520,8 @@ def jkr_cycle(
         ``f``: the edge is put on its fast branch (G held at ``w(1 − f)/k`` receding,
         ``k w (1 + f)`` growing) where G_eff is within ``f`` of its instantaneous
         limit; also the width below which k is treated as elastic.  The model error it
-        adds is at most ``f`` in G; smaller values cost stiffer slow segments.
+        adds is ``f`` in G on the branch and a few ``f`` in the forces; smaller values
+        cost stiffer slow segments.
     rtol, atol, max_steps
         diffrax's PID step-size controller tolerances (on ln a) and step budget per
         segment.
@@ -564,6 +568,7 @@ def _targets(scene):
 
 
 def _simulate(scene, setting, n_save, rtol, atol, max_steps):
+    tolerances = (jnp.asarray(rtol), jnp.asarray(atol))
     times, values = np.asarray(setting.times), np.asarray(setting.values)
     ts = np.linspace(times[0], times[-1], n_save)
     t_end = float(times[-1])
@@ -639,7 +644,7 @@ def _simulate(scene, setting, n_save, rtol, atol, max_steps):
             if start == "continue":  # slow from the contact on: solved on the branch
                 start = "root"  # (replay: the contact radius is a root of r = r_grow)
             continue
-        sol = _segment(scene, mode, t, y, t_end, jnp.asarray(ts), rtol, atol, max_steps)
+        sol = _segment(scene, mode, t, y, t_end, jnp.asarray(ts), *tolerances, max_steps)
         if sol.result == dfx.RESULTS.max_steps_reached:
             raise RuntimeError(
                 f"a {mode} segment from t = {t!r} needed more than max_steps = {max_steps} "
@@ -693,8 +698,7 @@ def _assemble(scene, setting, targets, ts, y, modes, events, segments, plan, sep
         y[i] = _project(scene, y[i], ts[i], targets[modes[i]])[0]
     a = np.exp(y)
     Y, T = jnp.asarray(y), jnp.asarray(ts)
-    slow_rate = np.asarray(jax.jit(jnp.vectorize(scene.slow_rate))(Y, T))
-    branch_rate = np.asarray(jax.jit(jnp.vectorize(scene.branch_rate))(Y, T))
+    slow_rate, branch_rate = (np.asarray(v) for v in _rates(scene, Y, T))
     velocity = a * np.where(fast, branch_rate, slow_rate)
     r = np.asarray(scene.ratio(Y, T))
     G = setting.w * np.where(fast, [targets.get(m, 1.0) for m in modes], r) ** 2
@@ -777,7 +781,10 @@ def _on_branch(scene, y, t, target):
 
 
 def _fold_on(scene, y, t, target):
-    """One Newton step in (y, t) onto the fold ``r = target``, ``∂_y r = 0``."""
+    """One Newton step in (y, t) onto the fold ``r = target``, ``∂_y r = 0``.
+
+    From the simulated fold its value is that fold; its derivative is the implicit one.
+    """
 
     def residual(x):
         return jnp.stack([scene.ratio(x[0], x[1]) - target, scene.slopes(x[0], x[1])[0]])
@@ -788,8 +795,12 @@ def _fold_on(scene, y, t, target):
     return x[0], x[1]
 
 
+_fold_step = eqx.filter_jit(_fold_on)
+
+
 def _replay(scene, result):
     rtol, atol, max_steps = result._solver
+    rtol, atol = jnp.asarray(rtol), jnp.asarray(atol)
     ts = jnp.asarray(result.time)
     targets = _targets(scene)
     y = jnp.zeros_like(ts)
