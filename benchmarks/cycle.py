@@ -8,7 +8,7 @@ w = 0.04 J/m², ε∞ = 1 µm): displacement control (approach to 6 µm in 4 s, 
 retract to −12 µm in 4 s) and load control (load to 1 mN in 10 s, hold 5 s, pull to
 −3 mN in 10 s).  For each setting of ``fast_tolerance`` (the fast-branch level, the
 model's own approximation) and ``rtol`` (diffrax's step control) the table gives the
-accepted steps, the wall time of a cycle after the compiling call, and the relative
+accepted steps, the wall time of a second, compiled cycle, and the relative
 error of the pull-off and separation forces against a tight reference
 (``fast_tolerance = 1e-6``, ``rtol = 1e-12``, ``atol = 1e-14``).
 
@@ -63,6 +63,7 @@ def main(argv=None):
         run(control, **DEFAULT)  # compile once per control
         reference, _ = run(control, **REFERENCE)
         for knobs in settings(args.quick):
+            run(control, **knobs)  # a new setting may compile a new padding once
             res, seconds = run(control, **knobs)
             row = dict(section="knobs", control=control, **knobs, steps=res.steps)
             row["seconds"] = seconds

@@ -254,9 +254,12 @@ def _tail_start(scene, t_steps, y_steps, target):
     """
     keep = np.isfinite(t_steps)
     t_steps, y_steps = t_steps[keep], y_steps[keep]
-    r, r_y, r_t = (np.asarray(v) for v in _ratio_and_slopes(scene, jnp.asarray(y_steps),
-                                                             jnp.asarray(t_steps)))  # fmt: skip
-    rate = np.asarray(_rates(scene, jnp.asarray(y_steps), jnp.asarray(t_steps))[0])
+    n = len(t_steps)
+    size = max(64, 1 << (n - 1).bit_length())  # padded to a power of two: few compilations
+    Y = jnp.asarray(np.pad(y_steps, (0, size - n), mode="edge"))
+    T = jnp.asarray(np.pad(t_steps, (0, size - n), mode="edge"))
+    r, r_y, r_t = (np.asarray(v)[:n] for v in _ratio_and_slopes(scene, Y, T))
+    rate = np.asarray(_rates(scene, Y, T)[0])[:n]
     toward = np.sign(target - 1.0) * (r_y * rate + r_t) > 0  # r runs toward the end
     near = np.abs(target - r) < 0.5 * abs(target - 1.0)
     ok = toward & near
@@ -415,6 +418,7 @@ def _check_history(times, values):
     return times, values
 
 
+@eqx.filter_jit
 def _band_speed(model, R, w, eps, r):
     """|V| of an edge running at ratio r (independent of a)."""
     a = jnp.asarray(R)
@@ -448,8 +452,9 @@ def _scene(model, setting: _Setting) -> _Scene:
         v_grow = v_recede = 0.0 * one
     else:
         r_grow, r_recede = jnp.sqrt(k * (1.0 + f)), jnp.sqrt((1.0 - f) / k)
-        v_grow = _band_speed(model, setting.R, setting.w, eps, r_grow)
-        v_recede = _band_speed(model, setting.R, setting.w, eps, r_recede)
+        R, w, eps = jnp.asarray(setting.R), jnp.asarray(setting.w), jnp.asarray(eps)
+        v_grow = _band_speed(model, R, w, eps, r_grow)
+        v_recede = _band_speed(model, R, w, eps, r_recede)
     arr = jnp.asarray
     return _Scene(
         model, arr(setting.times), arr(setting.values), arr(setting.R), arr(setting.w),
@@ -644,7 +649,8 @@ def _simulate(scene, setting, n_save, rtol, atol, max_steps):
             if start == "continue":  # slow from the contact on: solved on the branch
                 start = "root"  # (replay: the contact radius is a root of r = r_grow)
             continue
-        sol = _segment(scene, mode, t, y, t_end, jnp.asarray(ts), *tolerances, max_steps)
+        at = (jnp.asarray(t), jnp.asarray(y), jnp.asarray(t_end))  # traced: no recompiles
+        sol = _segment(scene, mode, *at, jnp.asarray(ts), *tolerances, max_steps)
         if sol.result == dfx.RESULTS.max_steps_reached:
             raise RuntimeError(
                 f"a {mode} segment from t = {t!r} needed more than max_steps = {max_steps} "
