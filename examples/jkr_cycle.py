@@ -6,7 +6,7 @@ simulated with `jkr_cycle`, the a(t), F(t) records (with 0.01 % noise) are reduc
 G(V) with `reduce_jkr`, and `fit` recovers the creep function from them.  The
 gradient of the pull-off force with respect to the material follows from `replay`.
 
-Run:  python examples/jkr_cycle.py      (about 2 minutes on 2 CPU cores)
+Run:  python examples/jkr_cycle.py      (a few minutes on 2 CPU cores, mostly compilation)
 """
 
 import jax
