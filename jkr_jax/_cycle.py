@@ -60,7 +60,6 @@ SLOW, FAST_RECEDING, FAST_GROWING, QUASI_STATIC, SEPARATED = (
     "quasi-static",
     "separated",
 )
-MODES = (SLOW, FAST_RECEDING, FAST_GROWING, QUASI_STATIC, SEPARATED)
 FOLD_SLOPE = 1e-3  # a fast segment ends when ∂r/∂ln a falls to this (then Newton to 0)
 MAX_SEGMENTS = 10_000
 
@@ -327,7 +326,6 @@ class _Piece:
     y0: float
     end: str  # "end" of the history, "event" (condition ``which``), "fold" (exact fold)
     which: int
-    y1: float
     then: str  # what follows: "move" (same edge), "separate"
     t_tail: float  # slow pieces: start of the final run integrated in r (NaN: none)
 
@@ -663,7 +661,7 @@ def _simulate(scene, setting, n_save, rtol, atol, max_steps):
         y_samples[span] = np.asarray(y_saved)[span]
         mode_samples[span] = mode
         segments.append((mode, t, t_stop))
-        piece = dict(mode=mode, t0=t, t1=t_stop, start=start, y0=y, y1=y_stop, which=-1)
+        piece = dict(mode=mode, t0=t, t1=t_stop, start=start, y0=y, which=-1)
         piece.update(t_tail=math.nan)
         if not bool(sol.event_mask) or t_stop >= t_end:
             plan.append(_Piece(**piece, end="end", then="move"))
@@ -683,7 +681,7 @@ def _simulate(scene, setting, n_save, rtol, atol, max_steps):
             new = jump(t_stop, y_stop, mode)
         else:  # the branch slowed to the band's edge speed: back to the kinetics ODE
             new = place(t_stop, y_stop, SLOW)
-        piece.update(t1=t_stop, y1=y_stop, which=which)
+        piece.update(t1=t_stop, which=which)
         then = "separate" if new[0] == SEPARATED else "move"
         plan.append(_Piece(**piece, end=end, then=then))
         (mode, y, start), t = new, t_stop
