@@ -207,7 +207,7 @@ def _ratio_and_slopes(scene: _Scene, y, t):
 
 
 def _project(scene, y, t, target, iterations=8):
-    """Newton in ln a onto ``r(a, t) = target`` from ``y``; returns ``(y, ∂r/∂ln a)``."""
+    """Newton in ln a onto ``r(a, t) = target`` from ``y``; ``(y, ∂r/∂ln a, |r − target|)``."""
     for _ in range(iterations):
         r, r_y, _ = (float(v) for v in _ratio_and_slopes(scene, jnp.asarray(y), jnp.asarray(t)))
         if r_y <= 0:
