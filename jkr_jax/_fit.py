@@ -13,6 +13,7 @@ import math
 import warnings
 from typing import NamedTuple
 
+import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -65,6 +66,28 @@ def _log_band(log_value, jac, cov, level):
     sd = np.sqrt(np.maximum(np.einsum("...i,ij,...j->...", jac, cov, jac), 0.0))
     z = _z(level)
     return Band(np.exp(log_value), np.exp(log_value - z * sd), np.exp(log_value + z * sd))
+
+
+def _value_and_jacobian(f, theta):
+    return f(theta), jax.jacfwd(f)(theta)
+
+
+# Compiled once per data shape (and cacheable on disk: no host callback inside).
+@eqx.filter_jit
+def _log_g_and_jacobian(theta, problem, cfg, log_V, growing):
+    return _value_and_jacobian(lambda th: inv.edge(th, problem, cfg, log_V, growing)[0], theta)
+
+
+@eqx.filter_jit
+def _log_psi_and_jacobian(theta, problem, cfg, t):
+    return _value_and_jacobian(
+        lambda th: jnp.log(inv.model_of(th, problem, cfg).normalised(t)), theta
+    )
+
+
+@eqx.filter_jit
+def _weights_and_jacobian(theta, problem, cfg):
+    return _value_and_jacobian(lambda th: inv.model_of(th, problem, cfg).c, theta)
 
 
 REACH = 0.8  # a plateau counts as reached 80 % of the way there in ln(G/w)
@@ -202,18 +225,13 @@ class FitResult:
     # ---------------------------------------------------------------- curves
     def _curve(self, V, growing, level):
         cfg = dataclasses.replace(
-            self._cfg, receding=bool((~growing).any()), growing=bool(growing.any())
+            self._cfg, receding=bool((~growing).any()), growing=bool(growing.any()), callback=None
         )
-        theta, problem = self._solution.theta, self._problem
         with x64():
-            log_V, grow = jnp.log(jnp.asarray(V)), jnp.asarray(growing)
-
-            def log_g(th):
-                return inv.edge(th, problem, cfg, log_V, grow)[0]
-
-            value = np.asarray(log_g(theta))
-            jac = np.asarray(jax.jacfwd(log_g)(theta))
-        return _log_band(value, jac, self.covariance, level)
+            value, jac = _log_g_and_jacobian(
+                self._solution.theta, self._problem, cfg, jnp.log(jnp.asarray(V)), growing
+            )
+        return _log_band(np.asarray(value), np.asarray(jac), self.covariance, level)
 
     def g_eff(self, V, contact="receding", level: float = 0.95) -> Band:
         """Fitted ``G(V) = w g_eff(V)`` (units of the data) with its credible band.
@@ -237,16 +255,25 @@ class FitResult:
         """
         t = np.asarray(t, dtype=np.float64)
         check_positive("t", t, allow_zero=True)
-        problem, cfg = self._problem, self._cfg
-
-        def log_psi(theta):
-            return jnp.log(inv.model_of(theta, problem, cfg).normalised(jnp.asarray(t)))
-
+        cfg = dataclasses.replace(self._cfg, callback=None)
         with x64():
-            value = np.asarray(log_psi(self._solution.theta))
-            jac = np.asarray(jax.jacfwd(log_psi)(self._solution.theta))
-        band = _log_band(value, jac, self.covariance, level)
+            value, jac = _log_psi_and_jacobian(self._solution.theta, self._problem, cfg, t)
+        band = _log_band(np.asarray(value), np.asarray(jac), self.covariance, level)
         return band._replace(upper=np.minimum(band.upper, 1.0))
+
+    def weights(self) -> tuple[np.ndarray, np.ndarray]:
+        """Mode weights ``c_i`` of the fitted `Prony` on ``tau`` and their standard deviations.
+
+        Individual weights of a smoothness-regularised spectrum are strongly
+        correlated (their sum, 1 − k, is known far better than any one of them); the
+        standard deviations are the marginal ones of the Laplace approximation.
+        """
+        cfg = dataclasses.replace(self._cfg, callback=None)
+        with x64():
+            c, jac = _weights_and_jacobian(self._solution.theta, self._problem, cfg)
+        c, jac = np.asarray(c), np.asarray(jac)
+        var = np.einsum("ij,jk,ik->i", jac, self.covariance, jac)
+        return c, np.sqrt(np.maximum(var, 0.0))
 
     def creep_time(self, fraction: float = 0.5) -> float:
         """Time at which ψ has gone ``fraction`` of the way from k to 1.

@@ -1,58 +1,217 @@
-import csv
+"""The command line end to end on the bundled data: the fitting commands and user errors.
+
+Commands run in-process (``main(argv)``) so they share compiled functions.
+"""
+
+import json
+import os
 
 import numpy as np
 import pytest
 
 import jkr_jax as jj
-from jkr_jax.cli import main
+from jkr_jax import data, io
+from jkr_jax.cli import build_parser, main
+
+PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
+FIT_FILES = ["fit.json", "fit_adhesion.csv", "fit_creep.csv"] + [
+    f"fit_{n}.png" for n in ("adhesion", "creep", "spectrum")
+]
 
 
-def test_demo_prints_the_paper_sweep(capsys):
-    assert main(["demo", "--points", "5"]) == 0
-    out = capsys.readouterr().out
-    rows = [line.split() for line in out.splitlines() if line[:1] == " " and line.split()]
-    table = np.array([[float(v) for v in r] for r in rows[1:]])  # skip the header
-    assert table.shape == (5, 5)
-    np.testing.assert_allclose(table[:, 0], np.logspace(-4, 4, 5), rtol=1e-5)
-    expected = jj.g_eff(jj.ThreeElement(0.01, 1.0), np.logspace(-4, 4, 5), eps0=1.0)
-    np.testing.assert_allclose(table[:, 1], expected, rtol=1e-5)
-    assert table[0, 1] == pytest.approx(1.0, abs=0.03) and table[-1, 1] > 90
-    assert table[0, 2] == pytest.approx(1.0, abs=0.03) and table[-1, 2] < 0.011
+@pytest.fixture(autouse=True)
+def _no_disk_cache(monkeypatch):
+    monkeypatch.setenv("JKR_JAX_CACHE", "off")
 
 
-def test_demo_csv_is_written_once_and_not_overwritten(tmp_path, capsys):
-    path = tmp_path / "sweep.csv"
-    assert main(["demo", "--k", "0.1", "--points", "4", "--csv", str(path)]) == 0
+def _columns(path):
     with open(path) as handle:
-        rows = list(csv.DictReader(handle))
-    assert len(rows) == 4
-    g = np.array([float(r["G_over_w_receding"]) for r in rows])
-    V = np.array([float(r["V_T_over_eps0"]) for r in rows])
-    np.testing.assert_allclose(g, jj.g_eff(jj.ThreeElement(0.1, 1.0), V, eps0=1.0), rtol=1e-12)
-    before = path.read_text()
-    assert main(["demo", "--points", "3", "--csv", str(path)]) == 2
-    assert "exists" in capsys.readouterr().err
-    assert path.read_text() == before
-    assert main(["demo", "--points", "3", "--csv", str(path), "--force"]) == 0
-    assert path.read_text() != before
-    assert not [p for p in tmp_path.iterdir() if p.suffix == ".tmp"]
+        lines = [line for line in handle if not line.startswith("#")]
+    header = lines[0].strip().split(",")
+    rows = [line.strip().split(",") for line in lines[1:]]
+    out = {}
+    for j, name in enumerate(header):
+        cells = [r[j] for r in rows]
+        try:
+            out[name] = np.array([float(c) for c in cells])
+        except ValueError:
+            out[name] = np.array(cells)
+    return out
+
+
+def assert_png(path):
+    with open(path, "rb") as handle:
+        head = handle.read(8)
+    assert head == PNG_MAGIC and os.path.getsize(path) > 10_000, path
+
+
+@pytest.fixture(scope="module")
+def demo_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("demo")
+    os.environ["JKR_JAX_CACHE"] = "off"
+    try:
+        from contextlib import redirect_stdout
+        from io import StringIO
+
+        buffer = StringIO()
+        with redirect_stdout(buffer):
+            code = main(["demo", "--out", str(out), "--quiet"])
+    finally:
+        os.environ.pop("JKR_JAX_CACHE", None)
+    return code, buffer.getvalue(), out
+
+
+def test_demo_fits_the_bundled_data_and_writes_every_file(demo_run):
+    code, stdout, out = demo_run
+    assert code == 0
+    assert sorted(os.listdir(out)) == sorted(FIT_FILES)
+    for name in FIT_FILES:
+        if name.endswith(".png"):
+            assert_png(out / name)
+    # the summary table: w, k with the truth, chi2/N, identifiability, spectrum, psi
+    for text in ("w       = ", "(true 0.05)", "chi2/N  = ", "identified: k yes, w yes", "tau (s)"):
+        assert text in stdout
+    saved = io.load_fit(out / "fit.json")
+    assert saved.w == pytest.approx(data.TRUTH["w"], rel=0.02)
+    assert saved.k == pytest.approx(1 - sum(data.TRUTH["c"]), rel=0.15)
+    assert abs(saved.k - 0.05) < 3 * saved.k_sd + 0.005
+    assert saved.data["converged"] and saved.data["identified"] == {"k": True, "w": True}
+    assert saved.c.shape == saved.tau.shape == saved.c_sd.shape and np.all(saved.c_sd > 0)
+    # the JSON's model is the fitted curve: G = w g_eff(model) reproduces the CSV curves
+    curves = _columns(out / "fit_adhesion.csv")
+    V = curves["velocity"]
+    assert V.size == 100 and V.min() < 1e-7 and V.max() > 10
+    for contact in ("receding", "growing"):
+        G = saved.w * np.asarray(jj.g_eff(saved.model, V, eps_inf=saved.eps_inf, contact=contact))
+        np.testing.assert_allclose(curves[f"G_{contact}"], G, rtol=1e-9)
+        assert np.all(curves[f"G_{contact}_lower"] < G) and np.all(G < curves[f"G_{contact}_upper"])
+    # psi(t) in the CSV is the saved model's and follows the truth over the probed window
+    creep = _columns(out / "fit_creep.csv")
+    psi = np.asarray(saved.model.normalised(creep["t"]))
+    np.testing.assert_allclose(creep["psi"], psi, rtol=1e-9)
+    truth = jj.Prony(c=np.asarray(data.TRUTH["c"]), tau=np.asarray(data.TRUTH["tau"]))
+    lo, hi = saved.data["dwell_window"]
+    inside = (creep["t"] >= lo) & (creep["t"] <= hi)
+    err = np.abs(creep["psi"][inside] / np.asarray(truth.normalised(creep["t"][inside])) - 1)
+    assert err.max() < 0.05
+
+
+def test_demo_refuses_to_overwrite_its_outputs(demo_run, capsys):
+    _, _, out = demo_run
+    before = {n: (out / n).read_bytes() for n in FIT_FILES}
+    assert main(["demo", "--out", str(out), "--quiet"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "exists; pass --force" in err and len(err.splitlines()) == 1
+    assert {n: (out / n).read_bytes() for n in FIT_FILES} == before
+    assert not [p for p in os.listdir(out) if p.endswith(".tmp")]
+
+
+def test_fit_command_with_sigma0_and_E_inf(tmp_path, capsys):
+    result = tmp_path / "result.json"
+    E, eps = data.TRUTH["E_inf"], data.TRUTH["eps_inf"]
+    sigma0 = float(np.sqrt(4 * data.TRUTH["w"] * E / (np.pi * eps)))  # eps_inf for w = 0.05
+    argv = ["fit", str(data.path("adhesion.csv")), "--sigma0", str(sigma0), "--E-inf", str(E)]
+    assert main(argv + ["--out", str(result), "--quiet"]) == 0
+    assert "wrote" in capsys.readouterr().out
+    saved = io.load_fit(result)
+    assert saved.w == pytest.approx(0.05, rel=0.02)
+    # eps_inf = 4 w E_inf / (pi sigma0^2) with the fitted w
+    assert saved.eps_inf == pytest.approx(4 * saved.w * E / (np.pi * sigma0**2), rel=1e-12)
+    assert saved.E_inf == E and saved.data["settings"]["sigma0"] == sigma0
+    for suffix in ("_adhesion.png", "_creep.png", "_spectrum.png"):
+        assert_png(tmp_path / f"result{suffix}")
+    # a saved result is a model for the forward sweep: G_eff/w of the fitted spectrum
+    sweep_csv = tmp_path / "sweep.csv"
+    argv = ["sweep", "--model", str(result), "--eps-inf", str(saved.eps_inf), "--points", "6"]
+    assert main(argv + ["--vmin", "1e-6", "--vmax", "1", "--out", str(sweep_csv), "--quiet"]) == 0
+    table = _columns(sweep_csv)
+    expected = jj.g_eff(saved.model, table["velocity"], eps_inf=saved.eps_inf)
+    np.testing.assert_allclose(table["g_eff_receding"], expected, rtol=1e-12)
+
+
+def _write(path, text):
+    path.write_text(text)
+    return str(path)
+
+
+BAD_TABLES = {
+    "wrong columns": ("speed,G,contact\n1,2,receding\n", "missing column(s) velocity"),
+    "non-numeric": ("velocity,G,contact\n1e-3,abc,receding\n", "line 2, column 'G': not a number"),
+    "non-positive": ("velocity,G,contact\n1e-3,0.1,receding\n-1,0.1,growing\n", "must be positive"),
+    "bad label": ("velocity,G,contact\n1e-3,0.1,receding\n1e-2,0.1,sideways\n", "unknown label"),
+    "no rows": ("velocity,G,contact\n", "no data rows"),
+}
+
+
+@pytest.mark.parametrize("case", list(BAD_TABLES))
+def test_fit_user_errors_are_one_line_with_status_2(case, tmp_path, capsys):
+    text, message = BAD_TABLES[case]
+    path = _write(tmp_path / "data.csv", text)
+    out = tmp_path / "r.json"
+    assert main(["fit", path, "--eps-inf", "1e-6", "--out", str(out), "--quiet"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert message in err and len(err.splitlines()) == 1, err
+    assert err.startswith("jkr-jax fit: error: ") and "data.csv" in err
+    assert not out.exists()
 
 
 @pytest.mark.parametrize(
     "argv,message",
     [
-        (["demo", "--k", "2"], "--k must lie in (0, 1]"),
-        (["demo", "--vmin", "10", "--vmax", "1"], "must be below"),
+        (["fit", "missing.csv", "--eps-inf", "1e-6", "--out", "r.json"], "no such file"),
+        (["fit", "{adhesion}", "--out", "r.json"], "give either --eps-inf"),
+        (["fit", "{adhesion}", "--sigma0", "1e5", "--out", "r.json"], "--sigma0 needs --E-inf"),
+        (["fit", "{adhesion}", "--eps-inf", "1e-6", "--lam", "-1", "--out", "r.json"], "--lam"),
+        (["sweep", "--vmin", "10", "--vmax", "1"], "must be below"),
+        (["sweep", "--k", "2"], "--k must lie in (0, 1]"),
+        (["sweep", "--model", "missing.json"], "no such file"),
+        (["reduce", "jkr", "{jkr}", "--out", "g.csv"], "needs --R"),
+        (["reduce", "peel", "{peel}", "--out", "g.csv"], "needs --angle"),
+        (
+            ["reduce", "jkr", "{adhesion}", "--R", "1e-3", "--E-inf", "1e6", "--out", "g.csv"],
+            "missing column(s) time, radius, force",
+        ),  # fmt: skip
+        (["simulate", "--times", "0,1", "--values", "0", "--out", "c.csv"], "--times has 2"),
+        (["figures", "--k", "3", "--out", "figs"], "--k must lie in (0, 1]"),
     ],
 )
-def test_demo_user_errors_are_one_line(argv, message, capsys):
-    assert main(argv) == 2
-    err = capsys.readouterr().err
-    assert message in err and len(err.strip().splitlines()) == 1
+def test_user_errors_give_one_line_and_status_2(argv, message, tmp_path, monkeypatch, capsys):
+    monkeypatch.chdir(tmp_path)
+    names = {"adhesion": "adhesion.csv", "jkr": "jkr_cycle_1s.csv", "peel": "peel.csv"}
+    argv = [a.format(**{k: str(data.path(v)) for k, v in names.items()}) for a in argv]
+    assert main(argv + ["--quiet"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert message in err and len(err.splitlines()) == 1, err
+    assert os.listdir(tmp_path) == []  # nothing written on error
 
 
-def test_demo_rejects_non_numbers(capsys):
+def test_model_json_errors_name_the_field(tmp_path, capsys):
+    path = _write(tmp_path / "m.json", json.dumps({"model": "ThreeElement", "k": 0.1}))
+    assert main(["sweep", "--model", path, "--quiet"]) == 2
+    assert "ThreeElement needs field(s) T" in capsys.readouterr().err
+    path = _write(
+        tmp_path / "m.json", json.dumps({"model": "Prony", "c": [0.5, "x"], "tau": [1, 2]})
+    )
+    assert main(["sweep", "--model", path, "--quiet"]) == 2
+    assert "c must be a number, got 'x'" in capsys.readouterr().err
+    path = _write(tmp_path / "m.json", "{not json")
+    assert main(["sweep", "--model", path, "--quiet"]) == 2
+    assert "not valid JSON" in capsys.readouterr().err
+
+
+def test_every_command_has_help(capsys):
+    parser = build_parser()
+    commands = parser._subparsers._group_actions[0].choices
+    assert set(commands) == {"demo", "sweep", "fit", "reduce", "simulate", "figures"}
+    for name in commands:
+        with pytest.raises(SystemExit) as exit_info:
+            main([name, "--help"])
+        assert exit_info.value.code == 0
+        assert f"usage: jkr-jax {name}" in capsys.readouterr().out
+
+
+def test_bad_numbers_on_the_command_line_are_argparse_errors(capsys):
     with pytest.raises(SystemExit) as exit_info:
-        main(["demo", "--k", "rubber"])
+        main(["sweep", "--k", "rubber"])
     assert exit_info.value.code == 2
     assert "not a number" in capsys.readouterr().err

@@ -1,0 +1,99 @@
+"""Regenerate the bundled datasets: ``python -m jkr_jax.data._make [--out DIR] [--force]``.
+
+Deterministic (NumPy seed 0 per file); see ``README.md`` for what each file is.
+"""
+
+import argparse
+import os
+
+import jax
+import numpy as np
+
+from .. import io
+from . import DATASETS, JKR_SETTING, PEEL_SETTING, TRUTH
+
+
+def adhesion_table(seed: int = 0) -> dict:
+    """The G(V) points of ``adhesion.csv``."""
+    import jkr_jax as jj
+
+    truth = jj.Prony(c=np.asarray(TRUTH["c"]), tau=np.asarray(TRUTH["tau"]))
+    V = np.logspace(-7, 1, 20)
+    rng = np.random.default_rng(seed)
+    rows = {"velocity": [], "G": [], "contact": [], "sigma": []}
+    for contact in ("receding", "growing"):
+        g = np.asarray(jj.g_eff(truth, V, eps_inf=TRUTH["eps_inf"], contact=contact))
+        G = TRUTH["w"] * g * (1 + 0.025 * rng.standard_normal(V.size))
+        rows["velocity"] += list(V)
+        rows["G"] += list(G)
+        rows["contact"] += [contact] * V.size
+        rows["sigma"] += list(0.025 * G)
+    return rows
+
+
+def peel_table(seed: int = 0) -> dict:
+    import jkr_jax as jj
+
+    truth = jj.Prony(c=np.asarray(TRUTH["c"]), tau=np.asarray(TRUTH["tau"]))
+    v = np.logspace(-7, -1, 13)
+    one_minus_cos = 1.0 - np.cos(np.deg2rad(PEEL_SETTING["angle"]))
+    V = v / one_minus_cos
+    G = TRUTH["w"] * np.asarray(jj.g_eff(truth, V, eps_inf=TRUTH["eps_inf"]))
+    F = G * PEEL_SETTING["width"] / one_minus_cos
+    F *= 1 + 0.02 * np.random.default_rng(seed).standard_normal(F.size)
+    return {"crosshead_speed": v, "force": F}
+
+
+def jkr_table(duration: float, seed: int = 0) -> dict:
+    import jkr_jax as jj
+
+    s = JKR_SETTING
+    material = jj.ThreeElement(k=s["k"], T=s["T"], E_inf=s["E_inf"])
+    times = [0.0, 0.4 * duration, 0.6 * duration, duration]
+    delta = [-1e-6, 6e-6, 6e-6, -12e-6]
+    res = jj.jkr_cycle(
+        material, times, delta, control="displacement", R=s["R"], w=s["w"], eps_inf=s["eps_inf"]
+    )
+    rng = np.random.default_rng(seed)
+    c = res.radius > 0  # the record of the camera while in contact
+    a = res.radius[c] * (1 + 1e-4 * rng.standard_normal(c.sum()))
+    F = res.force[c] + 1e-4 * np.abs(res.force[c]).max() * rng.standard_normal(c.sum())
+    return {"time": res.time[c], "penetration": res.penetration[c], "radius": a, "force": F}
+
+
+UNITS = {
+    "adhesion.csv": "velocity m/s, G J/m^2, contact receding|growing, sigma J/m^2",
+    "peel.csv": "crosshead_speed m/s, force N",
+}
+
+
+def make(name: str) -> tuple[dict, list[str]]:
+    if name == "adhesion.csv":
+        table = adhesion_table()
+    elif name == "peel.csv":
+        table = peel_table()
+    else:
+        table = jkr_table(float(name.removeprefix("jkr_cycle_").removesuffix("s.csv")))
+    units = UNITS.get(name, "time s, penetration m, radius m, force N (compression > 0)")
+    if name.startswith("jkr"):
+        setting = JKR_SETTING
+    else:
+        setting = TRUTH | (PEEL_SETTING if name == "peel.csv" else {})
+    material = ", ".join(f"{key} = {value}" for key, value in setting.items())
+    return table, [DATASETS[name], material, units, "made by python -m jkr_jax.data._make"]
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--out", default=os.path.dirname(__file__))
+    parser.add_argument("--force", action="store_true")
+    args = parser.parse_args(argv)
+    jax.config.update("jax_enable_x64", True)
+    for name in DATASETS:
+        table, comments = make(name)
+        io.write_table(os.path.join(args.out, name), table, comments=comments, force=args.force)
+        print("wrote", name)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,195 @@
+"""Matplotlib figures of fits, sweeps, JKR cycles and the paper's figures 3–7.
+
+Every function returns a ``matplotlib.figure.Figure`` (made without pyplot, so no
+backend or global state is touched) and, given ``path``, also writes it as PNG
+atomically (never over an existing file unless ``force=True``).  This module imports
+matplotlib; the core of `jkr_jax` does not.
+"""
+
+from __future__ import annotations
+
+import io as _bytes_io
+
+import numpy as np
+from matplotlib.figure import Figure
+
+from . import paper
+from .io import write_atomically
+
+COLOURS = {"receding": "tab:red", "growing": "tab:blue"}
+CURVE_POINTS = 100  # velocities of a fitted curve (one compiled band evaluation per size)
+
+
+def save(fig: Figure, path, *, force: bool = False, dpi: int = 120) -> None:
+    """Write ``fig`` as PNG to ``path`` atomically."""
+    buffer = _bytes_io.BytesIO()
+    fig.savefig(buffer, format="png", dpi=dpi)
+    write_atomically(path, buffer.getvalue(), force=force)
+
+
+def _finish(fig, path, force):
+    fig.tight_layout()
+    if path is not None:
+        save(fig, path, force=force)
+    return fig
+
+
+def fit_adhesion(result, V, G, contact, sigma=None, *, curves=None, path=None, force=False):
+    """G(V) data with the fitted curve and its 95 % band, per contact.
+
+    ``curves``: ``{"velocity", "G_receding", "G_receding_lower", ...}`` already evaluated
+    (as ``jkr-jax fit`` writes them); else they are computed from ``result``.
+    """
+    fig = Figure(figsize=(6, 4.2))
+    ax = fig.add_subplot()
+    V, G, contact = np.asarray(V), np.asarray(G), np.asarray(contact)
+    if curves is None:
+        curves = {"velocity": np.geomspace(V.min() / 3, V.max() * 3, CURVE_POINTS)}
+    for kind in ("receding", "growing"):
+        sel = contact == kind
+        if not sel.any():
+            continue
+        err = None if sigma is None else np.asarray(sigma)[sel]
+        ax.errorbar(
+            V[sel], G[sel], yerr=err, fmt="o", ms=4, color=COLOURS[kind], label=f"data, {kind}"
+        )
+        if f"G_{kind}" not in curves:
+            band = result.g_eff(curves["velocity"], kind)
+            curves = curves | {
+                f"G_{kind}": band.value,
+                f"G_{kind}_lower": band.lower,
+                f"G_{kind}_upper": band.upper,
+            }
+        grid = curves["velocity"]
+        ax.plot(grid, curves[f"G_{kind}"], color=COLOURS[kind], label=f"fit, {kind}")
+        ax.fill_between(
+            grid,
+            curves[f"G_{kind}_lower"],
+            curves[f"G_{kind}_upper"],
+            color=COLOURS[kind],
+            alpha=0.2,
+            lw=0,
+        )
+    ax.axhline(result.w, color="k", ls=":", lw=1, label=f"w = {result.w:.4g} J/m²")
+    ax.set(
+        xscale="log",
+        yscale="log",
+        xlabel="contact-edge velocity V (m/s)",
+        ylabel="G (J/m²)",
+        title="Effective adhesion: data and fit (95 % band)",
+    )
+    ax.legend(fontsize=8)
+    return _finish(fig, path, force)
+
+
+def creep_band(t, value, lower, upper, *, truth=None, window=None, path=None, force=False):
+    """Recovered normalised creep function ψ(t) with its band (and the probed window)."""
+    fig = Figure(figsize=(6, 4.2))
+    ax = fig.add_subplot()
+    ax.plot(t, value, color="k", label="fitted ψ(t)")
+    ax.fill_between(t, lower, upper, color="0.6", alpha=0.4, lw=0, label="95 % band")
+    if truth is not None:
+        ax.plot(t, truth, "--", color="tab:green", label="truth")
+    if window is not None:
+        ax.axvspan(*window, color="tab:orange", alpha=0.1, label="dwell times probed")
+    ax.set(
+        xscale="log", xlabel="t (s)", ylabel="ψ(t) = φ(t)/φ(∞)", title="Recovered creep function"
+    )
+    ax.legend(fontsize=8)
+    return _finish(fig, path, force)
+
+
+def spectrum(tau, c, c_sd=None, *, path=None, force=False) -> Figure:
+    """Retardation spectrum: the weight c_i of each mode against its time τ_i."""
+    fig = Figure(figsize=(6, 4.2))
+    ax = fig.add_subplot()
+    ax.errorbar(tau, c, yerr=c_sd, fmt="o-", ms=3, color="k", ecolor="0.6")
+    ax.set(
+        xscale="log",
+        xlabel="retardation time τ (s)",
+        ylabel="weight c",
+        title="Retardation spectrum (± 1 sd, marginal)",
+    )
+    return _finish(fig, path, force)
+
+
+def sweep(table: dict, *, path=None, force=False) -> Figure:
+    """G_eff/w and the dwell time versus V for both contacts (a `jkr-jax sweep` table)."""
+    fig = Figure(figsize=(9, 3.8))
+    ax1, ax2 = fig.add_subplot(1, 2, 1), fig.add_subplot(1, 2, 2)
+    for kind in ("receding", "growing"):
+        ax1.plot(table["velocity"], table[f"g_eff_{kind}"], color=COLOURS[kind], label=kind)
+        ax2.plot(table["velocity"], table[f"dwell_time_{kind}"], color=COLOURS[kind], label=kind)
+    ax1.set(xscale="log", yscale="log", xlabel="V", ylabel="G_eff / w", title="Effective adhesion")
+    ax2.set(xscale="log", yscale="log", xlabel="V", ylabel="t_r", title="Dwell time")
+    ax1.legend(fontsize=8)
+    return _finish(fig, path, force)
+
+
+def cycle(result, *, path=None, force=False) -> Figure:
+    """A JKR cycle: force against penetration (hysteresis loop) and radius against time."""
+    fig = Figure(figsize=(9, 3.8))
+    ax1, ax2 = fig.add_subplot(1, 2, 1), fig.add_subplot(1, 2, 2)
+    ax1.plot(1e6 * result.penetration, 1e3 * result.force, color="k")
+    ax1.set(
+        xlabel="penetration δ (µm)",
+        ylabel="force F (mN)",
+        title=f"Hysteresis; pull-off {1e3 * result.pull_off_force:.3g} mN",
+    )
+    ax2.plot(result.time, 1e6 * result.radius, color="k")
+    for t, kind, *_ in result.events:
+        ax2.axvline(t, color="tab:red", ls=":", lw=1)
+        ax2.annotate(kind, (t, 0), rotation=90, fontsize=7, va="bottom")
+    ax2.set(xlabel="time (s)", ylabel="contact radius a (µm)", title="Contact radius")
+    return _finish(fig, path, force)
+
+
+def paper_figure(number: int, data: dict, *, path=None, force=False) -> Figure:
+    """One of the paper's figures 3–7 from `jkr_jax.paper.figure_data`."""
+    fig = Figure(figsize=(5.5, 4.2))
+    ax = fig.add_subplot()
+    if number == 7:
+        t = data["t"]
+        ax.plot(t, data["phi1_opening"], color=COLOURS["receding"], label="φ1,op (opening)")
+        ax.plot(t, data["phi1_closing"], color=COLOURS["growing"], label="φ1,cl (closing)")
+        ax.plot(
+            t,
+            data["creep_t_over_3"],
+            "--",
+            color=COLOURS["receding"],
+            label="creep function φ(t/3)",
+        )
+        ax.plot(
+            t,
+            data["creep_2t_over_3"],
+            "--",
+            color=COLOURS["growing"],
+            label="creep function φ(2t/3)",
+        )
+        ax.plot(t, data["phi0"], color="k", label="φ0 (coupling)")
+        ax.plot(t, data["phi0_short_time"], ":", color="k", label="φ0 short time, φ(t/2)")
+        ax.set(xscale="log", yscale="log", xlabel="t / T", ylabel="E∞* φ / 2")
+    else:
+        V = data["V"]
+        names = {
+            3: [("eps_opening", "opening crack"), ("eps_closing", "closing crack")],
+            4: [("t_r_opening", "opening crack"), ("t_r_closing", "closing crack")],
+            5: [("C_receding", "receding"), ("C_growing", "growing")],
+            6: [("G_receding", "receding"), ("G_growing", "growing")],
+        }[number]
+        for (name, label), kind in zip(names, ("receding", "growing")):
+            ax.plot(V, data[name], color=COLOURS[kind], label=label)
+        if number == 6:
+            for kind in ("receding", "growing"):
+                ax.plot(
+                    V,
+                    data[f"product_rule_{kind}"],
+                    "--",
+                    color=COLOURS[kind],
+                    label=f"product rule, {kind}",
+                )
+        ylabel = {3: "ε / ε0", 4: "t_r / T", 5: "C E∞* / 2", 6: "G_eff / w"}[number]
+        ax.set(xscale="log", yscale="log", xlabel="V T / ε0", ylabel=ylabel)
+    ax.set_title(f"Fig. {number}: {paper.TITLES[number]}", fontsize=9)
+    ax.legend(fontsize=7)
+    return _finish(fig, path, force)
