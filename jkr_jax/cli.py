@@ -718,7 +718,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--values",
         type=_float_list,
-        help="penetration (m) or force (N) at the knots, comma separated",
+        help="penetration (m) or force (N) at the knots, comma separated; write --values=-1e-6,... "
+        "when the first is negative",
     )
     p.add_argument("--samples", type=_points, default=1000, help="saved samples (1000)")
     p.add_argument("--out", default="cycle.csv", help="CSV to write (and a .png beside it)")

@@ -1,0 +1,169 @@
+"""The command line's forward commands on the bundled data: sweep, reduce, simulate, figures.
+
+Each checks the files written against the library's own functions.
+"""
+
+import os
+
+import numpy as np
+import pytest
+
+import jkr_jax as jj
+from jkr_jax import data, io, paper
+from jkr_jax.cli import main
+
+PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
+
+
+@pytest.fixture(autouse=True)
+def _no_disk_cache(monkeypatch):
+    monkeypatch.setenv("JKR_JAX_CACHE", "off")
+
+
+def columns(path):
+    with open(path) as handle:
+        lines = [line.strip() for line in handle if not line.startswith("#")]
+    header, rows = lines[0].split(","), [line.split(",") for line in lines[1:]]
+    out = {}
+    for j, name in enumerate(header):
+        cells = [r[j] for r in rows]
+        try:
+            out[name] = np.array([float(c) for c in cells])
+        except ValueError:
+            out[name] = np.array(cells)
+    return out
+
+
+def assert_png(path):
+    with open(path, "rb") as handle:
+        assert handle.read(8) == PNG_MAGIC, path
+    assert os.path.getsize(path) > 10_000
+
+
+def test_sweep_prints_and_writes_the_edge_response(tmp_path, capsys):
+    out = tmp_path / "sweep.csv"
+    assert main(["sweep", "--k", "0.1", "--points", "5", "--out", str(out), "--quiet"]) == 0
+    printed = capsys.readouterr().out
+    rows = [line.split() for line in printed.splitlines()[2:] if line.strip()]
+    table = np.array([[float(v) for v in r] for r in rows[:5]])
+    np.testing.assert_allclose(table[:, 0], np.logspace(-4, 4, 5), rtol=1e-5)
+    model = jj.ThreeElement(0.1, 1.0)
+    written = columns(out)
+    assert set(written) == {"velocity"} | {
+        f"{f}_{c}"
+        for f in ("g_eff", "dwell_time", "zone_size", "coupling")
+        for c in ("receding", "growing")
+    }
+    for contact in ("receding", "growing"):
+        r = jj.edge_response(model, written["velocity"], eps0=1.0, contact=contact)
+        for field in ("g_eff", "dwell_time", "zone_size", "coupling"):
+            np.testing.assert_allclose(written[f"{field}_{contact}"], getattr(r, field), rtol=1e-12)
+    np.testing.assert_allclose(table[:, 1], written["g_eff_receding"], rtol=1e-5)
+    assert written["g_eff_receding"][-1] > 9 and written["g_eff_growing"][-1] < 0.11
+    assert_png(tmp_path / "sweep.png")
+
+
+def test_sweep_of_a_json_prony_model_in_si_units(tmp_path):
+    model = jj.Prony(c=np.array([0.5, 0.3]), tau=np.array([1e-3, 1.0]), E_inf=2e6)
+    spec = tmp_path / "model.json"
+    io.save_model(model, spec)
+    assert io.model_to_dict(io.load_model(spec)) == io.model_to_dict(model)
+    out = tmp_path / "s.csv"
+    argv = ["sweep", "--model", str(spec), "--eps-inf", "1e-6", "--vmin", "1e-9", "--vmax", "1"]
+    assert main(argv + ["--points", "7", "--out", str(out), "--quiet"]) == 0
+    written = columns(out)
+    expected = jj.g_eff(model, written["velocity"], eps_inf=1e-6, contact="growing")
+    np.testing.assert_allclose(written["g_eff_growing"], expected, rtol=1e-12)
+    np.testing.assert_allclose(written["coupling_receding"], 2 / 2e6, rtol=1e-12)
+
+
+def test_reduce_commands_match_the_library(tmp_path, capsys):
+    files = [data.path(f"jkr_cycle_{d}s.csv") for d in (1, 10)]
+    out = tmp_path / "jkr.csv"
+    argv = ["reduce", "jkr", *map(str, files), "--R", "2e-3", "--E-inf", "1e6", "--out", str(out)]
+    assert main(argv) == 0
+    assert "wrote" in capsys.readouterr().out
+    written = io.read_adhesion(out)  # the reduced file is valid input for `fit`
+    parts = []
+    for f in files:
+        raw = columns(f)
+        parts.append(jj.reduce_jkr(raw["time"], raw["radius"], raw["force"], R=2e-3, E_inf=1e6,
+                                   window=15))  # fmt: skip
+    np.testing.assert_allclose(written["velocity"], np.concatenate([p.velocity for p in parts]))
+    np.testing.assert_allclose(written["G"], np.concatenate([p.G for p in parts]))
+    assert list(written["contact"]) == list(np.concatenate([p.contact for p in parts]))
+    assert {"receding", "growing"} == set(written["contact"])
+    # receding edges run above w (JKR_SETTING: 0.04 J/m^2), growing ones below, within w/k, w k
+    G, receding = written["G"], written["contact"] == "receding"
+    assert np.quantile(G[receding], 0.05) > 0.9 * 0.04 and G[receding].max() < 0.4 * 1.1
+    assert np.quantile(G[~receding], 0.95) < 1.1 * 0.04 and G[~receding].min() > 0.004 * 0.9
+
+    out = tmp_path / "peel.csv"
+    argv = ["reduce", "peel", str(data.path("peel.csv")), "--angle", "90", "--width", "0.02"]
+    assert main(argv + ["--out", str(out)]) == 0
+    written = io.read_adhesion(out)
+    raw = columns(data.path("peel.csv"))
+    np.testing.assert_allclose(written["velocity"], raw["crosshead_speed"])  # 90 degrees
+    np.testing.assert_allclose(written["G"], raw["force"] / 0.02)
+    assert set(written["contact"]) == {"receding"}
+
+
+def test_simulate_writes_the_cycle_and_its_hysteresis(tmp_path, capsys):
+    out = tmp_path / "cycle.csv"
+    argv = ["simulate", "--times", "0,2,3,5", "--values=-1e-6,6e-6,6e-6,-12e-6"]
+    assert main(argv + ["--samples", "400", "--out", str(out), "--quiet"]) == 0
+    printed = capsys.readouterr().out
+    written = columns(out)
+    assert set(written) == {"time", "penetration", "radius", "force", "G", "velocity", "regime"}
+    assert written["time"].size == 400
+    res = jj.jkr_cycle(jj.ThreeElement(k=0.1, T=1.0, E_inf=1e6), [0, 2, 3, 5],
+                       [-1e-6, 6e-6, 6e-6, -12e-6], R=2e-3, w=0.04, eps_inf=1e-6, n_save=400)  # fmt: skip
+    np.testing.assert_allclose(written["force"], res.force, rtol=1e-12, atol=1e-15)
+    np.testing.assert_allclose(written["radius"], res.radius, rtol=1e-12)
+    pull_off = float(printed.split("pull-off force")[1].split()[0])
+    assert pull_off == pytest.approx(1e3 * res.pull_off_force, rel=1e-4)
+    # viscoelastic: more tensile than the relaxed JKR pull-off, dissipative loop
+    assert res.pull_off_force < -1.5 * np.pi * 0.04 * 2e-3
+    work = float(printed.split("dissipated work")[1].split()[0])
+    assert work > 0
+    assert "separation" in printed
+    assert_png(tmp_path / "cycle.png")
+
+
+def test_figures_writes_all_five_and_their_data_are_the_librarys(tmp_path, capsys):
+    out = tmp_path / "figs"
+    assert main(["figures", "--out", str(out), "--points", "9", "--quiet"]) == 0
+    assert "k = 0.01" in capsys.readouterr().out
+    assert sorted(os.listdir(out)) == sorted(
+        f"figure_{n}.{ext}" for n in range(3, 8) for ext in ("png", "csv")
+    )
+    for n in range(3, 8):
+        assert_png(out / f"figure_{n}.png")
+        assert set(columns(out / f"figure_{n}.csv")) == set(paper.figure_data(n, points=3))
+    model = jj.ThreeElement(0.01, 1.0)
+    f6 = columns(out / "figure_6.csv")
+    V = f6["V"]
+    np.testing.assert_allclose(V, np.logspace(-4, 4, 9))
+    for contact in ("receding", "growing"):
+        np.testing.assert_allclose(f6[f"G_{contact}"], jj.g_eff(model, V, eps0=1.0, contact=contact),
+                                   rtol=1e-12)  # fmt: skip
+        approx = jj.g_eff_creep_approximation(model, V, eps0=1.0, contact=contact)
+        np.testing.assert_allclose(f6[f"product_rule_{contact}"], approx, rtol=1e-12)
+    # the paper's limits: G/w -> 1 slow, 1/k receding and k growing fast
+    assert f6["G_receding"][0] == pytest.approx(1, abs=0.03) and f6["G_receding"][-1] > 95
+    assert f6["G_growing"][-1] == pytest.approx(0.01, rel=0.05)
+    f3, f4, f5 = (columns(out / f"figure_{n}.csv") for n in (3, 4, 5))
+    np.testing.assert_allclose(f3["eps_opening"], jj.zone_size(model, V, eps0=1.0), rtol=1e-12)
+    t_r = jj.dwell_time(model, V, eps0=1.0, crack="closing")
+    np.testing.assert_allclose(f4["t_r_closing"], t_r, rtol=1e-12)
+    np.testing.assert_allclose(f5["C_growing"], jj.phi0(model, t_r) / 2, rtol=1e-10)
+    np.testing.assert_allclose(f5["C_receding"], 1.0)
+    f7 = columns(out / "figure_7.csv")
+    t = f7["t"]
+    x = t  # appendix A closed forms (labels of op/cl swapped in the seed; physics.md)
+    op = 1 + 2 * 0.99 / x**2 * (1 - x - np.exp(-x))
+    cl = 1 - 2 * 0.99 / x**2 * (1 - (1 + x) * np.exp(-x))
+    np.testing.assert_allclose(f7["phi1_opening"], op, rtol=1e-6)
+    np.testing.assert_allclose(f7["phi1_closing"], cl, rtol=1e-6)
+    np.testing.assert_allclose(f7["phi0"], 1 - 0.99 / x * (1 - np.exp(-x)), rtol=1e-6)
+    np.testing.assert_allclose(f7["creep_t_over_3"], 1 - 0.99 * np.exp(-t / 3), rtol=1e-12)
