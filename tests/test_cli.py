@@ -170,7 +170,7 @@ def test_fit_user_errors_are_one_line_with_status_2(case, tmp_path, capsys):
         (
             ["reduce", "jkr", "{adhesion}", "--R", "1e-3", "--E-inf", "1e6", "--out", "g.csv"],
             "missing column(s) time, radius, force",
-        ),  # fmt: skip
+        ),
         (["simulate", "--times", "0,1", "--values", "0", "--out", "c.csv"], "--times has 2"),
         (["figures", "--k", "3", "--out", "figs"], "--k must lie in (0, 1]"),
     ],

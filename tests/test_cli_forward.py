@@ -87,8 +87,9 @@ def test_reduce_commands_match_the_library(tmp_path, capsys):
     parts = []
     for f in files:
         raw = columns(f)
-        parts.append(jj.reduce_jkr(raw["time"], raw["radius"], raw["force"], R=2e-3, E_inf=1e6,
-                                   window=15))  # fmt: skip
+        parts.append(
+            jj.reduce_jkr(raw["time"], raw["radius"], raw["force"], R=2e-3, E_inf=1e6, window=15)
+        )
     np.testing.assert_allclose(written["velocity"], np.concatenate([p.velocity for p in parts]))
     np.testing.assert_allclose(written["G"], np.concatenate([p.G for p in parts]))
     assert list(written["contact"]) == list(np.concatenate([p.contact for p in parts]))
@@ -116,8 +117,15 @@ def test_simulate_writes_the_cycle_and_its_hysteresis(tmp_path, capsys):
     written = columns(out)
     assert set(written) == {"time", "penetration", "radius", "force", "G", "velocity", "regime"}
     assert written["time"].size == 400
-    res = jj.jkr_cycle(jj.ThreeElement(k=0.1, T=1.0, E_inf=1e6), [0, 2, 3, 5],
-                       [-1e-6, 6e-6, 6e-6, -12e-6], R=2e-3, w=0.04, eps_inf=1e-6, n_save=400)  # fmt: skip
+    res = jj.jkr_cycle(
+        jj.ThreeElement(k=0.1, T=1.0, E_inf=1e6),
+        [0, 2, 3, 5],
+        [-1e-6, 6e-6, 6e-6, -12e-6],
+        R=2e-3,
+        w=0.04,
+        eps_inf=1e-6,
+        n_save=400,
+    )
     np.testing.assert_allclose(written["force"], res.force, rtol=1e-12, atol=1e-15)
     np.testing.assert_allclose(written["radius"], res.radius, rtol=1e-12)
     pull_off = float(printed.split("pull-off force")[1].split()[0])
@@ -145,8 +153,9 @@ def test_figures_writes_all_five_and_their_data_are_the_librarys(tmp_path, capsy
     V = f6["V"]
     np.testing.assert_allclose(V, np.logspace(-4, 4, 9))
     for contact in ("receding", "growing"):
-        np.testing.assert_allclose(f6[f"G_{contact}"], jj.g_eff(model, V, eps0=1.0, contact=contact),
-                                   rtol=1e-12)  # fmt: skip
+        np.testing.assert_allclose(
+            f6[f"G_{contact}"], jj.g_eff(model, V, eps0=1.0, contact=contact), rtol=1e-12
+        )
         approx = jj.g_eff_creep_approximation(model, V, eps0=1.0, contact=contact)
         np.testing.assert_allclose(f6[f"product_rule_{contact}"], approx, rtol=1e-12)
     # the paper's limits: G/w -> 1 slow, 1/k receding and k growing fast
