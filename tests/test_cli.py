@@ -106,20 +106,19 @@ def test_demo_refuses_to_overwrite_its_outputs(demo_run, capsys):
     assert not [p for p in os.listdir(out) if p.endswith(".tmp")]
 
 
-def test_fit_command_with_sigma0_and_E_inf(tmp_path, capsys):
+def test_fit_command_on_the_bundled_data_matches_the_demo(demo_run, tmp_path, capsys):
+    _, _, demo_out = demo_run
     result = tmp_path / "result.json"
     E, eps = data.TRUTH["E_inf"], data.TRUTH["eps_inf"]
-    sigma0 = float(np.sqrt(4 * data.TRUTH["w"] * E / (np.pi * eps)))  # eps_inf for w = 0.05
-    argv = ["fit", str(data.path("adhesion.csv")), "--sigma0", str(sigma0), "--E-inf", str(E)]
+    argv = ["fit", str(data.path("adhesion.csv")), "--eps-inf", str(eps), "--E-inf", str(E)]
     assert main(argv + ["--out", str(result), "--quiet"]) == 0
     assert "wrote" in capsys.readouterr().out
-    saved = io.load_fit(result)
-    assert saved.w == pytest.approx(0.05, rel=0.02)
-    # eps_inf = 4 w E_inf / (pi sigma0^2) with the fitted w
-    assert saved.eps_inf == pytest.approx(4 * saved.w * E / (np.pi * sigma0**2), rel=1e-12)
-    assert saved.E_inf == E and saved.data["settings"]["sigma0"] == sigma0
-    for suffix in ("_adhesion.png", "_creep.png", "_spectrum.png"):
-        assert_png(tmp_path / f"result{suffix}")
+    saved, demo = io.load_fit(result), io.load_fit(demo_out / "fit.json")
+    assert saved.w == demo.w and np.array_equal(saved.c, demo.c)  # the same fit
+    assert saved.E_inf == E and saved.eps_inf == pytest.approx(eps, rel=1e-14)
+    assert saved.data["settings"]["eps_inf"] == eps
+    for suffix in ("_adhesion.csv", "_creep.csv", "_adhesion.png", "_creep.png", "_spectrum.png"):
+        assert (tmp_path / f"result{suffix}").exists()
     # a saved result is a model for the forward sweep: G_eff/w of the fitted spectrum
     sweep_csv = tmp_path / "sweep.csv"
     argv = ["sweep", "--model", str(result), "--eps-inf", str(saved.eps_inf), "--points", "6"]
@@ -127,6 +126,24 @@ def test_fit_command_with_sigma0_and_E_inf(tmp_path, capsys):
     table = _columns(sweep_csv)
     expected = jj.g_eff(saved.model, table["velocity"], eps_inf=saved.eps_inf)
     np.testing.assert_allclose(table["g_eff_receding"], expected, rtol=1e-12)
+
+
+def test_fit_command_passes_sigma0_and_E_inf_to_fit(tmp_path, monkeypatch):
+    # `fit` with sigma0 itself is tested in test_fit.py; here only the wiring (no second
+    # compilation of the solver): the call is captured and stopped.
+    seen = {}
+
+    def capture(V, G, contact, **kwargs):
+        seen.update(kwargs, n=len(V), contact=set(contact))
+        raise RuntimeError("captured")
+
+    monkeypatch.setattr(jj, "fit", capture)
+    argv = ["fit", str(data.path("adhesion.csv")), "--sigma0", "2.5e5", "--E-inf", "1e6"]
+    assert main(argv + ["--out", str(tmp_path / "r.json"), "--lam", "gcv", "--quiet"]) == 2
+    assert seen["sigma0"] == 2.5e5 and seen["E_inf"] == 1e6 and seen["eps_inf"] is None
+    assert seen["lam"] == "gcv" and seen["n"] == 40 and seen["contact"] == {"receding", "growing"}
+    np.testing.assert_allclose(seen["sigma"], io.read_adhesion(data.path("adhesion.csv"))["sigma"])
+    assert os.listdir(tmp_path) == []
 
 
 def _write(path, text):
