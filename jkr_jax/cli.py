@@ -348,15 +348,20 @@ def fit_command(args) -> int:
 
 # ---------------------------------------------------------------------- forward sweep
 def _model_from_args(args):
+    """The creep model, and ``w``, ``eps_inf`` when the JSON is a saved fit result."""
     from jkr_jax import io
 
     if args.model is not None:
-        return io.load_model(args.model)
+        spec = io.read_json(args.model)
+        fitted = {}
+        if spec.get("format") == io.FIT_FORMAT:
+            fitted = {"w": float(spec["w"]), "eps_inf": float(spec["eps_inf"])}
+        return io.model_from_dict(spec, where=args.model), fitted
     import jkr_jax as jj
 
     if not 0 < args.k <= 1:
         raise UserError(f"--k must lie in (0, 1], got {args.k}")
-    return jj.ThreeElement(k=args.k, T=args.T, E_inf=args.E_inf if args.E_inf else 1.0)
+    return jj.ThreeElement(k=args.k, T=args.T, E_inf=args.E_inf if args.E_inf else 1.0), {}
 
 
 def sweep(args) -> int:
@@ -374,7 +379,9 @@ def sweep(args) -> int:
     if args.out:
         png = os.path.splitext(args.out)[0] + ".png"
         _refuse_existing([args.out, png], args.force)
-    model = _model_from_args(args)
+    model, fitted = _model_from_args(args)
+    if args.eps0 is None and args.eps_inf is None and "eps_inf" in fitted:
+        args.eps_inf = fitted["eps_inf"]  # a fit result knows its length scale
     length = {"eps_inf": args.eps_inf} if args.eps_inf is not None else {"eps0": args.eps0 or 1.0}
     V = np.logspace(math.log10(args.vmin), math.log10(args.vmax), args.points)
     table = {"velocity": V}
@@ -510,7 +517,10 @@ def simulate(args) -> int:
     _refuse_existing([args.out, png], args.force)
     if args.E_inf is None:
         args.E_inf = 1e6
-    model = _model_from_args(args)
+    model, fitted = _model_from_args(args)
+    for name, default in (("w", 0.04), ("eps_inf", 1e-6)):  # a fit result gives its own
+        if getattr(args, name) is None:
+            setattr(args, name, fitted.get(name, default))
     times = args.times if args.times is not None else [0.0, 4.0, 6.0, 10.0]
     if args.values is not None:
         values = args.values
@@ -635,7 +645,10 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--eps0", type=_positive_float, help="cohesive-zone size at E_0, m (default 1)")
     p.add_argument(
-        "--eps-inf", dest="eps_inf", type=_positive_float, help="cohesive-zone size at E_inf, m"
+        "--eps-inf",
+        dest="eps_inf",
+        type=_positive_float,
+        help="cohesive-zone size at E_inf, m (a fit result's by default)",
     )
     p.add_argument("--vmin", type=_positive_float, default=1e-4, help="lowest V (1e-4)")
     p.add_argument("--vmax", type=_positive_float, default=1e4, help="highest V (1e4)")
@@ -705,13 +718,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--T", type=_positive_float, default=1.0, help="three-element creep time, s (1)")
     p.add_argument("--E-inf", dest="E_inf", type=_positive_float, help="E_inf*, Pa (1e6)")
     p.add_argument("--R", type=_positive_float, default=2e-3, help="sphere radius, m (2e-3)")
-    p.add_argument("--w", type=_positive_float, default=0.04, help="adhesion energy, J/m^2 (0.04)")
+    p.add_argument(
+        "--w", type=_positive_float, help="adhesion energy, J/m^2 (0.04, or a fit result's)"
+    )
     p.add_argument(
         "--eps-inf",
         dest="eps_inf",
         type=_positive_float,
-        default=1e-6,
-        help="cohesive-zone size at E_inf, m (1e-6)",
+        help="cohesive-zone size at E_inf, m (1e-6, or a fit result's)",
     )
     p.add_argument("--control", choices=["displacement", "load"], default="displacement")
     p.add_argument("--times", type=_float_list, help="history knots, s, comma separated")

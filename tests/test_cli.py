@@ -121,7 +121,7 @@ def test_fit_command_on_the_bundled_data_matches_the_demo(demo_run, tmp_path, ca
         assert (tmp_path / f"result{suffix}").exists()
     # a saved result is a model for the forward sweep: G_eff/w of the fitted spectrum
     sweep_csv = tmp_path / "sweep.csv"
-    argv = ["sweep", "--model", str(result), "--eps-inf", str(saved.eps_inf), "--points", "6"]
+    argv = ["sweep", "--model", str(result), "--points", "6"]  # eps_inf: the result's
     assert main(argv + ["--vmin", "1e-6", "--vmax", "1", "--out", str(sweep_csv), "--quiet"]) == 0
     table = _columns(sweep_csv)
     expected = jj.g_eff(saved.model, table["velocity"], eps_inf=saved.eps_inf)
