@@ -63,45 +63,52 @@ def _edges(k, points):
     return out
 
 
-def figure_3(k: float = 0.01, points: int = 121) -> dict:
+# figure -> {column: (crack, field)} of the edge response
+_EDGE_COLUMNS = {
+    3: {"eps_opening": ("opening", "zone_size"), "eps_closing": ("closing", "zone_size")},
+    4: {"t_r_opening": ("opening", "dwell_time"), "t_r_closing": ("closing", "dwell_time")},
+    5: {"C_receding": ("opening", "coupling"), "C_growing": ("closing", "coupling")},
+    6: {
+        "G_receding": ("opening", "g_eff"),
+        "G_growing": ("closing", "g_eff"),
+        "product_rule_receding": ("opening", "product_rule"),
+        "product_rule_growing": ("closing", "product_rule"),
+    },
+}
+
+
+def _edge_figure(number, k, points):
     e = _edges(k, points)
-    return {
-        "V": e["V"],
-        "eps_opening": e["opening"]["zone_size"],
-        "eps_closing": e["closing"]["zone_size"],
+    return {"V": e["V"]} | {
+        name: e[crack][field] for name, (crack, field) in _EDGE_COLUMNS[number].items()
     }
+
+
+def figure_3(k: float = 0.01, points: int = 121) -> dict:
+    """Fig_Cohesive_Zone_Size: ``V``, ``eps_opening``, ``eps_closing`` (ε/ε0)."""
+    return _edge_figure(3, k, points)
 
 
 def figure_4(k: float = 0.01, points: int = 121) -> dict:
-    e = _edges(k, points)
-    return {
-        "V": e["V"],
-        "t_r_opening": e["opening"]["dwell_time"],
-        "t_r_closing": e["closing"]["dwell_time"],
-    }
+    """Fig_Dwell_Time: ``V``, ``t_r_opening``, ``t_r_closing`` (t_r/T)."""
+    return _edge_figure(4, k, points)
 
 
 def figure_5(k: float = 0.01, points: int = 121) -> dict:
-    e = _edges(k, points)
-    return {
-        "V": e["V"],
-        "C_receding": e["opening"]["coupling"],
-        "C_growing": e["closing"]["coupling"],
-    }
+    """Fig_Coupling_Coefficient: ``V``, ``C_receding``, ``C_growing`` (C E∞*/2)."""
+    return _edge_figure(5, k, points)
 
 
 def figure_6(k: float = 0.01, points: int = 121) -> dict:
-    e = _edges(k, points)
-    return {
-        "V": e["V"],
-        "G_receding": e["opening"]["g_eff"],
-        "G_growing": e["closing"]["g_eff"],
-        "product_rule_receding": e["opening"]["product_rule"],
-        "product_rule_growing": e["closing"]["product_rule"],
-    }
+    """Fig_Effective_Adhesion: ``V``, ``G_receding``, ``G_growing`` (G_eff/w) and the
+    product rule ``product_rule_receding``, ``product_rule_growing``."""
+    return _edge_figure(6, k, points)
 
 
 def figure_7(k: float = 0.01, points: int = 121) -> dict:
+    """Fig_Effective_Compliance: against ``t`` (t/T), E∞* φ/2 of ``phi1_opening``,
+    ``phi1_closing``, the creep function at t/3 and 2t/3, ``phi0`` and its short-time
+    form ``phi0_short_time`` = ψ(t/2)."""
     model = _model(k)
     if points < 2:
         raise ValueError(f"need at least 2 points, got {points}")

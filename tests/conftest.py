@@ -1,3 +1,5 @@
+import os
+
 import jax
 import jax.numpy as jnp
 import pytest
@@ -6,6 +8,8 @@ import pytest
 # promotion catches any silent float32 -> float64 mixing inside the library.
 jax.config.update("jax_enable_x64", True)
 jax.config.update("jax_numpy_dtype_promotion", "strict")
+# The command line keeps a compilation cache in ~/.cache/jkr_jax; tests leave it alone.
+os.environ["JKR_JAX_CACHE"] = "off"
 
 
 @pytest.fixture(params=[jnp.float64, jnp.float32], ids=["f64", "f32"])

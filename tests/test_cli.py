@@ -8,56 +8,26 @@ import os
 
 import numpy as np
 import pytest
+from files import assert_png, columns
 
 import jkr_jax as jj
 from jkr_jax import data, io
 from jkr_jax.cli import build_parser, main
 
-PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 FIT_FILES = ["fit.json", "fit_adhesion.csv", "fit_creep.csv"] + [
     f"fit_{n}.png" for n in ("adhesion", "creep", "spectrum")
 ]
 
 
-@pytest.fixture(autouse=True)
-def _no_disk_cache(monkeypatch):
-    monkeypatch.setenv("JKR_JAX_CACHE", "off")
-
-
-def _columns(path):
-    with open(path) as handle:
-        lines = [line for line in handle if not line.startswith("#")]
-    header = lines[0].strip().split(",")
-    rows = [line.strip().split(",") for line in lines[1:]]
-    out = {}
-    for j, name in enumerate(header):
-        cells = [r[j] for r in rows]
-        try:
-            out[name] = np.array([float(c) for c in cells])
-        except ValueError:
-            out[name] = np.array(cells)
-    return out
-
-
-def assert_png(path):
-    with open(path, "rb") as handle:
-        head = handle.read(8)
-    assert head == PNG_MAGIC and os.path.getsize(path) > 10_000, path
-
-
 @pytest.fixture(scope="module")
 def demo_run(tmp_path_factory):
     out = tmp_path_factory.mktemp("demo")
-    os.environ["JKR_JAX_CACHE"] = "off"
-    try:
-        from contextlib import redirect_stdout
-        from io import StringIO
+    from contextlib import redirect_stdout
+    from io import StringIO
 
-        buffer = StringIO()
-        with redirect_stdout(buffer):
-            code = main(["demo", "--out", str(out), "--quiet"])
-    finally:
-        os.environ.pop("JKR_JAX_CACHE", None)
+    buffer = StringIO()
+    with redirect_stdout(buffer):
+        code = main(["demo", "--out", str(out), "--quiet"])
     return code, buffer.getvalue(), out
 
 
@@ -78,7 +48,7 @@ def test_demo_fits_the_bundled_data_and_writes_every_file(demo_run):
     assert saved.data["converged"] and saved.data["identified"] == {"k": True, "w": True}
     assert saved.c.shape == saved.tau.shape == saved.c_sd.shape and np.all(saved.c_sd > 0)
     # the JSON's model is the fitted curve: G = w g_eff(model) reproduces the CSV curves
-    curves = _columns(out / "fit_adhesion.csv")
+    curves = columns(out / "fit_adhesion.csv")
     V = curves["velocity"]
     assert V.size == 100 and V.min() < 1e-7 and V.max() > 10
     for contact in ("receding", "growing"):
@@ -86,7 +56,7 @@ def test_demo_fits_the_bundled_data_and_writes_every_file(demo_run):
         np.testing.assert_allclose(curves[f"G_{contact}"], G, rtol=1e-9)
         assert np.all(curves[f"G_{contact}_lower"] < G) and np.all(G < curves[f"G_{contact}_upper"])
     # psi(t) in the CSV is the saved model's and follows the truth over the probed window
-    creep = _columns(out / "fit_creep.csv")
+    creep = columns(out / "fit_creep.csv")
     psi = np.asarray(saved.model.normalised(creep["t"]))
     np.testing.assert_allclose(creep["psi"], psi, rtol=1e-9)
     truth = jj.Prony(c=np.asarray(data.TRUTH["c"]), tau=np.asarray(data.TRUTH["tau"]))
@@ -123,7 +93,7 @@ def test_fit_command_on_the_bundled_data_matches_the_demo(demo_run, tmp_path, ca
     sweep_csv = tmp_path / "sweep.csv"
     argv = ["sweep", "--model", str(result), "--points", "6"]  # eps_inf: the result's
     assert main(argv + ["--vmin", "1e-6", "--vmax", "1", "--out", str(sweep_csv), "--quiet"]) == 0
-    table = _columns(sweep_csv)
+    table = columns(sweep_csv)
     expected = jj.g_eff(saved.model, table["velocity"], eps_inf=saved.eps_inf)
     np.testing.assert_allclose(table["g_eff_receding"], expected, rtol=1e-12)
 

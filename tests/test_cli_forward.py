@@ -7,37 +7,11 @@ import os
 
 import numpy as np
 import pytest
+from files import assert_png, columns
 
 import jkr_jax as jj
 from jkr_jax import data, io, paper
 from jkr_jax.cli import main
-
-PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
-
-
-@pytest.fixture(autouse=True)
-def _no_disk_cache(monkeypatch):
-    monkeypatch.setenv("JKR_JAX_CACHE", "off")
-
-
-def columns(path):
-    with open(path) as handle:
-        lines = [line.strip() for line in handle if not line.startswith("#")]
-    header, rows = lines[0].split(","), [line.split(",") for line in lines[1:]]
-    out = {}
-    for j, name in enumerate(header):
-        cells = [r[j] for r in rows]
-        try:
-            out[name] = np.array([float(c) for c in cells])
-        except ValueError:
-            out[name] = np.array(cells)
-    return out
-
-
-def assert_png(path):
-    with open(path, "rb") as handle:
-        assert handle.read(8) == PNG_MAGIC, path
-    assert os.path.getsize(path) > 10_000
 
 
 def test_sweep_prints_and_writes_the_edge_response(tmp_path, capsys):
