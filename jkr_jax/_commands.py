@@ -12,6 +12,7 @@ import os
 import sys
 import threading
 import warnings
+from types import SimpleNamespace
 
 DEMO_DATA = "adhesion.csv"
 
@@ -63,18 +64,22 @@ def _stages(args, names):
         args, total=len(names), unit="stage", bar_format="{desc} {n}/{total} [{elapsed}]"
     )
     stop = threading.Event()
-    ticker = threading.Thread(
-        target=lambda: [bar.refresh() for _ in iter(lambda: stop.wait(0.5), True)], daemon=True
-    )
-    remaining = list(names)
+
+    def tick():  # redraw (the elapsed time) twice a second until the job ends
+        while not stop.wait(0.5):
+            bar.refresh()
+
+    remaining, started = list(names), []
 
     def advance():
-        if bar.n or remaining[0] != names[0]:
+        if started:
             bar.update(1)
         if remaining:
-            bar.set_description_str(remaining.pop(0))
+            started.append(remaining.pop(0))
+            bar.set_description_str(started[-1])
 
     advance()
+    ticker = threading.Thread(target=tick, daemon=True)
     ticker.start()
     try:
         yield advance
@@ -85,13 +90,18 @@ def _stages(args, names):
 
 
 @contextlib.contextmanager
-def _notes():
-    """Collect library warnings and print each as one ``note:`` line afterwards."""
+def _notes(reported=()):
+    """Collect library warnings and print each as one ``note:`` line afterwards.
+
+    ``reported``: a collection filled in the block with messages the command reports
+    itself (a fit's identifiability notes go into its summary), not repeated here.
+    """
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         yield
     for w in caught:
-        print(f"note: {w.message}", file=sys.stderr)
+        if str(w.message) not in reported:
+            print(f"note: {w.message}", file=sys.stderr)
 
 
 def _table(rows, header):
@@ -123,10 +133,12 @@ def _run_fit(args, data, *, eps_inf, sigma0, E_inf, outputs, truth=None):
     V, G, contact, sigma = data["velocity"], data["G"], data["contact"], data["sigma"]
     kwargs = {"eps_inf": eps_inf, "sigma0": sigma0, "E_inf": E_inf, "sigma": sigma}
     stages = ["fit: lambda scan, L-BFGS, Laplace covariance", "fit: bands", "fit: files and plots"]
-    with _stages(args, stages) as next_stage, _notes():
+    in_summary = set()
+    with _stages(args, stages) as next_stage, _notes(in_summary):
         result = jj.fit(
             V, G, contact, lam=args.lam, modes_per_decade=args.modes_per_decade, **kwargs
         )
+        in_summary.update(result.warnings)
         next_stage()
         t = np.geomspace(result.dwell_window[0] / 100, result.dwell_window[1] * 100, 61)
         settings = {
@@ -175,7 +187,7 @@ def _write_fit_files(args, result, saved, curves, data, outputs, truth):
     plot.fit_adhesion(
         result, V, G, contact, sigma, curves=curves, path=outputs["adhesion_png"], force=args.force
     )
-    truth_psi = None if truth is None else np.asarray(truth.normalised(np.asarray(psi["t"])))
+    truth_psi = None if truth is None else np.asarray(truth.model.normalised(np.asarray(psi["t"])))
     plot.creep_band(
         np.asarray(psi["t"]),
         np.asarray(psi["value"]),
@@ -209,6 +221,12 @@ def _summary(result, saved, truth):
         f"chi2/N  = {result.chi2:.4g}/{result.residuals.size} "
         f"(reduced {result.reduced_chi2:.3g}, {result.dof:.1f} effective parameters)",
         f"lambda  = {result.lam:.3g} ({result.lam_rule}); converged: {result.converged}",
+        "noise   = "
+        + (
+            "sigma as given"
+            if result.relative_noise is None
+            else f"{100 * result.relative_noise:.3g} % of G (estimated: no sigma column)"
+        ),
         f"dwell times probed: {result.dwell_window[0]:.3g} .. {result.dwell_window[1]:.3g} s",
         "identified: "
         + ", ".join(f"{p} {'yes' if ok else 'NO'}" for p, ok in result.identified.items()),
@@ -242,22 +260,11 @@ def _summary(result, saved, truth):
     return "\n".join(lines)
 
 
-class _Truth:
-    def __init__(self):
-        import numpy as np
-
-        import jkr_jax as jj
-        from jkr_jax.data import TRUTH
-
-        self.w = TRUTH["w"]
-        self.model = jj.Prony(c=np.asarray(TRUTH["c"]), tau=np.asarray(TRUTH["tau"]))
-
-    def normalised(self, t):
-        return self.model.normalised(t)
-
-
 def demo(args) -> int:
     _setup_jax()
+    import numpy as np
+
+    import jkr_jax as jj
     from jkr_jax import data, io
 
     os.makedirs(args.out, exist_ok=True)
@@ -267,7 +274,10 @@ def demo(args) -> int:
     args.data = str(source)
     print(f"jkr-jax demo: fitting the bundled dataset {DEMO_DATA}")
     print(f"  ({data.DATASETS[DEMO_DATA]}; eps_inf = 1e-6 m, E_inf = 1e6 Pa)\n")
-    truth = _Truth()
+    truth = SimpleNamespace(
+        w=data.TRUTH["w"],
+        model=jj.Prony(c=np.asarray(data.TRUTH["c"]), tau=np.asarray(data.TRUTH["tau"])),
+    )
     _run_fit(
         args,
         io.read_adhesion(source),
