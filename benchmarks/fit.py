@@ -121,6 +121,22 @@ def fit_benchmarks(rows, data, repeats, quick=False):
     return chosen, seconds
 
 
+def size_benchmarks(rows, repeats, points=(20, 40, 80, 160), modes=(8, 16, 32)):
+    """Wall time, iterations and recovery error against points (16 modes) and modes (40
+    points), lam chosen by the evidence."""
+    configs = [(n, 16) for n in points] + [(40, m) for m in modes if m != 16]
+    for n, m in configs:
+        data = dataset(1, n_per_side=n // 2)
+        first, seconds, r = run_fit(data, repeats, n_modes=m)
+        psi_err, w_err = errors(r.w, r.model, r.dwell_window)
+        rows.append(
+            dict(section="size", points=n, modes=m, compile_s=max(first - seconds, 0.0),
+                 seconds=seconds, iterations=r.iterations, rounds=r.rounds, lam=r.lam,
+                 psi_err=psi_err, w_err=w_err, converged=r.converged)
+        )  # fmt: skip
+        print_row(rows[-1])
+
+
 def scipy_benchmarks(rows, data, lam, ours_seconds, repeats):
     """least_squares on the very same objective: residuals and the priors as rows."""
     V, G, contact, sigma = data
@@ -221,8 +237,10 @@ def main(argv=None):
         if not args.quick:  # each needs compilations of its own
             batch_benchmarks(rows, 64)
             knob_benchmarks(rows, data, (1.5, 2.0, 3.0, 4.0), repeats)
+            size_benchmarks(rows, repeats)
     write_results(rows, args.out, machine, "fit", "Inverse-fit benchmark")
     print(f"wrote {os.path.join(args.out, 'fit.csv')} and fit.md")
+    return rows
 
 
 if __name__ == "__main__":

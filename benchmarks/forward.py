@@ -238,6 +238,90 @@ def knob_benchmarks(rows, n, quick=False):
         print_row(row)
 
 
+def more_knob_benchmarks(rows, n, quick=False):
+    """Root-solve tolerance, and closed form against quadrature for the same material."""
+    model = jj.ThreeElement(0.01, 1.0)
+    V = jnp.logspace(-6, 6, n)
+    pick = np.linspace(0, n - 1, 5 if quick else 15).astype(int)
+    ref = mp_g_eff(model, np.asarray(V)[pick], "receding")
+    for rtol in (1e-4, 1e-12) if quick else (1e-3, 1e-5, 1e-8, 1e-11, None):
+        fn = jax.jit(lambda m, V, r=rtol: jj.edge_response(m, V, eps0=1.0, rtol=r).g_eff)
+        _, secs = timed(fn, model, V, repeats=5)
+        err = float(np.max(np.abs(np.asarray(fn(model, V))[pick] / ref - 1)))
+        row = dict(
+            section="knob",
+            model="ThreeElement k=0.01",
+            dtype="float64",
+            n=n,
+            seconds=secs,
+            max_rel_err=err,
+            knob=f"rtol={rtol or '4 ulp'}",
+            default=rtol is None,
+        )
+        rows.append(row)
+        print_row(row)
+
+    def psi(t, p):  # the same three-element law, as a user function: time quadrature
+        return 1.0 - (1.0 - p["k"]) * jnp.exp(-t / p["T"])
+
+    generic = jj.CreepFunction(psi, {"k": jnp.asarray(0.01), "T": jnp.asarray(1.0)})
+    cases = [("closed form (exact kernels)", model, None)] + [
+        (f"CreepFunction, TimeQuadrature(order={o})", generic, jj.TimeQuadrature(order=o))
+        for o in ((8, 12) if quick else (4, 8, 12, 16))
+    ]
+    for label, m, quad in cases:
+        kw = {} if quad is None else {"quadrature": quad}
+        fn = jax.jit(lambda m, V, kw=kw: jj.edge_response(m, V, eps0=1.0, **kw).g_eff)
+        _, secs = timed(fn, m, V, repeats=5)
+        err = float(np.max(np.abs(np.asarray(fn(m, V))[pick] / ref - 1)))
+        row = dict(
+            section="knob",
+            model="ThreeElement k=0.01 as",
+            dtype="float64",
+            n=n,
+            seconds=secs,
+            max_rel_err=err,
+            knob=label,
+            default=quad is None or quad == jj.TimeQuadrature(),
+        )
+        rows.append(row)
+        print_row(row)
+
+
+def pareto_plot(rows, path):
+    """Error against time for each knob family (and the dtype), defaults starred."""
+    from matplotlib.figure import Figure
+
+    families = {}
+    for r in rows:
+        if r["section"] == "knob":
+            family = r["model"] + (": rtol" if r["knob"].startswith("rtol") else "")
+            families.setdefault(family, []).append((r["seconds"], r["max_rel_err"], r["default"]))
+        elif r["section"] == "sweep":
+            families.setdefault(f"{r['model']}: dtype", []).append(
+                (r["seconds"], r["max_rel_err"], r["dtype"] == "float64")
+            )
+    fig = Figure(figsize=(10, 6.5))
+    n = len(families)
+    cols = 3
+    for i, (family, points) in enumerate(families.items()):
+        ax = fig.add_subplot((n + cols - 1) // cols, cols, i + 1)
+        t, e, d = (np.array(x) for x in zip(*points))
+        e = np.maximum(e, 1e-17)
+        ax.plot(t, e, "o", color="tab:blue")
+        ax.plot(t[d], e[d], "*", ms=14, color="tab:red", label="default")
+        ax.set(xscale="log", yscale="log", title=family)
+        ax.title.set_fontsize(8)
+        ax.tick_params(labelsize=7)
+        if i % cols == 0:
+            ax.set_ylabel("max relative error", fontsize=8)
+        if i >= n - cols:
+            ax.set_xlabel("seconds (after compile)", fontsize=8)
+    fig.suptitle("Speed against accuracy of every knob (red star: the default)", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+
+
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--quick", action="store_true", help="small sizes (smoke test)")
@@ -250,8 +334,11 @@ def main(argv=None):
     sweep_benchmarks(rows, n, n_scipy=5 if args.quick else 100, n_reference=5 if args.quick else 25)
     gradient_benchmarks(rows, 100 if args.quick else 10_000)
     knob_benchmarks(rows, 200 if args.quick else 10_000, quick=args.quick)
+    more_knob_benchmarks(rows, 200 if args.quick else 10_000, quick=args.quick)
     write_results(rows, args.out, machine, "forward", "Forward-model benchmark")
-    print(f"wrote {os.path.join(args.out, 'forward.csv')} and forward.md")
+    pareto_plot(rows, os.path.join(args.out, "pareto.png"))
+    print(f"wrote {os.path.join(args.out, 'forward.csv')}, forward.md and pareto.png")
+    return rows
 
 
 if __name__ == "__main__":
