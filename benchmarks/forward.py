@@ -291,11 +291,17 @@ def more_knob_benchmarks(rows, n, quick=False):
 def pareto_plot(rows, path):
     """Error against time for each knob family (and the dtype), defaults starred."""
     from matplotlib.figure import Figure
+    from matplotlib.ticker import NullFormatter
 
     families = {}
     for r in rows:
         if r["section"] == "knob":
-            family = r["model"] + (": rtol" if r["knob"].startswith("rtol") else "")
+            family = r["model"]
+            if family.endswith(" as"):
+                family = family[:-3] + ": closed form vs quadrature"
+            for name in ("rtol", "max_steps"):
+                if r["knob"].startswith(name):
+                    family += f": {name}"
             families.setdefault(family, []).append((r["seconds"], r["max_rel_err"], r["default"]))
         elif r["section"] == "sweep":
             families.setdefault(f"{r['model']}: dtype", []).append(
@@ -311,6 +317,9 @@ def pareto_plot(rows, path):
         ax.plot(t, e, "o", color="tab:blue")
         ax.plot(t[d], e[d], "*", ms=14, color="tab:red", label="default")
         ax.set(xscale="log", yscale="log", title=family)
+        for axis in (ax.xaxis, ax.yaxis):  # narrow log ranges: no crowded minor labels
+            axis.set_minor_formatter(NullFormatter())
+        ax.set_xticks([t.min(), t.max()], [f"{t.min():.2g}", f"{t.max():.2g}"])
         ax.title.set_fontsize(8)
         ax.tick_params(labelsize=7)
         if i % cols == 0:

@@ -35,7 +35,16 @@ from forward import scipy_g_eff  # noqa: E402
 import jkr_jax as jj  # noqa: E402
 
 RESULTS = os.path.join(os.path.dirname(__file__), "results")
-CHUNK = 2**18  # velocities per chunk of a large sweep (~100 MB of buffers for Prony16)
+CHUNK = 2**18  # velocities per chunk of a large sweep of a few modes (~120 MB for Prony16)
+
+
+def chunk_size(model):
+    """Velocities per chunk: buffers grow with the modes (or quadrature nodes) per velocity."""
+    if isinstance(model, jj.AbstractExponentialCreep):
+        modes = int(np.asarray(model.modes()[0]).size)
+    else:
+        modes = jj.TimeQuadrature().size
+    return int(max(2**12, CHUNK // max(1, modes // 16)))
 
 
 def models():
@@ -50,18 +59,18 @@ def models():
 
 
 # ---------------------------------------------------------------------- jkr_jax
-def sweep_fn(n):
-    """jit(G_eff/w over n velocities), chunked with lax.map above CHUNK."""
+def sweep_fn(n, chunk):
+    """jit(G_eff/w over n velocities), chunked with lax.map above ``chunk``."""
 
     def direct(model, V):
         return jax.vmap(lambda v: jj.edge_response(model, v, eps0=1.0).g_eff)(V)
 
-    if n <= CHUNK:
+    if n <= chunk:
         return jax.jit(direct)
 
     def chunked(model, V):
-        pad = (-V.size) % CHUNK
-        Vp = jnp.concatenate([V, jnp.full((pad,), V[-1])]).reshape(-1, CHUNK)
+        pad = (-V.size) % chunk
+        Vp = jnp.concatenate([V, jnp.full((pad,), V[-1])]).reshape(-1, chunk)
         return jax.lax.map(lambda v: direct(model, v), Vp).reshape(-1)[: V.size]
 
     return jax.jit(chunked)
@@ -105,12 +114,13 @@ def numpy_g_eff(c, tau, V, iterations=64):
 
 
 def median_time(fn, repeats):
+    """(median seconds over repeats, the last result)."""
     times = []
     for _ in range(repeats):
         t0 = time.perf_counter()
-        fn()
+        out = fn()
         times.append(time.perf_counter() - t0)
-    return float(np.median(times))
+    return float(np.median(times)), out
 
 
 # ---------------------------------------------------------------------- sections
@@ -128,7 +138,8 @@ def throughput(rows, sizes, big_sizes_for, n_scipy):
             if n > big_sizes_for.get(name, max(sizes)):
                 continue
             V = jnp.logspace(-6, 6, n)
-            fn = sweep_fn(n)
+            chunk = chunk_size(model)
+            fn = sweep_fn(n, chunk)
             repeats = 3 if n >= 1_000_000 else 7
             compile_s, run_s = timed(fn, model, V, repeats=repeats)
             g = np.asarray(fn(model, V))
@@ -140,17 +151,17 @@ def throughput(rows, sizes, big_sizes_for, n_scipy):
                 per_point_s=run_s / n,
                 compile_s=compile_s,
                 buffers_MB=buffer_mb(fn, model, V),
-                chunked=n > CHUNK,
+                chunk=min(n, chunk),
             )
             if exponential:
                 row["scipy_per_point_s"] = scipy_pp
                 row["speedup_vs_scipy"] = scipy_pp / row["per_point_s"]
                 if n <= 1_000_000:
                     Vn = np.asarray(V)
-                    np_s = median_time(
-                        lambda c=c, tau=tau, Vn=Vn: numpy_g_eff(c, tau, Vn), 3 if n >= 1e5 else 7
+                    reps = 1 if n >= 1_000_000 else 3 if n >= 100_000 else 7
+                    np_s, g_np = median_time(
+                        lambda c=c, tau=tau, Vn=Vn: numpy_g_eff(c, tau, Vn), reps
                     )
-                    g_np = numpy_g_eff(c, tau, Vn)
                     row["numpy_per_point_s"] = np_s / n
                     row["speedup_vs_numpy"] = np_s / run_s
                     row["numpy_vs_jax_max_rel_diff"] = float(np.max(np.abs(g_np / g - 1)))
@@ -295,10 +306,8 @@ def main(argv=None):
         big = {"LogNormal2x192": 1_000_000, "PowerLaw": 1_000_000}  # 1e7 would take minutes
         n_scipy = 30
     throughput(rows, sizes, big, n_scipy)
-    gradient_cost(rows, modes=(8, 32) if args.quick else (8, 32, 128))
-    quadrature_cost(
-        rows, 1_000 if args.quick else 10_000, (4, 12) if args.quick else (4, 8, 12, 16)
-    )
+    gradient_cost(rows, modes=(8, 16) if args.quick else (8, 32, 128))
+    quadrature_cost(rows, 200 if args.quick else 10_000, (4, 12) if args.quick else (4, 8, 12, 16))
     scaling(rows)
     write_results(rows, args.out, machine, "throughput", "Throughput, gradient cost and scaling")
     os.makedirs(args.out, exist_ok=True)

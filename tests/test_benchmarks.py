@@ -5,6 +5,7 @@ import sys
 import numpy as np
 
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
+sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", "benchmarks"))
 from benchmarks import forward  # noqa: E402
 
 
@@ -24,6 +25,10 @@ def test_quick_benchmark_runs_and_writes_well_formed_results(tmp_path):
     defaults = [r for r in rows if r.get("default") == "True"]
     assert len(defaults) == 3 and np.all([float(r["max_rel_err"]) < 1e-8 for r in defaults])
     assert (tmp_path / "forward.md").read_text().startswith("# Forward-model benchmark")
+    assert (tmp_path / "pareto.png").read_bytes()[:4] == b"\x89PNG"
+    knobs = {r["knob"] for r in rows if r["section"] == "knob"}
+    assert any(k.startswith("rtol=") for k in knobs)
+    assert "closed form (exact kernels)" in knobs
 
 
 def test_quick_fit_benchmark_runs_and_compares_with_scipy(tmp_path):
@@ -41,3 +46,32 @@ def test_quick_fit_benchmark_runs_and_compares_with_scipy(tmp_path):
         assert abs(float(r["psi_err"]) - float(fits["lam fixed"]["psi_err"])) < 0.01
         assert float(r["time_ratio"]) > 0
     assert (tmp_path / "fit.md").read_text().startswith("# Inverse-fit benchmark")
+
+
+def test_quick_throughput_through_the_entry_point_writes_results_and_a_report(tmp_path):
+    import runpy
+
+    import report
+
+    argv = sys.argv
+    sys.argv = ["benchmarks", "--quick", "--only", "throughput", "--out", str(tmp_path)]
+    try:
+        runpy.run_module("benchmarks", run_name="__main__")
+    finally:
+        sys.argv = argv
+    with open(tmp_path / "throughput.csv") as handle:
+        rows = list(csv.DictReader(handle))
+    assert {r["section"] for r in rows} == {"throughput", "gradient", "quadrature", "scaling"}
+    sweeps = [r for r in rows if r["section"] == "throughput"]
+    assert {r["model"] for r in sweeps} == {"ThreeElement", "Prony16", "LogNormal2x192", "PowerLaw"}
+    for r in sweeps:
+        assert float(r["seconds"]) > 0 and float(r["buffers_MB"]) > 0
+        if r["model"] in ("ThreeElement", "Prony16"):  # the NumPy baseline computes the same G
+            assert float(r["numpy_vs_jax_max_rel_diff"]) < 1e-10
+            assert float(r["speedup_vs_scipy"]) > 1
+    assert all(float(r["grad_over_forward"]) > 0 for r in rows if r["section"] == "gradient")
+    png = (tmp_path / "throughput.png").read_bytes()
+    assert png[:8] == b"\x89PNG\r\n\x1a\n"
+    text = report.section(str(tmp_path))
+    assert text.startswith(report.START) and text.endswith(report.END)
+    assert "reverse gradient / forward" in text
