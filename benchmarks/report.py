@@ -91,12 +91,34 @@ def section(results=RESULTS) -> str:
         targets.append(
             ("a 40-point / 16-mode fit (λ scan included)", "≤ 3 s", f"{s:.3g} s", s <= 3)
         )
+    for r in (r for r in fit if r["section"] == "baseline"):
+        targets.append(
+            (
+                f"fit at fixed λ against scipy least_squares ({r['case']})",
+                "–",
+                f"{_f(r, 'time_ratio'):.3g}× faster",
+                True,
+            )
+        )
+    batch = next((r for r in fit if r["section"] == "batch"), None)
+    if batch:
+        targets.append(
+            (
+                f"fit_many of {batch['specimens']} specimens against a loop of fit",
+                "–",
+                f"{_f(batch, 'speedup'):.3g}× faster",
+                True,
+            )
+        )
     if targets:
         lines += [
             "| measure (float64, after compilation) | target | measured | met |",
             "|---|---|---|---|",
         ]
-        lines += [f"| {a} | {b} | {c} | {'yes' if ok else '**no**'} |" for a, b, c, ok in targets]
+        lines += [
+            f"| {a} | {b} | {c} | {'–' if ok is None else 'yes' if ok else '**no**'} |"
+            for a, b, c, ok in targets
+        ]
         lines.append("")
     per = [r for r in tp if r["section"] == "throughput" and int(r["n"]) == 1_000_000]
     if per:
