@@ -97,7 +97,7 @@ def section(results=RESULTS) -> str:
                 f"fit at fixed λ against scipy least_squares ({r['case']})",
                 "–",
                 f"{_f(r, 'time_ratio'):.3g}× faster",
-                True,
+                None,
             )
         )
     batch = next((r for r in fit if r["section"] == "batch"), None)
@@ -107,7 +107,7 @@ def section(results=RESULTS) -> str:
                 f"fit_many of {batch['specimens']} specimens against a loop of fit",
                 "–",
                 f"{_f(batch, 'speedup'):.3g}× faster",
-                True,
+                None,
             )
         )
     if targets:

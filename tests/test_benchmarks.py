@@ -23,7 +23,7 @@ def test_quick_benchmark_runs_and_writes_well_formed_results(tmp_path):
     assert max(float(r["max_rel_err"]) for r in sweeps) < 1e-4
     assert all(float(r["speedup_vs_scipy"]) > 1 for r in sweeps if r["dtype"] == "float64")
     defaults = [r for r in rows if r.get("default") == "True"]
-    assert len(defaults) == 3 and np.all([float(r["max_rel_err"]) < 1e-8 for r in defaults])
+    assert len(defaults) == 5 and np.all([float(r["max_rel_err"]) < 1e-8 for r in defaults])
     assert (tmp_path / "forward.md").read_text().startswith("# Forward-model benchmark")
     assert (tmp_path / "pareto.png").read_bytes()[:4] == b"\x89PNG"
     knobs = {r["knob"] for r in rows if r["section"] == "knob"}
