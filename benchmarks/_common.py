@@ -23,6 +23,16 @@ def timed(fn, *args, repeats=5):
     return first, statistics.median(times)
 
 
+def median_time(fn, repeats):
+    """(median seconds of ``fn()`` over repeats, the last result), for host-side work."""
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        out = fn()
+        times.append(time.perf_counter() - t0)
+    return statistics.median(times), out
+
+
 def print_row(row):
     keys = [k for k in row if k != "section"]
     print(f"[{row['section']}] " + "  ".join(f"{k}={_fmt(row[k])}" for k in keys), flush=True)

@@ -43,7 +43,7 @@ import numpy as np  # noqa: E402
 from scipy import optimize  # noqa: E402
 
 sys.path.insert(0, os.path.dirname(__file__))
-from _common import machine_description, print_row, write_results  # noqa: E402
+from _common import machine_description, median_time, print_row, write_results  # noqa: E402
 
 import jkr_jax as jj  # noqa: E402
 from jkr_jax import _fit  # noqa: E402
@@ -74,15 +74,6 @@ def errors(w, model, window):
         psi = np.asarray(model.normalised(jnp.asarray(t)))
         truth = np.asarray(TRUTH.normalised(jnp.asarray(t)))
     return float(np.max(np.abs(psi / truth - 1))), abs(w / W - 1)
-
-
-def median_time(fn, repeats):
-    times = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        out = fn()
-        times.append(time.perf_counter() - t0)
-    return statistics.median(times), out
 
 
 def run_fit(data, repeats, **kw):

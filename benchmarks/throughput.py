@@ -29,7 +29,7 @@ import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 
 sys.path.insert(0, os.path.dirname(__file__))
-from _common import machine_description, print_row, timed, write_results  # noqa: E402
+from _common import machine_description, median_time, print_row, timed, write_results  # noqa: E402
 from forward import scipy_g_eff  # noqa: E402
 
 import jkr_jax as jj  # noqa: E402
@@ -111,16 +111,6 @@ def numpy_g_eff(c, tau, V, iterations=64):
         above = mid + np.log(psi_op(mid)) > target
         lo, hi = np.where(above, lo, mid), np.where(above, mid, hi)
     return (1.0 / psi_op(0.5 * (lo + hi)))[:, 0]
-
-
-def median_time(fn, repeats):
-    """(median seconds over repeats, the last result)."""
-    times = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        out = fn()
-        times.append(time.perf_counter() - t0)
-    return float(np.median(times)), out
 
 
 # ---------------------------------------------------------------------- sections
@@ -211,42 +201,25 @@ def slope(x, y):
 
 def scaling(rows):
     out = []
+
+    def add(of, sub, x, y):
+        if len(sub) >= 2:
+            exponent = slope([r[x] for r in sub], [r[y] for r in sub])
+            out.append(dict(section="scaling", of=of, exponent=exponent))
+
     for name in models():
         sub = [r for r in rows if r["section"] == "throughput" and r["model"] == name]
-        sub = [r for r in sub if r["n"] >= 10_000] or sub
-        if len(sub) >= 2:
-            out.append(
-                dict(
-                    section="scaling",
-                    of=f"{name}: time vs velocities",
-                    exponent=slope([r["n"] for r in sub], [r["seconds"] for r in sub]),
-                )
-            )
+        add(
+            f"{name}: time vs velocities",
+            [r for r in sub if r["n"] >= 10_000] or sub,
+            "n",
+            "seconds",
+        )
     grad = [r for r in rows if r["section"] == "gradient"]
-    if len(grad) >= 2:
-        out.append(
-            dict(
-                section="scaling",
-                of="Prony forward: time vs modes",
-                exponent=slope([r["modes"] for r in grad], [r["forward_s"] for r in grad]),
-            )
-        )
-        out.append(
-            dict(
-                section="scaling",
-                of="Prony gradient: time vs modes",
-                exponent=slope([r["modes"] for r in grad], [r["gradient_s"] for r in grad]),
-            )
-        )
+    add("Prony forward: time vs modes", grad, "modes", "forward_s")
+    add("Prony gradient: time vs modes", grad, "modes", "gradient_s")
     quad = [r for r in rows if r["section"] == "quadrature"]
-    if len(quad) >= 2:
-        out.append(
-            dict(
-                section="scaling",
-                of="PowerLaw: time vs quadrature nodes",
-                exponent=slope([r["nodes"] for r in quad], [r["seconds"] for r in quad]),
-            )
-        )
+    add("PowerLaw: time vs quadrature nodes", quad, "nodes", "seconds")
     for row in out:
         print_row(row)
     rows += out
