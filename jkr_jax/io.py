@@ -111,7 +111,7 @@ def read_table(path, numeric: Iterable[str], *, text: Iterable[str] = (), option
     body = rows[1:]
     if not body:
         raise ValueError(f"{path}: no data rows")
-    out = {}
+    out = {"_lines": np.asarray([line for line, _ in body])}  # file line of each row
     for name in numeric + text:
         if name not in header:
             out[name] = None
@@ -134,10 +134,7 @@ def read_table(path, numeric: Iterable[str], *, text: Iterable[str] = (), option
             if not math.isfinite(value):
                 raise ValueError(f"{path}, line {line}, column {name!r}: not finite: {cell!r}")
             cells.append(value)
-        out[name] = np.asarray(cells, dtype=object if name in text else np.float64)
-        if name in text:
-            out[name] = out[name].astype(str)
-        out.setdefault("_lines", np.asarray([line for line, _ in body]))
+        out[name] = np.asarray(cells, dtype=str if name in text else np.float64)
     return out
 
 
