@@ -49,8 +49,9 @@ def velocities(points: int = 121) -> np.ndarray:
 
 
 def _edges(k, points):
-    model, V = _model(k), velocities(points)
-    with x64():
+    V = velocities(points)
+    with x64():  # the model too: built outside, its k would keep float32 rounding
+        model = _model(k)
         out = {"V": V}
         for crack, contact in CONTACTS.items():
             r = edge_response(model, V, eps0=1.0, contact=contact)
@@ -109,12 +110,12 @@ def figure_7(k: float = 0.01, points: int = 121) -> dict:
     """Fig_Effective_Compliance: against ``t`` (t/T), E∞* φ/2 of ``phi1_opening``,
     ``phi1_closing``, the creep function at t/3 and 2t/3, ``phi0`` and its short-time
     form ``phi0_short_time`` = ψ(t/2)."""
-    model = _model(k)
     if points < 2:
         raise ValueError(f"need at least 2 points, got {points}")
     t = np.logspace(-3, 3, points)
-    scale = float(model.E_inf) / 2
     with x64():
+        model = _model(k)
+        scale = float(model.E_inf) / 2
         return {
             "t": t,
             "phi1_opening": np.asarray(phi1_opening(model, t)) * scale,
