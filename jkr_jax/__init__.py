@@ -40,7 +40,7 @@ from ._functionals import phi, phi0, phi1_closing, phi1_opening
 from ._inverse import IdentifiabilityWarning
 from ._kinetics import GROWING, JUMP_IN, RECEDING, REST, SNAP_OFF, EdgeKinetics, edge_kinetics
 from ._quadrature import TimeQuadrature
-from ._reduce import AdhesionData, local_slope, reduce_jkr, reduce_peel
+from ._reduce import AdhesionData, ReductionWarning, local_slope, reduce_jkr, reduce_peel
 
 __all__ = [
     "Band",
@@ -59,6 +59,7 @@ __all__ = [
     "SNAP_OFF",
     "edge_kinetics",
     "AdhesionData",
+    "ReductionWarning",
     "local_slope",
     "reduce_jkr",
     "reduce_peel",

@@ -26,6 +26,7 @@ from ._misc import (
     check_positive,
     common_float_dtype,
     is_concrete,
+    show,
 )
 from ._quadrature import TimeQuadrature
 
@@ -64,7 +65,7 @@ class EdgeResponse(eqx.Module):
 
 def _check_contact(contact):
     if contact not in CONTACTS:
-        raise ValueError(f"contact must be 'receding' or 'growing', got {contact!r}")
+        raise ValueError(f"contact must be 'receding' or 'growing', got {show(contact)}")
     return CONTACTS[contact]
 
 
@@ -86,9 +87,9 @@ def _validate(model, V, eps0, eps_inf, max_steps, rtol):
     """Eager checks of the user's input; returns ``(length, relaxed)``."""
     length_name, length = validate_model_and_length(model, eps0, eps_inf)
     if not isinstance(max_steps, int) or isinstance(max_steps, bool) or max_steps < 1:
-        raise ValueError(f"max_steps must be a positive integer, got {max_steps!r}")
+        raise ValueError(f"max_steps must be a positive integer, got {show(max_steps)}")
     if rtol is not None and not rtol > 0:
-        raise ValueError(f"rtol must be positive, got {rtol!r}")
+        raise ValueError(f"rtol must be positive, got {show(rtol)}")
     check_positive("V", V)
     broadcast_or_raise(V=V, **{length_name: length})
     return length, length_name == "eps_inf"
@@ -294,7 +295,7 @@ def dwell_time(
     Derivatives (any order, forward and reverse) use the implicit function theorem.
     """
     if crack not in CRACKS:
-        raise ValueError(f"crack must be 'opening' or 'closing', got {crack!r}")
+        raise ValueError(f"crack must be 'opening' or 'closing', got {show(crack)}")
     contact = {v: k for k, v in CONTACTS.items()}[crack]
     response = _respond(model, V, eps0, eps_inf, crack, contact, quadrature, max_steps, rtol)
     _raise_if_failed(response.converged, "dwell_time")
@@ -318,18 +319,30 @@ def g_eff_creep_approximation(
 ) -> Float[Array, "..."]:
     """The literature's creep-function approximation of G_eff/w (appendix B).
 
-    The effective crack-tip compliance is replaced by the creep function at an
-    effective dwell time, ``φ1(t) ≈ φ(p t)`` (Schapery, Greenwood & Johnson; p = 1/3,
-    about 1/4 in Greenwood 2004), in the dwell-time equation and in
+    This is Greenwood & Johnson's (1981) *creep function approximation*, built on
+    Schapery (1975): the effective crack-tip compliance is the creep function at an
+    effective dwell time proportional to the dwell time, ``φ1(t) ≈ φ(p t)``.  The same
+    ``p`` is used in both places where φ1 enters, for both contacts:
 
+    * the dwell-time equation ``V t_r φ(p t_r) = φ(0) ε0`` (in place of φ1,op / φ1,cl);
     * receding: ``G/w = 2/(E_inf* φ(p t_r))``   (Eq_G_eff_rec_GJ),
-    * growing:  ``G/w = E_inf* φ(p t_r)/2``      (Eq_G_eff_grow_GJ).
+    * growing:  ``G/w = E_inf* φ(p t_r)/2``      (Eq_G_eff_grow_GJ; the paper's
+      ``t_b* = p t_r``).
+
+    ``p = 1/3`` (default) is Schapery's and Greenwood–Johnson's value, and the
+    short-time limit of the paper's φ1,op (``φ1,op(t) ≈ φ(t/3)``); Greenwood (2004)
+    found about 1/4 for k = 0.02 with a Dugdale zone.  For k = 0.01 (three-element)
+    the receding curve matches `g_eff` at high velocity and is 13 % low at
+    ``V T/ε0 = 1e-3``.  The growing curve is 20–23 % above `g_eff` at ``V T/ε0 =
+    0.01–1`` whatever p: the short-time limit of φ1,cl, ``φ(2t/3)``, does worse
+    (60–70 % high), because the growing formula lacks the coupling φ0(t_r) of
+    Eq_Effective_Adhesion_Growing, not because of p (``docs/theory.md``; tested).
 
     For comparison with `g_eff` (the paper's figure 6).
     """
     _check_contact(contact)
     if not p > 0:
-        raise ValueError(f"p must be positive, got {p!r}")
+        raise ValueError(f"p must be positive, got {show(p)}")
     response = _respond(
         model, V, eps0, eps_inf, "creep", contact, quadrature, max_steps, rtol, float(p)
     )

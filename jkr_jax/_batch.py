@@ -22,6 +22,7 @@ from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
 from . import _inverse as inv
 from ._fit import FitResult, _issue, fit_defaults, prepare, solve_scaled, x64
+from ._misc import show
 from ._reduce import AdhesionData
 
 _FIT_OPTIONS = fit_defaults()
@@ -168,7 +169,7 @@ def fit_many(
         cfgs[0], receding=any(c.receding for c in cfgs), growing=any(c.growing for c in cfgs)
     )
     if not isinstance(batch_size, int) or batch_size < 1:
-        raise ValueError(f"batch_size must be a positive integer, got {batch_size!r}")
+        raise ValueError(f"batch_size must be a positive integer, got {show(batch_size)}")
     devices = list(jax.devices() if devices is None else devices)
     mesh = Mesh(np.array(devices), ("specimen",))
     total = math.ceil(n / len(devices)) * len(devices)

@@ -14,6 +14,8 @@ import threading
 import warnings
 from types import SimpleNamespace
 
+from ._misc import show
+
 DEMO_DATA = "adhesion.csv"
 
 
@@ -407,7 +409,7 @@ def reduce_command(args) -> int:
             if np.any(t["radius"] < 0):
                 i = int(np.argmax(t["radius"] < 0))
                 raise UserError(
-                    f"{path}, line {t['_lines'][i]}: negative radius {t['radius'][i]!r}"
+                    f"{path}, line {t['_lines'][i]}: negative radius {show(t['radius'][i])}"
                 )
             try:
                 parts.append(
@@ -471,7 +473,6 @@ def reduce_command(args) -> int:
 # ---------------------------------------------------------------------- simulate
 def simulate(args) -> int:
     _setup_jax()
-    import numpy as np
 
     import jkr_jax as jj
     from jkr_jax import io, plot
@@ -517,8 +518,7 @@ def simulate(args) -> int:
     ]
     io.write_table(args.out, table, comments=comments, force=args.force)
     plot.cycle(res, path=png, force=args.force)
-    F = np.nan_to_num(res.force)
-    work = float(np.sum(0.5 * (F[1:] + F[:-1]) * np.diff(res.penetration)))  # loop integral
+    work = res.work()  # the loop integral over the samples in contact
     print(f"pull-off force   {1e3 * res.pull_off_force:.5g} mN")
     if res.separation_force is not None:
         print(f"separation force {1e3 * res.separation_force:.5g} mN")

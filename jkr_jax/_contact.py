@@ -24,7 +24,7 @@ from jaxtyping import Array, ArrayLike, Bool, Float
 from ._adhesion import DEFAULT_MAX_STEPS, edge_response
 from ._creep import AbstractCreep
 from ._functionals import DEFAULT_QUADRATURE
-from ._misc import check_positive
+from ._misc import check_positive, show
 from ._quadrature import TimeQuadrature
 
 PI = jnp.pi
@@ -93,7 +93,7 @@ def jkr_pull_off(R, E, w, *, control: str = "load") -> PullOff:
     elif control == "displacement":
         a = (PI * w * jnp.asarray(R) ** 2 / (8.0 * E)) ** (1.0 / 3.0)
     else:
-        raise ValueError(f"control must be 'load' or 'displacement', got {control!r}")
+        raise ValueError(f"control must be 'load' or 'displacement', got {show(control)}")
     return PullOff(jkr_force(a, R, E, w), a, jkr_penetration(a, R, E, w))
 
 

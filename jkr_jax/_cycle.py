@@ -50,7 +50,7 @@ import optimistix as optx
 from ._adhesion import validate_model_and_length
 from ._creep import AbstractCreep
 from ._kinetics import GROWING, RECEDING, REST, edge_kinetics
-from ._misc import check_finite, check_positive
+from ._misc import check_finite, check_positive, show
 
 CONTROLS = ("displacement", "load")
 SLOW, FAST_RECEDING, FAST_GROWING, QUASI_STATIC, SEPARATED = (
@@ -381,6 +381,18 @@ class CycleResult:
     _pull_off_at: tuple = dataclasses.field(repr=False)
     _solver: tuple = dataclasses.field(repr=False)
 
+    def work(self) -> float:
+        """The loop integral ``∫ F dδ`` (J) over the samples in contact (trapezoids).
+
+        For a closed loading–unloading loop it is the energy the cycle dissipated;
+        out of contact the force is 0 (displacement control) or undefined (load control
+        after separation), so only pairs of consecutive samples in contact count.
+        """
+        inside = (self.radius[1:] > 0) & (self.radius[:-1] > 0)
+        F, delta = self.force, self.penetration
+        pieces = 0.5 * (F[1:] + F[:-1]) * np.diff(delta)
+        return float(np.sum(pieces[inside & np.isfinite(pieces)]))
+
     def replay(self, model: AbstractCreep) -> CycleTrace:
         """The same cycle for ``model`` as JAX arrays, differentiable in its parameters.
 
@@ -540,15 +552,15 @@ def jkr_cycle(
     force and penetration are those of Eq_Force_Viscoelastic_*.
     """
     if control not in CONTROLS:
-        raise ValueError(f"control must be 'displacement' or 'load', got {control!r}")
+        raise ValueError(f"control must be 'displacement' or 'load', got {show(control)}")
     length_name, length = validate_model_and_length(model, eps0, eps_inf)
     times, values = _check_history(times, values)
     check_positive("R", R)
     check_positive("w", w)
     if isinstance(n_save, bool) or not isinstance(n_save, int) or n_save < 2:
-        raise ValueError(f"n_save must be an integer >= 2, got {n_save!r}")
+        raise ValueError(f"n_save must be an integer >= 2, got {show(n_save)}")
     if not 0 < fast_tolerance < 1:
-        raise ValueError(f"fast_tolerance must lie in (0, 1), got {fast_tolerance!r}")
+        raise ValueError(f"fast_tolerance must lie in (0, 1), got {show(fast_tolerance)}")
     from ._fit import x64
 
     with x64():
@@ -625,7 +637,7 @@ def _simulate(scene, setting, n_save, rtol, atol, max_steps):
         y = _stable_root(scene, t, 1.0, math.log(1e4 * scale), outward=False)
         if y is None:
             raise ValueError(
-                f"no relaxed JKR contact carries the first value {values[0]!r}: start the "
+                f"no relaxed JKR contact carries the first value {show(values[0])}: start the "
                 "history in contact (or, under displacement control, at δ < 0)"
             )
         mode, start = (QUASI_STATIC if setting.quasi else SLOW), "initial"
@@ -651,7 +663,7 @@ def _simulate(scene, setting, n_save, rtol, atol, max_steps):
         sol = _segment(scene, mode, *at, jnp.asarray(ts), *tolerances, max_steps)
         if sol.result == dfx.RESULTS.max_steps_reached:
             raise RuntimeError(
-                f"a {mode} segment from t = {t!r} needed more than max_steps = {max_steps} "
+                f"a {mode} segment from t = {show(t)} needed more than max_steps = {max_steps} "
                 "steps; raise max_steps or fast_tolerance"
             )
         steps += int(sol.stats["num_accepted_steps"])
@@ -724,7 +736,7 @@ def _assemble(scene, setting, targets, ts, y, modes, events, segments, plan, sep
     return CycleResult(
         time=ts,
         radius=np.where(contact, a, 0.0),
-        penetration=np.where(contact | ~load, penetration, np.nan),
+        penetration=np.where(contact | (not load), penetration, np.nan),
         force=force,
         G=np.where(contact, G, np.nan),
         velocity=np.where(contact, velocity, np.nan),

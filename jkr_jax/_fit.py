@@ -22,7 +22,7 @@ from jaxtyping import ArrayLike, Float
 from . import _inverse as inv
 from ._creep import Prony
 from ._inverse import IdentifiabilityWarning
-from ._misc import check_positive
+from ._misc import check_positive, show
 
 DEFAULT_LAM_GRID = tuple(float(x) for x in np.logspace(4.0, -6.0, 21))
 _Z95 = 1.959963984540054
@@ -55,7 +55,7 @@ class Band(NamedTuple):
 
 def _z(level):
     if not 0.0 < level < 1.0:
-        raise ValueError(f"level must lie in (0, 1), got {level!r}")
+        raise ValueError(f"level must lie in (0, 1), got {show(level)}")
     from statistics import NormalDist
 
     return NormalDist().inv_cdf(0.5 + 0.5 * level)
@@ -282,7 +282,7 @@ class FitResult:
         (`ThreeElement`) it is ``T ln(1/(1 − fraction))``, ``T ln 2`` at one half.
         """
         if not 0.0 < fraction < 1.0:
-            raise ValueError(f"fraction must lie in (0, 1), got {fraction!r}")
+            raise ValueError(f"fraction must lie in (0, 1), got {show(fraction)}")
         target = self.k + fraction * (1.0 - self.k)
         c, tau = np.asarray(self.model.c), self.tau
 
@@ -315,7 +315,9 @@ class Prepared(NamedTuple):
 def _rule_and_lams(lam, lam_grid, known_noise):
     if isinstance(lam, str):
         if lam not in ("auto", "gcv", "evidence"):
-            raise ValueError(f"lam must be 'auto', 'gcv', 'evidence' or a number >= 0, got {lam!r}")
+            raise ValueError(
+                f"lam must be 'auto', 'gcv', 'evidence' or a number >= 0, got {show(lam)}"
+            )
         rule = "evidence" if lam == "auto" else lam
         grid = np.asarray(lam_grid, dtype=np.float64).reshape(-1)
         if grid.size < 2:
@@ -343,7 +345,7 @@ def _tau_grid(tau, V, eps_inf0, modes_per_decade, margin_decades, n_modes):
     if n_modes is None:
         n_modes = max(3, math.ceil((hi - lo) * modes_per_decade) + 1)
     elif not isinstance(n_modes, int) or n_modes < 1:
-        raise ValueError(f"n_modes must be a positive integer, got {n_modes!r}")
+        raise ValueError(f"n_modes must be a positive integer, got {show(n_modes)}")
     return np.logspace(lo, hi, n_modes)
 
 
@@ -415,7 +417,7 @@ def prepare(
         if value is not None:
             check_positive(name, value)
     if k_init is not None and not k_init < 1:
-        raise ValueError(f"k_init must lie in (0, 1), got {k_init!r}")
+        raise ValueError(f"k_init must lie in (0, 1), got {show(k_init)}")
     w0, k0 = inv.initial_guess(V, G, growing, w_init, k_init)
     eps0 = math.exp(log_length) * (w0 if length == "sigma0" else 1.0)
     grid = _tau_grid(tau, V, eps0, modes_per_decade, margin_decades, n_modes)
@@ -430,11 +432,11 @@ def prepare(
     if rule != "fixed" and M < 3:
         raise ValueError(f"smoothness regularisation needs at least 3 modes, got {M}")
     if not isinstance(n_starts, int) or n_starts < 1:
-        raise ValueError(f"n_starts must be a positive integer, got {n_starts!r}")
+        raise ValueError(f"n_starts must be a positive integer, got {show(n_starts)}")
     ints = {"max_iter": max_iter, "max_rounds": max_rounds, "patience": patience}
     for name, value in {**ints, "memory": memory}.items():
         if not isinstance(value, int) or value < 1:
-            raise ValueError(f"{name} must be a positive integer, got {value!r}")
+            raise ValueError(f"{name} must be a positive integer, got {show(value)}")
     check_positive("ridge", ridge)
     check_positive("gtol", gtol)
     check_positive("ftol", ftol)

@@ -19,7 +19,7 @@ from jaxtyping import Array, ArrayLike, Float
 
 from ._creep import AbstractCreep, AbstractExponentialCreep, _safe_log
 from ._kernels import complement_kernel, log_float_max, log_x_max
-from ._misc import cast_floats, check_positive, common_float_dtype
+from ._misc import cast_floats, check_positive, common_float_dtype, show
 from ._quadrature import TimeQuadrature
 
 DEFAULT_QUADRATURE = TimeQuadrature()
@@ -42,7 +42,7 @@ def normalised_functional(
     product would not be finite, so only the (non-differentiated) root solve uses it.
     """
     if kind not in FUNCTIONALS:
-        raise ValueError(f"functional must be one of {FUNCTIONALS}, got {kind!r}")
+        raise ValueError(f"functional must be one of {FUNCTIONALS}, got {show(kind)}")
     if isinstance(model, AbstractExponentialCreep):
         c, log_tau = model.modes()
         if fast:
@@ -104,7 +104,7 @@ def normalised_with_two_slopes(model, log_t, kind, quadrature=DEFAULT_QUADRATURE
     if kind == "closing":
         _, d_psi = normalised_with_slope(model, log_t, "creep", quadrature, fast=fast)
         return value, slope, 2.0 * (d_psi - slope)
-    raise ValueError(f"second slopes are for opening/closing, got {kind!r}")
+    raise ValueError(f"second slopes are for opening/closing, got {show(kind)}")
 
 
 def _evaluate(kind, model, t, quadrature):

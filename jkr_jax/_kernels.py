@@ -29,6 +29,8 @@ import math
 import jax.numpy as jnp
 import numpy as np
 
+from ._misc import show
+
 _SERIES_TERMS = 18  # alternating series on [0, 1): term 18 is < 1e-17 of the sum
 
 
@@ -97,7 +99,7 @@ def complement_kernel(kind: str, x):
     ``[0, inf]``, NaN-free values and derivatives.
     """
     if kind not in _COEFFS:
-        raise ValueError(f"kernel kind must be one of {KINDS}, got {kind!r}")
+        raise ValueError(f"kernel kind must be one of {KINDS}, got {show(kind)}")
     x = jnp.asarray(x)
     xmax = 1.0 / float(jnp.finfo(x.dtype).eps) ** 2
     small = x < 1.0

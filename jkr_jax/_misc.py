@@ -1,8 +1,21 @@
 """Small helpers shared by the modules: dtypes, concreteness, input checks."""
 
+import contextlib
+
 import jax
 import jax.numpy as jnp
 import numpy as np
+
+
+def show(value) -> str:
+    """``repr`` of a user's value for an error message: NumPy/JAX scalars shown as the
+    plain Python value (``-0.05``, ``'sliding'``), not ``np.float64(-0.05)``."""
+    if isinstance(value, np.generic) or (
+        hasattr(value, "shape") and hasattr(value, "item") and value.shape == ()
+    ):
+        with contextlib.suppress(Exception):
+            value = value.item()
+    return repr(value)
 
 
 def is_concrete(*xs) -> bool:
@@ -52,11 +65,26 @@ def cast_floats(tree, dtype):
     return jax.tree.map(cast, tree)
 
 
+class BadValueError(ValueError):
+    """A ValueError about one entry of a named input: ``name``, ``index`` (a tuple, or
+    None for a scalar) and ``value``, so that callers reading files can name the line."""
+
+    def __init__(self, message, *, name, index=None, value=None):
+        super().__init__(message)
+        self.name, self.index, self.value = name, index, value
+
+
 def _raise_first_bad(name, arr, bad, need):
     if np.any(bad):
         idx = tuple(int(i) for i in np.argwhere(bad)[0])
         where = f"{name}[{', '.join(map(str, idx))}]" if arr.ndim else name
-        raise ValueError(f"{name} must be {need}; got {where} = {float(arr[idx])!r}")
+        value = float(arr[idx])
+        raise BadValueError(
+            f"{name} must be {need}; got {where} = {show(value)}",
+            name=name,
+            index=idx if arr.ndim else None,
+            value=value,
+        )
 
 
 def check_positive(name: str, value, *, allow_zero: bool = False, allow_inf: bool = False):

@@ -19,12 +19,14 @@ import math
 
 import numpy as np
 
+from ._misc import show
+
 
 @functools.cache
 def gauss_legendre(order: int) -> tuple[np.ndarray, np.ndarray]:
     """Nodes and weights of the ``order``-point Gauss–Legendre rule on ``[-1, 1]``."""
     if not isinstance(order, int) or order < 1:
-        raise ValueError(f"quadrature order must be a positive integer, got {order!r}")
+        raise ValueError(f"quadrature order must be a positive integer, got {show(order)}")
     nodes, weights = np.polynomial.legendre.leggauss(order)
     return nodes, weights
 
@@ -84,7 +86,9 @@ class TimeQuadrature:
         for name in ("order", "panels_per_decade", "decades"):
             value = getattr(self, name)
             if not isinstance(value, int) or isinstance(value, bool) or value < 1:
-                raise ValueError(f"TimeQuadrature.{name} must be a positive integer, got {value!r}")
+                raise ValueError(
+                    f"TimeQuadrature.{name} must be a positive integer, got {show(value)}"
+                )
 
     @property
     def size(self) -> int:
@@ -118,9 +122,9 @@ def normal_rule(order: int, panels: int, half_width: float) -> tuple[np.ndarray,
     constant ``f`` is integrated exactly.
     """
     if not isinstance(panels, int) or panels < 1:
-        raise ValueError(f"number of panels must be a positive integer, got {panels!r}")
+        raise ValueError(f"number of panels must be a positive integer, got {show(panels)}")
     if not half_width > 0:
-        raise ValueError(f"half_width must be positive, got {half_width!r}")
+        raise ValueError(f"half_width must be positive, got {show(half_width)}")
     z, w = composite(order, np.linspace(-half_width, half_width, panels + 1))
     w = w * np.exp(-0.5 * z * z)
     return z, w / w.sum()

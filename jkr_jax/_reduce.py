@@ -12,16 +12,22 @@ the ``(V, G, contact)`` points the inverse fit consumes.
   ``rest_sigmas`` standard errors of the local fit) are at rest and dropped.
 * Peel (strip of width b at angle θ): ``G = (F/b)(1 − cos θ)`` for an inextensible
   arm, plus Kendall's elastic-arm term ``F²/(2 b² h E)`` when the arm thickness h and
-  modulus E are given; the peel front recedes at the given velocity.
+  modulus E are given; the peel front recedes at the given velocity, or at
+  ``v/(1 − cos θ + F/(b h E))`` for a load point pulled at ``v``.
 """
 
 import dataclasses
+import warnings
 
 import numpy as np
 
-from ._misc import check_finite, check_positive
+from ._misc import BadValueError, check_finite, check_positive, show
 
 CONTACT_LABELS = ("receding", "growing")
+
+
+class ReductionWarning(UserWarning):
+    """Samples of a raw record were dropped by a reduction (the message says why)."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -73,7 +79,8 @@ def local_slope(t, y, *, window: int = 11, order: int = 2):
     n = len(t)
     if not isinstance(window, int) or window < order + 2 or window > n:
         raise ValueError(
-            f"window must be an integer in [order + 2, len(t)] = [{order + 2}, {n}], got {window!r}"
+            f"window must be an integer in [order + 2, len(t)] = [{order + 2}, {n}], "
+            f"got {show(window)}"
         )
     start = np.clip(np.arange(n) - window // 2, 0, n - window)
     idx = start[:, None] + np.arange(window)  # (n, window)
@@ -85,7 +92,11 @@ def local_slope(t, y, *, window: int = 11, order: int = 2):
     coef = np.linalg.solve(XtX, Xty[..., None])[..., 0]
     residual = y[idx] - np.einsum("nwi,ni->nw", X, coef)
     dof = window - (order + 1)
-    s2 = np.sum(residual**2, axis=1) / dof
+    # The residual variance is never below the rounding of the samples themselves
+    # (a few ulp): else a constant record has a rounding-noise slope of ~1e-21 with an
+    # even smaller standard error, and would count as moving.
+    rounding = 4.0 * np.finfo(np.float64).eps * np.max(np.abs(y[idx]), axis=1)
+    s2 = np.maximum(np.sum(residual**2, axis=1) / dof, rounding**2)
     cov11 = np.linalg.inv(XtX)[:, 1, 1]
     slope = coef[:, 1] / scale[:, 0]
     stderr = np.sqrt(s2 * cov11) / scale[:, 0]
@@ -118,6 +129,10 @@ def reduce_jkr(
         Savitzky–Golay window (samples) and polynomial degree for da/dt.
     rest_sigmas
         Points with ``|da/dt|`` below this many standard errors are at rest and dropped.
+
+    Samples with ``F >= F_H(a)`` (a negative flat-punch displacement, which neither
+    branch allows) are dropped with a `ReductionWarning` that counts them; a G that
+    is not representable (e.g. a radius in the wrong units) raises ValueError.
     """
     t = _column("time", time)
     n = len(t)
@@ -125,9 +140,12 @@ def reduce_jkr(
         raise ValueError(f"need at least 3 samples, got {n}")
     if np.any(np.diff(t) <= 0):
         i = int(np.argmax(np.diff(t) <= 0))
-        raise ValueError(
+        raise BadValueError(
             f"time must be strictly increasing; time[{i + 1}] = {float(t[i + 1])!r} "
-            f"follows time[{i}] = {float(t[i])!r}"
+            f"follows time[{i}] = {float(t[i])!r}",
+            name="time",
+            index=(i + 1,),
+            value=float(t[i + 1]),
         )
     a = _column("radius", radius, positive=True, length=n)
     F = _column("force", force, length=n)
@@ -135,9 +153,36 @@ def reduce_jkr(
     E_inf = _positive_scalar("E_inf", E_inf)
     slope, stderr = local_slope(t, a, window=window, order=order)
     moving = np.abs(slope) > rest_sigmas * stderr
-    F_H = 4.0 * E_inf * a**3 / (3.0 * R)
-    G = (F_H - F) ** 2 / (8.0 * np.pi * E_inf * a**3)
-    keep = moving & (G > 0)
+    # The flat-punch displacement d = (F_H - F)/(2 E a) is positive on both branches
+    # (it spans (sqrt(k) d_eq, d_eq) growing and (d_eq, d_eq/sqrt(k)) receding): G is
+    # E d²/(2π a), and a point with d <= 0 (F >= F_H) is on neither branch.  Squaring
+    # F_H - F would fold such points (noise at the fast growing limit) into small
+    # positive G, so they are dropped and counted instead.
+    with np.errstate(over="ignore", under="ignore", divide="ignore", invalid="ignore"):
+        d = (4.0 * a * a / (3.0 * R) - F / (E_inf * a)) / 2.0
+        G = E_inf * d * d / (2.0 * np.pi * a)
+    bad = ~np.isfinite(G) | ~np.isfinite(d)
+    if np.any(bad):
+        i = int(np.argmax(bad))
+        raise BadValueError(
+            f"radius[{i}] = {float(a[i])!r} m with force[{i}] = {float(F[i])!r} N gives a G "
+            f"that is not representable in float64 (R = {show(R)} m, E_inf = {show(E_inf)} "
+            "Pa): are the units SI?",
+            name="radius",
+            index=(i,),
+            value=float(a[i]),
+        )
+    unphysical = moving & (d <= 0)
+    if np.any(unphysical):
+        i = int(np.argmax(unphysical))
+        warnings.warn(
+            f"reduce_jkr dropped {int(unphysical.sum())} of {n} samples with F >= F_H(a) "
+            f"(negative flat-punch displacement, on neither branch; first at time[{i}] = "
+            f"{float(t[i])!r} s): noise near the fast growing limit, or E_inf or R too small",
+            ReductionWarning,
+            stacklevel=2,
+        )
+    keep = moving & (d > 0) & (G > 0)
     contact = np.where(slope > 0, "growing", "receding")
     return AdhesionData(
         velocity=np.abs(slope)[keep],
@@ -146,6 +191,19 @@ def reduce_jkr(
         time=t[keep],
         radius=a[keep],
     )
+
+
+def _per_force(name, values, n):
+    """A scalar or one value per force, as a column of length ``n``."""
+    arr = np.asarray(values, dtype=np.float64)
+    if arr.ndim == 0:
+        arr = np.full(n, float(arr))
+    if arr.ndim != 1 or len(arr) != n:
+        raise ValueError(
+            f"{name} must be a scalar or one value per force: got shape {arr.shape} for "
+            f"{n} force value(s)"
+        )
+    return _column(name, arr, positive=True)
 
 
 def reduce_peel(
@@ -170,29 +228,34 @@ def reduce_peel(
         Strip width b, m.
     velocity, crosshead_speed
         Exactly one: the peel-front (crack) velocity, m/s, or the speed at which the
-        arm is pulled along the peel direction, from which ``V = v/(1 − cos θ)``
-        (inextensible arm).  Scalars or one per force.
+        load point is pulled along the peel direction.  Per unit of crack advance the
+        load point moves ``1 − cos θ`` (inextensible arm) plus the arm's extra stretch
+        ``F/(b h E)`` (elastic arm), so ``V = v/(1 − cos θ + F/(b h E))`` (Kendall
+        1975's energy balance; ``docs/theory.md``).  Scalars or one per force.
     arm_thickness, arm_modulus
-        Both or neither: the elastic-arm (Kendall) correction ``+F²/(2 b² h E)``.
+        Both or neither: the elastic arm (thickness h, tensile modulus E), which adds
+        Kendall's term ``F²/(2 b² h E)`` to G and its stretch to the load-point travel.
     """
     F = _column("force", np.atleast_1d(force), positive=True)
     theta = float(angle)
     if not 0 < theta <= 180:
-        raise ValueError(f"angle must be in (0, 180] degrees, got {angle!r}")
+        raise ValueError(f"angle must be in (0, 180] degrees, got {show(angle)}")
     b = _positive_scalar("width", width)
     one_minus_cos = 1.0 - np.cos(np.deg2rad(theta))
     if (velocity is None) == (crosshead_speed is None):
         raise ValueError("give exactly one of velocity (peel front) and crosshead_speed")
-    if velocity is not None:
-        V = _column("velocity", np.broadcast_to(velocity, F.shape), positive=True)
-    else:
-        v = _column("crosshead_speed", np.broadcast_to(crosshead_speed, F.shape), positive=True)
-        V = v / one_minus_cos
-    G = F / b * one_minus_cos
     if (arm_thickness is None) != (arm_modulus is None):
         raise ValueError("give both arm_thickness and arm_modulus, or neither")
+    G = F / b * one_minus_cos
+    travel = np.full(F.shape, one_minus_cos)  # load-point travel per unit crack advance
     if arm_thickness is not None:
         h = _positive_scalar("arm_thickness", arm_thickness)
         E = _positive_scalar("arm_modulus", arm_modulus)
-        G = G + F**2 / (2.0 * b**2 * h * E)
+        strain = F / (b * h * E)
+        G = G + 0.5 * F * strain / b
+        travel = travel + strain
+    if velocity is not None:
+        V = _per_force("velocity", velocity, len(F))
+    else:
+        V = _per_force("crosshead_speed", crosshead_speed, len(F)) / travel
     return AdhesionData(velocity=V, G=G, contact=np.full(F.shape, "receding"))

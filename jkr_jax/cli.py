@@ -31,6 +31,7 @@ from ._commands import (
     simulate,
     sweep,
 )
+from ._misc import show
 
 
 # ---------------------------------------------------------------------- argument types
@@ -38,7 +39,7 @@ def _positive_float(text):
     try:
         value = float(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+        raise argparse.ArgumentTypeError(f"not a number: {show(text)}") from None
     if not value > 0 or value == float("inf"):
         raise argparse.ArgumentTypeError(f"must be positive and finite, got {text}")
     return value
@@ -48,7 +49,7 @@ def _float(text):
     try:
         value = float(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+        raise argparse.ArgumentTypeError(f"not a number: {show(text)}") from None
     if not math.isfinite(value):
         raise argparse.ArgumentTypeError(f"must be finite, got {text}")
     return value
@@ -62,7 +63,7 @@ def _points(text):
     try:
         value = int(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
+        raise argparse.ArgumentTypeError(f"not an integer: {show(text)}") from None
     if value < 2:
         raise argparse.ArgumentTypeError(f"need at least 2 points, got {value}")
     return value
@@ -238,7 +239,7 @@ def _lam(value):
         lam = float(value)
     except ValueError:
         raise UserError(
-            f"--lam must be auto, gcv, evidence or a number >= 0, got {value!r}"
+            f"--lam must be auto, gcv, evidence or a number >= 0, got {show(value)}"
         ) from None
     if not lam >= 0 or not math.isfinite(lam):
         raise UserError(f"--lam must be >= 0 and finite, got {value}")

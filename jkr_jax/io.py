@@ -31,6 +31,7 @@ from collections.abc import Iterable, Mapping
 import numpy as np
 
 from ._creep import LogNormalSpectrum, PowerLaw, Prony, ThreeElement
+from ._misc import show
 
 FIT_FORMAT = "jkr_jax.fit/1"
 CONTACT_LABELS = ("receding", "growing")
@@ -120,7 +121,7 @@ def read_table(path, numeric: Iterable[str], *, text: Iterable[str] = (), option
         cells = []
         for line, row in body:
             if j >= len(row):
-                raise ValueError(f"{path}, line {line}: no value in column {name!r}")
+                raise ValueError(f"{path}, line {line}: no value in column {show(name)}")
             cell = row[j].strip()
             if name in text:
                 cells.append(cell)
@@ -129,10 +130,12 @@ def read_table(path, numeric: Iterable[str], *, text: Iterable[str] = (), option
                 value = float(cell)
             except ValueError:
                 raise ValueError(
-                    f"{path}, line {line}, column {name!r}: not a number: {cell!r}"
+                    f"{path}, line {line}, column {show(name)}: not a number: {show(cell)}"
                 ) from None
             if not math.isfinite(value):
-                raise ValueError(f"{path}, line {line}, column {name!r}: not finite: {cell!r}")
+                raise ValueError(
+                    f"{path}, line {line}, column {show(name)}: not finite: {show(cell)}"
+                )
             cells.append(value)
         out[name] = np.asarray(cells, dtype=str if name in text else np.float64)
     return out
@@ -144,8 +147,8 @@ def _require_positive(path, table, name):
     if bad.size:
         i = int(bad[0])
         raise ValueError(
-            f"{path}, line {table['_lines'][i]}, column {name!r}: must be positive, "
-            f"got {values[i]!r}"
+            f"{path}, line {table['_lines'][i]}, column {show(name)}: must be positive, "
+            f"got {show(values[i])}"
         )
 
 
@@ -164,7 +167,7 @@ def read_adhesion(path) -> dict:
         i = int(bad[0])
         raise ValueError(
             f"{path}, line {table['_lines'][i]}, column 'contact': unknown label "
-            f"{table['contact'][i]!r} (use receding or growing)"
+            f"{show(table['contact'][i])} (use receding or growing)"
         )
     return {
         "velocity": table["velocity"],
@@ -203,7 +206,7 @@ def model_from_dict(spec: Mapping, *, where: str = "model"):
     name = spec.get("model")
     if name not in _MODEL_FIELDS:
         raise ValueError(
-            f"{where}: 'model' must be one of {', '.join(_MODEL_FIELDS)}, got {name!r}"
+            f"{where}: 'model' must be one of {', '.join(_MODEL_FIELDS)}, got {show(name)}"
         )
     cls, scalars, vectors = _MODEL_FIELDS[name]
     allowed = set(scalars) | set(vectors) | {"model", "E_inf"}
@@ -225,7 +228,7 @@ def model_from_dict(spec: Mapping, *, where: str = "model"):
 
 def _number(value, where):
     if isinstance(value, bool) or not isinstance(value, int | float):
-        raise ValueError(f"{where} must be a number, got {value!r}")
+        raise ValueError(f"{where} must be a number, got {show(value)}")
     return float(value)
 
 

@@ -24,6 +24,7 @@ from ._adhesion import edge_response, g_eff_creep_approximation
 from ._creep import ThreeElement
 from ._fit import x64
 from ._functionals import phi, phi0, phi1_closing, phi1_opening
+from ._misc import show
 
 TITLES = {
     3: "Cohesive zone size (Fig_Cohesive_Zone_Size)",
@@ -37,7 +38,7 @@ CONTACTS = {"opening": "receding", "closing": "growing"}
 
 def _model(k):
     if not 0 < k <= 1:
-        raise ValueError(f"k must lie in (0, 1], got {k!r}")
+        raise ValueError(f"k must lie in (0, 1], got {show(k)}")
     return ThreeElement(k=np.float64(k), T=np.float64(1.0))
 
 
@@ -133,5 +134,5 @@ FIGURES = {3: figure_3, 4: figure_4, 5: figure_5, 6: figure_6, 7: figure_7}
 def figure_data(number: int, k: float = 0.01, points: int = 121) -> dict:
     """Columns of the paper's figure ``number`` (3–7)."""
     if number not in FIGURES:
-        raise ValueError(f"the paper's figures with data are 3-7, got {number!r}")
+        raise ValueError(f"the paper's figures with data are 3-7, got {show(number)}")
     return FIGURES[number](k, points)

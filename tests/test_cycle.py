@@ -54,6 +54,12 @@ def test_elastic_limit_is_jkr_under_load_control(k):
         res.penetration[c], jj.jkr_penetration(a, R, E, W), rtol=1e-10, atol=1e-16
     )
     assert np.all(np.isnan(res.force[~c])) and np.all(res.time[~c] > t_sep)
+    # after separation the imposed force cannot be carried: no penetration either (it
+    # once came out as the placeholder radius' 166.67 m), and the loop work is finite
+    assert np.all(np.isnan(res.penetration[~c]))
+    inside = c[1:] & c[:-1]
+    expected = np.sum((0.5 * (res.force[1:] + res.force[:-1]) * np.diff(res.penetration))[inside])
+    assert math.isfinite(res.work()) and res.work() == pytest.approx(expected, rel=1e-12)
 
 
 def test_elastic_limit_is_jkr_under_displacement_control():
