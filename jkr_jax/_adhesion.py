@@ -51,9 +51,15 @@ class EdgeResponse(eqx.Module):
     g_eff
         Effective adhesion ``G_eff / w``.
     converged
-        True where the inputs were valid and the root solve met its tolerance; where
-        False (possible only under ``jit``, where errors cannot be raised) the other
-        fields are finite but meaningless.
+        True where the inputs were valid and the root solve met its tolerance (False
+        only under ``jit``, where errors cannot be raised).  Where the solve missed
+        its tolerance the fields hold the last iterate.
+    valid
+        False in lanes whose input was invalid (V or the length non-positive, NaN or
+        outside the dtype's normal range, or the model violating its constraints;
+        possible only under ``jit``).  There the fields are computed for a stand-in
+        material and are finite, as are their gradients (zero), but meaningless; the
+        single-quantity functions (`g_eff`, `dwell_time`, ...) return -1 there.
     """
 
     dwell_time: Float[Array, "..."]
@@ -61,6 +67,7 @@ class EdgeResponse(eqx.Module):
     coupling: Float[Array, "..."]
     g_eff: Float[Array, "..."]
     converged: Bool[Array, "..."]
+    valid: Bool[Array, "..."]
 
 
 def _check_contact(contact):
@@ -83,30 +90,99 @@ def validate_model_and_length(model, eps0, eps_inf):
     return name, length
 
 
+# Under jit an invalid lane (V or the length non-positive, NaN or outside the dtype's
+# normal range, or a model violating its constraints) cannot raise: the public
+# functions return this value there (NaN-free, and impossible for G/w, t_r, ε and C,
+# which are all positive); `edge_response` flags it with ``valid = False``.
+INVALID = -1.0
+
+
+def as_float_array(name, value):
+    """A Python sequence (list, tuple) as a float64 NumPy array; arrays pass through."""
+    if isinstance(value, list | tuple):
+        try:
+            return np.asarray(value, dtype=np.float64)
+        except (TypeError, ValueError):
+            raise ValueError(f"{name} must be a number or an array of numbers") from None
+    return value
+
+
+def check_single_material(model):
+    """A model's parameters must have the rank of one material (batch with ``vmap``)."""
+    for name, (ndim, _) in model._parameters().items():
+        shape = jnp.shape(getattr(model, name))
+        if len(shape) != ndim:
+            raise ValueError(
+                f"{type(model).__name__}.{name} has shape {shape}, but a model describes one "
+                f"material ({name} of rank {ndim}); to evaluate many materials use "
+                "jax.vmap over models (see the README)"
+            )
+
+
+def check_representable(name, value, dtype):
+    """``value`` (concrete) must lie in the normal range of the computing ``dtype``.
+
+    XLA flushes subnormal numbers to zero, so e.g. V = 1e-38 (or 1e-300 rounded to
+    float32) would silently become 0.
+    """
+    if not is_concrete(value):
+        return
+    arr = np.asarray(value, dtype=np.float64)
+    info = jnp.finfo(dtype)
+    bad = (arr < float(info.tiny)) | (arr > float(info.max))
+    if np.any(bad):
+        idx = tuple(int(i) for i in np.argwhere(bad)[0])
+        shown = f"{name}[{', '.join(map(str, idx))}]" if arr.ndim else name
+        hint = (
+            "enable float64 (jax.config.update('jax_enable_x64', True)) or rescale the units"
+            if np.dtype(dtype) != np.float64
+            else "rescale the units"
+        )
+        raise ValueError(
+            f"{shown} = {float(arr[idx])!r} is not representable in {np.dtype(dtype).name} "
+            f"(normal range {float(info.tiny):.3g} .. {float(info.max):.3g}; XLA flushes "
+            f"smaller numbers to 0): {hint}"
+        )
+
+
 def _validate(model, V, eps0, eps_inf, max_steps, rtol):
-    """Eager checks of the user's input; returns ``(length, relaxed)``."""
+    """Eager checks of the user's input; returns ``(V, length, relaxed)``."""
     length_name, length = validate_model_and_length(model, eps0, eps_inf)
     if not isinstance(max_steps, int) or isinstance(max_steps, bool) or max_steps < 1:
         raise ValueError(f"max_steps must be a positive integer, got {show(max_steps)}")
     if rtol is not None and not rtol > 0:
         raise ValueError(f"rtol must be positive, got {show(rtol)}")
+    V = as_float_array("V", V)
+    length = as_float_array(length_name, length)
+    check_single_material(model)
     check_positive("V", V)
     broadcast_or_raise(V=V, **{length_name: length})
-    return length, length_name == "eps_inf"
+    dtype = common_float_dtype(model, V, length)
+    check_representable("V", V, dtype)
+    check_representable(length_name, length, dtype)
+    return V, length, length_name == "eps_inf"
 
 
 def _prepare(model, V, length, relaxed):
     """Cast and broadcast; return ``(model, V, ε_inf, inputs_ok)`` as arrays.
 
-    Invalid lanes (only possible with traced inputs) are replaced by harmless
-    values so that values and gradients stay NaN-free; they are flagged in ``ok``.
+    Invalid lanes (only possible with traced inputs) are computed on stand-in
+    values (a valid model, V = ε = 1) so that values and gradients stay NaN-free;
+    they are flagged in ``ok``.
     """
     dtype = common_float_dtype(model, V, length)
     model, V, length = cast_floats((model, V, length), dtype)
     shape = jnp.broadcast_shapes(jnp.shape(V), jnp.shape(length))
     V = jnp.broadcast_to(V, shape)
     length = jnp.broadcast_to(length, shape)
-    ok = (V > 0) & jnp.isfinite(V) & (length > 0) & jnp.isfinite(length) & model.is_valid()
+    info = jnp.finfo(dtype)
+
+    def normal(x):  # positive, finite and not flushed to zero
+        return (x >= info.tiny) & (x <= info.max)
+
+    valid_model = model.is_valid()
+    model = model._sanitised(valid_model)
+    ok = normal(V) & normal(length) & valid_model
     V = jnp.where(ok, V, 1.0)
     length = jnp.where(ok, length, 1.0)
     if not relaxed:  # phi(0) eps0 = phi(inf) eps_inf
@@ -114,7 +190,16 @@ def _prepare(model, V, length, relaxed):
     return model, V, length, ok
 
 
-def _raise_if_failed(ok, what):
+def _raise_if_failed(response, what):
+    """Eagerly (flags concrete) raise for invalid lanes, then for unconverged ones."""
+    valid, ok = response.valid, response.converged
+    if is_concrete(valid) and not np.all(np.asarray(valid)):
+        n = int(np.size(valid) - np.count_nonzero(np.asarray(valid)))
+        raise ValueError(
+            f"{what}: invalid input in {n} of {np.size(valid)} lanes (V and the length must "
+            "be positive, finite and normal numbers of the dtype, and the model must meet "
+            "its constraints); under jit such lanes return -1"
+        )
     if is_concrete(ok) and not np.all(np.asarray(ok)):
         n = int(np.size(ok) - np.count_nonzero(np.asarray(ok)))
         raise RuntimeError(
@@ -123,13 +208,19 @@ def _raise_if_failed(ok, what):
         )
 
 
+def _masked(response, field):
+    """``field`` of ``response`` with `INVALID` in the invalid lanes."""
+    value = getattr(response, field)
+    return jnp.where(response.valid, value, jnp.asarray(INVALID, value.dtype))
+
+
 @eqx.filter_jit
 def _edge_core(cfg: SolverConfig, contact: str, model, V, length, relaxed: bool):
     """Solve the dwell-time equation and assemble the edge response (jit-compiled)."""
-    model, V, eps_inf, ok = _prepare(model, V, length, relaxed)
+    model, V, eps_inf, valid = _prepare(model, V, length, relaxed)
     log_L = jnp.log(eps_inf) - jnp.log(V)
     sigma, step = solve_log_dwell(cfg, model, log_L)
-    ok = ok & converged(cfg, sigma, step, log_L)
+    ok = valid & converged(cfg, sigma, step, log_L)
     # t_r = (eps_inf/V) e^sigma and eps = V t_r = eps_inf e^sigma, without rounding ln L
     scale = jnp.exp(sigma)
     log_t_r = log_L + sigma
@@ -150,11 +241,12 @@ def _edge_core(cfg: SolverConfig, contact: str, model, V, length, relaxed: bool)
         coupling=coupling,
         g_eff=g,
         converged=ok,
+        valid=valid,
     )
 
 
 def _respond(model, V, eps0, eps_inf, crack, contact, quadrature, max_steps, rtol, p=1.0):
-    length, relaxed = _validate(model, V, eps0, eps_inf, max_steps, rtol)
+    V, length, relaxed = _validate(model, V, eps0, eps_inf, max_steps, rtol)
     cfg = SolverConfig(crack, quadrature, max_steps, rtol, p)
     return _edge_core(cfg, contact, model, V, length, relaxed)
 
@@ -191,6 +283,11 @@ _COMMON_DOC = """
     RuntimeError
         Eagerly, if the root solve missed its tolerance (under ``jit`` use
         `edge_response` and its ``converged`` flag instead).
+
+    Under ``jit``/``vmap``/``grad`` nothing can raise: lanes with invalid input
+    (NaN or non-positive V, k outside (0, 1], a negative τ, ...) return ``-1``
+    (impossible for G/w, t_r, ε and C, all positive) with a zero, finite gradient;
+    `edge_response` flags them with ``valid``.
 """
 
 
@@ -243,8 +340,8 @@ def _eager(name, response_field):
             max_steps=max_steps,
             rtol=rtol,
         )
-        _raise_if_failed(response.converged, name)
-        return getattr(response, response_field)
+        _raise_if_failed(response, name)
+        return _masked(response, response_field)
 
     public.__name__ = public.__qualname__ = name
     return public
@@ -298,8 +395,8 @@ def dwell_time(
         raise ValueError(f"crack must be 'opening' or 'closing', got {show(crack)}")
     contact = {v: k for k, v in CONTACTS.items()}[crack]
     response = _respond(model, V, eps0, eps_inf, crack, contact, quadrature, max_steps, rtol)
-    _raise_if_failed(response.converged, "dwell_time")
-    return response.dwell_time
+    _raise_if_failed(response, "dwell_time")
+    return _masked(response, "dwell_time")
 
 
 dwell_time.__doc__ += _COMMON_DOC
@@ -346,8 +443,8 @@ def g_eff_creep_approximation(
     response = _respond(
         model, V, eps0, eps_inf, "creep", contact, quadrature, max_steps, rtol, float(p)
     )
-    _raise_if_failed(response.converged, "g_eff_creep_approximation")
-    return response.g_eff
+    _raise_if_failed(response, "g_eff_creep_approximation")
+    return _masked(response, "g_eff")
 
 
 g_eff_creep_approximation.__doc__ += _COMMON_DOC

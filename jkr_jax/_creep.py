@@ -53,6 +53,28 @@ class AbstractCreep(eqx.Module):
         E = self.E_inf
         return (("E_inf", E, (E > 0) & jnp.isfinite(E), "must be positive and finite"),)
 
+    def _parameters(self) -> dict:
+        """``{field: (ndim, stand-in)}`` of the floating parameters: the rank a single
+        material has, and a valid value (or a function of the field's value giving one)
+        that `_sanitised` puts in lanes whose parameters are invalid."""
+        return {"E_inf": (0, 1.0)}
+
+    def _sanitised(self, ok) -> "AbstractCreep":
+        """The model with every parameter replaced by its stand-in where ``ok`` is False.
+
+        Under ``jit`` invalid parameters cannot raise; computing on stand-ins (and
+        masking the result) keeps values *and* gradients finite in those lanes (the
+        double-``where`` rule).  Parameters the class does not list (a `CreepFunction`'s
+        ``params``) are left as they are.
+        """
+        model = self
+        for name, (_, fill) in self._parameters().items():
+            value = jnp.asarray(getattr(self, name))
+            stand_in = fill(value) if callable(fill) else fill
+            safe = jnp.where(ok, value, jnp.full_like(value, stand_in))
+            model = eqx.tree_at(lambda m, name=name: getattr(m, name), model, safe)
+        return model
+
     def is_valid(self) -> Array:
         """Boolean scalar: every constraint holds (usable under ``jit``)."""
         ok = jnp.asarray(True)
@@ -132,6 +154,9 @@ class ThreeElement(AbstractExponentialCreep):
     def modes(self):
         return jnp.reshape(1.0 - self.k, (1,)), jnp.reshape(jnp.log(self.T), (1,))
 
+    def _parameters(self):
+        return {**super()._parameters(), "k": (0, 0.5), "T": (0, 1.0)}
+
     def constraints(self):
         return (
             *super().constraints(),
@@ -173,6 +198,10 @@ class Prony(AbstractExponentialCreep):
 
     def modes(self):
         return self.c, jnp.log(self.tau)
+
+    def _parameters(self):
+        half = lambda c: 0.5 / max(c.shape[-1], 1)  # noqa: E731
+        return {**super()._parameters(), "c": (1, half), "tau": (1, 1.0)}
 
     def constraints(self):
         return (*super().constraints(), *_weights_and_times_constraints(self.c, self.tau))
@@ -235,6 +264,10 @@ class LogNormalSpectrum(AbstractExponentialCreep):
         log_tau = jnp.log(self.tau)[:, None] + self.sigma[:, None] * z
         return c.ravel(), log_tau.ravel()
 
+    def _parameters(self):
+        half = lambda c: 0.5 / max(c.shape[-1], 1)  # noqa: E731
+        return {**super()._parameters(), "c": (1, half), "tau": (1, 1.0), "sigma": (1, 1.0)}
+
     def constraints(self):
         return (
             *super().constraints(),
@@ -275,6 +308,9 @@ class PowerLaw(AbstractCreep):
     def normalised(self, t):
         z = self.n * (_safe_log(jnp.asarray(t)) - jnp.log(self.T))
         return self.k + (1.0 - self.k) * jax.nn.sigmoid(z)
+
+    def _parameters(self):
+        return {**super()._parameters(), "k": (0, 0.5), "T": (0, 1.0), "n": (0, 1.0)}
 
     def constraints(self):
         n = self.n

@@ -7,6 +7,8 @@ and gradients under ``jit`` with the invalid lanes flagged.
 
 import warnings
 
+import jax
+import jax.numpy as jnp
 import numpy as np
 import pytest
 
@@ -90,3 +92,107 @@ def test_creep_approximation_growing_gap_is_the_documented_one():
     assert np.all(np.asarray(two_thirds) / exact - 1 > 0.4)
     fast = np.asarray(jj.g_eff_creep_approximation(model, 1e3, eps0=1.0, contact="growing"))
     assert fast / np.asarray(jj.g_eff(model, 1e3, eps0=1.0, contact="growing")) - 1 < 2e-3
+
+
+# --- the forward API under jit, grad and vmap ---------------------------------------
+
+THREE = jj.ThreeElement(0.01, 1.0)
+
+
+def _finite(tree):
+    return all(bool(jnp.all(jnp.isfinite(x))) for x in jax.tree.leaves(tree))
+
+
+@pytest.mark.parametrize(
+    "build, bad",
+    [
+        (lambda x: jj.ThreeElement(x, 1.0), np.nan),  # k NaN
+        (lambda x: jj.ThreeElement(x, 1.0), 2.0),  # k > 1
+        (lambda x: jj.ThreeElement(x, 1.0), 0.0),  # k = 0
+        (lambda x: jj.ThreeElement(0.1, x), 0.0),  # T = 0
+        (lambda x: jj.Prony(jnp.asarray([0.3, 0.3]), jnp.stack([x, 10.0])), -1.0),
+        (lambda x: jj.PowerLaw(0.1, 1.0, x), -1.0),
+    ],
+    ids=["k-nan", "k-2", "k-0", "T-0", "prony-tau", "powerlaw-n"],
+)
+@pytest.mark.parametrize("contact", ["receding", "growing"])
+def test_invalid_models_under_jit_are_flagged_with_finite_values_and_gradients(
+    build, bad, contact, dtype
+):
+    x = jnp.asarray(bad, dtype)
+    V = jnp.asarray([1.0, 10.0], dtype)
+
+    def g(x):
+        return jj.g_eff(build(x), V, eps0=1.0, contact=contact)
+
+    total, grad = jax.jit(jax.value_and_grad(lambda x: jnp.sum(g(x))))(x)
+    assert float(total) == -2.0  # the documented sentinel -1 per lane, not 16.25
+    assert _finite(grad) and float(grad) == 0.0
+
+
+def test_edge_response_flags_an_invalid_model_with_finite_fields(dtype):
+    V = jnp.asarray([1.0, 10.0], dtype)
+    r = jax.jit(lambda k: jj.edge_response(jj.ThreeElement(k, 1.0), V, eps0=1.0))(
+        jnp.asarray(np.nan, dtype)
+    )
+    assert _finite(r) and not np.any(r.valid) and not np.any(r.converged)
+
+
+def test_invalid_velocity_lanes_under_vmap_are_flagged_not_plausible(dtype):
+    V = jnp.asarray([1.0, np.nan, -1.0, 0.0, np.inf, 10.0], dtype)
+    for f in (jj.g_eff, jj.dwell_time, jj.zone_size, jj.coupling):
+        out = np.asarray(jax.jit(jax.vmap(lambda v, f=f: f(THREE, v, eps0=1.0)))(V))
+        assert np.all(np.isfinite(out))
+        np.testing.assert_array_equal(out[1:5], -1.0)
+        assert np.all(out[[0, 5]] > 0)
+    grads = jax.jit(jax.vmap(jax.grad(lambda v: jj.g_eff(THREE, v, eps0=1.0))))(V)
+    assert _finite(grads) and np.all(np.asarray(grads)[1:5] == 0)
+
+
+def test_eager_grad_at_an_invalid_velocity_names_the_input_not_the_solver():
+    with pytest.raises(ValueError, match="invalid input in 1 of 1 lanes"):
+        jax.grad(lambda v: jj.g_eff(THREE, v, eps0=1.0))(jnp.nan)
+
+
+@pytest.mark.parametrize("V", [[1.0, 2.0], (1.0, 2.0), np.asarray([1.0, 2.0])])
+def test_python_sequences_are_accepted(V):
+    expected = jj.g_eff(THREE, jnp.asarray([1.0, 2.0]), eps0=1.0)
+    np.testing.assert_allclose(jj.g_eff(THREE, V, eps0=1.0), expected, rtol=1e-6)
+    both = jnp.asarray([1.0, 2.0])
+    np.testing.assert_allclose(
+        jj.dwell_time(THREE, V, eps_inf=list(V)), jj.dwell_time(THREE, both, eps_inf=both)
+    )
+
+
+def test_empty_and_mismatched_inputs():
+    assert jj.g_eff(THREE, [], eps0=1.0).shape == (0,)
+    with pytest.raises(ValueError, match=r"V \(3,\), eps0 \(2,\)"):
+        jj.g_eff(THREE, [1.0, 2.0, 3.0], eps0=[1.0, 2.0])
+    with pytest.raises(ValueError, match=r"ThreeElement.k has shape \(2,\).*jax.vmap"):
+        jj.g_eff(jj.ThreeElement(jnp.asarray([0.1, 0.2]), 1.0), [1.0, 2.0, 3.0], eps0=1.0)
+    with pytest.raises(ValueError, match="must be a number"):
+        jj.g_eff(THREE, ["a"], eps0=1.0)
+    # a batch of materials is a vmap over models
+    ks = jnp.asarray([0.1, 0.2])
+    out = jax.vmap(lambda k: jj.g_eff(jj.ThreeElement(k, 1.0), 1.0, eps0=1.0))(ks)
+    assert out.shape == (2,) and np.all(np.asarray(out) > 1)
+
+
+def _x64(on):
+    enable = getattr(jax, "enable_x64", None)
+    if enable is None:  # older JAX
+        from jax.experimental import enable_x64 as enable
+    return enable(on)
+
+
+def test_float32_unrepresentable_velocities_say_so():
+    with _x64(False):
+        with pytest.raises(ValueError, match=r"V = 1e-300 is not representable in float32.*x64"):
+            jj.g_eff(THREE, 1e-300, eps0=1.0)
+        with pytest.raises(ValueError, match="not representable in float32"):
+            jj.dwell_time(THREE, jnp.float32(1e-38), eps0=1.0)  # subnormal: flushed to 0
+        with pytest.raises(ValueError, match="not representable in float32"):
+            jj.g_eff(THREE, 1e39, eps0=1.0)
+        t = jj.dwell_time(THREE, jnp.float32(2e-38), eps0=1.0)  # the smallest normal decade
+        assert t.dtype == jnp.float32 and np.isfinite(float(t)) and float(t) > 1e35
+    assert float(jj.g_eff(THREE, 1e-300, eps0=1.0)) == pytest.approx(1.0)  # fine in float64
