@@ -39,14 +39,11 @@ def _setup_jax():
     return jax
 
 
-def _refuse_existing(paths, force):
-    """Fail before any work if an output exists (and --force was not given)."""
-    for path in paths:
-        if os.path.exists(path) and not force:
-            raise FileExistsError(f"{path} exists; pass --force to overwrite it")
-        folder = os.path.dirname(os.path.abspath(path))
-        if not os.path.isdir(folder):
-            raise FileNotFoundError(f"folder {folder} does not exist")
+def _outputs(paths, force, folder=None):
+    """The command's files, checked before any work; written together or not at all."""
+    from jkr_jax import io
+
+    return io.OutputSet(paths, force=force, folder=folder)
 
 
 def _progress(args, **kwargs):
@@ -164,7 +161,6 @@ def _run_fit(args, data, *, eps_inf, sigma0, E_inf, outputs, truth=None):
         next_stage()
         _write_fit_files(args, result, saved, curves, data, outputs, truth)
     print(_summary(result, saved, truth))
-    print("\nwrote " + ", ".join(outputs.values()))
     return result
 
 
@@ -269,9 +265,8 @@ def demo(args) -> int:
     import jkr_jax as jj
     from jkr_jax import data, io
 
-    os.makedirs(args.out, exist_ok=True)
     outputs = _fit_outputs(os.path.join(args.out, "fit"))
-    _refuse_existing(outputs.values(), args.force)
+    files = _outputs(outputs.values(), args.force, folder=args.out)
     source = data.path(DEMO_DATA)
     args.data = str(source)
     print(f"jkr-jax demo: fitting the bundled dataset {DEMO_DATA}")
@@ -280,15 +275,17 @@ def demo(args) -> int:
         w=data.TRUTH["w"],
         model=jj.Prony(c=np.asarray(data.TRUTH["c"]), tau=np.asarray(data.TRUTH["tau"])),
     )
-    _run_fit(
-        args,
-        io.read_adhesion(source),
-        eps_inf=data.TRUTH["eps_inf"],
-        sigma0=None,
-        E_inf=data.TRUTH["E_inf"],
-        outputs=outputs,
-        truth=truth,
-    )
+    with files:
+        _run_fit(
+            args,
+            io.read_adhesion(source),
+            eps_inf=data.TRUTH["eps_inf"],
+            sigma0=None,
+            E_inf=data.TRUTH["E_inf"],
+            outputs=outputs,
+            truth=truth,
+        )
+    print("\nwrote " + ", ".join(outputs.values()))
     return 0
 
 
@@ -299,15 +296,31 @@ def fit_command(args) -> int:
         raise UserError("give either --eps-inf METRES or --sigma0 PA with --E-inf PA")
     if args.sigma0 is not None and args.E_inf is None:
         raise UserError("--sigma0 needs --E-inf (the reduced relaxed modulus, Pa)")
+    if (
+        args.out.endswith(("/", os.sep))
+        or os.path.isdir(args.out)
+        or not os.path.basename(args.out[:-5] if args.out.endswith(".json") else args.out)
+    ):
+        raise UserError(
+            f"--out {args.out} is a folder or has no file name; give a result file such as "
+            f"{os.path.join(args.out.rstrip('/' + os.sep) or '.', 'fit.json')}"
+        )
     stem = args.out[:-5] if args.out.endswith(".json") else args.out
     outputs = _fit_outputs(stem)
     outputs["json"] = args.out if args.out.endswith(".json") else stem + ".json"
-    _refuse_existing(outputs.values(), args.force)
+    files = _outputs(outputs.values(), args.force)
     table = io.read_adhesion(args.data)  # errors name the file, line and column
     _setup_jax()
-    _run_fit(
-        args, table, eps_inf=args.eps_inf, sigma0=args.sigma0, E_inf=args.E_inf, outputs=outputs
-    )
+    with files:
+        _run_fit(
+            args,
+            table,
+            eps_inf=args.eps_inf,
+            sigma0=args.sigma0,
+            E_inf=args.E_inf,
+            outputs=outputs,
+        )
+    print("\nwrote " + ", ".join(outputs.values()))
     return 0
 
 
@@ -318,10 +331,11 @@ def _model_from_args(args):
 
     if args.model is not None:
         spec = io.read_json(args.model)
+        model = io.model_from_dict(spec, where=args.model)  # checks every field
         fitted = {}
         if spec.get("format") == io.FIT_FORMAT:
             fitted = {"w": float(spec["w"]), "eps_inf": float(spec["eps_inf"])}
-        return io.model_from_dict(spec, where=args.model), fitted
+        return model, fitted
     import jkr_jax as jj
 
     if not 0 < args.k <= 1:
@@ -341,9 +355,10 @@ def sweep(args) -> int:
     if args.eps0 is not None and args.eps_inf is not None:
         raise UserError("give at most one of --eps0 and --eps-inf")
     png = None
+    files = contextlib.nullcontext()
     if args.out:
         png = os.path.splitext(args.out)[0] + ".png"
-        _refuse_existing([args.out, png], args.force)
+        files = _outputs([args.out, png], args.force)
     model, fitted = _model_from_args(args)
     if args.eps0 is None and args.eps_inf is None and "eps_inf" in fitted:
         args.eps_inf = fitted["eps_inf"]  # a fit result knows its length scale
@@ -383,10 +398,14 @@ def sweep(args) -> int:
             "velocity m/s (or eps/T units with the default eps0 = 1); g_eff = G_eff/w; "
             "dwell_time s; zone_size m; coupling 1/Pa (2/E_inf receding, phi0(t_r) growing)"
         )
-        io.write_table(
-            args.out, table, comments=[units, f"model: {io.model_to_dict(model)}"], force=args.force
-        )
-        plot.sweep(table, path=png, force=args.force)
+        with files:
+            io.write_table(
+                args.out,
+                table,
+                comments=[units, f"model: {io.model_to_dict(model)}"],
+                force=args.force,
+            )
+            plot.sweep(table, path=png, force=args.force)
         print(f"\nwrote {args.out}, {png}")
     return 0
 
@@ -398,7 +417,7 @@ def reduce_command(args) -> int:
     import jkr_jax as jj
     from jkr_jax import io
 
-    _refuse_existing([args.out], args.force)
+    files = _outputs([args.out], args.force)
     if args.kind == "jkr":
         if args.R is None or args.E_inf is None:
             raise UserError("reduce jkr needs --R METRES and --E-inf PA")
@@ -412,18 +431,19 @@ def reduce_command(args) -> int:
                     f"{path}, line {t['_lines'][i]}: negative radius {show(t['radius'][i])}"
                 )
             try:
-                parts.append(
-                    jj.reduce_jkr(
-                        t["time"][moving],
-                        t["radius"][moving],
-                        t["force"][moving],
-                        R=args.R,
-                        E_inf=args.E_inf,
-                        window=args.window,
+                with _notes():
+                    parts.append(
+                        jj.reduce_jkr(
+                            t["time"][moving],
+                            t["radius"][moving],
+                            t["force"][moving],
+                            R=args.R,
+                            E_inf=args.E_inf,
+                            window=args.window,
+                        )
                     )
-                )
             except ValueError as error:
-                raise UserError(f"{path}: {error}") from None
+                raise UserError(_at_line(path, error, t["_lines"][moving])) from None
         velocity = np.concatenate([p.velocity for p in parts])
         G = np.concatenate([p.G for p in parts])
         contact = np.concatenate([p.contact for p in parts])
@@ -452,15 +472,18 @@ def reduce_command(args) -> int:
                 arm_modulus=args.arm_modulus,
             )
         except ValueError as error:
-            raise UserError(f"{path}: {error}") from None
+            raise UserError(_at_line(path, error, t["_lines"])) from None
         velocity, G, contact = d.velocity, d.G, d.contact
         note = f"reduced from {path}: peel at {args.angle} deg, width {args.width} m"
-    io.write_table(
-        args.out,
-        {"velocity": velocity, "G": G, "contact": contact},
-        comments=[note, "velocity m/s, G J/m^2"],
-        force=args.force,
-    )
+    if len(G) == 0:
+        raise UserError(f"no moving contact edge in {', '.join(args.raw)}: nothing to write")
+    with files:
+        io.write_table(
+            args.out,
+            {"velocity": velocity, "G": G, "contact": contact},
+            comments=[note, "velocity m/s, G J/m^2"],
+            force=args.force,
+        )
     kinds = {k: int(np.sum(contact == k)) for k in ("receding", "growing")}
     print(
         f"{len(G)} points ({kinds['receding']} receding, {kinds['growing']} growing), "
@@ -470,15 +493,29 @@ def reduce_command(args) -> int:
     return 0
 
 
+def _at_line(path, error, lines):
+    """A library error about sample ``i`` of a column, as the file line it came from."""
+    index = getattr(error, "index", None)
+    name = getattr(error, "name", None)
+    if index is not None and name is not None and len(index) == 1 and index[0] < len(lines):
+        value = getattr(error, "value", None)
+        detail = str(error).split("; ", 1)[0] if "; " in str(error) else str(error)
+        shown = "" if value is None else f": got {value!r}"
+        return f"{path}, line {lines[index[0]]}, column {name!r}: {detail}{shown}"
+    return f"{path}: {error}"
+
+
 # ---------------------------------------------------------------------- simulate
 def simulate(args) -> int:
     _setup_jax()
+
+    import numpy as np
 
     import jkr_jax as jj
     from jkr_jax import io, plot
 
     png = os.path.splitext(args.out)[0] + ".png"
-    _refuse_existing([args.out, png], args.force)
+    files = _outputs([args.out, png], args.force)
     if args.E_inf is None:
         args.E_inf = 1e6
     model, fitted = _model_from_args(args)
@@ -516,8 +553,14 @@ def simulate(args) -> int:
         "time s, penetration m, radius m, force N (compression > 0), G J/m^2, "
         "velocity m/s (da/dt), regime 1 growing / -1 receding / 0 rest",
     ]
-    io.write_table(args.out, table, comments=comments, force=args.force)
-    plot.cycle(res, path=png, force=args.force)
+    if not np.any(res.radius > 0):
+        raise UserError(
+            "the sphere never touches the flat: the penetration stays below 0 over the whole "
+            f"history ({values}); nothing to simulate"
+        )
+    with files:
+        io.write_table(args.out, table, comments=comments, force=args.force)
+        plot.cycle(res, path=png, force=args.force)
     work = res.work()  # the loop integral over the samples in contact
     print(f"pull-off force   {1e3 * res.pull_off_force:.5g} mN")
     if res.separation_force is not None:
@@ -536,16 +579,18 @@ def figures(args) -> int:
 
     if not 0 < args.k <= 1:
         raise UserError(f"--k must lie in (0, 1], got {args.k}")
-    os.makedirs(args.out, exist_ok=True)
     names = {n: os.path.join(args.out, f"figure_{n}") for n in paper.FIGURES}
-    _refuse_existing([p + ext for p in names.values() for ext in (".png", ".csv")], args.force)
+    paths = [p + ext for p in names.values() for ext in (".png", ".csv")]
     written = []
-    for number in _progress(args, iterable=list(paper.FIGURES), desc="figures", unit="fig"):
-        data = paper.figure_data(number, k=args.k, points=args.points)
-        comment = f"Barthel & Fretigny 2009, Fig. {number}: {paper.TITLES[number]}; k = {args.k}"
-        io.write_table(names[number] + ".csv", data, comments=[comment], force=args.force)
-        plot.paper_figure(number, data, path=names[number] + ".png", force=args.force)
-        written.append(names[number] + ".png")
+    with _outputs(paths, args.force, folder=args.out):
+        for number in _progress(args, iterable=list(paper.FIGURES), desc="figures", unit="fig"):
+            data = paper.figure_data(number, k=args.k, points=args.points)
+            comment = (
+                f"Barthel & Fretigny 2009, Fig. {number}: {paper.TITLES[number]}; k = {args.k}"
+            )
+            io.write_table(names[number] + ".csv", data, comments=[comment], force=args.force)
+            plot.paper_figure(number, data, path=names[number] + ".png", force=args.force)
+            written.append(names[number] + ".png")
     print(
         "three-element model, k = {:g}; wrote {} (and a .csv of each)".format(
             args.k, ", ".join(written)

@@ -62,6 +62,7 @@ SLOW, FAST_RECEDING, FAST_GROWING, QUASI_STATIC, SEPARATED = (
 )
 FOLD_SLOPE = 1e-3  # a fast segment ends when ∂r/∂ln a falls to this (then Newton to 0)
 MAX_SEGMENTS = 10_000
+STALL_LIMIT = 200  # segments in a row that barely advance: the cycle is stuck
 
 
 class _Scene(eqx.Module):
@@ -172,7 +173,10 @@ def _segment(scene: _Scene, mode: str, t0, y0, t1, ts, rtol, atol, max_steps: in
     if events:  # one scalar condition (the first to fall to 0), so that bisection works
         event = dfx.Event(
             lambda t, y, args, **kw: jnp.min(jnp.stack([c(t, y, args) for c in conditions])),
-            root_finder=optx.Bisection(rtol=1e-12, atol=1e-13 * span),
+            # flip=True: the condition falls through 0 inside the step (the event fired
+            # on the step's end values).  Optimistix's sign check of the interpolant at
+            # the ends would fail at rounding level on very short histories.
+            root_finder=optx.Bisection(rtol=1e-12, atol=1e-13 * span, flip=True),
             direction=False,
         )
     return dfx.diffeqsolve(
@@ -561,6 +565,16 @@ def jkr_cycle(
         raise ValueError(f"n_save must be an integer >= 2, got {show(n_save)}")
     if not 0 < fast_tolerance < 1:
         raise ValueError(f"fast_tolerance must lie in (0, 1), got {show(fast_tolerance)}")
+    for name, value, low in (("rtol", rtol, 1e-14), ("atol", atol, 0.0)):
+        if isinstance(value, bool) or not (isinstance(value, int | float | np.floating)):
+            raise ValueError(f"{name} must be a number, got {show(value)}")
+        if not (math.isfinite(value) and low < value < 1):
+            raise ValueError(
+                f"{name} must be finite and in ({low:g}, 1) (the step controller's tolerance "
+                f"on ln a), got {show(value)}"
+            )
+    if isinstance(max_steps, bool) or not isinstance(max_steps, int | np.integer) or max_steps < 1:
+        raise ValueError(f"max_steps must be a positive integer, got {show(max_steps)}")
     from ._fit import x64
 
     with x64():
@@ -624,13 +638,17 @@ def _simulate(scene, setting, n_save, rtol, atol, max_steps):
         y_on, slope, miss = _project(scene, y, t, targets[mode])
         if not (slope > FOLD_SLOPE and miss < 1e-6):
             return jump(t, y, mode)
-        still_fast = [float(c(jnp.asarray(t), jnp.asarray(y_on), None)) > 0
+        # the conditions just after t: at a kink of the history the rates jump, and
+        # the segment integrates the right-hand side (evaluated at the kink itself, a
+        # branch that stops there would be re-entered for ever)
+        t_probe = min(t + 1e-9 * (t_end - float(times[0])), t_end)
+        still_fast = [float(c(jnp.asarray(t_probe), jnp.asarray(y_on), None)) > 0
                       for c in _events(scene, mode)]  # fmt: skip
         if not all(still_fast):  # slower than the band's edge speed: the kinetics ODE
             return place(t, y_on, SLOW)
         return mode, y_on, "root"
 
-    t, steps = float(times[0]), 0
+    t, steps, stalled = float(times[0]), 0, 0
     if setting.control == "displacement" and values[0] < 0:
         mode, y, start = SEPARATED, None, None
     else:
@@ -666,6 +684,11 @@ def _simulate(scene, setting, n_save, rtol, atol, max_steps):
                 f"a {mode} segment from t = {show(t)} needed more than max_steps = {max_steps} "
                 "steps; raise max_steps or fast_tolerance"
             )
+        if sol.result != dfx.RESULTS.successful and not bool(sol.event_mask):
+            raise RuntimeError(
+                f"a {mode} segment from t = {show(t)} failed ({sol.result}): the edge "
+                "kinetics could not be integrated there"
+            )
         steps += int(sol.stats["num_accepted_steps"])
         (_, t_last, t_steps), (y_saved, y_last, y_steps) = sol.ts, sol.ys
         t_stop, y_stop = float(t_last[0]), float(y_last[0])
@@ -696,6 +719,19 @@ def _simulate(scene, setting, n_save, rtol, atol, max_steps):
         piece.update(t1=t_stop, which=which)
         then = "separate" if new[0] == SEPARATED else "move"
         plan.append(_Piece(**piece, end=end, then=then))
+        # Bounded work: segments that barely advance (an edge chattering between the
+        # slow band and a fast branch, or re-entering a branch at one instant) would
+        # otherwise run to MAX_SEGMENTS at eager speed, for hours.
+        stalled = stalled + 1 if t_stop - t <= 1e-7 * (t_end - float(times[0])) else 0
+        if stalled >= STALL_LIMIT:
+            raise RuntimeError(
+                f"the cycle stopped making progress at t = {t_stop!r} s: {stalled} segments "
+                f"in a row ({', '.join(sorted({p.mode for p in plan[-stalled:]}))}) each "
+                "advanced less than 1e-7 of the history; the far field drives the edge at "
+                "the end of the slow band (a loading far faster than the kinetics, or a "
+                "history beyond the model's range, e.g. a penetration of metres); a larger "
+                "fast_tolerance may help"
+            )
         (mode, y, start), t = new, t_stop
     else:
         raise RuntimeError(f"the cycle needed more than {MAX_SEGMENTS} segments")

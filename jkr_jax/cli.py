@@ -20,6 +20,7 @@ from __future__ import annotations
 import argparse
 import math
 import os
+import re
 import sys
 
 from ._commands import (
@@ -70,6 +71,20 @@ def _points(text):
 
 
 # ---------------------------------------------------------------------- the parser
+class _Parser(argparse.ArgumentParser):
+    """argparse with one-line errors and negative numbers in any notation as values."""
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        # `--eps-inf -1e-6` is a (bad) value, not an unknown option: argparse's own
+        # pattern knows only -1 and -1.5.  (Our option names never look like numbers.)
+        self._negative_number_matcher = re.compile(r"^-(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?$")
+
+    def error(self, message):
+        """``PROG: error: MESSAGE (see PROG --help)`` on one line, status 2 (no usage)."""
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
 def model_arguments(p, *, k, E_inf):
     """--model JSON, or a three-element solid from --k, --T, --E-inf."""
     p.add_argument("--model", metavar="JSON", help="creep model or saved fit result (JSON)")
@@ -79,7 +94,7 @@ def model_arguments(p, *, k, E_inf):
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="jkr-jax",
         description="Effective adhesion of elastomer contacts from their creep function "
         "(Barthel & Fretigny 2009): forward model, fits, JKR cycles, the paper's figures.",
@@ -257,12 +272,22 @@ def main(argv=None) -> int:
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 0
     except (ValueError, FileExistsError, OSError, RuntimeError) as error:
-        message = str(error).strip().splitlines()[0] if str(error).strip() else type(error).__name__
-        print(f"jkr-jax {args.command}: error: {message}", file=sys.stderr)
+        print(f"jkr-jax {args.command}: error: {_one_line(error)}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
-        print(f"jkr-jax {args.command}: interrupted", file=sys.stderr)
+        print(f"jkr-jax {args.command}: interrupted (nothing written)", file=sys.stderr)
         return 130
+
+
+def _one_line(error) -> str:
+    """The first meaningful line of an error (Equinox's runtime errors put a note about
+    the stack first; a user needs the message)."""
+    lines = [line.strip() for line in str(error).strip().splitlines() if line.strip()]
+    lines = [line for line in lines if not line.startswith(("Above is the stack", "-----"))]
+    noise = ("equinox", "eqx.", "JAX_TRACEBACK", "EQX_ON_ERROR", "jax.", "traceback")
+    useful = [line for line in lines if not any(word in line for word in noise)]
+    text = (useful or lines or [type(error).__name__])[0]
+    return text if len(text) <= 400 else text[:397] + "..."
 
 
 if __name__ == "__main__":  # pragma: no cover

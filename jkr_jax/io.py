@@ -20,8 +20,11 @@ by the core of `jkr_jax`.
 
 from __future__ import annotations
 
+import contextlib
+import contextvars
 import csv
 import dataclasses
+import io as _text_io
 import json
 import math
 import os
@@ -38,26 +41,170 @@ CONTACT_LABELS = ("receding", "growing")
 
 
 # ---------------------------------------------------------------------- writing
-def write_atomically(path, content: str | bytes, *, force: bool = False) -> None:
-    """Write ``content`` to ``path`` atomically; refuse to overwrite unless ``force``."""
-    path = os.fspath(path)
+_ACTIVE_SET = contextvars.ContextVar("jkr_jax_output_set", default=None)
+
+
+def _check_target(path, force):
+    """Refuse, before any work, an output that cannot or must not be written."""
+    if path.endswith(("/", os.sep)) or os.path.isdir(path):
+        raise IsADirectoryError(f"{path} is a folder; give a file name (e.g. {path}/result.json)")
     if os.path.exists(path) and not force:
         raise FileExistsError(f"{path} exists; pass --force (force=True) to overwrite it")
     directory = os.path.dirname(os.path.abspath(path))
     if not os.path.isdir(directory):
-        raise FileNotFoundError(f"folder {directory} does not exist")
-    fd, tmp = tempfile.mkstemp(dir=directory, prefix=".jkr-jax-", suffix=".tmp")
+        raise FileNotFoundError(f"cannot write {path}: folder {directory} does not exist")
+    return directory
+
+
+def _temporary(directory, name):
+    """A new empty file beside the target (same file system: renames are atomic)."""
     try:
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes 0600; a new file gets the usual mode
-        with os.fdopen(fd, "wb" if isinstance(content, bytes) else "w") as handle:
-            handle.write(content)
+        fd, tmp = tempfile.mkstemp(dir=directory, prefix=f".{name}.", suffix=".jkr-jax.tmp")
+    except OSError as error:
+        raise PermissionError(
+            f"cannot write to folder {directory}: {error.strerror or error}"
+        ) from None
+    umask = os.umask(0)
+    os.umask(umask)
+    os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes 0600; a new file gets the usual mode
+    return fd, tmp
+
+
+def _write_temporary(path, content):
+    directory = os.path.dirname(os.path.abspath(path))
+    fd, tmp = _temporary(directory, os.path.basename(path))
+    try:
+        with os.fdopen(fd, "wb" if isinstance(content, bytes) else "w", encoding=None) as f:
+            f.write(content)
+    except BaseException:
+        _remove(tmp)
+        raise
+    return tmp
+
+
+def _remove(path):
+    with contextlib.suppress(OSError):
+        os.unlink(path)
+
+
+def write_atomically(path, content: str | bytes, *, force: bool = False) -> None:
+    """Write ``content`` to ``path`` atomically; refuse to overwrite unless ``force``.
+
+    Inside an `OutputSet` that names ``path`` the file is staged instead, and appears
+    with the set's other files when the set closes without error.
+    """
+    path = os.fspath(path)
+    active = _ACTIVE_SET.get()
+    if active is not None and os.path.abspath(path) in active.targets:
+        active.stage(path, content)
+        return
+    _check_target(path, force)
+    tmp = _write_temporary(path, content)
+    try:
         os.replace(tmp, path)
     except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
+        _remove(tmp)
         raise
+
+
+class OutputSet:
+    """The files of one job: they appear together, or not at all.
+
+    ``with OutputSet(paths, force=...)``: every path is checked first (not a folder,
+    its folder exists and is writable, and it does not exist unless ``force``);
+    inside the block `write_atomically` (so every writer of `jkr_jax.io` and
+    `jkr_jax.plot`) stages these paths in temporary files beside them.  On a clean
+    exit the staged files replace the targets (files they replace are kept aside
+    until all are in place, and put back if any rename fails); on an error or an
+    interrupt the temporaries are deleted and nothing the user had is touched.
+    ``folder``: created for the set if missing, and removed again if it stays empty.
+    """
+
+    def __init__(self, paths, *, force: bool = False, folder=None):
+        self.force = force
+        self.folder = None if folder is None else os.fspath(folder)
+        self._made_folder = False
+        if self.folder is not None and not os.path.isdir(self.folder):
+            if os.path.exists(self.folder):
+                raise NotADirectoryError(f"{self.folder} exists and is not a folder")
+            parent = os.path.dirname(os.path.abspath(self.folder))
+            if not os.path.isdir(parent):
+                raise FileNotFoundError(f"cannot create {self.folder}: {parent} does not exist")
+            os.makedirs(self.folder)
+            self._made_folder = True
+        self.paths = [os.fspath(p) for p in paths]
+        self.targets = {os.path.abspath(p): p for p in self.paths}
+        self._staged = {}  # absolute target -> temporary
+        try:
+            for path in self.paths:
+                directory = _check_target(path, force)
+                fd, probe = _temporary(directory, "probe")  # writable? (also for root)
+                os.close(fd)
+                _remove(probe)
+        except BaseException:
+            self._cleanup_folder()
+            raise
+
+    def stage(self, path, content):
+        target = os.path.abspath(path)
+        if target in self._staged:
+            _remove(self._staged.pop(target))
+        self._staged[target] = _write_temporary(path, content)
+
+    def __enter__(self):
+        self._token = _ACTIVE_SET.set(self)
+        return self
+
+    def __exit__(self, kind, error, traceback):
+        _ACTIVE_SET.reset(self._token)
+        if kind is None:
+            try:
+                self._commit()
+            except BaseException:
+                self._discard()
+                raise
+        else:
+            self._discard()
+        return False
+
+    def _commit(self):
+        for target in self._staged:  # nothing may have appeared meanwhile
+            if os.path.exists(target) and not self.force:
+                raise FileExistsError(
+                    f"{self.targets[target]} exists; pass --force to overwrite it"
+                )
+        kept, placed = {}, []
+        try:
+            for target in self._staged:
+                if os.path.exists(target):
+                    fd, aside = _temporary(os.path.dirname(target), os.path.basename(target))
+                    os.close(fd)
+                    os.replace(target, aside)
+                    kept[target] = aside
+            for target, tmp in self._staged.items():
+                os.replace(tmp, target)
+                placed.append(target)
+        except BaseException:
+            for target in placed:
+                _remove(target)
+            for target, aside in kept.items():
+                with contextlib.suppress(OSError):
+                    os.replace(aside, target)
+            raise
+        for aside in kept.values():
+            _remove(aside)
+        self._staged = {}
+
+    def _discard(self):
+        for tmp in self._staged.values():
+            _remove(tmp)
+        self._staged = {}
+        self._cleanup_folder()
+
+    def _cleanup_folder(self):
+        if self._made_folder:
+            with contextlib.suppress(OSError):
+                os.rmdir(self.folder)  # only if still empty
 
 
 def table_text(columns: Mapping[str, Iterable], comments: Iterable[str] = ()) -> str:
@@ -91,14 +238,20 @@ def read_table(path, numeric: Iterable[str], *, text: Iterable[str] = (), option
     """
     path = os.fspath(path)
     numeric, text, optional = list(numeric), list(text), set(optional)
-    if not os.path.exists(path):
-        raise FileNotFoundError(f"no such file: {path}")
-    with open(path, newline="") as handle:
-        rows = [
-            (i + 1, row)
-            for i, row in enumerate(csv.reader(handle))
-            if row and not row[0].lstrip().startswith("#") and any(c.strip() for c in row)
-        ]
+    text_content = _read_text(path)
+    rows = []
+    reader = csv.reader(_text_io.StringIO(text_content, newline=""))
+    while True:
+        try:
+            row = next(reader)
+        except StopIteration:
+            break
+        except csv.Error as error:  # e.g. a cell over csv.field_size_limit() characters
+            raise ValueError(
+                f"{path}, line {reader.line_num}: not a valid CSV row ({error})"
+            ) from None
+        if row and not row[0].lstrip().startswith("#") and any(c.strip() for c in row):
+            rows.append((reader.line_num, row))
     if not rows:
         raise ValueError(f"{path}: no header row (expected columns {numeric + text})")
     header_line, header = rows[0]
@@ -139,6 +292,24 @@ def read_table(path, numeric: Iterable[str], *, text: Iterable[str] = (), option
             cells.append(value)
         out[name] = np.asarray(cells, dtype=str if name in text else np.float64)
     return out
+
+
+def _read_text(path) -> str:
+    """The file's text: UTF-8, with or without a byte-order mark (Excel's "CSV UTF-8")."""
+    if not os.path.exists(path):
+        raise FileNotFoundError(f"no such file: {path}")
+    if os.path.isdir(path):
+        raise IsADirectoryError(f"{path} is a folder, not a file")
+    with open(path, "rb") as handle:
+        raw = handle.read()
+    try:
+        return raw.decode("utf-8-sig")
+    except UnicodeDecodeError as error:
+        line = raw[: error.start].count(b"\n") + 1
+        raise ValueError(
+            f"{path}, line {line}: not UTF-8 text (byte 0x{raw[error.start]:02x}); save the "
+            'file as UTF-8 (e.g. Excel\'s "CSV UTF-8")'
+        ) from None
 
 
 def _require_positive(path, table, name):
@@ -189,7 +360,7 @@ _MODEL_FIELDS = {
 def model_to_dict(model) -> dict:
     """JSON-able description of a `ThreeElement`, `Prony`, `LogNormalSpectrum` or `PowerLaw`."""
     name = type(model).__name__
-    if name not in _MODEL_FIELDS:
+    if not isinstance(name, str) or name not in _MODEL_FIELDS:
         raise ValueError(f"cannot save a {name} (only {', '.join(_MODEL_FIELDS)})")
     _, scalars, vectors = _MODEL_FIELDS[name]
     out = {"model": name}
@@ -199,12 +370,53 @@ def model_to_dict(model) -> dict:
     return out
 
 
+def _check_format(spec: Mapping, where: str) -> bool:
+    """True for a fit result of this version; an error for another version."""
+    fmt = spec.get("format")
+    if fmt is None:
+        return False
+    if fmt == FIT_FORMAT:
+        return True
+    if isinstance(fmt, str) and fmt.startswith("jkr_jax.fit/"):
+        raise ValueError(f"{where}: unsupported format {fmt} (this version reads {FIT_FORMAT})")
+    raise ValueError(f"{where}: unknown 'format' {show(fmt)} (a fit result has {FIT_FORMAT})")
+
+
+def _field(spec, name, where, *, vector=False):
+    """A number (or a list of numbers) of a JSON object, or an error naming it."""
+    if name not in spec:
+        raise ValueError(f"{where}: missing field '{name}'")
+    value = spec[name]
+    if not vector:
+        return _number(value, f"{where}.{name}")
+    if not isinstance(value, list):
+        raise ValueError(f"{where}.{name} must be a list of numbers, got {_short(value)}")
+    return np.asarray([_number(v, f"{where}.{name}[{i}]") for i, v in enumerate(value)])
+
+
+def _fit_fields(spec: Mapping, where: str) -> dict:
+    """The numbers of a saved fit result, each checked (a clear error, never a KeyError)."""
+    out = {n: _field(spec, n, where) for n in ("w", "w_sd", "k", "k_sd", "E_inf", "eps_inf")}
+    for name in ("c", "c_sd", "tau"):
+        out[name] = _field(spec, name, where, vector=True)
+    if not (out["c"].shape == out["c_sd"].shape == out["tau"].shape):
+        raise ValueError(
+            f"{where}: c, c_sd and tau must have the same length, got {out['c'].size}, "
+            f"{out['c_sd'].size} and {out['tau'].size}"
+        )
+    return out
+
+
 def model_from_dict(spec: Mapping, *, where: str = "model"):
     """Build a creep model from `model_to_dict`'s form, or from a saved fit result."""
-    if spec.get("format") == FIT_FORMAT:
-        return Prony(c=np.asarray(spec["c"]), tau=np.asarray(spec["tau"]), E_inf=spec["E_inf"])
+    if _check_format(spec, where):
+        f = _fit_fields(spec, where)
+        try:
+            return Prony(c=f["c"], tau=f["tau"], E_inf=f["E_inf"])
+        except ValueError as error:
+            raise ValueError(f"{where}: {error}") from None
     name = spec.get("model")
-    if name not in _MODEL_FIELDS:
+    if not isinstance(name, str) or name not in _MODEL_FIELDS:
         raise ValueError(
             f"{where}: 'model' must be one of {', '.join(_MODEL_FIELDS)}, got {show(name)}"
         )
@@ -222,28 +434,50 @@ def model_from_dict(spec: Mapping, *, where: str = "model"):
             kwargs[f] = _number(spec[f], f"{where}.{f}")
     for f in vectors:
         values = spec[f] if isinstance(spec[f], list) else [spec[f]]
-        kwargs[f] = np.asarray([_number(v, f"{where}.{f}") for v in values])
-    return cls(**kwargs)  # the model's own checks name any bad value
+        kwargs[f] = np.asarray([_number(v, f"{where}.{f}[{i}]") for i, v in enumerate(values)])
+    try:
+        return cls(**kwargs)  # the model's own checks name any bad value
+    except ValueError as error:
+        raise ValueError(f"{where}: {error}") from None
+
+
+def _short(value, limit=60):
+    text = show(value)
+    return text if len(text) <= limit else text[: limit - 3] + "..."
 
 
 def _number(value, where):
+    """A finite JSON number as a float (bool, null, strings and overflowing integers
+    are refused with the field's name)."""
     if isinstance(value, bool) or not isinstance(value, int | float):
-        raise ValueError(f"{where} must be a number, got {show(value)}")
-    return float(value)
+        raise ValueError(f"{where} must be a number, got {_short(value)}")
+    try:
+        number = float(value)
+    except OverflowError:
+        raise ValueError(f"{where} = {_short(value)} is too large for a float") from None
+    if not math.isfinite(number):
+        raise ValueError(f"{where} must be finite, got {_short(value)}")
+    return number
 
 
 def read_json(path) -> dict:
     path = os.fspath(path)
     if not os.path.exists(path):
         raise FileNotFoundError(f"no such file: {path}")
+    text = _read_text(path)
     try:
-        with open(path) as handle:
-            data = json.load(handle)
+        data = json.loads(text, parse_constant=_no_constant)
     except json.JSONDecodeError as error:
         raise ValueError(f"{path}: not valid JSON ({error})") from None
+    except (ValueError, RecursionError) as error:  # NaN/Infinity, huge digit strings, nesting
+        raise ValueError(f"{path}: {str(error).splitlines()[0][:200]}") from None
     if not isinstance(data, dict):
         raise ValueError(f"{path}: expected a JSON object, got {type(data).__name__}")
     return data
+
+
+def _no_constant(name):
+    raise ValueError(f"{name} is not a number JSON allows (use a finite value)")
 
 
 def load_model(path):
@@ -332,18 +566,14 @@ def save_fit(result, path, *, force: bool = False, t=None, settings=None) -> dic
 
 def load_fit(path) -> SavedFit:
     """Read a fit result written by `save_fit` (or ``jkr-jax fit``)."""
+    where = os.fspath(path)
     data = read_json(path)
-    if data.get("format") != FIT_FORMAT:
-        raise ValueError(f"{os.fspath(path)}: not a jkr_jax fit result (no 'format': {FIT_FORMAT})")
-    return SavedFit(
-        w=float(data["w"]),
-        w_sd=float(data["w_sd"]),
-        k=float(data["k"]),
-        k_sd=float(data["k_sd"]),
-        c=np.asarray(data["c"], dtype=float),
-        c_sd=np.asarray(data["c_sd"], dtype=float),
-        tau=np.asarray(data["tau"], dtype=float),
-        E_inf=float(data["E_inf"]),
-        eps_inf=float(data["eps_inf"]),
-        data=data,
-    )
+    if not _check_format(data, where):
+        raise ValueError(f"{where}: not a jkr_jax fit result (no 'format': {FIT_FORMAT})")
+    fields = _fit_fields(data, where)
+    saved = SavedFit(**fields, data=data)
+    try:
+        saved.model  # noqa: B018  (the spectrum must be a valid Prony)
+    except ValueError as error:
+        raise ValueError(f"{where}: {error}") from None
+    return saved

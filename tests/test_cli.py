@@ -180,7 +180,7 @@ def test_model_json_errors_name_the_field(tmp_path, capsys):
         tmp_path / "m.json", json.dumps({"model": "Prony", "c": [0.5, "x"], "tau": [1, 2]})
     )
     assert main(["sweep", "--model", path, "--quiet"]) == 2
-    assert "c must be a number, got 'x'" in capsys.readouterr().err
+    assert "c[1] must be a number, got 'x'" in capsys.readouterr().err
     path = _write(tmp_path / "m.json", "{not json")
     assert main(["sweep", "--model", path, "--quiet"]) == 2
     assert "not valid JSON" in capsys.readouterr().err

@@ -199,6 +199,12 @@ def test_replay_reproduces_the_simulation(approach_cycles):
         (dict(control="force"), "control must be"),
         (dict(n_save=1), "n_save"),
         (dict(fast_tolerance=2.0), "fast_tolerance"),
+        (dict(rtol=-1.0), "rtol must be finite and in"),  # once ran 487 s before failing
+        (dict(rtol=np.nan), "rtol must be finite"),  # once blamed max_steps
+        (dict(rtol=0.0, atol=0.0), "rtol must be finite and in"),
+        (dict(atol=np.inf), "atol must be finite"),
+        (dict(max_steps=0), "max_steps must be a positive integer"),  # once an IndexError
+        (dict(max_steps=2.5), "max_steps must be a positive integer"),
     ],
 )
 def test_bad_input_is_named(kwargs, match):
@@ -214,3 +220,19 @@ def test_no_contact_to_start_from_is_an_error():
             jj.ThreeElement(0.1, 1.0, E_inf=E), [0.0, 1.0], [-1.0, -1.0], control="load",
             R=R, w=W, eps_inf=EPS_INF,
         )  # fmt: skip
+
+
+def test_a_history_of_picoseconds_runs_and_separates_at_the_fast_limit():
+    # once failed inside optimistix's bisection ("root is not contained"), then, with the
+    # branch re-entered at the approach/hold kink, looped without progress
+    res = cycle(jj.ThreeElement(**MATERIAL), scaled(APPROACH, 1e-12), "displacement")
+    assert [e[1] for e in res.events] == ["contact", "jump-in", "separation"]
+    fast = -(5 / 6) * math.pi * W * (1 - 1e-4) / MATERIAL["k"] * R  # on the fast branch
+    assert res.separation_force == pytest.approx(fast, rel=1e-5)
+
+
+def test_a_penetration_of_metres_stops_with_a_reason_in_bounded_time():
+    # once did not return in 280 s: the edge chatters at the end of the slow band
+    with pytest.raises(RuntimeError, match="stopped making progress .* penetration of metres"):
+        cycle(jj.ThreeElement(**MATERIAL), ([0.0, 4.0, 6.0, 10.0], [-1e-6, 1.0, 1.0, -2.0]),
+              "displacement")  # fmt: skip

@@ -5,14 +5,22 @@ value (file, line and column for files), nothing written on failure, finite valu
 and gradients under ``jit`` with the invalid lanes flagged.
 """
 
+import json
+import os
+import re
+import sys
+import tempfile
 import warnings
 
+import hypothesis as hyp
+import hypothesis.strategies as st
 import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
 
 import jkr_jax as jj
+from jkr_jax import io
 
 # --- reductions ---------------------------------------------------------------------
 
@@ -196,3 +204,325 @@ def test_float32_unrepresentable_velocities_say_so():
         t = jj.dwell_time(THREE, jnp.float32(2e-38), eps0=1.0)  # the smallest normal decade
         assert t.dtype == jnp.float32 and np.isfinite(float(t)) and float(t) > 1e35
     assert float(jj.g_eff(THREE, 1e-300, eps0=1.0)) == pytest.approx(1.0)  # fine in float64
+
+
+# --- files: the output set, CSV and JSON readers ----------------------------------
+
+
+def test_output_set_writes_all_or_nothing(tmp_path):
+    a, b = tmp_path / "a.csv", tmp_path / "b.png"
+    for failure in (RuntimeError("disk full"), KeyboardInterrupt()):
+        with pytest.raises(type(failure)):
+            with io.OutputSet([a, b]):
+                io.write_table(a, {"x": [1.0]})
+                raise failure
+        assert sorted(os.listdir(tmp_path)) == []  # no file, no temporary
+    with io.OutputSet([a, b]):
+        io.write_table(a, {"x": [1.0]})
+        io.write_atomically(b, b"png")
+        assert sorted(os.listdir(tmp_path)) != ["a.csv", "b.png"]  # staged, not yet there
+    assert sorted(os.listdir(tmp_path)) == ["a.csv", "b.png"]
+    with pytest.raises(FileExistsError, match=r"a.csv exists; pass --force"):
+        io.OutputSet([a])
+
+
+def test_output_set_with_force_restores_the_old_files_if_a_rename_fails(tmp_path, monkeypatch):
+    a, b = tmp_path / "a.csv", tmp_path / "b.csv"
+    a.write_text("old a\n")
+    b.write_text("old b\n")
+    real, failed = os.replace, []
+
+    def failing(src, dst):  # the new b fails to land, once
+        if os.fspath(dst) == os.fspath(b) and ".jkr-jax.tmp" in os.fspath(src) and not failed:
+            failed.append(src)
+            raise OSError(28, "No space left on device")
+        return real(src, dst)
+
+    monkeypatch.setattr(os, "replace", failing)
+    with pytest.raises(OSError, match="No space"):
+        with io.OutputSet([a, b], force=True):
+            io.write_table(a, {"x": [1.0]}, force=True)
+            io.write_table(b, {"x": [2.0]}, force=True)
+    assert (a.read_text(), b.read_text()) == ("old a\n", "old b\n")
+    assert sorted(os.listdir(tmp_path)) == ["a.csv", "b.csv"]
+
+
+def test_output_set_checks_every_target_before_any_work(tmp_path):
+    with pytest.raises(IsADirectoryError, match="is a folder"):
+        io.OutputSet([tmp_path])
+    with pytest.raises(FileNotFoundError, match=r"cannot write .*x.csv: folder .* does not exist"):
+        io.OutputSet([tmp_path / "missing" / "x.csv"])
+    blocker = tmp_path / "file"
+    blocker.write_text("")
+    with pytest.raises(FileNotFoundError, match="does not exist"):
+        io.OutputSet([blocker / "x.csv"])
+    made = tmp_path / "new"
+    with pytest.raises(ValueError):
+        with io.OutputSet([made / "x.csv"], folder=made):
+            raise ValueError("fails")
+    assert not made.exists()  # the folder made for the set is removed again
+
+
+def _adhesion_csv(path, text, encoding="utf-8"):
+    path.write_bytes(text.encode(encoding))
+    return path
+
+
+ROWS = "velocity,G,contact\n1e-6,0.05,receding\n1e-5,0.07,growing\n"
+
+
+def test_csv_reader_accepts_a_byte_order_mark_and_names_encoding_and_cell_errors(tmp_path):
+    d = io.read_adhesion(_adhesion_csv(tmp_path / "bom.csv", "\ufeff" + ROWS))
+    np.testing.assert_array_equal(d["velocity"], [1e-6, 1e-5])
+    latin = _adhesion_csv(tmp_path / "latin.csv", "# mesuré à 20 °C\n" + ROWS, "latin-1")
+    with pytest.raises(ValueError, match=r"latin.csv, line 1: not UTF-8 text \(byte 0xe9\)"):
+        io.read_adhesion(latin)
+    huge = _adhesion_csv(tmp_path / "huge.csv", ROWS + "1e-4,0.1," + "x" * 200_000 + "\n")
+    with pytest.raises(ValueError, match=r"huge.csv, line 4: not a valid CSV row"):
+        io.read_adhesion(huge)
+    bad = _adhesion_csv(tmp_path / "bad.csv", ROWS + "1e-4,-0.1,growing\n")
+    with pytest.raises(
+        ValueError, match=r"bad.csv, line 4, column 'G': must be positive, got -0.1$"
+    ):
+        io.read_adhesion(bad)  # a plain value, not np.float64(-0.1)
+    label = _adhesion_csv(tmp_path / "label.csv", ROWS + "1e-4,0.1,sliding\n")
+    with pytest.raises(ValueError, match=r"unknown label 'sliding' "):
+        io.read_adhesion(label)
+
+
+def _fit_spec(**changes):
+    spec = {
+        "format": io.FIT_FORMAT, "w": 0.04, "w_sd": 1e-4, "k": 0.1, "k_sd": 1e-3,
+        "c": [0.5, 0.4], "c_sd": [0.01, 0.01], "tau": [1e-3, 1.0], "E_inf": 1e6,
+        "eps_inf": 1e-6,
+    }  # fmt: skip
+    spec.update(changes)
+    return {k: v for k, v in spec.items() if v is not _DROP}
+
+
+_DROP = object()
+
+
+@pytest.mark.parametrize(
+    "changes, match",
+    [
+        (dict(c=_DROP), "missing field 'c'"),
+        (dict(w_sd=_DROP), "missing field 'w_sd'"),
+        (dict(w=None), r"\.w must be a number, got None"),
+        (dict(c=["a", 0.1]), r"\.c\[0\] must be a number, got 'a'"),
+        (dict(c=0.5), r"\.c must be a list of numbers"),
+        (dict(E_inf=10**400), r"\.E_inf = 1000.*\.\.\. is too large for a float"),
+        (dict(format="jkr_jax.fit/2"), "unsupported format jkr_jax.fit/2"),
+        (dict(tau=[1e-3]), "same length"),
+        (dict(c=[0.7, 0.6]), r"sum\(c\) must be < 1"),
+    ],
+)
+def test_saved_fit_json_errors_are_one_clear_message(changes, match, tmp_path):
+    path = tmp_path / "fit.json"
+    path.write_text(json.dumps(_fit_spec(**changes)))
+    for read in (io.load_fit, io.load_model):
+        with pytest.raises(ValueError, match=match):
+            read(path)
+    assert io.load_fit(_write(tmp_path / "ok.json", _fit_spec())).model.k == pytest.approx(0.1)
+
+
+def _write(path, spec):
+    path.write_text(json.dumps(spec))
+    return path
+
+
+def test_json_non_finite_constants_are_refused(tmp_path):
+    path = tmp_path / "m.json"
+    path.write_text('{"model": "ThreeElement", "k": NaN, "T": 1.0}')
+    with pytest.raises(ValueError, match="NaN is not a number JSON allows"):
+        io.load_model(path)
+
+
+_json_values = st.recursive(
+    st.none() | st.booleans() | st.floats(allow_nan=False) | st.integers() | st.text(max_size=8),
+    lambda inner: (
+        st.lists(inner, max_size=4) | st.dictionaries(st.text(max_size=6), inner, max_size=4)
+    ),
+    max_leaves=12,
+)
+
+
+@hyp.settings(max_examples=200, deadline=None)
+@hyp.given(
+    spec=st.one_of(
+        st.dictionaries(
+            st.sampled_from(list(_fit_spec()) + ["model", "T", "n", "sigma"]),
+            _json_values,
+            max_size=12,
+        ),  # fmt: skip
+        st.builds(
+            lambda d, base: {**base, **d},
+            st.dictionaries(st.sampled_from(list(_fit_spec())), _json_values, max_size=3),
+            st.sampled_from([_fit_spec(), {"model": "ThreeElement", "k": 0.1, "T": 1.0}]),
+        ),
+    )
+)
+def test_fuzzed_model_json_raises_only_value_errors(spec):
+    try:
+        model = io.model_from_dict(spec, where="m.json")
+    except ValueError as error:
+        assert str(error).startswith("m.json") and "\n" not in str(error).strip()
+    else:
+        assert isinstance(model, jj.AbstractCreep)
+
+
+@hyp.settings(max_examples=150, deadline=None)
+@hyp.given(
+    content=st.one_of(
+        st.binary(max_size=300),
+        st.lists(
+            st.lists(
+                st.sampled_from(
+                    [
+                        "velocity",
+                        "G",
+                        "contact",
+                        "1e-6",
+                        "-1",
+                        "nan",
+                        "x",
+                        "receding",
+                        "growing",
+                        '"',
+                        "#",
+                        " ",
+                        "",
+                        "\ufeff",
+                    ]
+                ),
+                max_size=5,
+            ).map(",".join),
+            max_size=6,
+        ).map(lambda rows: "\n".join(rows).encode()),
+    )
+)
+def test_fuzzed_csv_files_give_data_or_a_value_error_naming_the_file(content):
+    with tempfile.TemporaryDirectory() as folder:
+        path = os.path.join(folder, "data.csv")
+        with open(path, "wb") as handle:
+            handle.write(content)
+        try:
+            d = io.read_adhesion(path)
+        except ValueError as error:
+            assert str(error).startswith(path)
+        else:
+            assert np.all(d["velocity"] > 0) and np.all(d["G"] > 0)
+            assert set(d["contact"]) <= {"receding", "growing"}
+
+
+# --- the command line ----------------------------------------------------------------
+
+
+def _run(argv, capsys):
+    from jkr_jax.cli import main
+
+    try:
+        code = main(argv)
+    except SystemExit as exit_:  # argparse
+        code = exit_.code
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def test_argument_errors_are_one_line_and_negative_numbers_are_values(capsys):
+    code, _, err = _run(["sweep", "--eps-inf", "-1e-6"], capsys)
+    assert code == 2 and err.count("\n") == 1
+    assert "--eps-inf: must be positive and finite, got -1e-6" in err  # not "expected one"
+    code, _, err = _run(["fit", "data.csv", "--bogus"], capsys)
+    assert code == 2 and err.count("\n") == 1 and "usage" not in err
+
+
+def test_fit_to_a_folder_or_an_unwritable_place_is_refused_before_the_fit(tmp_path, capsys):
+    data_file = tmp_path / "d.csv"
+    data_file.write_text(ROWS)
+    out = tmp_path / "outdir"
+    out.mkdir()
+    for target in (f"{out}/", str(out)):
+        code, _, err = _run(["fit", str(data_file), "--eps-inf", "1e-6", "--out", target], capsys)
+        assert code == 2 and "is a folder" in err and err.count("\n") == 1
+    code, _, err = _run(
+        ["fit", str(data_file), "--eps-inf", "1e-6", "--out", str(tmp_path / "no" / "r.json")],
+        capsys,
+    )
+    assert code == 2 and "r.json: folder" in err and "does not exist" in err
+    assert os.listdir(out) == [] and sorted(os.listdir(tmp_path)) == ["d.csv", "outdir"]
+
+
+def test_sweep_interrupted_while_writing_leaves_nothing(tmp_path, capsys, monkeypatch):
+    from jkr_jax import plot
+
+    def interrupted(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(plot, "sweep", interrupted)
+    target = tmp_path / "s.csv"
+    code, _, err = _run(["sweep", "--points", "3", "--quiet", "--out", str(target)], capsys)
+    assert code == 130 and err.strip() == "jkr-jax sweep: interrupted (nothing written)"
+    assert os.listdir(tmp_path) == []  # neither s.csv nor s.png, nor a temporary
+
+
+def test_interrupt_while_the_package_imports_is_one_line(monkeypatch, capsys):
+    import _jkr_jax_entry
+
+    class Importing:  # stands for jkr_jax.cli while JAX is still importing
+        def __getattr__(self, name):
+            raise KeyboardInterrupt
+
+    monkeypatch.setitem(sys.modules, "jkr_jax.cli", Importing())
+    with pytest.raises(SystemExit) as exit_:
+        _jkr_jax_entry.main()
+    assert exit_.value.code == 130
+    assert capsys.readouterr().err == "jkr-jax: interrupted (nothing written)\n"
+
+
+@pytest.mark.parametrize(
+    "spec, match",
+    [
+        ({"format": io.FIT_FORMAT, "w": 0.04}, "missing field"),
+        ({"format": "jkr_jax.fit/2"}, "unsupported format jkr_jax.fit/2"),
+        ({"model": "ThreeElement", "k": 0.1, "T": [1]}, r"\.T must be a number"),
+        ({"model": ["ThreeElement"]}, "'model' must be one of"),
+    ],
+)
+def test_sweep_model_json_errors_are_one_line(spec, match, tmp_path, capsys):
+    path = _write(tmp_path / "m.json", spec)
+    code, _, err = _run(["sweep", "--model", str(path), "--quiet"], capsys)
+    assert code == 2 and err.count("\n") == 1 and re.search(match, err), err
+
+
+def test_reduce_errors_name_the_file_line(tmp_path, capsys):
+    raw = tmp_path / "raw.csv"
+    lines = ["# a JKR record", "time,radius,force"]
+    lines += [f"{t},{1e-4 * (1 + t)},{1e-3}" for t in np.linspace(0, 1, 20)]
+    lines[9] = "0.3,1e-4,1e-3"  # time goes back at file line 10
+    raw.write_text("\n".join(lines) + "\n")
+    code, _, err = _run(
+        [
+            "reduce",
+            "jkr",
+            str(raw),
+            "--R",
+            "1e-3",
+            "--E-inf",
+            "1e6",
+            "--out",
+            str(tmp_path / "g.csv"),
+        ],
+        capsys,
+    )
+    assert code == 2 and "raw.csv, line 10, column 'time'" in err, err
+    assert "time[" not in err and "np.float64" not in err
+    assert sorted(os.listdir(tmp_path)) == ["raw.csv"]
+
+
+def test_simulate_never_in_contact_says_so(tmp_path, capsys):
+    out = tmp_path / "c.csv"
+    argv = ["simulate", "--times", "0,1", "--values=-1e-6,-2e-6", "--quiet", "--out", str(out)]
+    code, stdout, err = _run(argv, capsys)
+    assert code == 2 and "never touches the flat" in err and "nan" not in stdout
+    assert os.listdir(tmp_path) == []
