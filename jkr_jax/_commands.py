@@ -17,6 +17,7 @@ from types import SimpleNamespace
 from ._misc import show
 
 DEMO_DATA = "adhesion.csv"
+LARGE_FIT = 500  # points beyond which `fit` warns that it will take minutes
 
 
 class UserError(ValueError):
@@ -133,6 +134,12 @@ def _run_fit(args, data, *, eps_inf, sigma0, E_inf, outputs, truth=None):
     kwargs = {"eps_inf": eps_inf, "sigma0": sigma0, "E_inf": E_inf, "sigma": sigma}
     stages = ["fit: lambda scan, L-BFGS, Laplace covariance", "fit: bands", "fit: files and plots"]
     in_summary = set()
+    if V.size > LARGE_FIT:  # no silent multi-minute stall: say what to expect
+        print(
+            f"note: {V.size} points; a fit of more than {LARGE_FIT} takes minutes on 2 cores "
+            "(1 000 points about 50 s); the stage bar shows the elapsed time",
+            file=sys.stderr,
+        )
     with _stages(args, stages) as next_stage, _notes(in_summary):
         result = jj.fit(
             V, G, contact, lam=args.lam, modes_per_decade=args.modes_per_decade, **kwargs

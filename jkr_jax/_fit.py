@@ -375,6 +375,24 @@ def solve_scaled(solve, problem, cfg):
 _START_FACTORS = ((1.0, 1.0), (1.0, 0.1), (1.0, 5.0), (0.8, 0.01), (1.25, 0.3), (0.9, 3.0))
 
 
+DWELL_LIMIT = 1e200  # dwell times (s) the fit accepts: |log10 t| <= 200
+
+
+def _check_dwell_range(eps, V):
+    """The probed dwell times ``eps/V`` must keep the fit's times and rates far from
+    float64's range (its spectrum spans them ± margins, its kernels take e^{±t/τ}):
+    data scaled by 1e-290 would otherwise run for minutes and fail obscurely."""
+    with np.errstate(over="ignore", divide="ignore"):
+        t_short, t_long = eps / float(np.max(V)), eps / float(np.min(V))
+    if not (1.0 / DWELL_LIMIT <= t_short and t_long <= DWELL_LIMIT):
+        raise ValueError(
+            f"the data probe dwell times eps_inf/V from {t_short:.3g} to {t_long:.3g} s "
+            f"(V from {float(np.min(V)):.3g} to {float(np.max(V)):.3g} m/s, eps_inf "
+            f"{eps:.3g} m), beyond 1e±200 s, where the fit cannot compute reliably: check "
+            "the units of V and of the length scale"
+        )
+
+
 def prepare(
     V,
     G,
@@ -420,6 +438,7 @@ def prepare(
         raise ValueError(f"k_init must lie in (0, 1), got {show(k_init)}")
     w0, k0 = inv.initial_guess(V, G, growing, w_init, k_init)
     eps0 = math.exp(log_length) * (w0 if length == "sigma0" else 1.0)
+    _check_dwell_range(eps0, V)
     grid = _tau_grid(tau, V, eps0, modes_per_decade, margin_decades, n_modes)
     M = grid.size
     P = 1 + M * (2 if free_tau else 1)

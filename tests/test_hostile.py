@@ -526,3 +526,15 @@ def test_simulate_never_in_contact_says_so(tmp_path, capsys):
     code, stdout, err = _run(argv, capsys)
     assert code == 2 and "never touches the flat" in err and "nan" not in stdout
     assert os.listdir(tmp_path) == []
+
+
+# --- hangs and scale -----------------------------------------------------------------
+
+
+@pytest.mark.parametrize("scale", [1e-290, 1e-280, 1e290])
+def test_fit_of_data_beyond_float64_dwell_times_fails_at_once(scale):
+    from jkr_jax import data
+
+    d = io.read_adhesion(data.path("adhesion.csv"))
+    with pytest.raises(ValueError, match=r"dwell times eps_inf/V .* beyond 1e±200 s"):
+        jj.fit(d["velocity"] * scale, d["G"], d["contact"], eps_inf=1e-6)
