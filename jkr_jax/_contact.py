@@ -1,6 +1,6 @@
 """Contact mechanics of a sphere on a flat: Hertz, elastic JKR and viscoelastic JKR.
 
-Conventions of ``../shared/physics.md`` (Contact section): a sphere of radius ``R``,
+Conventions of ``docs/theory.md`` (Contact section): a sphere of radius ``R``,
 contact radius ``a``, penetration ``δ``, force ``F`` (positive in compression),
 reduced moduli ``E* = E/(1 − ν²)``, adhesion energy ``w``, edge stress intensity
 ``g(a) < 0`` (the paper's Sneddon form; ``K = −2 g/√(π a)``).

@@ -2,7 +2,7 @@
 
 A model knows only its creep function and, where it has them, its exponential
 retardation modes; the functionals (`jkr_jax.phi0` & co.) decide how to integrate.
-All models use the paper's contact-mechanics convention (``../shared/physics.md``):
+All models use the paper's contact-mechanics convention (``docs/theory.md``):
 
     φ(t) = (2 / E_inf*) ψ(t),     ψ(0) = k = E_inf*/E_0*,   ψ(∞) = 1,
 

@@ -3,7 +3,7 @@
 Given an imposed history of the penetration δ(t) (displacement control) or of the force
 F(t) (load control), piecewise linear through ``(times, values)``, the contact radius
 obeys ``da/dt = V(a, t)``: the edge velocity that the flat-punch displacement
-``d(a, t)`` imposes (`jkr_jax.edge_kinetics`; ``../shared/physics.md``, edge
+``d(a, t)`` imposes (`jkr_jax.edge_kinetics`; ``docs/theory.md``, edge
 kinetics).  With ``r = d/d_eq`` the edge is at rest at ``r = 1``, grows for
 ``√k < r < 1`` and recedes for ``1 < r < 1/√k``; the speed diverges at both ends.
 
@@ -33,7 +33,7 @@ On a fast branch G is within ``f`` of its true value (``1e-4`` by default); forc
 that depend on when the edge reaches the branch move by a few ``f`` (the separation
 force by 2.2 f in ``benchmarks/cycle.py``).  It is the knob that trades accuracy for
 steps.  The jumps are instantaneous: the kinetics has no
-finite-speed state there (``../shared/physics.md``).
+finite-speed state there (``docs/theory.md``).
 """
 
 import dataclasses

@@ -2,7 +2,7 @@
 
 The dwell time ``t_r`` is the time the contact edge takes to cross its own cohesive
 zone, ``V = ε(t_r)/t_r`` (the seed paper misprints this as ``V = ε t_r``; see
-``../shared/physics.md``).  With Eq_Cohesive_Zone_Size_Normalized_Viscoelastic it
+``docs/theory.md``).  With Eq_Cohesive_Zone_Size_Normalized_Viscoelastic it
 solves
 
     V t_r φ1(t_r) = φ(0) ε0 = φ(∞) ε_inf,   i.e.   t_r ψ1(t_r) = L := ε_inf / V,

@@ -552,7 +552,7 @@ def fit(
         noise level is estimated from the residuals.
     eps_inf
         Cohesive-zone size at the relaxed modulus (m): this fixes the absolute time
-        scale (``../shared/physics.md``, identifiability).  Or give
+        scale (``docs/theory.md``, identifiability).  Or give
     sigma0, E_inf
         the cohesive stress and the reduced relaxed modulus (Pa), and
         ``eps_inf = 4 w E_inf/(π σ0²)`` follows with the fitted w.  ``E_inf`` alone

@@ -1,6 +1,6 @@
 """The Barthel–Frétigny functionals of the creep function.
 
-With ``u = τ/t`` (``../shared/physics.md``):
+With ``u = τ/t`` (``docs/theory.md``):
 
 * coupling       φ0(t)    = ∫_0^1 φ(t u) du               (Eq_Phi_0)
 * opening crack  φ1,op(t) = 2 ∫_0^1 (1 − u) φ(t u) du     (Eq_Effective_Compliance_Opening)

@@ -5,7 +5,7 @@ the ``(V, G, contact)`` points the inverse fit consumes.
 
 * JKR (sphere of radius R, reduced relaxed modulus E∞*): with ``F_H = 4E∞* a³/(3R)``,
   ``G = (F_H(a) − F)² / (8π E∞* a³)`` — exactly the G_eff of both viscoelastic force
-  equations (Eq_Force_Viscoelastic_Growing/_Receding; see ``../shared/physics.md``) —
+  equations (Eq_Force_Viscoelastic_Growing/_Receding; see ``docs/theory.md``) —
   and ``V = |da/dt|`` from a local polynomial (Savitzky–Golay) fit of a(t) that
   accepts non-uniform sampling. Each point is labelled growing (da/dt > 0) or
   receding; points whose slope is not distinguishable from zero (|da/dt| below

@@ -143,7 +143,7 @@ def test_figures_writes_all_five_and_their_data_are_the_librarys(tmp_path, capsy
     np.testing.assert_allclose(f5["C_receding"], 1.0)
     f7 = columns(out / "figure_7.csv")
     t = f7["t"]
-    x = t  # appendix A closed forms (labels of op/cl swapped in the seed; physics.md)
+    x = t  # appendix A closed forms (labels of op/cl swapped in the seed; docs/theory.md)
     op = 1 + 2 * 0.99 / x**2 * (1 - x - np.exp(-x))
     cl = 1 - 2 * 0.99 / x**2 * (1 - (1 + x) * np.exp(-x))
     np.testing.assert_allclose(f7["phi1_opening"], op, rtol=1e-6)

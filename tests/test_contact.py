@@ -61,7 +61,7 @@ def test_load_controlled_pull_off_of_the_elastic_limit():
 
 @pytest.mark.parametrize("da_dt", [1e-9, 1e-6, 1e-3, 1.0, -1e-9, -1e-6, -1e-3, -1.0])
 def test_jkr_reduction_returns_g_eff(da_dt):
-    # G = (F_H(a) - F)^2 / (8 pi E_inf a^3) with the relaxed modulus is G_eff (physics.md)
+    # G = (F_H(a) - F)^2 / (8 pi E_inf a^3) with the relaxed modulus is G_eff (docs/theory.md)
     model = jj.Prony(jnp.asarray([0.5, 0.49]), jnp.asarray([1e-4, 1e-1]), E_inf=E)
     state = jj.viscoelastic_contact(model, A, da_dt, R=R, w=W, eps_inf=2e-8)
     G = (jj.hertz_force(A, R, E) - state.force) ** 2 / (8 * np.pi * E * A**3)

@@ -110,7 +110,7 @@ def test_creep_function_wrapper_reproduces_exact_modes():
 
 def test_appendix_a_closed_forms_with_their_labels_swapped():
     # The paper prints the phi_1,op formula under the phi_1,cl label and vice versa
-    # (../shared/physics.md). Evaluate the printed formulas where they are stable.
+    # (docs/theory.md). Evaluate the printed formulas where they are stable.
     k, T = 0.01, 1.0
     model = jj.ThreeElement(k, T)
     x = np.logspace(-1, 2, 31)
