@@ -24,6 +24,7 @@ from ._misc import (
     broadcast_or_raise,
     cast_floats,
     check_positive,
+    check_representable,
     common_float_dtype,
     is_concrete,
     show,
@@ -117,32 +118,6 @@ def check_single_material(model):
                 f"material ({name} of rank {ndim}); to evaluate many materials use "
                 "jax.vmap over models (see the README)"
             )
-
-
-def check_representable(name, value, dtype):
-    """``value`` (concrete) must lie in the normal range of the computing ``dtype``.
-
-    XLA flushes subnormal numbers to zero, so e.g. V = 1e-38 (or 1e-300 rounded to
-    float32) would silently become 0.
-    """
-    if not is_concrete(value):
-        return
-    arr = np.asarray(value, dtype=np.float64)
-    info = jnp.finfo(dtype)
-    bad = (arr < float(info.tiny)) | (arr > float(info.max))
-    if np.any(bad):
-        idx = tuple(int(i) for i in np.argwhere(bad)[0])
-        shown = f"{name}[{', '.join(map(str, idx))}]" if arr.ndim else name
-        hint = (
-            "enable float64 (jax.config.update('jax_enable_x64', True)) or rescale the units"
-            if np.dtype(dtype) != np.float64
-            else "rescale the units"
-        )
-        raise ValueError(
-            f"{shown} = {float(arr[idx])!r} is not representable in {np.dtype(dtype).name} "
-            f"(normal range {float(info.tiny):.3g} .. {float(info.max):.3g}; XLA flushes "
-            f"smaller numbers to 0): {hint}"
-        )
 
 
 def _validate(model, V, eps0, eps_inf, max_steps, rtol):

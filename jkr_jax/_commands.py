@@ -303,16 +303,12 @@ def fit_command(args) -> int:
         raise UserError("give either --eps-inf METRES or --sigma0 PA with --E-inf PA")
     if args.sigma0 is not None and args.E_inf is None:
         raise UserError("--sigma0 needs --E-inf (the reduced relaxed modulus, Pa)")
-    if (
-        args.out.endswith(("/", os.sep))
-        or os.path.isdir(args.out)
-        or not os.path.basename(args.out[:-5] if args.out.endswith(".json") else args.out)
-    ):
+    stem = args.out[:-5] if args.out.endswith(".json") else args.out
+    if args.out.endswith(("/", os.sep)) or os.path.isdir(args.out) or not os.path.basename(stem):
         raise UserError(
             f"--out {args.out} is a folder or has no file name; give a result file such as "
             f"{os.path.join(args.out.rstrip('/' + os.sep) or '.', 'fit.json')}"
         )
-    stem = args.out[:-5] if args.out.endswith(".json") else args.out
     outputs = _fit_outputs(stem)
     outputs["json"] = args.out if args.out.endswith(".json") else stem + ".json"
     files = _outputs(outputs.values(), args.force)
@@ -506,7 +502,7 @@ def _at_line(path, error, lines):
     name = getattr(error, "name", None)
     if index is not None and name is not None and len(index) == 1 and index[0] < len(lines):
         value = getattr(error, "value", None)
-        detail = str(error).split("; ", 1)[0] if "; " in str(error) else str(error)
+        detail = str(error).split("; ", 1)[0]  # the rule, without "got name[i] = ..."
         shown = "" if value is None else f": got {value!r}"
         return f"{path}, line {lines[index[0]]}, column {name!r}: {detail}{shown}"
     return f"{path}: {error}"
@@ -515,7 +511,6 @@ def _at_line(path, error, lines):
 # ---------------------------------------------------------------------- simulate
 def simulate(args) -> int:
     _setup_jax()
-
     import numpy as np
 
     import jkr_jax as jj

@@ -74,15 +74,22 @@ class BadValueError(ValueError):
         self.name, self.index, self.value = name, index, value
 
 
+def _first_bad(name, arr, bad):
+    """``(index, where, value)`` of the first True entry of ``bad``; ``where`` reads
+    ``name[i, j]`` (``name`` for a scalar) and index is None for a scalar."""
+    idx = tuple(int(i) for i in np.argwhere(bad)[0])
+    if not arr.ndim:
+        return None, name, float(arr)
+    return idx, f"{name}[{', '.join(map(str, idx))}]", float(arr[idx])
+
+
 def _raise_first_bad(name, arr, bad, need):
     if np.any(bad):
-        idx = tuple(int(i) for i in np.argwhere(bad)[0])
-        where = f"{name}[{', '.join(map(str, idx))}]" if arr.ndim else name
-        value = float(arr[idx])
+        idx, where, value = _first_bad(name, arr, bad)
         raise BadValueError(
             f"{name} must be {need}; got {where} = {show(value)}",
             name=name,
-            index=idx if arr.ndim else None,
+            index=idx,
             value=value,
         )
 
@@ -104,6 +111,34 @@ def check_positive(name: str, value, *, allow_zero: bool = False, allow_inf: boo
     need = "non-negative" if allow_zero else "positive"
     need += "" if allow_inf else " and finite"
     _raise_first_bad(name, arr, bad, need)
+
+
+def check_representable(name: str, value, dtype):
+    """``value`` (concrete) must lie in the normal range of the computing ``dtype``.
+
+    XLA flushes subnormal numbers to zero, so e.g. V = 1e-38 (or 1e-300 rounded to
+    float32) would silently become 0.
+    """
+    if not is_concrete(value):
+        return
+    arr = np.asarray(value, dtype=np.float64)
+    info = jnp.finfo(dtype)
+    bad = (arr < float(info.tiny)) | (arr > float(info.max))
+    if np.any(bad):
+        idx, where, value = _first_bad(name, arr, bad)
+        hint = (
+            "enable float64 (jax.config.update('jax_enable_x64', True)) or rescale the units"
+            if np.dtype(dtype) != np.float64
+            else "rescale the units"
+        )
+        raise BadValueError(
+            f"{where} = {value!r} is not representable in {np.dtype(dtype).name} "
+            f"(normal range {float(info.tiny):.3g} .. {float(info.max):.3g}; XLA flushes "
+            f"smaller numbers to 0): {hint}",
+            name=name,
+            index=idx,
+            value=value,
+        )
 
 
 def check_finite(name: str, value):

@@ -136,9 +136,9 @@ class OutputSet:
         self.targets = {os.path.abspath(p): p for p in self.paths}
         self._staged = {}  # absolute target -> temporary
         try:
-            for path in self.paths:
-                directory = _check_target(path, force)
-                fd, probe = _temporary(directory, "probe")  # writable? (also for root)
+            folders = {_check_target(path, force) for path in self.paths}
+            for directory in folders:  # writable? (a real file: os.access lies for root)
+                fd, probe = _temporary(directory, "probe")
                 os.close(fd)
                 _remove(probe)
         except BaseException:
