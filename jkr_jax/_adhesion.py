@@ -190,11 +190,15 @@ def _masked(response, field):
 
 
 @eqx.filter_jit
-def _edge_core(cfg: SolverConfig, contact: str, model, V, length, relaxed: bool):
-    """Solve the dwell-time equation and assemble the edge response (jit-compiled)."""
+def _edge_core(cfg: SolverConfig, contact: str, model, V, length, relaxed: bool, growing=None):
+    """Solve the dwell-time equation and assemble the edge response (jit-compiled).
+
+    ``contact`` ``"mixed"`` (with ``cfg.crack`` ``"mixed"``): growing where the
+    boolean array ``growing`` (of V's shape) is set, receding elsewhere, in one solve.
+    """
     model, V, eps_inf, valid = _prepare(model, V, length, relaxed)
     log_L = jnp.log(eps_inf) - jnp.log(V)
-    sigma, step = solve_log_dwell(cfg, model, log_L)
+    sigma, step = solve_log_dwell(cfg, model, log_L, growing)
     ok = valid & converged(cfg, sigma, step, log_L)
     # t_r = (eps_inf/V) e^sigma and eps = V t_r = eps_inf e^sigma, without rounding ln L
     scale = jnp.exp(sigma)
@@ -208,8 +212,12 @@ def _edge_core(cfg: SolverConfig, contact: str, model, V, length, relaxed: bool)
         g = 1.0 / _compliance(cfg, model, log_t_r)
     else:  # Eq_Effective_Adhesion_Growing, phi1cl(inf) = 2/E_inf
         psi0 = normalised_functional(model, log_t_r, "coupling", cfg.quadrature)
-        g = psi0 * psi0 / _compliance(cfg, model, log_t_r)
+        psi1 = _compliance(cfg, model, log_t_r, growing)
+        g = psi0 * psi0 / psi1
         coupling = two_over_E * psi0
+        if cfg.crack == "mixed":
+            g = jnp.where(growing, g, 1.0 / psi1)
+            coupling = jnp.where(growing, coupling, two_over_E)
     return EdgeResponse(
         dwell_time=eps_inf / V * scale,
         zone_size=eps_inf * scale,
@@ -218,6 +226,13 @@ def _edge_core(cfg: SolverConfig, contact: str, model, V, length, relaxed: bool)
         converged=ok,
         valid=valid,
     )
+
+
+def edge_mixed(model, V, eps_inf, growing) -> EdgeResponse:
+    """`edge_response` of traced inputs, growing where ``growing`` is set and receding
+    elsewhere, in one dwell-time solve (default knobs; for the fit)."""
+    cfg = SolverConfig("mixed", DEFAULT_QUADRATURE, DEFAULT_MAX_STEPS, None)
+    return _edge_core(cfg, "mixed", model, V, eps_inf, True, jnp.asarray(growing, bool))
 
 
 def _respond(model, V, eps0, eps_inf, crack, contact, quadrature, max_steps, rtol, p=1.0):

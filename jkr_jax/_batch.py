@@ -80,24 +80,6 @@ def _per_specimen(name, value, n):
     return list(value)
 
 
-def _pad(problem: inv.Problem, n: int) -> inv.Problem:
-    """Pad the point arrays to n with zero-weight copies of the first point."""
-    extra = n - problem.log_V.shape[0]
-    if extra == 0:
-        return problem
-
-    def pad(x, fill):
-        return jnp.concatenate([x, jnp.full((extra,), fill, x.dtype)])
-
-    return dataclasses.replace(
-        problem,
-        log_V=pad(problem.log_V, problem.log_V[0]),
-        log_G=pad(problem.log_G, problem.log_G[0]),
-        inv_s=pad(problem.inv_s, 0.0),
-        growing=pad(problem.growing, False),
-    )
-
-
 def fit_many(
     datasets: Sequence,
     *,
@@ -175,7 +157,7 @@ def fit_many(
     total = math.ceil(n / len(devices)) * len(devices)
     n_points = max(p.problem.log_V.shape[0] for p in prepared)
     with x64():
-        problems = [_pad(p.problem, n_points) for p in prepared]
+        problems = [inv.pad_points(p.problem, n_points) for p in prepared]
         problems += [problems[-1]] * (total - n)
         stacked = jax.tree.map(lambda *xs: jnp.stack(xs), *problems)
         stacked = jax.device_put(stacked, NamedSharding(mesh, PartitionSpec("specimen")))

@@ -41,7 +41,10 @@ from ._quadrature import TimeQuadrature
 class SolverConfig(NamedTuple):
     """Static settings of the dwell-time solve (hashable, so usable under ``jit``)."""
 
-    crack: str  # "opening" | "closing" | "creep" (creep-function approximation)
+    # "opening" | "closing" | "creep" (creep-function approximation) | "mixed": closing
+    # where the solve's ``growing`` flag is set and opening elsewhere (one solve, one
+    # compiled loop, for data of both contacts)
+    crack: str
     quadrature: TimeQuadrature
     max_steps: int
     rtol: float | None
@@ -54,14 +57,28 @@ def _log_time(cfg: SolverConfig, log_t):
     return log_t
 
 
-def _compliance(cfg: SolverConfig, model, log_t):
-    return normalised_functional(model, _log_time(cfg, log_t), cfg.crack, cfg.quadrature)
+def _per_crack(functional, cfg: SolverConfig, model, log_t, growing, **kwargs):
+    """``functional(model, ln t, crack, quadrature)`` of the solve's crack, lane by lane.
+
+    For ``"mixed"`` both cracks are evaluated and selected per lane: for exponential
+    modes XLA shares ``x = t/τ`` and its exponentials between the two kernels.
+    """
+    log_t = _log_time(cfg, log_t)
+    if cfg.crack != "mixed":
+        return functional(model, log_t, cfg.crack, cfg.quadrature, **kwargs)
+    closing = functional(model, log_t, "closing", cfg.quadrature, **kwargs)
+    opening = functional(model, log_t, "opening", cfg.quadrature, **kwargs)
+    return jax.tree.map(lambda c, o: jnp.where(growing, c, o), closing, opening)
 
 
-def _residual(cfg, model, sigma, log_L):
+def _compliance(cfg: SolverConfig, model, log_t, growing=None):
+    return _per_crack(normalised_functional, cfg, model, log_t, growing)
+
+
+def _residual(cfg, model, sigma, log_L, growing=None):
     """``f(σ) = σ + ln ψ1(L e^σ)``; its implicit derivatives give the tangents."""
     tiny = jnp.finfo(sigma.dtype).tiny  # keeps an invalid model (traced) NaN-free
-    return sigma + jnp.log(jnp.maximum(_compliance(cfg, model, log_L + sigma), tiny))
+    return sigma + jnp.log(jnp.maximum(_compliance(cfg, model, log_L + sigma, growing), tiny))
 
 
 def _tolerance(cfg, sigma, log_L):
@@ -77,7 +94,7 @@ def _tolerance(cfg, sigma, log_L):
 _QUADRATIC_CONSTANT = 100.0
 
 
-def _newton(cfg: SolverConfig, model: AbstractCreep, log_L, start=None, start_error=None):
+def _newton(cfg: SolverConfig, model: AbstractCreep, log_L, growing, start=None, start_error=None):
     """Safeguarded Newton iterations; returns ``(σ, error estimate)``.
 
     Starts from ``start`` or else from the false-position point of ``f`` on the
@@ -91,8 +108,8 @@ def _newton(cfg: SolverConfig, model: AbstractCreep, log_L, start=None, start_er
     lo = jnp.zeros_like(log_L)
     hi = jnp.broadcast_to(-jnp.log(jnp.clip(model.k, tiny, 1.0)), log_L.shape)
     if start is None:
-        f_lo = _residual(cfg, model, lo, log_L)
-        f_hi = _residual(cfg, model, hi, log_L)
+        f_lo = _residual(cfg, model, lo, log_L, growing)
+        f_hi = _residual(cfg, model, hi, log_L, growing)
         span = f_hi - f_lo
         ok_span = span > 0
         start = lo - f_lo * (hi - lo) / jnp.where(ok_span, span, 1.0)
@@ -102,8 +119,8 @@ def _newton(cfg: SolverConfig, model: AbstractCreep, log_L, start=None, start_er
 
     def body(state):
         sigma, lo, hi, previous, _, _, i = state
-        psi1, slope = normalised_with_slope(
-            model, _log_time(cfg, log_L + sigma), cfg.crack, cfg.quadrature, fast=True
+        psi1, slope = _per_crack(
+            normalised_with_slope, cfg, model, log_L + sigma, growing, fast=True
         )
         psi1 = jnp.maximum(psi1, tiny)
         value = sigma + jnp.log(psi1)  # f(σ)
@@ -159,18 +176,21 @@ def _in_float32(model: AbstractCreep) -> AbstractCreep:
 
 
 @functools.partial(jax.custom_jvp, nondiff_argnums=(0,))
-def solve_log_dwell(cfg: SolverConfig, model: AbstractCreep, log_L):
+def solve_log_dwell(cfg: SolverConfig, model: AbstractCreep, log_L, growing=None):
     """``σ = ln(t_r / L)`` and an estimate of its error (for the flag).
+
+    ``growing`` (booleans of ``log_L``'s shape) picks the crack per lane when
+    ``cfg.crack`` is ``"mixed"``; otherwise it is None.
 
     In float64 the root is first found in float32 (about three times cheaper per
     step on CPUs), then polished in float64 by one Halley step, which triples the
     number of correct digits, and Newton steps only where that was not enough.
     """
     model, log_L = jax.lax.stop_gradient((model, log_L))
-    return _batch_friendly_solver(cfg)(model, log_L)
+    return _batch_friendly_solver(cfg)(model, log_L, growing)
 
 
-def _halley_polish(cfg, model, log_L, sigma):
+def _halley_polish(cfg, model, log_L, growing, sigma):
     """One Halley step (cubic convergence) from a float32 root; with its error estimate.
 
     From the ~1e-6 error of a float32 root one step reaches float64 rounding.
@@ -178,8 +198,8 @@ def _halley_polish(cfg, model, log_L, sigma):
     with an infinite error, so the safeguarded Newton loop takes over.
     """
     tiny = jnp.finfo(log_L.dtype).tiny
-    psi1, d1, d2 = normalised_with_two_slopes(
-        model, _log_time(cfg, log_L + sigma), cfg.crack, cfg.quadrature, fast=True
+    psi1, d1, d2 = _per_crack(
+        normalised_with_two_slopes, cfg, model, log_L + sigma, growing, fast=True
     )
     psi1 = jnp.maximum(psi1, tiny)
     f = sigma + jnp.log(psi1)
@@ -195,12 +215,12 @@ def _halley_polish(cfg, model, log_L, sigma):
     return polished, error
 
 
-def _solve(cfg, model, log_L):
+def _solve(cfg, model, log_L, growing):
     if log_L.dtype == jnp.float64 and cfg.crack != "creep":
-        rough, _ = _newton(cfg, _in_float32(model), log_L.astype(jnp.float32))
-        sigma, error = _halley_polish(cfg, model, log_L, rough.astype(jnp.float64))
-        return _newton(cfg, model, log_L, sigma, error)
-    return _newton(cfg, model, log_L)
+        rough, _ = _newton(cfg, _in_float32(model), log_L.astype(jnp.float32), growing)
+        sigma, error = _halley_polish(cfg, model, log_L, growing, rough.astype(jnp.float64))
+        return _newton(cfg, model, log_L, growing, sigma, error)
+    return _newton(cfg, model, log_L, growing)
 
 
 @functools.cache
@@ -215,16 +235,22 @@ def _batch_friendly_solver(cfg: SolverConfig):
     solve = jax.custom_batching.custom_vmap(functools.partial(_solve, cfg))
 
     @solve.def_vmap
-    def _rule(axis_size, in_batched, model, log_L):
-        model_batched, log_L_batched = in_batched
+    def _rule(axis_size, in_batched, model, log_L, growing):
+        model_batched, log_L_batched, growing_batched = in_batched
         if not any(jax.tree.leaves(model_batched)):
-            if not log_L_batched:
-                log_L = jnp.broadcast_to(log_L, (axis_size, *log_L.shape))
-            return _solve(cfg, model, log_L), (True, True)
+
+            def batch(x, batched):
+                return x if batched else jnp.broadcast_to(x, (axis_size, *jnp.shape(x)))
+
+            log_L = batch(log_L, log_L_batched)
+            if growing is not None:
+                growing = batch(growing, growing_batched)
+            return _solve(cfg, model, log_L, growing), (True, True)
         model_axes = jax.tree.map(lambda b: 0 if b else None, model_batched)
         out = jax.vmap(
-            functools.partial(_solve, cfg), in_axes=(model_axes, 0 if log_L_batched else None)
-        )(model, log_L)
+            functools.partial(_solve, cfg),
+            in_axes=(model_axes, 0 if log_L_batched else None, 0 if growing_batched else None),
+        )(model, log_L, growing)
         return out, (True, True)
 
     return solve
@@ -232,12 +258,16 @@ def _batch_friendly_solver(cfg: SolverConfig):
 
 @solve_log_dwell.defjvp
 def _solve_log_dwell_jvp(cfg, primals, tangents):
-    model, log_L = primals
-    d_model, d_log_L = tangents
-    sigma, step = solve_log_dwell(cfg, model, log_L)
+    model, log_L, growing = primals
+    d_model, d_log_L, _ = tangents
+    sigma, step = solve_log_dwell(cfg, model, log_L, growing)
     residual = functools.partial(_residual, cfg)
-    _, f_sigma = jax.jvp(lambda s: residual(model, s, log_L), (sigma,), (jnp.ones_like(sigma),))
-    _, f_theta = jax.jvp(lambda m, ll: residual(m, sigma, ll), (model, log_L), (d_model, d_log_L))
+    _, f_sigma = jax.jvp(
+        lambda s: residual(model, s, log_L, growing), (sigma,), (jnp.ones_like(sigma),)
+    )
+    _, f_theta = jax.jvp(
+        lambda m, ll: residual(m, sigma, ll, growing), (model, log_L), (d_model, d_log_L)
+    )
     d_sigma = -f_theta / f_sigma
     return (sigma, step), (d_sigma, jnp.zeros_like(step))
 

@@ -224,14 +224,20 @@ class FitResult:
 
     # ---------------------------------------------------------------- curves
     def _curve(self, V, growing, level):
-        cfg = dataclasses.replace(
-            self._cfg, receding=bool((~growing).any()), growing=bool(growing.any()), callback=None
-        )
+        # One program for every curve: both contacts (selected per point) and the
+        # velocities padded to a size bucket, so the bands of the receding and the
+        # growing curve, and of any grid, share one compilation.
+        cfg = dataclasses.replace(self._cfg, receding=True, growing=True, callback=None)
+        n = V.size
+        pad = inv.size_bucket(n) - n
+        log_V = np.log(np.concatenate([V, np.full(pad, V[0])]))
+        growing = np.concatenate([growing, np.full(pad, growing[0])])
         with x64():
             value, jac = _log_g_and_jacobian(
-                self._solution.theta, self._problem, cfg, jnp.log(jnp.asarray(V)), growing
+                self._solution.theta, self._problem, cfg, jnp.asarray(log_V), jnp.asarray(growing)
             )
-        return _log_band(np.asarray(value), np.asarray(jac), self.covariance, level)
+        value, jac = np.asarray(value)[:n], np.asarray(jac)[:n]
+        return _log_band(value, jac, self.covariance, level)
 
     def g_eff(self, V, contact="receding", level: float = 0.95) -> Band:
         """Fitted ``G(V) = w g_eff(V)`` (units of the data) with its credible band.
@@ -473,12 +479,7 @@ def prepare(
         free_tau=bool(free_tau),
         rule=rule,
         known_noise=known_noise,
-        max_iter=max_iter,
-        gtol=float(gtol),
-        ftol=float(ftol),
-        patience=patience,
         memory=memory,
-        max_rounds=max_rounds,
         callback=callback,
     )
     with x64():
@@ -494,7 +495,14 @@ def prepare(
             starts=f64(starts),
             lams=f64(lams),
             ridge=f64(ridge),
+            gtol=f64(gtol),
+            ftol=f64(ftol),
+            max_iter=jnp.asarray(max_iter, jnp.int32),
+            patience=jnp.asarray(patience, jnp.int32),
+            max_rounds=jnp.asarray(max_rounds, jnp.int32),
         )
+        # padded to a size bucket: a dataset of a nearby size reuses the compiled fit
+        problem = inv.pad_points(problem, inv.size_bucket(n))
     return Prepared(problem, cfg, (V, G, growing))
 
 

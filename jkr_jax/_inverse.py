@@ -39,6 +39,7 @@ Uncertainty
     ψ(t) and G(V) follow by the delta method in log space (so they stay positive).
 """
 
+import dataclasses
 import math
 from collections.abc import Callable
 
@@ -49,7 +50,7 @@ import numpy as np
 import optax
 from jaxtyping import Array, Float
 
-from ._adhesion import edge_response
+from ._adhesion import edge_mixed, edge_response
 from ._creep import Prony
 from ._misc import check_positive
 
@@ -61,7 +62,12 @@ class IdentifiabilityWarning(UserWarning):
 
 
 class FitConfig(eqx.Module):
-    """Static settings of the fit (hashable: one compilation per configuration)."""
+    """Static settings of the fit (hashable: one compilation per configuration).
+
+    Only what changes the program's structure is here; the numbers a user tunes
+    (tolerances, iteration limits, λ, the material's scales) are arrays of the
+    `Problem`, so changing them reuses the compiled fit.
+    """
 
     receding: bool
     growing: bool
@@ -69,12 +75,7 @@ class FitConfig(eqx.Module):
     free_tau: bool
     rule: str  # "evidence", "gcv" or "fixed"
     known_noise: bool
-    max_iter: int
-    gtol: float
-    ftol: float
-    patience: int
-    memory: int
-    max_rounds: int
+    memory: int  # L-BFGS pairs (a shape: static)
     callback: Callable | None = None  # progress: callback(iteration, objective, grad_norm)
 
 
@@ -91,6 +92,11 @@ class Problem(eqx.Module):
     starts: Float[Array, "S P"]
     lams: Float[Array, " L"]
     ridge: Float[Array, ""]  # μ: weak prior pulling z (and u) to 0
+    gtol: Float[Array, ""]  # stopping: Newton step in standard deviations
+    ftol: Float[Array, ""]  # stopping: relative change of f (with patience)
+    max_iter: Array  # int: L-BFGS iterations per round
+    patience: Array  # int
+    max_rounds: Array  # int: Gauss–Newton preconditioner updates
 
 
 # --------------------------------------------------------------------------- model
@@ -124,15 +130,10 @@ def edge(theta, problem, cfg, log_V, growing):
     model = model_of(theta, problem, cfg)
     log_eps = problem.log_length + (log_w if cfg.length == "sigma0" else 0.0)
     V, eps = jnp.exp(log_V), jnp.exp(log_eps)
-    responses = {}
-    if cfg.receding:
-        responses[False] = edge_response(model, V, eps_inf=eps, contact="receding")
-    if cfg.growing:
-        responses[True] = edge_response(model, V, eps_inf=eps, contact="growing")
-    if len(responses) == 2:
-        r = jax.tree.map(lambda g, o: jnp.where(growing, g, o), responses[True], responses[False])
+    if cfg.receding and cfg.growing:  # one solve for both kinds of point
+        r = edge_mixed(model, V, eps, growing)
     else:
-        (r,) = responses.values()
+        r = edge_response(model, V, eps_inf=eps, contact="growing" if cfg.growing else "receding")
     return log_w + jnp.log(r.g_eff), r.dwell_time, r.converged
 
 
@@ -170,6 +171,78 @@ def objective(theta, lam, problem: Problem, cfg: FitConfig):
 
 # ----------------------------------------------------------------------- optimiser
 
+# Points are processed in chunks of at most this many (`lax.map`): memory of the
+# Jacobian pass is O(chunk × P × modes) whatever the number of points.
+CHUNK = 1024
+
+
+def size_bucket(n: int) -> int:
+    """Padded number of points for n: 2^j or 3·2^j (at least 32), so datasets of
+    nearby sizes share one compiled fit; beyond `CHUNK` a whole number of chunks."""
+    bucket = 32
+    while bucket < n:
+        bucket = bucket * 3 // 2 if bucket & (bucket - 1) == 0 else bucket * 4 // 3
+    return bucket
+
+
+def _chunk_size(n: int) -> int:
+    if n <= CHUNK:
+        return n
+    return next(c for c in (CHUNK, 3 * CHUNK // 4, CHUNK // 2) if n % c == 0)
+
+
+def pad_points(problem: Problem, n: int) -> Problem:
+    """The point arrays padded to n with zero-weight copies of the first point."""
+    extra = n - problem.log_V.shape[0]
+    if extra == 0:
+        return problem
+
+    def pad(x, fill):
+        return jnp.concatenate([x, jnp.full((extra,), fill, x.dtype)])
+
+    return dataclasses.replace(
+        problem,
+        log_V=pad(problem.log_V, problem.log_V[0]),
+        log_G=pad(problem.log_G, problem.log_G[0]),
+        inv_s=pad(problem.inv_s, 0.0),
+        growing=pad(problem.growing, problem.growing[0]),
+    )
+
+
+def _over_chunks(f, problem: Problem):
+    """``Σ_chunks f(log_V, log_G, inv_s, growing)`` over chunks of the points."""
+    n = problem.log_V.shape[0]
+    size = _chunk_size(n)
+    points = (problem.log_V, problem.log_G, problem.inv_s, problem.growing)
+    chunks = jax.tree.map(lambda x: x.reshape(n // size, size), points)
+    if n == size:
+        return f(*jax.tree.map(lambda x: x[0], chunks))
+    return jax.tree.map(lambda x: jnp.sum(x, axis=0), jax.lax.map(lambda c: f(*c), chunks))
+
+
+class Normal(eqx.Module):
+    """Gauss–Newton normal equations of the data misfit at one θ."""
+
+    jtj: Array  # JᵀJ (P, P)
+    jtr: Array  # Jᵀr (P,)
+    rss: Array  # rᵀr
+
+
+def normal_equations(theta, problem: Problem, cfg: FitConfig) -> Normal:
+    """``JᵀJ``, ``Jᵀr`` and ``rᵀr`` of the residuals, accumulated chunk by chunk
+    (forward-mode Jacobian of each chunk): the full N × P Jacobian is never held."""
+
+    def chunk(log_V, log_G, inv_s, growing):
+        def r_of(th):
+            log_g, _, _ = edge(th, problem, cfg, log_V, growing)
+            r = jnp.where(inv_s > 0, (log_g - log_G) * inv_s, 0.0)
+            return r, r
+
+        J, r = jax.jacfwd(r_of, has_aux=True)(theta)
+        return Normal(J.T @ J, J.T @ r, r @ r)
+
+    return _over_chunks(chunk, problem)
+
 
 class Linearised(eqx.Module):
     """The Gauss–Newton picture at one point θ of the objective with weight λ."""
@@ -192,30 +265,30 @@ def _regularised(H, ridge=1e-12):
     return H + ridge * scale * jnp.eye(H.shape[0], dtype=H.dtype)
 
 
-def linearise(theta, lam, problem: Problem, cfg: FitConfig) -> Linearised:
-    """Residual Jacobian (forward mode), GN Hessian and the λ-choice scores at θ."""
-    J, r = jax.jacfwd(lambda th: (residuals(th, problem, cfg),) * 2, has_aux=True)(theta)
+def linearise(theta, lam, problem: Problem, cfg: FitConfig, normal: Normal | None = None):
+    """GN Hessian and the λ-choice scores at θ (from its normal equations)."""
+    ne = normal_equations(theta, problem, cfg) if normal is None else normal
     L, Q = prior_precision(lam, problem, theta.shape[0], theta.dtype)
-    JtJ = J.T @ J
+    JtJ = ne.jtj
     H = _regularised(JtJ + Q)
     chol = jnp.linalg.cholesky(H)
     dof = jnp.trace(jax.scipy.linalg.cho_solve((chol, True), JtJ))
     n = jnp.sum(problem.inv_s > 0).astype(theta.dtype)
-    rss = jnp.sum(r * r)
+    rss = ne.rss
     d = L @ theta
     penalty = jnp.sum(d * d)
-    misfit = rss + theta @ (Q @ theta)
+    total = rss + theta @ (Q @ theta)
     gcv = n * rss / jnp.maximum(n - dof, 1.0) ** 2
     # linearised evidence: Gaussian likelihood and prior; the prior on ln w is flat
     # (its constant drops out).  Unknown noise: σ² marginalised (Jeffreys prior).
     logdet_H = 2.0 * jnp.sum(jnp.log(jnp.diag(chol)))
     Qs = Q[1:, 1:]
     logdet_Q = 2.0 * jnp.sum(jnp.log(jnp.diag(jnp.linalg.cholesky(_regularised(Qs)))))
-    fit_term = -0.5 * misfit if cfg.known_noise else -0.5 * n * jnp.log(misfit)
+    fit_term = -0.5 * total if cfg.known_noise else -0.5 * n * jnp.log(total)
     log_evidence = fit_term - 0.5 * logdet_H + 0.5 * logdet_Q
-    grad = J.T @ r + Q @ theta
-    # measured in the preconditioner's metric: a direction fixed a million times
-    # more weakly than the best one counts as unfixed, not as unconverged
+    grad = ne.jtr + Q @ theta
+    # measured in a firmer metric: a direction fixed a million times more weakly
+    # than the best one counts as unfixed, not as unconverged
     chol_pre = jnp.linalg.cholesky(_regularised(H, PRECONDITIONER_RIDGE))
     step = jax.scipy.linalg.solve_triangular(chol_pre, grad, lower=True)
     return Linearised(rss, penalty, dof, gcv, log_evidence, H, jnp.max(jnp.abs(step)))
@@ -230,7 +303,7 @@ class Minimum(eqx.Module):
     linear: Linearised  # at theta
 
 
-def _lbfgs(fun, xi0, limit, cfg: FitConfig):
+def _lbfgs(fun, xi0, limit, problem: Problem, cfg: FitConfig):
     """optax L-BFGS (zoom line search) from ``xi0`` for at most ``limit`` iterations."""
     opt = optax.lbfgs(memory_size=cfg.memory)
     value_and_grad = optax.value_and_grad_from_state(fun)
@@ -239,7 +312,9 @@ def _lbfgs(fun, xi0, limit, cfg: FitConfig):
     def cond(carry):
         _, state, it, stall = carry
         gnorm = jnp.max(jnp.abs(tree_get(state, "grad")))
-        going = (gnorm > 0.1 * cfg.gtol) & (stall < cfg.patience)  # margin for the outer test
+        going = (gnorm > 0.1 * problem.gtol) & (
+            stall < problem.patience
+        )  # margin for the outer test
         return (it < limit) & ((it == 0) | going)
 
     def body(carry):
@@ -248,7 +323,7 @@ def _lbfgs(fun, xi0, limit, cfg: FitConfig):
         updates, state = opt.update(grad, state, xi, value=value, grad=grad, value_fn=fun)
         xi = optax.apply_updates(xi, updates)
         new = tree_get(state, "value")  # f at the new point
-        small = jnp.abs(new - value) <= cfg.ftol * (1.0 + jnp.abs(new))
+        small = jnp.abs(new - value) <= problem.ftol * (1.0 + jnp.abs(new))
         stall = jnp.where(small, stall + 1, 0)
         if cfg.callback is not None:
             jax.debug.callback(cfg.callback, it, new, jnp.max(jnp.abs(tree_get(state, "grad"))))
@@ -280,7 +355,7 @@ def minimise(lam, theta0, problem: Problem, cfg: FitConfig) -> Minimum:
 
     def cond(carry):
         _, _, rounds, _, done = carry
-        return (rounds <= cfg.max_rounds) & ~done
+        return (rounds <= problem.max_rounds) & ~done
 
     def body(carry):
         theta, lin, rounds, total, _ = carry
@@ -288,10 +363,11 @@ def minimise(lam, theta0, problem: Problem, cfg: FitConfig) -> Minimum:
         # along a direction nothing fixes stays a few units of z long
         chol = jnp.linalg.cholesky(_regularised(lin.hessian, PRECONDITIONER_RIDGE))
         to_theta, fun = fun_at(theta, chol)
-        xi, it = _lbfgs(fun, jnp.zeros_like(theta), jnp.where(rounds == 0, 0, cfg.max_iter), cfg)
+        limit = jnp.where(rounds == 0, 0, problem.max_iter)
+        xi, it = _lbfgs(fun, jnp.zeros_like(theta), limit, problem, cfg)
         theta = to_theta(xi)
         lin = linearise(theta, lam, problem, cfg)
-        return theta, lin, rounds + 1, total + it, lin.newton_step <= cfg.gtol
+        return theta, lin, rounds + 1, total + it, lin.newton_step <= problem.gtol
 
     lin0 = eqx.filter_eval_shape(linearise, theta0, lam, problem, cfg)
     lin0 = jax.tree.map(lambda x: jnp.zeros(x.shape, x.dtype), lin0)
