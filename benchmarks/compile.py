@@ -28,7 +28,6 @@ Writes ``benchmarks/results/compile.csv`` and ``compile.md``.
 import argparse
 import json
 import os
-import shutil
 import subprocess
 import sys
 import tempfile
@@ -132,7 +131,7 @@ def _case_cycle():
     import jkr_jax as jj
 
     def call():
-        return jj.jkr_cycle(_cycle_model(), *CYCLE_HISTORY, **CYCLE).pull_off.force
+        return jj.jkr_cycle(_cycle_model(), *CYCLE_HISTORY, **CYCLE).pull_off_force
 
     return [call, call]
 
@@ -222,11 +221,11 @@ def _cli_commands(quick, folder):
 
 
 def _run_cli(args, mode, cache):
-    exe = shutil.which("jkr-jax") or "jkr-jax"
+    # what the console script runs, with this interpreter (and its PYTHONPATH)
+    entry = "import sys, _jkr_jax_entry; sys.exit(_jkr_jax_entry.main())"
+    cmd = [sys.executable, "-c", entry, *args, "--force", "--quiet"]
     t0 = time.perf_counter()
-    out = subprocess.run(
-        [exe, *args, "--force", "--quiet"], env=_env(mode, cache), capture_output=True, text=True
-    )
+    out = subprocess.run(cmd, env=_env(mode, cache), capture_output=True, text=True, cwd=ROOT)
     if out.returncode:
         raise RuntimeError(f"jkr-jax {' '.join(args)} failed:\n{out.stderr[-3000:]}")
     return time.perf_counter() - t0
@@ -281,7 +280,12 @@ def _suite():
         text=True,
     )
     tail = out.stdout.strip().splitlines()[-1] if out.stdout.strip() else ""
-    return {"section": "suite", "command": "pytest", "wall_s": time.perf_counter() - t0, "tail": tail}
+    return {
+        "section": "suite",
+        "command": "pytest",
+        "wall_s": time.perf_counter() - t0,
+        "tail": tail,
+    }
 
 
 def main(argv=None):
@@ -289,6 +293,7 @@ def main(argv=None):
     parser.add_argument("--quick", action="store_true")
     parser.add_argument("--suite", action="store_true", help="also time the test suite")
     parser.add_argument("--out", default=RESULTS)
+    parser.add_argument("--only", default="", help="comma-separated case names to run (substrings)")
     parser.add_argument("--child", help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
     if args.child:
@@ -298,7 +303,14 @@ def main(argv=None):
 
     rows = []
     with tempfile.TemporaryDirectory() as scratch:
+        wanted = [w.strip() for w in args.only.split(",") if w.strip()]
+
+        def chosen(name):
+            return not wanted or any(w in name for w in wanted)
+
         for name, spec in _api_cases(args.quick).items():
+            if not chosen(name):
+                continue
             cache = os.path.join(scratch, "cache-" + name.replace(" ", "_"))
             for mode in CACHE_MODES:
                 t = _run_child(spec, mode, cache)
@@ -307,6 +319,8 @@ def main(argv=None):
                 rows.append(row)
                 print_row(row)
         for name, command in _cli_commands(args.quick, scratch).items():
+            if not chosen(f"jkr-jax {name}"):
+                continue
             cache = os.path.join(scratch, "cli-cache-" + name)
             for mode in CACHE_MODES:
                 row = {"section": "cli", "command": f"jkr-jax {name}", "cache": mode}

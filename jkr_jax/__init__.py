@@ -41,6 +41,7 @@ from ._inverse import IdentifiabilityWarning
 from ._kinetics import GROWING, JUMP_IN, RECEDING, REST, SNAP_OFF, EdgeKinetics, edge_kinetics
 from ._quadrature import TimeQuadrature
 from ._reduce import AdhesionData, ReductionWarning, local_slope, reduce_jkr, reduce_peel
+from ._table import Tabulated, dwell_time_range, tabulate
 
 __all__ = [
     "Band",
@@ -87,6 +88,9 @@ __all__ = [
     "Prony",
     "ThreeElement",
     "TimeQuadrature",
+    "Tabulated",
+    "dwell_time_range",
+    "tabulate",
     "phi",
     "phi0",
     "phi1_closing",

@@ -21,6 +21,7 @@ from ._creep import AbstractCreep, AbstractExponentialCreep, _safe_log
 from ._kernels import complement_kernel, log_float_max, log_x_max
 from ._misc import cast_floats, check_positive, common_float_dtype, show
 from ._quadrature import TimeQuadrature
+from ._table import Tabulated, tabulated_functional
 
 DEFAULT_QUADRATURE = TimeQuadrature()
 FUNCTIONALS = ("creep", "coupling", "opening", "closing")
@@ -43,6 +44,8 @@ def normalised_functional(
     """
     if kind not in FUNCTIONALS:
         raise ValueError(f"functional must be one of {FUNCTIONALS}, got {show(kind)}")
+    if isinstance(model, Tabulated):
+        return tabulated_functional(model, log_t, kind)
     if isinstance(model, AbstractExponentialCreep):
         c, log_tau = model.modes()
         if fast:
@@ -75,6 +78,8 @@ def normalised_with_slope(model, log_t, kind, quadrature=DEFAULT_QUADRATURE, *, 
     so they cost one more (cheap) functional instead of a derivative pass; for exact
     modes XLA shares ``x = t/τ`` and the exponentials between the two.
     """
+    if isinstance(model, Tabulated):  # the table's own derivative
+        return tabulated_functional(model, log_t, kind, derivatives=1)
     value = normalised_functional(model, log_t, kind, quadrature, fast=fast)
     if kind == "creep":
         _, slope = jax.jvp(
@@ -96,6 +101,8 @@ def normalised_with_two_slopes(model, log_t, kind, quadrature=DEFAULT_QUADRATURE
     ``D²ψ1,op = 2 (Dψ0 − Dψ1,op)`` with ``Dψ0 = ψ − ψ0``, and
     ``D²ψ1,cl = 2 (Dψ − Dψ1,cl)``, where only ``Dψ`` needs a derivative of ψ itself.
     """
+    if isinstance(model, Tabulated):
+        return tabulated_functional(model, log_t, kind, derivatives=2)
     value, slope = normalised_with_slope(model, log_t, kind, quadrature, fast=fast)
     if kind == "opening":
         psi = normalised_functional(model, log_t, "creep", quadrature, fast=fast)

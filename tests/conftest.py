@@ -1,14 +1,33 @@
 import os
+import pathlib
 
-import jax
-import jax.numpy as jnp
-import pytest
+# One persistent compilation cache for the whole run, shared by the xdist workers and
+# by the processes tests start (notebook kernels, subprocesses): a program that two
+# test files (or two workers) compile is built once.  Results do not depend on it (a
+# cache entry is keyed by the program and the compiler); a fresh clone starts empty.
+# JKR_JAX_TEST_CACHE=off runs without it; the library itself never sets a cache.
+_CACHE = os.environ.get("JKR_JAX_TEST_CACHE", str(pathlib.Path(__file__).parents[1] / ".jax_cache"))
+if _CACHE.lower() != "off":
+    os.environ.setdefault("JAX_COMPILATION_CACHE_DIR", _CACHE)
+    os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "0.2")
+
+import jax  # noqa: E402
+import jax.numpy as jnp  # noqa: E402
+import pytest  # noqa: E402
+
+if _CACHE.lower() != "off":
+    jax.config.update("jax_compilation_cache_dir", os.environ["JAX_COMPILATION_CACHE_DIR"])
+    jax.config.update(
+        "jax_persistent_cache_min_compile_time_secs",
+        float(os.environ["JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS"]),
+    )
 
 # Tests run in float64 *and* float32; x64 must be on for float64 to exist. Strict
 # promotion catches any silent float32 -> float64 mixing inside the library.
 jax.config.update("jax_enable_x64", True)
 jax.config.update("jax_numpy_dtype_promotion", "strict")
-# The command line keeps a compilation cache in ~/.cache/jkr_jax; tests leave it alone.
+# The command line keeps a compilation cache in ~/.cache/jkr_jax; tests leave it alone
+# (the CLI honours JAX_COMPILATION_CACHE_DIR, so in-process commands use the run's).
 os.environ["JKR_JAX_CACHE"] = "off"
 
 
