@@ -10,7 +10,8 @@ user would otherwise write for the exponential models: a NumPy vectorised closed
 swept in chunks with ``jax.lax.map`` so memory stays bounded (the compiled program's
 buffer sizes are reported).  Also: the reverse-mode gradient of a 100-point loss with
 respect to 8/32/128 Prony modes as a ratio to the forward pass, and log-log slopes of
-time against velocities, modes and quadrature nodes.
+time against velocities, modes and quadrature nodes; and ``table``: `jkr_jax.tabulate`
+(build time, time per velocity, error against the exact path) for every model.
 
 Writes ``results/throughput.csv``, ``.md`` and ``throughput.png``.  Times are medians over
 repeats after a warm-up call that compiles; compile time is reported separately.
@@ -195,6 +196,52 @@ def quadrature_cost(rows, n, orders=(4, 8, 12, 16)):
         print_row(row)
 
 
+def tabulated(rows, n, n_exact):
+    """`jj.tabulate` against the exact path: build time, time per velocity, error.
+
+    The error is the largest relative error of G_eff/w (receding) over ``n_exact``
+    velocities spread over the same 12 decades, against the exact functionals.
+    """
+    cases = {**models(), "Prony64": jj.Prony(jnp.full((64,), 0.99 / 64), jnp.logspace(-8, 8, 64))}
+    V = jnp.logspace(-6, 6, n)
+    V_check = jnp.logspace(-6, 6, n_exact)
+    for name, model in cases.items():
+        exact_fn = sweep_fn(n_exact, chunk_size(model))
+        _, exact_secs = timed(exact_fn, model, V_check, repeats=3)
+        exact = np.asarray(exact_fn(model, V_check))
+        span = jj.dwell_time_range(model, V, eps0=1.0)
+        for rtol in (1e-6, 1e-10):
+
+            def build_table(model=model, span=span, rtol=rtol):
+                return jax.block_until_ready(jj.tabulate(model, *span, rtol=rtol))
+
+            t0 = time.perf_counter()
+            table = build_table()
+            build = time.perf_counter() - t0
+            build_again, _ = median_time(build_table, 3)
+            fn = sweep_fn(n, CHUNK)
+            compile_s, secs = timed(fn, table, V, repeats=3)
+            err = float(
+                np.max(np.abs(np.asarray(sweep_fn(n_exact, CHUNK)(table, V_check)) / exact - 1))
+            )
+            row = dict(
+                section="table",
+                model=name,
+                rtol=rtol,
+                panels=int(table.coeffs.shape[1]),
+                n=n,
+                build_first_s=build,
+                build_s=build_again,
+                seconds=secs,
+                per_velocity_us=1e6 * secs / n,
+                exact_per_velocity_us=1e6 * exact_secs / n_exact,
+                speedup=(exact_secs / n_exact) / (secs / n),
+                max_rel_err=err,
+            )
+            print_row(row)
+            rows.append(row)
+
+
 def slope(x, y):
     return float(np.polyfit(np.log(np.asarray(x, float)), np.log(np.asarray(y, float)), 1)[0])
 
@@ -281,6 +328,7 @@ def main(argv=None):
     throughput(rows, sizes, big, n_scipy)
     gradient_cost(rows, modes=(8, 16) if args.quick else (8, 32, 128))
     quadrature_cost(rows, 200 if args.quick else 10_000, (4, 12) if args.quick else (4, 8, 12, 16))
+    tabulated(rows, 10_000 if args.quick else 1_000_000, 1_000 if args.quick else 10_000)
     scaling(rows)
     write_results(rows, args.out, machine, "throughput", "Throughput, gradient cost and scaling")
     os.makedirs(args.out, exist_ok=True)
