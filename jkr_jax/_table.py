@@ -88,20 +88,18 @@ class Tabulated(AbstractCreep):
     def log_functional(self, log_t, kind: str, derivatives: int = 0):
         """``ln ψ_F`` at ``ln t`` and, with ``derivatives``, its first (and second)
         derivative with respect to ``ln t``; zero slopes outside the table."""
-        i = KINDS.index(kind)
+        a = self.coeffs[KINDS.index(kind)]  # (panels, order)
         index, x = self._panel(log_t)
-        a = self.coeffs[i][index]  # (..., order)
-        scale = 2.0 / self.panel_width
-        order = a.shape[-1]
-        D = jnp.asarray(_derivative_matrix(order), a.dtype)
-        out = [_clenshaw(a, x)]
-        inside = (log_t >= self.log_t_lo) & (
-            log_t <= self.log_t_lo + self.coeffs.shape[1] * self.panel_width
-        )
-        b = a
-        for _ in range(derivatives):
-            b = b @ D
-            out.append(jnp.where(inside, scale ** len(out) * _clenshaw(b, x), 0.0))
+        out = [_clenshaw(a[index], x)]
+        if derivatives:
+            D = jnp.asarray(_derivative_matrix(a.shape[-1]), a.dtype)
+            end = self.log_t_lo + self.coeffs.shape[1] * self.panel_width
+            inside = (log_t >= self.log_t_lo) & (log_t <= end)
+            scale = 2.0 / self.panel_width
+            for _ in range(derivatives):
+                a = a @ D  # per panel, before the gather: cheap
+                value = (scale ** len(out)) * _clenshaw(a[index], x)
+                out.append(jnp.where(inside, value, 0.0))
         return out[0] if not derivatives else tuple(out)
 
     def normalised(self, t):
@@ -148,6 +146,20 @@ def _build(model, log_t_lo, width, panels: int, order: int, quadrature):
         ]
     )
     return values @ jnp.asarray(C, dtype)
+
+
+def table_of(model, log_t_lo, log_t_hi, panels: int, order: int = DEFAULT_ORDER, quadrature=None):
+    """The `Tabulated` model on ``panels`` equal panels of ``[log_t_lo, log_t_hi]``.
+
+    No checks and nothing on the host: usable with traced models and bounds (the fit
+    rebuilds its spectrum's table at every evaluation, differentiably).
+    """
+    from ._functionals import DEFAULT_QUADRATURE
+
+    quadrature = DEFAULT_QUADRATURE if quadrature is None else quadrature
+    width = (log_t_hi - log_t_lo) / panels
+    coeffs = _build(model, log_t_lo, width, panels, order, quadrature)
+    return Tabulated(coeffs, log_t_lo, width, model.k, model.E_inf)
 
 
 def _error_estimate(coeffs) -> float:
@@ -239,22 +251,20 @@ def tabulate(
         while first <= MAX_PANELS:
             counts.append(first)
             first *= 2
-    coeffs = None
+    bounds = jnp.asarray(lo, dtype), jnp.asarray(hi, dtype)
+    previous = math.inf
     for count in counts:
-        width = span / count
-        start = jnp.asarray(lo, dtype)
-        coeffs = _build(model, start, jnp.asarray(width, dtype), count, order, quadrature)
-        if panels is not None or _error_estimate(coeffs) <= rtol:
+        table = table_of(model, *bounds, count, order, quadrature)
+        if panels is not None:
+            return table
+        estimate = _error_estimate(table.coeffs)
+        if estimate <= rtol:
+            return table
+        if estimate > 0.5 * previous:  # no longer converging: rounding level reached
             break
-    else:
-        raise ValueError(
-            f"tabulate: rtol={show(rtol)} not reached with {counts[-1]} panels of order "
-            f"{order} (estimate {_error_estimate(coeffs):.2g}); raise order or rtol"
-        )
-    return Tabulated(
-        coeffs=coeffs,
-        log_t_lo=jnp.asarray(lo, dtype),
-        panel_width=jnp.asarray(span / coeffs.shape[1], dtype),
-        k=jnp.asarray(model.k, dtype),
-        E_inf=jnp.asarray(model.E_inf, dtype),
+        previous = estimate
+    raise ValueError(
+        f"tabulate: rtol={show(rtol)} not reached with {count} panels of order {order} "
+        f"(estimate {estimate:.2g}, the rounding level of {jnp.dtype(dtype).name}?); "
+        "loosen rtol or raise order"
     )
