@@ -21,7 +21,7 @@ import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
 from . import _inverse as inv
-from ._fit import FitResult, _issue, fit_defaults, prepare, solve_scaled, x64
+from ._fit import FitResult, _issue, fit_defaults, prepare, rescaled, solve_scaled, x64
 from ._misc import show
 from ._reduce import AdhesionData
 
@@ -167,7 +167,7 @@ def fit_many(
             take = functools.partial(lambda x, j: x[j], j=i)
             solution = jax.tree.map(take, solutions)
             problem = jax.tree.map(take, stacked)
-            results.append(FitResult(solution, problem, cfg, p.data))
+            results.append(FitResult(solution, problem, cfg, p.data, rescaled(p, problem)))
     for result in results:
         _issue(result)
     return results

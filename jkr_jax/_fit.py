@@ -90,6 +90,26 @@ def _weights_and_jacobian(theta, problem, cfg):
     return _value_and_jacobian(lambda th: inv.model_of(th, problem, cfg).c, theta)
 
 
+@eqx.filter_jit
+def _edge_chunks(theta, problem, cfg, log_V, growing):
+    size = inv.chunk_size(log_V.shape[0])
+    chunks = (log_V.reshape(-1, size), growing.reshape(-1, size))
+    out = jax.lax.map(lambda c: inv.edge(theta, problem, cfg, *c), chunks)
+    return jax.tree.map(lambda x: x.reshape(-1), out)
+
+
+def _edge_at_points(theta, problem, cfg, log_V, growing):
+    """``(ln G_model, t_r, converged)`` at many points (padded to a size bucket and
+    evaluated chunk by chunk: one compilation per bucket, bounded memory)."""
+    n = log_V.size
+    pad = inv.size_bucket(n) - n
+    log_V = np.concatenate([log_V, np.full(pad, log_V[0])])
+    growing = np.concatenate([growing, np.full(pad, growing[0])])
+    with x64():
+        out = _edge_chunks(theta, problem, cfg, jnp.asarray(log_V), jnp.asarray(growing))
+    return tuple(np.asarray(x)[:n] for x in out)
+
+
 REACH = 0.8  # a plateau counts as reached 80 % of the way there in ln(G/w)
 
 
@@ -140,7 +160,7 @@ class FitResult:
         deviations (``max |C⁻¹∇f|``).
     """
 
-    def __init__(self, solution, problem, cfg, data):
+    def __init__(self, solution, problem, cfg, data, points=None):
         self._solution = solution
         self._problem = problem
         self._cfg = cfg
@@ -168,22 +188,30 @@ class FitResult:
             },
         }
         weight = np.asarray(problem.inv_s) > 0
-        self.residuals = np.asarray(s.residuals)[weight]
-        self._log_model = np.asarray(s.log_model)[weight]
+        if points is None:  # the rows are the points
+            self.residuals = np.asarray(s.residuals)[weight]
+            self._log_model = np.asarray(s.log_model)[weight]
+            t_r = np.asarray(s.dwell_time)[weight]
+            edge_ok = bool(np.all(s.edge_converged))
+            inv_s = np.asarray(problem.inv_s)[weight]
+        else:  # the rows are bins: evaluate the fitted model at every point
+            log_V, log_G, inv_s = points
+            self._log_model, t_r, ok = _edge_at_points(s.theta, problem, cfg, log_V, self.growing)
+            self.residuals = (self._log_model - log_G) * inv_s
+            edge_ok = bool(np.all(ok))
         self.chi2 = float(np.sum(self.residuals**2))
         self.dof = float(s.scan.dof[s.index])
-        n = int(weight.sum())
+        n = self.residuals.size
         self.reduced_chi2 = self.chi2 / max(n - self.dof, 1.0)
         self.noise = float(s.noise)
         # relative noise sd of G: estimated from the residuals when σ was not given
-        scale = 1.0 / float(np.asarray(problem.inv_s)[weight][0])
+        scale = 1.0 / float(inv_s[0])
         self.relative_noise = None if cfg.known_noise else scale * math.sqrt(self.noise)
-        t_r = np.asarray(s.dwell_time)[weight]
         self.dwell_window = (float(t_r.min()), float(t_r.max()))
         self.iterations = int(s.minimum.iterations)
         self.rounds = int(s.minimum.rounds)
         self.newton_step = float(s.minimum.linear.newton_step)
-        self.converged = bool(s.minimum.converged) and bool(np.all(s.edge_converged))
+        self.converged = bool(s.minimum.converged) and edge_ok
         self.identified, self.warnings = self._diagnose()
 
     # ---------------------------------------------------------------- diagnostics
@@ -316,6 +344,7 @@ class Prepared(NamedTuple):
     problem: inv.Problem
     cfg: inv.FitConfig
     data: tuple  # (V, G, growing) as NumPy arrays
+    points: tuple | None = None  # (log_V, log_G, inv_s) per point when the rows are bins
 
 
 def _rule_and_lams(lam, lam_grid, known_noise):
@@ -372,14 +401,19 @@ def solve_scaled(solve, problem, cfg):
         factor = np.sqrt(np.asarray(solution.noise))
         if np.all((factor >= 0.5) & (factor <= 2.0)):
             break
-        inv_s = problem.inv_s / jnp.asarray(factor, problem.inv_s.dtype)[..., None]
-        problem = dataclasses.replace(problem, inv_s=inv_s)
+        factor = jnp.asarray(factor, problem.inv_s.dtype)
+        inv_s = problem.inv_s / factor[..., None]
+        within = problem.rss_within / factor**2
+        problem = dataclasses.replace(problem, inv_s=inv_s, rss_within=within)
         solution = solve(problem, cfg)
     return problem, solution
 
 
 _START_FACTORS = ((1.0, 1.0), (1.0, 0.1), (1.0, 5.0), (0.8, 0.01), (1.25, 0.3), (0.9, 3.0))
 
+
+BIN_ABOVE = 1000  # points beyond which `fit` bins the data by default
+BINS_PER_DECADE = 20.0
 
 DWELL_LIMIT = 1e200  # dwell times (s) the fit accepts: |log10 t| <= 200
 
@@ -425,6 +459,7 @@ def prepare(
     ftol,
     patience,
     memory,
+    bins_per_decade,
     callback,
 ) -> Prepared:
     """Check everything the user gave and build one specimen's problem (host side)."""
@@ -482,13 +517,21 @@ def prepare(
         memory=memory,
         callback=callback,
     )
+    if bins_per_decade is None:
+        bins_per_decade = BINS_PER_DECADE if n > BIN_ABOVE else 0.0
+    check_positive("bins_per_decade", bins_per_decade, allow_zero=True)
+    rows = np.log(V), np.log(G), inv_s, growing
+    points, within = None, 0.0
+    if bins_per_decade > 0:
+        points = rows[:3]
+        *rows, within = inv.bin_points(*rows, float(bins_per_decade))
     with x64():
         f64 = lambda x: jnp.asarray(x, dtype=jnp.float64)  # noqa: E731
         problem = inv.Problem(
-            log_V=f64(np.log(V)),
-            log_G=f64(np.log(G)),
-            inv_s=f64(inv_s),
-            growing=jnp.asarray(growing),
+            log_V=f64(rows[0]),
+            log_G=f64(rows[1]),
+            inv_s=f64(rows[2]),
+            growing=jnp.asarray(rows[3]),
             log_tau=f64(np.log(grid)),
             log_length=f64(log_length),
             E_inf=f64(E),
@@ -500,10 +543,22 @@ def prepare(
             max_iter=jnp.asarray(max_iter, jnp.int32),
             patience=jnp.asarray(patience, jnp.int32),
             max_rounds=jnp.asarray(max_rounds, jnp.int32),
+            n_data=f64(n),
+            rss_within=f64(within),
         )
         # padded to a size bucket: a dataset of a nearby size reuses the compiled fit
-        problem = inv.pad_points(problem, inv.size_bucket(n))
-    return Prepared(problem, cfg, (V, G, growing))
+        problem = inv.pad_points(problem, inv.size_bucket(problem.log_V.shape[0]))
+    return Prepared(problem, cfg, (V, G, growing), points)
+
+
+def rescaled(prepared: Prepared, problem: inv.Problem):
+    """The per-point ``(ln V, ln G, 1/s)`` of a binned fit with the noise scale that
+    `solve_scaled` settled on (the same factor for every row: row 0 is never padding)."""
+    if prepared.points is None:
+        return None
+    log_V, log_G, inv_s = prepared.points
+    factor = float(np.asarray(problem.inv_s)[..., 0] / np.asarray(prepared.problem.inv_s)[0])
+    return log_V, log_G, inv_s * factor
 
 
 def _issue(result):
@@ -538,6 +593,7 @@ def fit(
     ftol: float = 1e-13,
     patience: int = 10,
     memory: int = 10,
+    bins_per_decade: float | None = None,
     callback=None,
 ) -> FitResult:
     """Fit w and a retardation spectrum to effective-adhesion data.
@@ -594,6 +650,16 @@ def fit(
         ``optax.lbfgs`` (``memory`` pairs) in the whitened parameters until their
         gradient is below ``gtol``, f changes by less than ``ftol (1 + f)`` for
         ``patience`` iterations in a row, or ``max_iter`` iterations.
+    bins_per_decade
+        Large datasets are fitted through weighted bin means: the points of each
+        contact are grouped in bins of ``1/bins_per_decade`` decades of V and each
+        bin is one row of the least squares (its mean ln V and ln G, weight the sum
+        of its points'), the scatter within bins kept as a constant of the misfit,
+        so χ², the noise estimate, λ's choice and the covariance count every point
+        (`jkr_jax._inverse.bin_points`: exact for a model linear across a bin; at 20
+        per decade the neglected curvature is far below any noise).  The residuals,
+        χ² and dwell window are then evaluated at every point.  None (default): 20
+        per decade when there are more than ``BIN_ABOVE`` points; 0: never bin.
     callback
         Called as ``callback(iteration, objective, grad_norm)`` from inside the
         compiled loop (``jax.debug.callback``) to report progress.
@@ -613,7 +679,7 @@ def fit(
     prepared = prepare(V, G, contact, **options)
     with x64():
         problem, solution = solve_scaled(inv.solve_jit, *prepared[:2])
-        result = FitResult(solution, problem, *prepared[1:])
+        result = FitResult(solution, problem, *prepared[1:3], rescaled(prepared, problem))
     _issue(result)
     return result
 

@@ -97,6 +97,8 @@ class Problem(eqx.Module):
     max_iter: Array  # int: L-BFGS iterations per round
     patience: Array  # int
     max_rounds: Array  # int: Gauss–Newton preconditioner updates
+    n_data: Float[Array, ""]  # number of measured points (more than the rows when binned)
+    rss_within: Float[Array, ""]  # Σ s⁻² (ln G − bin mean)²: the scatter binning folds away
 
 
 # --------------------------------------------------------------------------- model
@@ -185,7 +187,7 @@ def size_bucket(n: int) -> int:
     return bucket
 
 
-def _chunk_size(n: int) -> int:
+def chunk_size(n: int) -> int:
     if n <= CHUNK:
         return n
     return next(c for c in (CHUNK, 3 * CHUNK // 4, CHUNK // 2) if n % c == 0)
@@ -212,7 +214,7 @@ def pad_points(problem: Problem, n: int) -> Problem:
 def _over_chunks(f, problem: Problem):
     """``Σ_chunks f(log_V, log_G, inv_s, growing)`` over chunks of the points."""
     n = problem.log_V.shape[0]
-    size = _chunk_size(n)
+    size = chunk_size(n)
     points = (problem.log_V, problem.log_G, problem.inv_s, problem.growing)
     chunks = jax.tree.map(lambda x: x.reshape(n // size, size), points)
     if n == size:
@@ -273,8 +275,8 @@ def linearise(theta, lam, problem: Problem, cfg: FitConfig, normal: Normal | Non
     H = _regularised(JtJ + Q)
     chol = jnp.linalg.cholesky(H)
     dof = jnp.trace(jax.scipy.linalg.cho_solve((chol, True), JtJ))
-    n = jnp.sum(problem.inv_s > 0).astype(theta.dtype)
-    rss = ne.rss
+    n = problem.n_data.astype(theta.dtype)
+    rss = ne.rss + problem.rss_within
     d = L @ theta
     penalty = jnp.sum(d * d)
     total = rss + theta @ (Q @ theta)
@@ -400,6 +402,32 @@ class Solution(eqx.Module):
     log_tau: Array
 
 
+# The scan stops fitting once the score (log evidence, or -n/2 ln GCV) has fallen for
+# two λ in a row and lies this far (nats) below its best: the remaining, smaller λ
+# are not chosen (a Bayes factor of e^-3 ≈ 1/20 against them, and falling).
+SCAN_DROP = 3.0
+
+
+def _score(linear: Linearised, problem: Problem, cfg: FitConfig):
+    """What the λ rule maximises (NaN-safe): log evidence or ``-n/2 ln GCV``."""
+    if cfg.rule == "gcv":
+        value = -0.5 * problem.n_data * jnp.log(linear.gcv)
+    else:
+        value = linear.log_evidence
+    return jnp.where(jnp.isfinite(value), value, -jnp.inf)
+
+
+def _skipped(m: Minimum) -> Minimum:
+    """The entry of a λ the scan did not fit: never chosen (scores -inf/+inf)."""
+    linear = eqx.tree_at(
+        lambda l: (l.log_evidence, l.gcv),
+        m.linear,
+        (jnp.full_like(m.linear.log_evidence, -jnp.inf), jnp.full_like(m.linear.gcv, jnp.inf)),
+    )
+    zero = jnp.zeros_like(m.iterations)
+    return Minimum(m.theta, m.value, zero, jnp.zeros_like(m.rounds), m.converged, linear)
+
+
 def _path(problem: Problem, cfg: FitConfig) -> Minimum:
     """Minima along the descending λ scan, one per λ.
 
@@ -407,7 +435,9 @@ def _path(problem: Problem, cfg: FitConfig) -> Minimum:
     each further λ warm-started from the previous minimum, so the optimiser is
     traced (and compiled) once.  The starts run one after another rather than
     vmapped: a vmapped while loop runs every start as long as the slowest one, and
-    a second trace of the optimiser would double the compile time.
+    a second trace of the optimiser would double the compile time.  Once the rule's
+    score is past its peak (`SCAN_DROP`) the smaller λ are skipped: small λ are the
+    slowest to fit, and the scan's tail costs most of the time.
     """
     starts, lams = problem.starts, problem.lams
     S, P = starts.shape
@@ -416,16 +446,30 @@ def _path(problem: Problem, cfg: FitConfig) -> Minimum:
     fresh_seq = jnp.arange(lam_seq.shape[0]) < S
 
     def step(carry, x):
-        best_theta, best_value = carry
+        best_theta, best_value, previous, top, last, falls, stopped = carry
         lam, start, fresh = x
+        stopped = stopped | (~fresh & (falls >= 2) & (last < top - SCAN_DROP))
         theta0 = jnp.where(fresh, start, best_theta)
-        m = minimise(lam, theta0, problem, cfg)
+        m = jax.lax.cond(
+            stopped, lambda: _skipped(previous), lambda: minimise(lam, theta0, problem, cfg)
+        )
         value = jnp.where(jnp.isfinite(m.value), m.value, jnp.inf)
         take = ~fresh | (value < best_value)
-        carry = (jnp.where(take, m.theta, best_theta), jnp.where(take, value, best_value))
+        score = _score(m.linear, problem, cfg)
+        top = jnp.where(fresh, jnp.where(take, score, top), jnp.maximum(top, score))
+        falls = jnp.where(fresh, 0, jnp.where(score < last, falls + 1, 0))
+        last = jnp.where(fresh & ~take, last, score)
+        best_theta = jnp.where(take, m.theta, best_theta)
+        carry = (best_theta, jnp.where(take, value, best_value), m, top, last, falls, stopped)
         return carry, m
 
-    init = (starts[0], jnp.asarray(jnp.inf, starts.dtype))
+    template = jax.tree.map(
+        lambda x: jnp.zeros(x.shape, x.dtype),
+        eqx.filter_eval_shape(minimise, lams[0], starts[0], problem, cfg),
+    )
+    minus_inf = jnp.asarray(-jnp.inf, starts.dtype)
+    init = (starts[0], jnp.asarray(jnp.inf, starts.dtype), template, minus_inf, minus_inf, 0)
+    init += (jnp.asarray(False),)
     _, mins = jax.lax.scan(step, init, (lam_seq, start_seq, fresh_seq))
     best = jnp.argmin(jnp.where(jnp.isfinite(mins.value[:S]), mins.value[:S], jnp.inf))
     return jax.tree.map(lambda x: jnp.concatenate([x[best][None], x[S:]]), mins)
@@ -445,7 +489,7 @@ def solve(problem: Problem, cfg: FitConfig) -> Solution:
     chosen = jax.tree.map(lambda x: x[index], mins)
     lin = jax.tree.map(lambda x: x[index], lins)
     theta = chosen.theta
-    n = jnp.sum(problem.inv_s > 0).astype(theta.dtype)
+    n = problem.n_data.astype(theta.dtype)
     noise = jnp.asarray(1.0 if cfg.known_noise else lin.rss / jnp.maximum(n - lin.dof, 1.0))
     cov = noise * jnp.linalg.inv(lin.hessian)  # already carries the whisper of ridge
     cov = 0.5 * (cov + cov.T)
@@ -492,6 +536,30 @@ def parse_contact(contact, n):
             "True = receding)"
         )
     return labels == "growing"
+
+
+def bin_points(log_V, log_G, inv_s, growing, per_decade):
+    """Weighted means of the points in bins of ``1/per_decade`` decades of V, per contact.
+
+    For a model that is linear in ln V across a bin, ``Σ s⁻²(m(ln V_j) − ln G_j)²`` over
+    the bin's points equals ``W (m(x̄) − ȳ)² + Σ s⁻²(ln G_j − ȳ)²`` with ``W = Σ s⁻²``
+    and ``x̄, ȳ`` the weighted means of ln V and ln G; the first term is one row of
+    weight ``√W``, the second a constant (returned summed).  G(V) bends over decades,
+    so at 20 bins per decade the neglected curvature is far below the noise.
+    Returns ``(log_V, log_G, inv_s, growing, rss_within)`` of the bins.
+    """
+    w = inv_s * inv_s
+    key = np.floor(log_V / math.log(10.0) * per_decade).astype(np.int64)
+    pairs = np.stack([growing.astype(np.int64), key])
+    groups = np.asarray(np.unique(pairs, axis=1, return_inverse=True)[1]).reshape(-1)
+    count = int(groups.max()) + 1
+    W = np.bincount(groups, w, count)
+    x = np.bincount(groups, w * log_V, count) / W
+    y = np.bincount(groups, w * log_G, count) / W
+    within = float(np.sum(w * (log_G - y[groups]) ** 2))
+    kind = np.zeros(count, dtype=bool)
+    kind[groups] = growing
+    return x, y, np.sqrt(W), kind, within
 
 
 def column(name, values, n=None):

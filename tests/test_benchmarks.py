@@ -61,7 +61,19 @@ def test_quick_throughput_through_the_entry_point_writes_results_and_a_report(tm
         sys.argv = argv
     with open(tmp_path / "throughput.csv") as handle:
         rows = list(csv.DictReader(handle))
-    assert {r["section"] for r in rows} == {"throughput", "gradient", "quadrature", "scaling"}
+    assert {r["section"] for r in rows} == {
+        "throughput",
+        "gradient",
+        "quadrature",
+        "table",
+        "scaling",
+    }
+    tables = [r for r in rows if r["section"] == "table"]
+    assert {r["model"] for r in tables} >= {"PowerLaw", "LogNormal2x192", "Prony64"}
+    for r in tables:  # the table meets its tolerance and beats the quadrature laws' exact path
+        assert float(r["max_rel_err"]) < 10 * float(r["rtol"])
+        if r["model"] in ("PowerLaw", "LogNormal2x192"):
+            assert float(r["speedup"]) > 3
     sweeps = [r for r in rows if r["section"] == "throughput"]
     assert {r["model"] for r in sweeps} == {"ThreeElement", "Prony16", "LogNormal2x192", "PowerLaw"}
     for r in sweeps:
