@@ -20,6 +20,9 @@ Sections:
   script starts JAX with one CPU device per core) next to a loop of `fit`.
 * ``knob``: cost and error of the grid density (modes per decade), with the
   fraction of the 95 % band that covers the truth.
+* ``large``: time (after compilation) and peak memory of one process against the
+  number of points, 1e3 to 1e5 (binned by default above 1000 points), and 1e4
+  points without binning for reference.
 
 Times are medians over repeats after a compiling call (reported separately).
 Writes ``benchmarks/results/fit.csv`` and ``fit.md``.
@@ -211,11 +214,55 @@ def knob_benchmarks(rows, data, densities, repeats):
         print_row(rows[-1])
 
 
+def large_child(n, bins):
+    """In a fresh process: fit n points twice; print time, peak memory and errors."""
+    import json
+    import resource
+
+    data = dataset(7, n_per_side=n // 2)
+    kw = {} if bins is None else {"bins_per_decade": bins}
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", jj.IdentifiabilityWarning)
+        first, seconds, r = run_fit(data, 1, **kw)
+    psi_err, w_err = errors(r.w, r.model, r.dwell_window)
+    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1e6  # GB (Linux: KB)
+    out = dict(first=first, seconds=seconds, peak_GB=peak, psi_err=psi_err, w_err=w_err,
+               converged=r.converged, reduced_chi2=r.reduced_chi2, lam=r.lam)  # fmt: skip
+    print("RESULT " + json.dumps(out))
+
+
+def large_benchmarks(rows, sizes, reference):
+    """Time and peak memory against the number of points, each size in a fresh process
+    (default: bins of 20 per decade above 1000 points); ``reference`` sizes also
+    without binning, the cost of fitting every point as a row."""
+    import json
+    import subprocess
+
+    cases = [(n, None) for n in sizes] + [(n, 0.0) for n in reference]
+    for n, bins in cases:
+        cmd = [sys.executable, os.path.abspath(__file__), "--large-child", str(n), str(bins)]
+        proc = subprocess.run(cmd, capture_output=True, text=True)
+        line = [x for x in proc.stdout.splitlines() if x.startswith("RESULT ")]
+        if proc.returncode or not line:
+            raise RuntimeError(f"large fit of {n} points failed:\n{proc.stderr[-3000:]}")
+        result = json.loads(line[-1][7:])
+        binned = "no" if bins == 0.0 else ("20/decade" if n > _fit.BIN_ABOVE else "no")
+        row = dict(section="large", points=n, binned=binned, **result)
+        row["compile_s"] = max(row.pop("first") - row["seconds"], 0.0)
+        rows.append(row)
+        print_row(row)
+
+
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--quick", action="store_true", help="small sizes (smoke test)")
     parser.add_argument("--out", default=RESULTS, help="results folder")
+    parser.add_argument("--large-child", nargs=2, help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
+    if args.large_child:
+        n, bins = args.large_child
+        large_child(int(n), None if bins == "None" else float(bins))
+        return None
     machine = machine_description() + f" {len(jax.devices())} JAX devices."
     print(machine)
     repeats = 1 if args.quick else 3
@@ -229,6 +276,7 @@ def main(argv=None):
             batch_benchmarks(rows, 64)
             knob_benchmarks(rows, data, (1.5, 2.0, 3.0, 4.0), repeats)
             size_benchmarks(rows, repeats)
+            large_benchmarks(rows, (1_000, 10_000, 100_000), (10_000,))
     write_results(rows, args.out, machine, "fit", "Inverse-fit benchmark")
     print(f"wrote {os.path.join(args.out, 'fit.csv')} and fit.md")
     return rows

@@ -521,10 +521,10 @@ def prepare(
         bins_per_decade = BINS_PER_DECADE if n > BIN_ABOVE else 0.0
     check_positive("bins_per_decade", bins_per_decade, allow_zero=True)
     rows = np.log(V), np.log(G), inv_s, growing
-    points, within = None, 0.0
+    points, within, lines = None, 0.0, 0
     if bins_per_decade > 0:
         points = rows[:3]
-        *rows, within = inv.bin_points(*rows, float(bins_per_decade))
+        *rows, within, lines = inv.bin_points(*rows, float(bins_per_decade))
     with x64():
         f64 = lambda x: jnp.asarray(x, dtype=jnp.float64)  # noqa: E731
         problem = inv.Problem(
@@ -543,7 +543,7 @@ def prepare(
             max_iter=jnp.asarray(max_iter, jnp.int32),
             patience=jnp.asarray(patience, jnp.int32),
             max_rounds=jnp.asarray(max_rounds, jnp.int32),
-            n_data=f64(n),
+            n_data=f64(n - lines),
             rss_within=f64(within),
         )
         # padded to a size bucket: a dataset of a nearby size reuses the compiled fit

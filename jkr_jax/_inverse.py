@@ -97,7 +97,7 @@ class Problem(eqx.Module):
     max_iter: Array  # int: L-BFGS iterations per round
     patience: Array  # int
     max_rounds: Array  # int: Gauss–Newton preconditioner updates
-    n_data: Float[Array, ""]  # number of measured points (more than the rows when binned)
+    n_data: Float[Array, ""]  # degrees of freedom of the data: points, less one per binned line
     rss_within: Float[Array, ""]  # Σ s⁻² (ln G − bin mean)²: the scatter binning folds away
 
 
@@ -541,25 +541,36 @@ def parse_contact(contact, n):
 def bin_points(log_V, log_G, inv_s, growing, per_decade):
     """Weighted means of the points in bins of ``1/per_decade`` decades of V, per contact.
 
-    For a model that is linear in ln V across a bin, ``Σ s⁻²(m(ln V_j) − ln G_j)²`` over
-    the bin's points equals ``W (m(x̄) − ȳ)² + Σ s⁻²(ln G_j − ȳ)²`` with ``W = Σ s⁻²``
-    and ``x̄, ȳ`` the weighted means of ln V and ln G; the first term is one row of
-    weight ``√W``, the second a constant (returned summed).  G(V) bends over decades,
-    so at 20 bins per decade the neglected curvature is far below the noise.
-    Returns ``(log_V, log_G, inv_s, growing, rss_within)`` of the bins.
+    With weights ``w = s⁻²``, bin totals ``W = Σ w`` and weighted means ``x̄, ȳ`` of
+    ln V and ln G, the misfit of a bin's points to a model m splits exactly into
+    ``W (m(x̄) − ȳ)²``, a slope term ``S_xx (m′ − b)² − S_xy²/S_xx`` (``b = S_xy/S_xx``
+    the data's own slope across the bin) and the scatter about the bin's line,
+    ``Σ w (ln G − ȳ)² − S_xy²/S_xx`` (m linear across the bin).  The first is one row
+    of weight ``√W``; the scatter is a constant of the fit (returned summed, with the
+    number of bins whose line used up one more degree of freedom); the slope term,
+    second order in the model's error, is dropped: at 20 bins per decade a bin spans
+    0.05 decades, over which G(V) is a straight line far within any noise.
+    Returns ``(log_V, log_G, inv_s, growing, rss_within, lines)`` of the bins.
     """
     w = inv_s * inv_s
     key = np.floor(log_V / math.log(10.0) * per_decade).astype(np.int64)
     pairs = np.stack([growing.astype(np.int64), key])
     groups = np.asarray(np.unique(pairs, axis=1, return_inverse=True)[1]).reshape(-1)
     count = int(groups.max()) + 1
-    W = np.bincount(groups, w, count)
-    x = np.bincount(groups, w * log_V, count) / W
-    y = np.bincount(groups, w * log_G, count) / W
-    within = float(np.sum(w * (log_G - y[groups]) ** 2))
+
+    def total(values):
+        return np.bincount(groups, values, count)
+
+    W = total(w)
+    x = total(w * log_V) / W
+    y = total(w * log_G) / W
+    dx, dy = log_V - x[groups], log_G - y[groups]
+    Sxx, Sxy, Syy = total(w * dx * dx), total(w * dx * dy), total(w * dy * dy)
+    line = Sxx > 1e-12 * np.maximum(W, 1e-300)  # spread in V: the scatter is about a line
+    scatter = np.where(line, Syy - Sxy**2 / np.where(line, Sxx, 1.0), Syy)
     kind = np.zeros(count, dtype=bool)
     kind[groups] = growing
-    return x, y, np.sqrt(W), kind, within
+    return x, y, np.sqrt(W), kind, float(np.sum(np.maximum(scatter, 0.0))), int(line.sum())
 
 
 def column(name, values, n=None):

@@ -243,3 +243,53 @@ def test_fit_many_shards_a_batch_over_host_devices_and_matches_single_fits():
     V, G, contact, sigma = synthetic(PRONY3, np.logspace(-7, 1, 20), seed=100)
     single = jj.fit(V, G, contact, sigma=sigma, eps_inf=EPS_INF, n_modes=MODES)
     assert abs(single.w / fits[0]["w"] - 1) < 1e-6 and abs(single.k / fits[0]["k"] - 1) < 1e-4
+
+
+def test_binning_splits_the_misfit_exactly_for_a_model_linear_across_each_bin():
+    rng = np.random.default_rng(3)
+    log_V = np.sort(rng.uniform(-10, 2, 300))
+    growing = rng.random(300) < 0.4
+    log_G = 0.3 * log_V + 0.05 * rng.standard_normal(300)
+    inv_s = rng.uniform(10, 40, 300)
+    x, y, r, kind, within, lines = inv.bin_points(log_V, log_G, inv_s, growing, 2.0)
+    assert r.size < 60 and lines <= r.size and kind.sum() > 0
+    # a model with a slope of its own: the split leaves only S_xx (m' - b)^2 per bin
+    slope = 0.25
+
+    def model(v):
+        return -1.0 + slope * v
+
+    full = np.sum((inv_s * (model(log_V) - log_G)) ** 2)
+    rows = np.sum((r * (model(x) - y)) ** 2)
+    key = np.floor(log_V / np.log(10) * 2.0)
+    extra = 0.0
+    for g in (False, True):
+        for k in np.unique(key[growing == g]):
+            pick = (key == k) & (growing == g)
+            w, dx = (
+                inv_s[pick] ** 2,
+                log_V[pick] - np.average(log_V[pick], weights=inv_s[pick] ** 2),
+            )
+            dy = log_G[pick] - np.average(log_G[pick], weights=w)
+            Sxx, Sxy = np.sum(w * dx * dx), np.sum(w * dx * dy)
+            extra += Sxx * (slope - Sxy / Sxx) ** 2 if Sxx > 0 else 0.0
+    assert full == pytest.approx(rows + within + extra, rel=1e-10)
+
+
+def test_binned_fit_equals_the_plain_fit_with_one_point_per_bin_and_recovers_with_few():
+    V, G, contact, sigma = synthetic(PRONY3, np.logspace(-7, 1, 20), seed=1)
+    kw = {"sigma": sigma, "eps_inf": EPS_INF, "n_modes": MODES}
+    plain = jj.fit(V, G, contact, bins_per_decade=0, **kw)
+    single = jj.fit(V, G, contact, bins_per_decade=100.0, **kw)  # every point its own bin
+    assert single.w == pytest.approx(plain.w, rel=1e-6) and single.lam == plain.lam
+    # (the same rows in another order: the optimiser path differs at rounding level)
+    assert single.chi2 == pytest.approx(plain.chi2, rel=1e-4) and single.residuals.size == 40
+    coarse = jj.fit(V, G, contact, bins_per_decade=1.0, **kw)  # 2 or 3 points a bin
+    assert coarse.residuals.size == 40  # every point, at its own dwell time
+    assert coarse.dwell_window == pytest.approx(plain.dwell_window, rel=0.05)
+    assert abs(coarse.w / W - 1) < 0.02 and abs(coarse.w / plain.w - 1) < 2 * plain.w_sd / W
+    t = window(plain)
+    truth = np.asarray(PRONY3.normalised(t))
+    assert np.max(np.abs(coarse.creep(t).value / truth - 1)) < 0.08
+    with pytest.raises(ValueError, match="bins_per_decade must be"):
+        jj.fit(V, G, contact, bins_per_decade=-1.0, **kw)
