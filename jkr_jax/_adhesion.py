@@ -228,10 +228,10 @@ def _edge_core(cfg: SolverConfig, contact: str, model, V, length, relaxed: bool,
     )
 
 
-def edge_mixed(model, V, eps_inf, growing) -> EdgeResponse:
+def edge_mixed(model, V, eps_inf, growing, presolve=True) -> EdgeResponse:
     """`edge_response` of traced inputs, growing where ``growing`` is set and receding
     elsewhere, in one dwell-time solve (default knobs; for the fit)."""
-    cfg = SolverConfig("mixed", DEFAULT_QUADRATURE, DEFAULT_MAX_STEPS, None)
+    cfg = SolverConfig("mixed", DEFAULT_QUADRATURE, DEFAULT_MAX_STEPS, None, presolve=presolve)
     return _edge_core(cfg, "mixed", model, V, eps_inf, True, jnp.asarray(growing, bool))
 
 

@@ -36,7 +36,7 @@ def _setup_jax():
             os.makedirs(cache, exist_ok=True)
             if os.access(cache, os.W_OK):
                 jax.config.update("jax_compilation_cache_dir", cache)
-                jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.5)
+                jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
     return jax
 
 

@@ -49,6 +49,9 @@ class SolverConfig(NamedTuple):
     max_steps: int
     rtol: float | None
     p: float = 1.0  # time scale factor: ψ1(t) := ψ_F(p t) (1 for the exact functionals)
+    # float64: find the root in float32 first, then polish (cheaper per step on CPUs for
+    # many velocities; False halves the compiled program, for small batches in big jobs)
+    presolve: bool = True
 
 
 def _log_time(cfg: SolverConfig, log_t):
@@ -216,7 +219,7 @@ def _halley_polish(cfg, model, log_L, growing, sigma):
 
 
 def _solve(cfg, model, log_L, growing):
-    if log_L.dtype == jnp.float64 and cfg.crack != "creep":
+    if log_L.dtype == jnp.float64 and cfg.crack != "creep" and cfg.presolve:
         rough, _ = _newton(cfg, _in_float32(model), log_L.astype(jnp.float32), growing)
         sigma, error = _halley_polish(cfg, model, log_L, growing, rough.astype(jnp.float64))
         return _newton(cfg, model, log_L, growing, sigma, error)

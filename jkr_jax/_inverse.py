@@ -50,7 +50,7 @@ import numpy as np
 import optax
 from jaxtyping import Array, Float
 
-from ._adhesion import edge_mixed, edge_response
+from ._adhesion import edge_mixed
 from ._creep import Prony
 from ._misc import check_positive
 
@@ -126,16 +126,18 @@ def model_of(theta, problem: Problem, cfg: FitConfig) -> Prony:
     return Prony(c=c, tau=jnp.exp(log_tau), E_inf=problem.E_inf)
 
 
+PRESOLVE = False  # the fit's solves: float64 only (half the program; the batches are small)
+
+
 def edge(theta, problem, cfg, log_V, growing):
     """``(ln G_model, t_r, converged)`` at velocities ``exp(log_V)``."""
     log_w = theta[0]
     model = model_of(theta, problem, cfg)
     log_eps = problem.log_length + (log_w if cfg.length == "sigma0" else 0.0)
     V, eps = jnp.exp(log_V), jnp.exp(log_eps)
-    if cfg.receding and cfg.growing:  # one solve for both kinds of point
-        r = edge_mixed(model, V, eps, growing)
-    else:
-        r = edge_response(model, V, eps_inf=eps, contact="growing" if cfg.growing else "receding")
+    # one solve for both kinds of point (a single kind is the mixed solve's special case)
+    growing = growing if cfg.receding and cfg.growing else jnp.full_like(growing, cfg.growing)
+    r = edge_mixed(model, V, eps, growing, presolve=PRESOLVE)
     return log_w + jnp.log(r.g_eff), r.dwell_time, r.converged
 
 
@@ -296,6 +298,13 @@ def linearise(theta, lam, problem: Problem, cfg: FitConfig, normal: Normal | Non
     return Linearised(rss, penalty, dof, gcv, log_evidence, H, jnp.max(jnp.abs(step)))
 
 
+def _blank_linearised(P, dtype) -> Linearised:
+    """A placeholder of `linearise`'s structure (identity Hessian), built without
+    tracing it: tracing only for shapes would double the fit's trace time."""
+    zero = jnp.zeros((), dtype)
+    return Linearised(zero, zero, zero, zero, zero, jnp.eye(P, dtype=dtype), zero)
+
+
 class Minimum(eqx.Module):
     theta: Array
     value: Array
@@ -371,9 +380,7 @@ def minimise(lam, theta0, problem: Problem, cfg: FitConfig) -> Minimum:
         lin = linearise(theta, lam, problem, cfg)
         return theta, lin, rounds + 1, total + it, lin.newton_step <= problem.gtol
 
-    lin0 = eqx.filter_eval_shape(linearise, theta0, lam, problem, cfg)
-    lin0 = jax.tree.map(lambda x: jnp.zeros(x.shape, x.dtype), lin0)
-    lin0 = eqx.tree_at(lambda t: t.hessian, lin0, jnp.eye(theta0.shape[0], dtype=theta0.dtype))
+    lin0 = _blank_linearised(theta0.shape[0], theta0.dtype)
     init = (theta0, lin0, jnp.asarray(0), jnp.asarray(0), jnp.asarray(False))
     theta, lin, rounds, total, done = jax.lax.while_loop(cond, body, init)
     value = 0.5 * (lin.rss + lam * lin.penalty)
@@ -463,10 +470,9 @@ def _path(problem: Problem, cfg: FitConfig) -> Minimum:
         carry = (best_theta, jnp.where(take, value, best_value), m, top, last, falls, stopped)
         return carry, m
 
-    template = jax.tree.map(
-        lambda x: jnp.zeros(x.shape, x.dtype),
-        eqx.filter_eval_shape(minimise, lams[0], starts[0], problem, cfg),
-    )
+    zero = jnp.zeros((), starts.dtype)
+    blank = _blank_linearised(P, starts.dtype)
+    template = Minimum(starts[0], zero, jnp.asarray(0), jnp.asarray(0), jnp.asarray(False), blank)
     minus_inf = jnp.asarray(-jnp.inf, starts.dtype)
     init = (starts[0], jnp.asarray(jnp.inf, starts.dtype), template, minus_inf, minus_inf, 0)
     init += (jnp.asarray(False),)
