@@ -17,7 +17,6 @@ from types import SimpleNamespace
 from ._misc import show
 
 DEMO_DATA = "adhesion.csv"
-LARGE_FIT = 500  # points beyond which `fit` warns that it will take minutes
 
 
 class UserError(ValueError):
@@ -134,10 +133,13 @@ def _run_fit(args, data, *, eps_inf, sigma0, E_inf, outputs, truth=None):
     kwargs = {"eps_inf": eps_inf, "sigma0": sigma0, "E_inf": E_inf, "sigma": sigma}
     stages = ["fit: lambda scan, L-BFGS, Laplace covariance", "fit: bands", "fit: files and plots"]
     in_summary = set()
-    if V.size > LARGE_FIT:  # no silent multi-minute stall: say what to expect
+    from jkr_jax import _fit
+
+    if V.size > _fit.BIN_ABOVE:  # say what the fit does with them
         print(
-            f"note: {V.size} points; a fit of more than {LARGE_FIT} takes minutes on 2 cores "
-            "(1 000 points about 50 s); the stage bar shows the elapsed time",
+            f"note: {V.size} points, fitted through weighted bin means "
+            f"({_fit.BINS_PER_DECADE:g} per decade of V per contact); residuals and chi2 "
+            "are per point",
             file=sys.stderr,
         )
     with _stages(args, stages) as next_stage, _notes(in_summary):

@@ -412,7 +412,7 @@ def solve_scaled(solve, problem, cfg):
 _START_FACTORS = ((1.0, 1.0), (1.0, 0.1), (1.0, 5.0), (0.8, 0.01), (1.25, 0.3), (0.9, 3.0))
 
 
-BIN_ABOVE = 1000  # points beyond which `fit` bins the data by default
+BIN_ABOVE = 500  # points beyond which `fit` bins the data by default
 BINS_PER_DECADE = 20.0
 
 DWELL_LIMIT = 1e200  # dwell times (s) the fit accepts: |log10 t| <= 200

@@ -23,8 +23,15 @@ Objective
 Regularisation weight
     A descending scan of λ, each fit warm-started from the previous one, scored
     by the Bayesian evidence of the linearised problem (the noise variance
-    marginalised when σ is not given), or by generalised cross-validation; the
-    user can fix λ.
+    marginalised when σ is not given), or by generalised cross-validation, and
+    stopped once the score is clearly past its peak (`SCAN_DROP`); the user can
+    fix λ.
+
+Large datasets
+    Points are padded to size buckets (one compilation serves nearby sizes), the
+    Jacobian is accumulated as normal equations over chunks (`normal_equations`:
+    no N × P matrix), and beyond ``BIN_ABOVE`` points `fit` folds them into
+    weighted bin means (`bin_points`, ``docs/theory.md`` §10).
 
 Optimiser
     ``optax.lbfgs`` (zoom line search) inside ``lax.while_loop``s, preconditioned
