@@ -133,7 +133,10 @@ def model_of(theta, problem: Problem, cfg: FitConfig) -> Prony:
     return Prony(c=c, tau=jnp.exp(log_tau), E_inf=problem.E_inf)
 
 
-PRESOLVE = False  # the fit's solves: float64 only (half the program; the batches are small)
+# The fit's solves pre-solve in float32 (then polish in float64) only for batches of at
+# least this many points: the pre-solve doubles the compiled program, and it pays only
+# where the arithmetic, not the fixed overhead, dominates the run time.
+PRESOLVE_FROM = 256
 
 
 def edge(theta, problem, cfg, log_V, growing):
@@ -144,7 +147,7 @@ def edge(theta, problem, cfg, log_V, growing):
     V, eps = jnp.exp(log_V), jnp.exp(log_eps)
     # one solve for both kinds of point (a single kind is the mixed solve's special case)
     growing = growing if cfg.receding and cfg.growing else jnp.full_like(growing, cfg.growing)
-    r = edge_mixed(model, V, eps, growing, presolve=PRESOLVE)
+    r = edge_mixed(model, V, eps, growing, presolve=log_V.shape[0] >= PRESOLVE_FROM)
     return log_w + jnp.log(r.g_eff), r.dwell_time, r.converged
 
 
@@ -188,18 +191,16 @@ CHUNK = 1024
 
 
 def size_bucket(n: int) -> int:
-    """Padded number of points for n: 2^j or 3·2^j (at least 32), so datasets of
-    nearby sizes share one compiled fit; beyond `CHUNK` a whole number of chunks."""
-    bucket = 32
-    while bucket < n:
-        bucket = bucket * 3 // 2 if bucket & (bucket - 1) == 0 else bucket * 4 // 3
-    return bucket
+    """Padded number of points for n: the next power of two, at least 64, so datasets
+    of nearby sizes share one compiled fit (a compilation costs seconds; padding a
+    small problem costs little, its run time being mostly fixed overhead)."""
+    return max(64, 1 << (max(n, 1) - 1).bit_length())
 
 
 def chunk_size(n: int) -> int:
     if n <= CHUNK:
         return n
-    return next(c for c in (CHUNK, 3 * CHUNK // 4, CHUNK // 2) if n % c == 0)
+    return CHUNK  # buckets beyond CHUNK are multiples of it
 
 
 def pad_points(problem: Problem, n: int) -> Problem:
