@@ -140,6 +140,21 @@ def section(results=RESULTS) -> str:
                 + " |"
             )
         lines.append("")
+    tables = [r for r in tp if r["section"] == "table" and _f(r, "rtol") == 1e-10]
+    if tables:
+        lines += [
+            f"On a table (`jj.tabulate(..., rtol=1e-10)`), {int(tables[0]['n']):.0e} velocities:",
+            "",
+            "| model | panels | build s | µs per velocity | exact µs | speed-up | max rel. error |",
+            "|---|---|---|---|---|---|---|",
+        ]
+        lines += [
+            f"| {r['model']} | {r['panels']} | {_f(r, 'build_s'):.2g} | "
+            f"{_f(r, 'per_velocity_us'):.3g} | {_f(r, 'exact_per_velocity_us'):.3g} | "
+            f"{_f(r, 'speedup'):.3g}× | {_f(r, 'max_rel_err'):.2g} |"
+            for r in tables
+        ]
+        lines.append("")
     scaling = [r for r in tp if r["section"] == "scaling"]
     if scaling:
         lines.append(
