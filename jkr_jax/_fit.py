@@ -92,22 +92,24 @@ def _weights_and_jacobian(theta, problem, cfg):
 
 @eqx.filter_jit
 def _edge_chunks(theta, problem, cfg, log_V, growing):
-    size = inv.chunk_size(log_V.shape[0])
-    chunks = (log_V.reshape(-1, size), growing.reshape(-1, size))
-    out = jax.lax.map(lambda c: inv.edge(theta, problem, cfg, *c), chunks)
+    out = inv.map_chunks(lambda lv, g: inv.edge(theta, problem, cfg, lv, g), log_V, growing)
     return jax.tree.map(lambda x: x.reshape(-1), out)
+
+
+def _bucketed(log_V, growing):
+    """Velocities and contacts padded (with copies of the first) to a size bucket."""
+    pad = inv.size_bucket(log_V.size) - log_V.size
+    log_V = np.concatenate([log_V, np.full(pad, log_V[0])])
+    growing = np.concatenate([growing, np.full(pad, growing[0])])
+    return jnp.asarray(log_V), jnp.asarray(growing)
 
 
 def _edge_at_points(theta, problem, cfg, log_V, growing):
     """``(ln G_model, t_r, converged)`` at many points (padded to a size bucket and
     evaluated chunk by chunk: one compilation per bucket, bounded memory)."""
-    n = log_V.size
-    pad = inv.size_bucket(n) - n
-    log_V = np.concatenate([log_V, np.full(pad, log_V[0])])
-    growing = np.concatenate([growing, np.full(pad, growing[0])])
     with x64():
-        out = _edge_chunks(theta, problem, cfg, jnp.asarray(log_V), jnp.asarray(growing))
-    return tuple(np.asarray(x)[:n] for x in out)
+        out = _edge_chunks(theta, problem, cfg, *_bucketed(log_V, growing))
+    return tuple(np.asarray(x)[: log_V.size] for x in out)
 
 
 REACH = 0.8  # a plateau counts as reached 80 % of the way there in ln(G/w)
@@ -257,12 +259,9 @@ class FitResult:
         # growing curve, and of any grid, share one compilation.
         cfg = dataclasses.replace(self._cfg, receding=True, growing=True, callback=None)
         n = V.size
-        pad = inv.size_bucket(n) - n
-        log_V = np.log(np.concatenate([V, np.full(pad, V[0])]))
-        growing = np.concatenate([growing, np.full(pad, growing[0])])
         with x64():
             value, jac = _log_g_and_jacobian(
-                self._solution.theta, self._problem, cfg, jnp.asarray(log_V), jnp.asarray(growing)
+                self._solution.theta, self._problem, cfg, *_bucketed(np.log(V), growing)
             )
         value, jac = np.asarray(value)[:n], np.asarray(jac)[:n]
         return _log_band(value, jac, self.covariance, level)

@@ -151,8 +151,13 @@ def edge(theta, problem, cfg, log_V, growing):
     return log_w + jnp.log(r.g_eff), r.dwell_time, r.converged
 
 
+def _weighted_residuals(log_g, log_G, inv_s):
+    """``(ln G_model − ln G)/s``, 0 where the weight is 0 (padding)."""
+    return jnp.where(inv_s > 0, (log_g - log_G) * inv_s, 0.0)
+
+
 def _weighted(log_g, problem: Problem):
-    return jnp.where(problem.inv_s > 0, (log_g - problem.log_G) * problem.inv_s, 0.0)
+    return _weighted_residuals(log_g, problem.log_G, problem.inv_s)
 
 
 def residuals(theta, problem: Problem, cfg: FitConfig):
@@ -221,15 +226,21 @@ def pad_points(problem: Problem, n: int) -> Problem:
     )
 
 
+def map_chunks(f, *arrays):
+    """``f`` on chunks of `chunk_size` points of ``arrays`` (of a bucketed length), one
+    after another (`lax.map`: bounded memory); outputs stacked along a chunk axis."""
+    n = arrays[0].shape[0]
+    size = chunk_size(n)
+    chunks = tuple(x.reshape(n // size, size) for x in arrays)
+    if n == size:
+        return jax.tree.map(lambda x: x[None], f(*(x[0] for x in chunks)))
+    return jax.lax.map(lambda c: f(*c), chunks)
+
+
 def _over_chunks(f, problem: Problem):
     """``Σ_chunks f(log_V, log_G, inv_s, growing)`` over chunks of the points."""
-    n = problem.log_V.shape[0]
-    size = chunk_size(n)
     points = (problem.log_V, problem.log_G, problem.inv_s, problem.growing)
-    chunks = jax.tree.map(lambda x: x.reshape(n // size, size), points)
-    if n == size:
-        return f(*jax.tree.map(lambda x: x[0], chunks))
-    return jax.tree.map(lambda x: jnp.sum(x, axis=0), jax.lax.map(lambda c: f(*c), chunks))
+    return jax.tree.map(lambda x: jnp.sum(x, axis=0), map_chunks(f, *points))
 
 
 class Normal(eqx.Module):
@@ -247,7 +258,7 @@ def normal_equations(theta, problem: Problem, cfg: FitConfig) -> Normal:
     def chunk(log_V, log_G, inv_s, growing):
         def r_of(th):
             log_g, _, _ = edge(th, problem, cfg, log_V, growing)
-            r = jnp.where(inv_s > 0, (log_g - log_G) * inv_s, 0.0)
+            r = _weighted_residuals(log_g, log_G, inv_s)
             return r, r
 
         J, r = jax.jacfwd(r_of, has_aux=True)(theta)
@@ -557,9 +568,9 @@ def bin_points(log_V, log_G, inv_s, growing, per_decade):
 
     With weights ``w = s⁻²``, bin totals ``W = Σ w`` and weighted means ``x̄, ȳ`` of
     ln V and ln G, the misfit of a bin's points to a model m splits exactly into
-    ``W (m(x̄) − ȳ)²``, a slope term ``S_xx (m′ − b)² − S_xy²/S_xx`` (``b = S_xy/S_xx``
-    the data's own slope across the bin) and the scatter about the bin's line,
-    ``Σ w (ln G − ȳ)² − S_xy²/S_xx`` (m linear across the bin).  The first is one row
+    ``W (m(x̄) − ȳ)²``, a slope term ``S_xx (m′ − b)²`` (``b = S_xy/S_xx`` the data's
+    own slope across the bin) and the scatter about the bin's line,
+    ``S_yy − S_xy²/S_xx`` (m linear across the bin; ``docs/theory.md`` §10).  The first is one row
     of weight ``√W``; the scatter is a constant of the fit (returned summed, with the
     number of bins whose line used up one more degree of freedom); the slope term,
     second order in the model's error, is dropped: at 20 bins per decade a bin spans
