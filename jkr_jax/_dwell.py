@@ -30,6 +30,7 @@ import jax.numpy as jnp
 
 from ._creep import AbstractCreep, AbstractExponentialCreep
 from ._functionals import (
+    normalised_crack,
     normalised_functional,
     normalised_with_slope,
     normalised_with_two_slopes,
@@ -60,15 +61,21 @@ def _log_time(cfg: SolverConfig, log_t):
     return log_t
 
 
+# functionals whose mixed evaluation `normalised_crack` does in one pass
+_FUSED = {normalised_functional: lambda pair: pair[0], normalised_with_slope: lambda pair: pair}
+
+
 def _per_crack(functional, cfg: SolverConfig, model, log_t, growing, **kwargs):
     """``functional(model, ln t, crack, quadrature)`` of the solve's crack, lane by lane.
 
-    For ``"mixed"`` both cracks are evaluated and selected per lane: for exponential
-    modes XLA shares ``x = t/τ`` and its exponentials between the two kernels.
+    For ``"mixed"`` the value and slope come from `normalised_crack` (one pass over
+    the modes); other functionals evaluate both cracks and select per lane.
     """
     log_t = _log_time(cfg, log_t)
     if cfg.crack != "mixed":
         return functional(model, log_t, cfg.crack, cfg.quadrature, **kwargs)
+    if functional in _FUSED:  # one pass over the modes for both cracks
+        return _FUSED[functional](normalised_crack(model, log_t, growing, cfg.quadrature, **kwargs))
     closing = functional(model, log_t, "closing", cfg.quadrature, **kwargs)
     opening = functional(model, log_t, "opening", cfg.quadrature, **kwargs)
     return jax.tree.map(lambda c, o: jnp.where(growing, c, o), closing, opening)

@@ -492,6 +492,7 @@ def prepare(
         raise ValueError(f"smoothness regularisation needs at least 3 modes, got {M}")
     if not isinstance(n_starts, int) or n_starts < 1:
         raise ValueError(f"n_starts must be a positive integer, got {show(n_starts)}")
+    memory = P if memory is None else memory  # full-rank BFGS memory: P is small
     ints = {"max_iter": max_iter, "max_rounds": max_rounds, "patience": patience}
     for name, value in {**ints, "memory": memory}.items():
         if not isinstance(value, int) or value < 1:
@@ -591,7 +592,7 @@ def fit(
     gtol: float = 1e-3,
     ftol: float = 1e-13,
     patience: int = 10,
-    memory: int = 10,
+    memory: int | None = None,
     bins_per_decade: float | None = None,
     callback=None,
 ) -> FitResult:
@@ -640,15 +641,18 @@ def fit(
         window) stay finite.  The default 1e-6 is far below the curvature any data
         point contributes.
     n_starts, w_init, k_init
-        Starts vmapped at the first λ (the first from the heuristic guess, or from
+        Starts tried at the first λ, the best kept (the first from the heuristic guess, or from
         ``w_init``/``k_init`` when given; the others scaled from it).
     max_iter, max_rounds, gtol, ftol, patience, memory
         Converged when the Newton step is below ``gtol`` standard deviations of every
         parameter (``max |C⁻¹∇f| <= gtol`` with ``C Cᵀ`` the Gauss–Newton Hessian).
         Each of at most ``max_rounds`` rounds refactors that Hessian and runs
-        ``optax.lbfgs`` (``memory`` pairs) in the whitened parameters until their
+        ``optax.lbfgs`` with ``memory`` pairs in the whitened parameters until their
         gradient is below ``gtol``, f changes by less than ``ftol (1 + f)`` for
-        ``patience`` iterations in a row, or ``max_iter`` iterations.
+        ``patience`` iterations in a row, or ``max_iter`` iterations.  ``memory=None``
+        (default) keeps as many pairs as there are parameters: for a few dozen
+        parameters that costs nothing per iteration and, on the bundled data, takes
+        40 % fewer iterations than 10 pairs (``benchmarks/fit.py``).
     bins_per_decade
         Large datasets are fitted through weighted bin means: the points of each
         contact are grouped in bins of ``1/bins_per_decade`` decades of V and each

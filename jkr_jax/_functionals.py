@@ -18,13 +18,21 @@ import jax.numpy as jnp
 from jaxtyping import Array, ArrayLike, Float
 
 from ._creep import AbstractCreep, AbstractExponentialCreep, _safe_log
-from ._kernels import complement_kernel, log_float_max, log_x_max
+from ._kernels import complement_kernel, crack_complements, log_float_max, log_x_max
 from ._misc import cast_floats, check_positive, common_float_dtype, show
 from ._quadrature import TimeQuadrature
 from ._table import Tabulated, tabulated_functional
 
 DEFAULT_QUADRATURE = TimeQuadrature()
 FUNCTIONALS = ("creep", "coupling", "opening", "closing")
+
+
+def _mode_ratios(log_t, log_tau, fast):
+    """``x = t/τ`` per time and mode (last axis: modes); ``fast``: see below."""
+    if fast:
+        x = jnp.exp(jnp.minimum(log_t, log_float_max(log_t.dtype)))[..., None]
+        return x * jnp.exp(-log_tau)
+    return jnp.exp(jnp.minimum(log_t[..., None] - log_tau, log_x_max(log_t.dtype)))
 
 
 def normalised_functional(
@@ -48,12 +56,7 @@ def normalised_functional(
         return tabulated_functional(model, log_t, kind)
     if isinstance(model, AbstractExponentialCreep):
         c, log_tau = model.modes()
-        if fast:
-            x = jnp.exp(jnp.minimum(log_t, log_float_max(log_t.dtype)))[..., None]
-            x = x * jnp.exp(-log_tau)
-        else:
-            log_x = jnp.minimum(log_t[..., None] - log_tau, log_x_max(log_t.dtype))
-            x = jnp.exp(log_x)
+        x = _mode_ratios(log_t, log_tau, fast)
         if kind == "creep":
             terms = -jnp.expm1(-x)
         else:
@@ -92,6 +95,24 @@ def normalised_with_slope(model, log_t, kind, quadrature=DEFAULT_QUADRATURE, *, 
     other = normalised_functional(model, log_t, partner, quadrature, fast=fast)
     factor = 1.0 if kind == "coupling" else 2.0
     return value, factor * (other - value)
+
+
+def normalised_crack(model, log_t, growing, quadrature=DEFAULT_QUADRATURE, *, fast=False):
+    """``(ψ1, t dψ1/dt)`` of the closing crack where ``growing``, the opening one elsewhere.
+
+    ``growing`` has ``log_t``'s shape.  For exponential modes both come from
+    `crack_complements` (two kernels per mode instead of the four of evaluating both
+    cracks); other laws evaluate both cracks and select.  Both slopes are
+    ``2 (partner − ψ1)`` (`normalised_with_slope`).
+    """
+    if isinstance(model, AbstractExponentialCreep):
+        c, log_tau = model.modes()
+        crack, partner = crack_complements(_mode_ratios(log_t, log_tau, fast), growing[..., None])
+        value = model.k + jnp.sum(c * crack, axis=-1)
+        return value, 2.0 * (model.k + jnp.sum(c * partner, axis=-1) - value)
+    closing = normalised_with_slope(model, log_t, "closing", quadrature, fast=fast)
+    opening = normalised_with_slope(model, log_t, "opening", quadrature, fast=fast)
+    return jax.tree.map(lambda cl, op: jnp.where(growing, cl, op), closing, opening)
 
 
 def normalised_with_two_slopes(model, log_t, kind, quadrature=DEFAULT_QUADRATURE, *, fast=False):

@@ -108,6 +108,35 @@ def complement_kernel(kind: str, x):
     return jnp.where(small, _series(kind, x_small), _closed(kind, x_large))
 
 
+def crack_complements(x, growing):
+    """The crack-tip complement and its slope partner, per lane's crack, in one pass.
+
+    Where ``growing`` (broadcast against ``x``) is set: ``1 - Kcl(x)`` and the creep
+    complement ``1 - e^-x``; elsewhere ``1 - Kop(x)`` and ``1 - K0(x)``: the two
+    kernels `jkr_jax._functionals.normalised_with_slope` needs for a closing or an
+    opening crack.  Evaluating both cracks and selecting afterwards would cost four
+    series and closed forms per mode; here the crack's series takes its
+    coefficients per lane (selected on the lane, not per mode), so a mixed batch
+    (the fit's receding and growing points) costs two.  Same branches, accuracy and
+    NaN-free derivatives as `complement_kernel`.
+    """
+    x = jnp.asarray(x)
+    xmax = 1.0 / float(jnp.finfo(x.dtype).eps) ** 2
+    small = x < 1.0
+    x_small = jnp.where(small, x, 0.5)
+    x_large = jnp.minimum(jnp.where(small, 2.0, x), xmax)
+    n = _series_terms(x.dtype)
+    acc = jnp.zeros_like(x_small)
+    for a_op, a_cl in reversed(list(zip(_COEFFS["opening"][:n], _COEFFS["closing"][:n]))):
+        acc = acc * x_small + jnp.where(growing, a_cl, a_op)
+    crack_small = x_small * acc
+    crack_large = jnp.where(growing, _closed("closing", x_large), _closed("opening", x_large))
+    crack = jnp.where(small, crack_small, crack_large)
+    creep = -jnp.expm1(-jnp.minimum(x, xmax))  # exact for every x
+    coupling = jnp.where(small, _series("coupling", x_small), _closed("coupling", x_large))
+    return crack, jnp.where(growing, creep, coupling)
+
+
 def log_float_max(dtype) -> float:
     """A logarithm safely below overflow: ``exp`` of it is finite in ``dtype``."""
     return 0.9 * math.log(float(jnp.finfo(dtype).max))

@@ -408,3 +408,32 @@ def test_vmap_over_velocities_and_models():
     per_k = jax.vmap(lambda k: jj.edge_response(jj.ThreeElement(k, 1.0), V, eps0=1.0).g_eff)(ks)
     for i, k in enumerate(ks):
         np.testing.assert_allclose(per_k[i], jj.g_eff(jj.ThreeElement(k, 1.0), V, eps0=1.0))
+
+
+@pytest.mark.parametrize("name", GRAD_CASES)
+def test_mixed_solve_matches_each_contact_values_and_gradients(name):
+    # the fit's one solve for both contacts (fused kernels for exponential modes,
+    # per-lane selection otherwise) against the per-contact public path
+    from jkr_jax._adhesion import edge_mixed
+
+    model_fn, params = GRAD_CASES[name]
+    params = tuple(jnp.asarray(p, jnp.float64) for p in params)
+    V = jnp.logspace(-6, 6, 13)
+    growing = jnp.arange(13) % 2 == 1
+
+    def mixed(params):
+        return edge_mixed(model_fn(*params), V, jnp.asarray(0.7), growing, presolve=False)
+
+    def separate(params):
+        r = [jj.edge_response(model_fn(*params), V, eps_inf=0.7, contact=c) for c in CRACK]
+        return jax.tree.map(lambda rec, gro: jnp.where(growing, gro, rec), *r)
+
+    got, want = mixed(params), separate(params)
+    for field in ("g_eff", "dwell_time", "coupling"):
+        np.testing.assert_allclose(getattr(got, field), getattr(want, field), rtol=1e-13)
+    assert bool(jnp.all(got.converged))
+    if name not in ("prony", "power_law"):  # one fused, one selected path: compile time
+        return
+    grad = [jax.jacrev(lambda p, f=f: f(p).g_eff)(params) for f in (mixed, separate)]
+    for a, b in zip(jax.tree.leaves(grad[0]), jax.tree.leaves(grad[1])):
+        np.testing.assert_allclose(a, b, rtol=1e-9, atol=1e-13)

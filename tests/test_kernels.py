@@ -6,7 +6,7 @@ import pytest
 from conftest import tolerance
 from reference import complement
 
-from jkr_jax._kernels import KINDS, complement_kernel
+from jkr_jax._kernels import KINDS, complement_kernel, crack_complements
 from jkr_jax._quadrature import TimeQuadrature, composite, gauss_legendre, normal_rule
 
 
@@ -51,6 +51,29 @@ def test_complement_kernel_limits():
     x = jnp.asarray([0.0, jnp.inf])
     for kind in KINDS:
         np.testing.assert_array_equal(np.asarray(complement_kernel(kind, x)), [0.0, 1.0])
+
+
+def test_crack_complements_match_mpmath_per_lane(dtype):
+    # the fused kernel of a mixed batch: closing + creep where growing, opening +
+    # coupling elsewhere, on every lane of a grid spanning both branches
+    x = _grid(dtype)[::4]
+    growing = np.arange(x.size) % 3 == 0
+    crack, partner = crack_complements(jnp.asarray(x, dtype), jnp.asarray(growing))
+    want_crack = [complement("closing" if g else "opening", float(v)) for v, g in zip(x, growing)]
+    want_partner = [
+        -mp.expm1(-mp.mpf(float(v))) if g else complement("coupling", float(v))
+        for v, g in zip(x, growing)
+    ]
+    for got, want in ((crack, want_crack), (partner, want_partner)):
+        want = np.array([float(w) for w in want])
+        rel = np.abs(np.asarray(got, np.float64) / want - 1)
+        assert rel.max() < tolerance(dtype, 2e-15, 1e-6), (x[rel.argmax()], rel.max())
+    # derivatives finite everywhere (both branches, both cracks), limits exact
+    for g in (True, False):
+        d = jax.vmap(jax.grad(lambda v: sum(crack_complements(v, g))))(jnp.asarray(x, dtype))
+        assert np.all(np.isfinite(np.asarray(d)))
+        ends = crack_complements(jnp.asarray([0.0, jnp.inf], dtype), g)
+        np.testing.assert_array_equal(np.asarray(ends), [[0.0, 1.0], [0.0, 1.0]])
 
 
 def test_complement_kernel_rejects_unknown_kind():
