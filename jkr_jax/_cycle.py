@@ -409,7 +409,7 @@ class CycleResult:
         from ._fit import x64
 
         with x64():
-            return _replay(_scene(_in_float64(model), self._setting), self)
+            return _replay(model, _replay_numbers(self), _replay_key(self))
 
 
 def _check_history(times, values):
@@ -850,65 +850,119 @@ def _fold_on(scene, y, t, target):
 _fold_step = eqx.filter_jit(_fold_on)
 
 
-def _replay(scene, result):
-    rtol, atol, max_steps = result._solver
-    rtol, atol = jnp.asarray(rtol), jnp.asarray(atol)
-    ts = jnp.asarray(result.time)
+class _ReplayNumbers(eqx.Module):
+    """The numbers of a simulated cycle that `replay` repeats (traced: a new cycle of
+    the same structure reuses the compiled replay)."""
+
+    times: jax.Array  # the history's knots
+    values: jax.Array
+    R: jax.Array
+    w: jax.Array
+    length: jax.Array
+    fast_tolerance: jax.Array
+    rtol: jax.Array
+    atol: jax.Array
+    time: jax.Array  # samples
+    contact: jax.Array  # bool: radius > 0 at the sample
+    t0: jax.Array  # per piece
+    t1: jax.Array
+    y0: jax.Array
+    t_tail: jax.Array
+    pull_index: jax.Array  # "sample": the sample of the pull-off force
+    pull_t: jax.Array  # "branch": where the minimum was refined
+    pull_y: jax.Array
+
+
+def _replay_key(result) -> tuple:
+    """What fixes the replay's program: modes, starts, ends and jumps of the pieces,
+    how the pull-off force was found, the step budget, the control and sizes."""
+    plan = tuple(
+        (p.mode, p.start, p.end, p.which, p.then, math.isfinite(p.t_tail)) for p in result._plan
+    )
+    pull = result._pull_off_at
+    setting = result._setting
+    structure = (setting.control, setting.relaxed, setting.quasi, len(setting.times))
+    return plan, (pull[0], pull[3] if pull[0] == "branch" else None), result._solver[2], structure
+
+
+def _replay_numbers(result) -> _ReplayNumbers:
+    f64 = functools.partial(jnp.asarray, dtype=jnp.float64)
+    plan, setting, pull = result._plan, result._setting, result._pull_off_at
+    rtol, atol, _ = result._solver
+    per_piece = [f64([getattr(p, name) for p in plan]) for name in ("t0", "t1", "y0", "t_tail")]
+    sample = pull[1] if pull[0] == "sample" else 0
+    t_min, y_min = (pull[1], pull[2]) if pull[0] == "branch" else (0.0, 0.0)
+    return _ReplayNumbers(
+        f64(setting.times), f64(setting.values), f64(setting.R), f64(setting.w),
+        f64(setting.length), f64(setting.fast_tolerance), f64(rtol), f64(atol),
+        f64(result.time), jnp.asarray(result.radius > 0), *per_piece,
+        jnp.asarray(sample), f64(t_min), f64(y_min),
+    )  # fmt: skip
+
+
+@eqx.filter_jit
+def _replay(model, numbers: _ReplayNumbers, key: tuple):
+    """The replayed cycle, one compiled program per `_replay_key` (and its gradient:
+    one more), instead of segment by segment from Python at every call."""
+    plan, (pull_kind, pull_mode), max_steps, (control, relaxed, quasi, _) = key
+    n = numbers
+    setting = _Setting(
+        n.times, n.values, control, n.R, n.w, n.length, relaxed, n.fast_tolerance, quasi
+    )
+    scene = _scene(_in_float64(model), setting)
+    rtol, atol, ts = n.rtol, n.atol, n.time
     targets = _targets(scene)
     y = jnp.zeros_like(ts)
     t_s = y_s = None
     separation, separated, seen = jnp.asarray(jnp.nan), True, False
-    for piece in result._plan:
-        rate = scene.slow_rate if piece.mode == SLOW else scene.branch_rate
-        if piece.start == "initial":
-            y_s = _on_branch(scene, jnp.asarray(piece.y0), jnp.asarray(piece.t0), 1.0)
-            t_s = jnp.asarray(piece.t0)
-        elif piece.start == "root":  # solved on the branch at the (traced) start time
+    for i, (mode, start, end, which, then, has_tail) in enumerate(plan):
+        rate = scene.slow_rate if mode == SLOW else scene.branch_rate
+        t0, t1, y_start = n.t0[i], n.t1[i], n.y0[i]
+        if start == "initial":
+            y_s = _on_branch(scene, y_start, t0, 1.0)
+            t_s = t0
+        elif start == "root":  # solved on the branch at the (traced) start time
             if separated:  # contact made from a = 0 at a time the history fixes
-                t_s = jnp.asarray(piece.t0)
-            branch = FAST_GROWING if piece.mode == SLOW else piece.mode
-            y_s = _on_branch(scene, jnp.asarray(piece.y0), t_s, targets[branch])
-        t0, t1 = jnp.asarray(piece.t0), jnp.asarray(piece.t1)
+                t_s = t0
+            branch = FAST_GROWING if mode == SLOW else mode
+            y_s = _on_branch(scene, y_start, t_s, targets[branch])
         y0 = y_s - rate(y_s, t_s) * (t_s - t0)  # the start time's sensitivity
-        sol = _segment(scene, piece.mode, t0, y0, t1, ts, rtol, atol, max_steps, events=False)
+        sol = _segment(scene, mode, t0, y0, t1, ts, rtol, atol, max_steps, events=False)
         (_, _), (y_saved, y_last) = sol.ts, sol.ys
-        span = (result.time >= piece.t0) & (result.time <= piece.t1)
-        if piece.mode != SLOW:
-            onto = functools.partial(_on_branch, scene, target=targets[piece.mode])
+        span = (ts >= t0) & (ts <= t1)
+        if mode != SLOW:
+            onto = functools.partial(_on_branch, scene, target=targets[mode])
             y_saved = jax.vmap(onto)(y_saved, ts)
         y = jnp.where(span, y_saved, y)
         y1 = y_last[0]
-        if piece.end == "event" and piece.mode == SLOW and math.isfinite(piece.t_tail):
-            t_x = jnp.asarray(piece.t_tail)
+        if end == "event" and mode == SLOW and has_tail:
+            t_x = n.t_tail[i]
             sol_x = _segment(scene, SLOW, t0, y0, t_x, ts, rtol, atol, max_steps, events=False)
-            target = scene.r_grow if piece.which == 0 else scene.r_recede
+            target = scene.r_grow if which == 0 else scene.r_recede
             t_e, y_e = _tail(scene, sol_x.ys[1][0], t_x, target, rtol, atol, max_steps)
-        elif piece.end == "event":
-            condition = functools.partial(_events(scene, piece.mode)[piece.which], args=None)
+        elif end == "event":
+            condition = functools.partial(_events(scene, mode)[which], args=None)
             c = condition(t1, y1)
             slope = jax.grad(condition, argnums=(0, 1))(t1, y1)
             dc_dt = jax.lax.stop_gradient(slope[0] + slope[1] * rate(y1, t1))
             t_e = t1 - c / dc_dt
             y_e = y1 + jax.lax.stop_gradient(rate(y1, t1)) * (t_e - t1)
-        elif piece.end == "fold":
-            y_e, t_e = _fold_on(scene, y1, t1, targets[piece.mode])
+        elif end == "fold":
+            y_e, t_e = _fold_on(scene, y1, t1, targets[mode])
         else:
             break
-        separated = piece.then == "separate"
+        separated = then == "separate"
         if separated and not seen:
             separation, seen = scene.force(jnp.exp(y_e), t_e), True
         t_s, y_s = t_e, y_e
-    contact = result.radius > 0
-    radius = jnp.where(contact, jnp.exp(y), 0.0)
-    force = jnp.where(contact, scene.force(radius, ts), 0.0)
-    kind = result._pull_off_at[0]
-    if kind == "sample":
-        pull_off = force[result._pull_off_at[1]]
-    elif kind == "branch":
-        _, t_min, y_min, mode = result._pull_off_at
-        a_min = jnp.exp(_on_branch(scene, jnp.asarray(y_min), jnp.asarray(t_min), targets[mode]))
-        pull_off = scene.force(a_min, jnp.asarray(t_min))
-    elif kind == "separation":
+    radius = jnp.where(n.contact, jnp.exp(y), 0.0)
+    force = jnp.where(n.contact, scene.force(radius, ts), 0.0)
+    if pull_kind == "sample":
+        pull_off = force[n.pull_index]
+    elif pull_kind == "branch":
+        a_min = jnp.exp(_on_branch(scene, n.pull_y, n.pull_t, targets[pull_mode]))
+        pull_off = scene.force(a_min, n.pull_t)
+    elif pull_kind == "separation":
         pull_off = separation
     else:
         pull_off = jnp.asarray(jnp.nan)

@@ -26,7 +26,7 @@ from jaxtyping import Array, ArrayLike, Float, Int
 
 from ._adhesion import validate_model_and_length
 from ._creep import AbstractCreep
-from ._functionals import DEFAULT_QUADRATURE, normalised_functional
+from ._functionals import DEFAULT_QUADRATURE, normalised_crack, normalised_functional
 from ._kernels import log_float_max
 from ._misc import cast_floats, check_positive, common_float_dtype
 from ._quadrature import TimeQuadrature
@@ -34,32 +34,37 @@ from ._quadrature import TimeQuadrature
 REST, GROWING, RECEDING, JUMP_IN, SNAP_OFF = 0, 1, -1, 2, -2
 
 
-def _log_g(model, s, contact, quadrature):
-    """ln(G_eff/w) as a function of s = ln t_r."""
-    if contact == "receding":
-        return -jnp.log(normalised_functional(model, s, "opening", quadrature))
+def _log_g(model, s, growing, quadrature):
+    """ln(G_eff/w) as a function of s = ln t_r: growing where ``growing``, else receding.
+
+    Receding ``−ln ψ1,op``, growing ``2 ln ψ0 − ln ψ1,cl``; the crack's compliance
+    of every lane comes from one pass over the modes (`normalised_crack`).
+    """
+    psi1, _ = normalised_crack(model, s, growing, quadrature)
     psi0 = normalised_functional(model, s, "coupling", quadrature)
-    return 2.0 * jnp.log(psi0) - jnp.log(normalised_functional(model, s, "closing", quadrature))
+    return jnp.where(growing, 2.0 * jnp.log(psi0), 0.0) - jnp.log(psi1)
 
 
-@functools.partial(jax.custom_jvp, nondiff_argnums=(0, 1))
-def _log_dwell_for(contact, quadrature, model, log_rho):
+@functools.partial(jax.custom_jvp, nondiff_argnums=(0,))
+def _log_dwell_for(quadrature, model, log_rho, growing):
     """s = ln t_r with ln(G_eff(t_r)/w) = log_rho, by bisection over the dtype's range.
 
     G_eff/w is monotone in t_r (decreasing for receding, increasing for growing), so
     bisection on [−B, B] (B = 0.9 ln(max float)) always converges; a target outside
-    the attainable range ends on the bound.
+    the attainable range ends on the bound.  One loop serves lanes of both
+    directions (``growing`` per lane): a contact edge moves one way at a time, so
+    solving both and selecting would double the work and the compiled program.
     """
     model, log_rho = jax.lax.stop_gradient((model, log_rho))
     dtype = log_rho.dtype
     bound = log_float_max(dtype)
     steps = int(math.ceil(math.log2(2 * bound / (float(jnp.finfo(dtype).eps)))))
-    sign = -1.0 if contact == "receding" else 1.0  # make the function increasing
+    sign = jnp.where(growing, 1.0, -1.0).astype(dtype)  # make the function increasing
 
     def body(_, bracket):
         lo, hi = bracket
         mid = 0.5 * (lo + hi)
-        above = sign * (_log_g(model, mid, contact, quadrature) - log_rho) > 0
+        above = sign * (_log_g(model, mid, growing, quadrature) - log_rho) > 0
         return jnp.where(above, lo, mid), jnp.where(above, mid, hi)
 
     lo = jnp.full_like(log_rho, -bound)
@@ -69,13 +74,13 @@ def _log_dwell_for(contact, quadrature, model, log_rho):
 
 
 @_log_dwell_for.defjvp
-def _log_dwell_for_jvp(contact, quadrature, primals, tangents):
-    model, log_rho = primals
-    d_model, d_log_rho = tangents
-    s = _log_dwell_for(contact, quadrature, model, log_rho)
+def _log_dwell_for_jvp(quadrature, primals, tangents):
+    model, log_rho, growing = primals
+    d_model, d_log_rho, _ = tangents
+    s = _log_dwell_for(quadrature, model, log_rho, growing)
 
     def h(m, s_, lr):
-        return _log_g(m, s_, contact, quadrature) - lr
+        return _log_g(m, s_, growing, quadrature) - lr
 
     _, h_s = jax.jvp(lambda s_: h(model, s_, log_rho), (s,), (jnp.ones_like(s),))
     _, h_theta = jax.jvp(lambda m, lr: h(m, s, lr), (model, log_rho), (d_model, d_log_rho))
@@ -149,18 +154,13 @@ def edge_kinetics(
     growing = (rho > k) & (rho < 1)
     receding = (rho > 1) & (rho * k < 1)
     moving = growing | receding
-    # lanes that do not move get a harmless attainable target (ln sqrt(k) lies strictly
-    # inside both ranges), so that values and gradients stay finite; masked below
+    # lanes that do not move are solved as receding with a harmless attainable target
+    # (ln(1/√k) lies strictly inside its range), so that values and gradients stay
+    # finite; masked below
     half = 0.5 * jnp.log(jnp.clip(k, jnp.finfo(dtype).tiny, 1.0))
-    log_rho = jnp.log(jnp.where(moving, rho, 1.0))
-    s_grow = _log_dwell_for("growing", quadrature, model, jnp.where(growing, log_rho, half))
-    s_rec = _log_dwell_for("receding", quadrature, model, jnp.where(receding, log_rho, -half))
-    s = jnp.where(growing, s_grow, s_rec)
-    psi1 = jnp.where(
-        growing,
-        normalised_functional(model, s, "closing", quadrature),
-        normalised_functional(model, s, "opening", quadrature),
-    )
+    target = jnp.where(moving, jnp.log(jnp.where(moving, rho, 1.0)), -half)
+    s = _log_dwell_for(quadrature, model, target, growing)
+    psi1, _ = normalised_crack(model, s, growing, quadrature)
     t_r = jnp.exp(s)
     speed = eps_inf_value / (psi1 * t_r)
     velocity = jnp.where(growing, speed, jnp.where(receding, -speed, 0.0))
