@@ -65,6 +65,11 @@ MAX_SEGMENTS = 10_000
 STALL_LIMIT = 200  # segments in a row that barely advance: the cycle is stuck
 
 
+def _fold_guard(r_y):
+    """``∂r/∂ln a`` kept off 0 (a fast branch ends at FOLD_SLOPE, before its fold)."""
+    return jnp.maximum(r_y, 0.1 * FOLD_SLOPE)
+
+
 class _Scene(eqx.Module):
     """Everything a segment needs: the material, the history, the fast-branch levels."""
 
@@ -121,7 +126,7 @@ class _Scene(eqx.Module):
     def branch_rate(self, y, t):
         """``d ln a/dt`` along ``r(a, t) = const`` (a fast branch)."""
         r_y, r_t = self.slopes(y, t)
-        return -r_t / jnp.maximum(r_y, 0.1 * FOLD_SLOPE)
+        return -r_t / _fold_guard(r_y)
 
     def force(self, a, t):
         E = self.model.E_inf
@@ -133,6 +138,9 @@ class _Scene(eqx.Module):
         if self.control == "displacement":
             return self.imposed(t)
         return a * a / self.R - self.d(a, t)
+
+
+_EVENT_MODES = (SLOW, FAST_RECEDING, FAST_GROWING, QUASI_STATIC)
 
 
 def _events(scene: _Scene, mode: str):
@@ -198,9 +206,44 @@ def _segment(scene: _Scene, mode: str, t0, y0, t1, ts, rtol, atol, max_steps: in
 
 
 @eqx.filter_jit
-def _rates(scene: _Scene, y, t):
-    """``(slow_rate, branch_rate)`` at arrays of points."""
-    return jnp.vectorize(scene.slow_rate)(y, t), jnp.vectorize(scene.branch_rate)(y, t)
+def _samples(scene: _Scene, y, t):
+    """What the host reads of a run of points (``a = e^y``), in one compiled program:
+    both rates, the ratio and its slopes, force and penetration."""
+    a = jnp.exp(y)
+    r_y, r_t = jnp.vectorize(scene.slopes)(y, t)
+    return dict(
+        slow_rate=jnp.vectorize(scene.slow_rate)(y, t), branch_rate=-r_t / _fold_guard(r_y),
+        ratio=scene.ratio(y, t), r_y=r_y, r_t=r_t,
+        force=scene.force(a, t), penetration=scene.penetration(a, t),
+    )  # fmt: skip
+
+
+def _sampled(scene, y, t, size):
+    """`_samples` at host arrays, padded to ``size`` points (one compilation serves a
+    cycle's samples and its segments' steps), as NumPy arrays of the input's length."""
+    n = len(y)
+    pad = lambda x: jnp.asarray(np.pad(np.asarray(x, np.float64), (0, size - n), mode="edge"))  # noqa: E731
+    return {name: np.asarray(v)[:n] for name, v in _samples(scene, pad(y), pad(t)).items()}
+
+
+@eqx.filter_jit
+def _point(scene: _Scene, y, t):
+    """What the host-side logic reads at one point, in one compiled scalar program:
+    ratio, its slopes, the fast-branch rate, the force at ``a = e^y`` and every mode's
+    event conditions (none of them needs the kinetics' root solve)."""
+    r_y, r_t = scene.slopes(y, t)
+    conditions = {m: jnp.stack([c(t, y, None) for c in _events(scene, m)]) for m in _EVENT_MODES}
+    return dict(
+        ratio=scene.ratio(y, t), r_y=r_y, r_t=r_t, branch_rate=scene.branch_rate(y, t),
+        force=scene.force(jnp.exp(y), t), conditions=conditions,
+    )  # fmt: skip
+
+
+def _at(scene, y, t) -> dict:
+    """`_point` as host floats (condition arrays as NumPy)."""
+    out = _point(scene, jnp.asarray(y, jnp.float64), jnp.asarray(t, jnp.float64))
+    conditions = {m: np.asarray(c) for m, c in out.pop("conditions").items()}
+    return {name: float(v) for name, v in out.items()} | {"conditions": conditions}
 
 
 @eqx.filter_jit
@@ -213,12 +256,12 @@ def _ratio_and_slopes(scene: _Scene, y, t):
 def _project(scene, y, t, target, iterations=8):
     """Newton in ln a onto ``r(a, t) = target`` from ``y``; ``(y, ∂r/∂ln a, |r − target|)``."""
     for _ in range(iterations):
-        r, r_y, _ = (float(v) for v in _ratio_and_slopes(scene, jnp.asarray(y), jnp.asarray(t)))
-        if r_y <= 0:
+        p = _at(scene, y, t)
+        if p["r_y"] <= 0:
             break
-        y = y - (r - target) / r_y
-    r, r_y, _ = (float(v) for v in _ratio_and_slopes(scene, jnp.asarray(y), jnp.asarray(t)))
-    return y, r_y, abs(r - target)
+        y = y - (p["ratio"] - target) / p["r_y"]
+    p = _at(scene, y, t)
+    return y, p["r_y"], abs(p["ratio"] - target)
 
 
 def _stable_root(scene, t, target, y_from, outward):
@@ -239,7 +282,7 @@ def _stable_root(scene, t, target, y_from, outward):
     lo, hi = grid[i], grid[i + 1]
     for _ in range(60):  # bisection between the bracketing grid points
         mid = 0.5 * (lo + hi)
-        h_mid = float(_ratio_and_slopes(scene, jnp.asarray(mid), jnp.asarray(t))[0]) - target
+        h_mid = _at(scene, mid, t)["ratio"] - target
         if (h_mid < 0) == outward:
             lo = mid
         else:
@@ -247,7 +290,7 @@ def _stable_root(scene, t, target, y_from, outward):
     return 0.5 * (lo + hi)
 
 
-def _tail_start(scene, t_steps, y_steps, target):
+def _tail_start(scene, t_steps, y_steps, target, size):
     """Where the last, monotone run of a slow segment towards its event begins.
 
     Near a band end the edge speed diverges, so the sensitivity of ln a to the
@@ -258,11 +301,10 @@ def _tail_start(scene, t_steps, y_steps, target):
     keep = np.isfinite(t_steps)
     t_steps, y_steps = t_steps[keep], y_steps[keep]
     n = len(t_steps)
-    size = max(64, 1 << (n - 1).bit_length())  # padded to a power of two: few compilations
-    Y = jnp.asarray(np.pad(y_steps, (0, size - n), mode="edge"))
-    T = jnp.asarray(np.pad(t_steps, (0, size - n), mode="edge"))
-    r, r_y, r_t = (np.asarray(v)[:n] for v in _ratio_and_slopes(scene, Y, T))
-    rate = np.asarray(_rates(scene, Y, T)[0])[:n]
+    if n > size:  # more steps than samples: a power of two (few compilations)
+        size = 1 << (n - 1).bit_length()
+    p = _sampled(scene, y_steps, t_steps, size)
+    r, r_y, r_t, rate = p["ratio"], p["r_y"], p["r_t"], p["slow_rate"]
     toward = np.sign(target - 1.0) * (r_y * rate + r_t) > 0  # r runs toward the end
     near = np.abs(target - r) < 0.5 * abs(target - 1.0)
     ok = toward & near
@@ -476,6 +518,9 @@ def _scene(model, setting: _Setting) -> _Scene:
     )  # fmt: skip
 
 
+_scene_jit = eqx.filter_jit(_scene)  # the simulation's (eager) scene in one program
+
+
 def _in_float64(model):
     def cast(x):
         floating = isinstance(x, jax.Array | np.ndarray | float | np.floating)
@@ -584,7 +629,7 @@ def jkr_cycle(
             tuple(times.tolist()), tuple(values.tolist()), control, float(R), float(w),
             float(length), length_name == "eps_inf", f, k * (1 + f) >= 1 or (1 - f) / k <= 1,
         )  # fmt: skip
-        return _simulate(_scene(model, setting), setting, n_save, rtol, atol, max_steps)
+        return _simulate(_scene_jit(model, setting), setting, n_save, rtol, atol, max_steps)
 
 
 def _targets(scene):
@@ -611,13 +656,13 @@ def _simulate(scene, setting, n_save, rtol, atol, max_steps):
     def jump(t, y, branch):
         """The edge cannot stay at (t, y) on ``branch``: jump along it, or separate."""
         nonlocal separation
-        rate = float(scene.branch_rate(jnp.asarray(y), jnp.asarray(t)))
+        rate = _at(scene, y, t)["branch_rate"]
         receding = branch == FAST_RECEDING or (branch == QUASI_STATIC and rate < 0)
         y_new = _stable_root(scene, t, targets[branch], y, outward=not receding)
         a = math.exp(y)
         if y_new is None:
             if separation is None:
-                separation = (float(scene.force(jnp.asarray(a), jnp.asarray(t))), t, y)
+                separation = (_at(scene, y, t)["force"], t, y)
             events.append((t, "separation", a, 0.0))
             return SEPARATED, None, None
         events.append((t, "snap-off" if receding else "jump-in", a, math.exp(y_new)))
@@ -630,7 +675,7 @@ def _simulate(scene, setting, n_save, rtol, atol, max_steps):
         branch, "continue" when the edge carries on from y.
         """
         if mode == SLOW:  # strictly inside the band, so that both events can fire
-            r = float(scene.ratio(jnp.asarray(y), jnp.asarray(t)))
+            r = _at(scene, y, t)["ratio"]
             lo, hi = targets[FAST_GROWING] * (1 + 1e-9), targets[FAST_RECEDING] * (1 - 1e-9)
             if not lo < r < hi:
                 y = _project(scene, y, t, min(max(r, lo), hi))[0]
@@ -642,9 +687,8 @@ def _simulate(scene, setting, n_save, rtol, atol, max_steps):
         # the segment integrates the right-hand side (evaluated at the kink itself, a
         # branch that stops there would be re-entered for ever)
         t_probe = min(t + 1e-9 * (t_end - float(times[0])), t_end)
-        still_fast = [float(c(jnp.asarray(t_probe), jnp.asarray(y_on), None)) > 0
-                      for c in _events(scene, mode)]  # fmt: skip
-        if not all(still_fast):  # slower than the band's edge speed: the kinetics ODE
+        still_fast = _at(scene, y_on, t_probe)["conditions"][mode] > 0
+        if not still_fast.all():  # slower than the band's edge speed: the kinetics ODE
             return place(t, y_on, SLOW)
         return mode, y_on, "root"
 
@@ -701,12 +745,13 @@ def _simulate(scene, setting, n_save, rtol, atol, max_steps):
         if not bool(sol.event_mask) or t_stop >= t_end:
             plan.append(_Piece(**piece, end="end", then="move"))
             break
-        at_stop = [float(c(t_last[0], y_last[0], None)) for c in _events(scene, mode)]
+        at_stop = _at(scene, y_stop, t_stop)["conditions"][mode]
         which = int(np.argmin(at_stop))
         end = "event"
         if mode == SLOW:
             branch = FAST_GROWING if which == 0 else FAST_RECEDING
-            t_tail = _tail_start(scene, np.asarray(t_steps), np.asarray(y_steps), targets[branch])
+            steps_at = np.asarray(t_steps), np.asarray(y_steps)
+            t_tail = _tail_start(scene, *steps_at, targets[branch], n_save)
             piece.update(t_tail=t_tail)
             new = place(t_stop, y_stop, branch)
         elif which == 0:  # fold of a fast branch: locate it exactly, then jump or separate
@@ -749,14 +794,12 @@ def _assemble(scene, setting, targets, ts, y, modes, events, segments, plan, sep
     for i in np.nonzero(fast & contact)[0]:  # back onto the algebraic branch, exactly
         y[i] = _project(scene, y[i], ts[i], targets[modes[i]])[0]
     a = np.exp(y)
-    Y, T = jnp.asarray(y), jnp.asarray(ts)
-    slow_rate, branch_rate = (np.asarray(v) for v in _rates(scene, Y, T))
-    velocity = a * np.where(fast, branch_rate, slow_rate)
-    r = np.asarray(scene.ratio(Y, T))
+    p = _sampled(scene, y, ts, len(ts))
+    r, force, penetration = p["ratio"], p["force"], p["penetration"]
+    velocity = a * np.where(fast, p["branch_rate"], p["slow_rate"])
     G = setting.w * np.where(fast, [targets.get(m, 1.0) for m in modes], r) ** 2
     load = setting.control == "load"
-    force = np.where(contact, np.asarray(scene.force(jnp.asarray(a), T)), np.nan if load else 0)
-    penetration = np.asarray(scene.penetration(jnp.asarray(a), T))
+    force = np.where(contact, force, np.nan if load else 0)
     # the most tensile force: a sample, a refined point on a fast branch, or separation
     pull_off, pull_off_at = math.inf, ("none",)
     if contact.any():
@@ -797,7 +840,7 @@ def _refine_minimum(scene, target, ts, y, i):
 
     def at(t):
         y_t = _project(scene, float(np.interp(t, ts, y)), t, target)[0]
-        return y_t, float(scene.force(jnp.asarray(math.exp(y_t)), jnp.asarray(t)))
+        return y_t, _at(scene, y_t, t)["force"]
 
     lo, hi = float(ts[i - 1]), float(ts[i + 1])
     g = (math.sqrt(5) - 1) / 2
