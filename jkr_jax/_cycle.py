@@ -170,10 +170,14 @@ def _events(scene: _Scene, mode: str):
 
 
 @eqx.filter_jit
-def _segment(scene: _Scene, mode: str, t0, y0, t1, ts, rtol, atol, max_steps: int, events=True):
+def _segment(
+    scene: _Scene, mode: str, t0, y0, t1, ts, rtol, atol, max_steps: int, events=True, at=None
+):
     """Integrate one segment from ``(t0, y0)`` until ``t1`` or (with events) the first
-    event.  Without events it is the differentiable replay of a known segment.  The
-    tolerances are arrays (traced), so that changing them does not recompile."""
+    event.  Without events it is the differentiable replay of a known segment; ``at``
+    (a time) adds the solution there as a third output (dense output of the same
+    solve).  The tolerances are arrays (traced), so that changing them does not
+    recompile."""
     rate = scene.slow_rate if mode == SLOW else scene.branch_rate
     conditions = _events(scene, mode)
     span = scene.knots_t[-1] - scene.knots_t[0]
@@ -197,6 +201,7 @@ def _segment(scene: _Scene, mode: str, t0, y0, t1, ts, rtol, atol, max_steps: in
         saveat=dfx.SaveAt(
             subs=[dfx.SubSaveAt(ts=jnp.clip(ts, t0, t1)), dfx.SubSaveAt(t1=True)]
             + ([dfx.SubSaveAt(steps=True)] if events else [])
+            + ([dfx.SubSaveAt(ts=jnp.reshape(at, (1,)))] if at is not None else [])
         ),
         stepsize_controller=dfx.PIDController(rtol=rtol, atol=atol, jump_ts=scene.knots_t),
         event=event,
@@ -970,19 +975,19 @@ def _replay(model, numbers: _ReplayNumbers, key: tuple):
             branch = FAST_GROWING if mode == SLOW else mode
             y_s = _on_branch(scene, y_start, t_s, targets[branch])
         y0 = y_s - rate(y_s, t_s) * (t_s - t0)  # the start time's sensitivity
-        sol = _segment(scene, mode, t0, y0, t1, ts, rtol, atol, max_steps, events=False)
-        (_, _), (y_saved, y_last) = sol.ts, sol.ys
+        tail = end == "event" and mode == SLOW and has_tail
+        t_x = n.t_tail[i] if tail else None  # where the tail's run in r begins
+        sol = _segment(scene, mode, t0, y0, t1, ts, rtol, atol, max_steps, events=False, at=t_x)
+        y_saved, y_last = sol.ys[:2]
         span = (ts >= t0) & (ts <= t1)
         if mode != SLOW:
             onto = functools.partial(_on_branch, scene, target=targets[mode])
             y_saved = jax.vmap(onto)(y_saved, ts)
         y = jnp.where(span, y_saved, y)
         y1 = y_last[0]
-        if end == "event" and mode == SLOW and has_tail:
-            t_x = n.t_tail[i]
-            sol_x = _segment(scene, SLOW, t0, y0, t_x, ts, rtol, atol, max_steps, events=False)
+        if tail:
             target = scene.r_grow if which == 0 else scene.r_recede
-            t_e, y_e = _tail(scene, sol_x.ys[1][0], t_x, target, rtol, atol, max_steps)
+            t_e, y_e = _tail(scene, sol.ys[2][0], t_x, target, rtol, atol, max_steps)
         elif end == "event":
             condition = functools.partial(_events(scene, mode)[which], args=None)
             c = condition(t1, y1)
