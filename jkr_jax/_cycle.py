@@ -65,11 +65,6 @@ MAX_SEGMENTS = 10_000
 STALL_LIMIT = 200  # segments in a row that barely advance: the cycle is stuck
 
 
-def _fold_guard(r_y):
-    """``∂r/∂ln a`` kept off 0 (a fast branch ends at FOLD_SLOPE, before its fold)."""
-    return jnp.maximum(r_y, 0.1 * FOLD_SLOPE)
-
-
 class _Scene(eqx.Module):
     """Everything a segment needs: the material, the history, the fast-branch levels."""
 
@@ -126,7 +121,7 @@ class _Scene(eqx.Module):
     def branch_rate(self, y, t):
         """``d ln a/dt`` along ``r(a, t) = const`` (a fast branch)."""
         r_y, r_t = self.slopes(y, t)
-        return -r_t / _fold_guard(r_y)
+        return -r_t / jnp.maximum(r_y, 0.1 * FOLD_SLOPE)
 
     def force(self, a, t):
         E = self.model.E_inf
@@ -217,7 +212,8 @@ def _samples(scene: _Scene, y, t):
     a = jnp.exp(y)
     r_y, r_t = jnp.vectorize(scene.slopes)(y, t)
     return dict(
-        slow_rate=jnp.vectorize(scene.slow_rate)(y, t), branch_rate=-r_t / _fold_guard(r_y),
+        slow_rate=jnp.vectorize(scene.slow_rate)(y, t),
+        branch_rate=jnp.vectorize(scene.branch_rate)(y, t),
         ratio=scene.ratio(y, t), r_y=r_y, r_t=r_t,
         force=scene.force(a, t), penetration=scene.penetration(a, t),
     )  # fmt: skip
