@@ -223,7 +223,10 @@ def _sampled(scene, y, t, size):
     """`_samples` at host arrays, padded to ``size`` points (one compilation serves a
     cycle's samples and its segments' steps), as NumPy arrays of the input's length."""
     n = len(y)
-    pad = lambda x: jnp.asarray(np.pad(np.asarray(x, np.float64), (0, size - n), mode="edge"))  # noqa: E731
+
+    def pad(x):
+        return jnp.asarray(np.pad(np.asarray(x, np.float64), (0, size - n), mode="edge"))
+
     return {name: np.asarray(v)[:n] for name, v in _samples(scene, pad(y), pad(t)).items()}
 
 

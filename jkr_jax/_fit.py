@@ -641,8 +641,8 @@ def fit(
         window) stay finite.  The default 1e-6 is far below the curvature any data
         point contributes.
     n_starts, w_init, k_init
-        Starts tried at the first λ, the best kept (the first from the heuristic guess, or from
-        ``w_init``/``k_init`` when given; the others scaled from it).
+        Starts tried at the first λ, the best kept (the first from the heuristic
+        guess, or from ``w_init``/``k_init`` when given; the others scaled from it).
     max_iter, max_rounds, gtol, ftol, patience, memory
         Converged when the Newton step is below ``gtol`` standard deviations of every
         parameter (``max |C⁻¹∇f| <= gtol`` with ``C Cᵀ`` the Gauss–Newton Hessian).
@@ -651,8 +651,9 @@ def fit(
         gradient is below ``gtol``, f changes by less than ``ftol (1 + f)`` for
         ``patience`` iterations in a row, or ``max_iter`` iterations.  ``memory=None``
         (default) keeps as many pairs as there are parameters: for a few dozen
-        parameters that costs nothing per iteration and, on the bundled data, takes
-        40 % fewer iterations than 10 pairs (``benchmarks/fit.py``).
+        parameters that costs nothing per iteration, and on the 40-point data of
+        ``benchmarks/compile.py`` the λ scan takes 1282 iterations instead of the
+        2244 of 10 pairs.
     bins_per_decade
         Large datasets are fitted through weighted bin means: the points of each
         contact are grouped in bins of ``1/bins_per_decade`` decades of V and each
