@@ -39,8 +39,20 @@ from ._fit import Band, FitResult, fit
 from ._functionals import phi, phi0, phi1_closing, phi1_opening
 from ._inverse import IdentifiabilityWarning
 from ._kinetics import GROWING, JUMP_IN, RECEDING, REST, SNAP_OFF, EdgeKinetics, edge_kinetics
-from ._quadrature import TimeQuadrature
+from ._quadrature import FourierQuadrature, TimeQuadrature
 from ._reduce import AdhesionData, ReductionWarning, local_slope, reduce_jkr, reduce_peel
+from ._rheometer import (
+    RelaxationProny,
+    complex_compliance,
+    complex_modulus,
+    creep_to_relaxation,
+    loss_modulus,
+    loss_tangent,
+    reduced_factor,
+    relaxation_modulus,
+    relaxation_to_creep,
+    storage_modulus,
+)
 from ._table import Tabulated, dwell_time_range, tabulate
 
 __all__ = [
@@ -88,6 +100,17 @@ __all__ = [
     "Prony",
     "ThreeElement",
     "TimeQuadrature",
+    "FourierQuadrature",
+    "RelaxationProny",
+    "complex_compliance",
+    "complex_modulus",
+    "creep_to_relaxation",
+    "loss_modulus",
+    "loss_tangent",
+    "reduced_factor",
+    "relaxation_modulus",
+    "relaxation_to_creep",
+    "storage_modulus",
     "Tabulated",
     "dwell_time_range",
     "tabulate",

@@ -21,10 +21,9 @@ from typing import Any
 import equinox as eqx
 import jax
 import jax.numpy as jnp
-import numpy as np
 from jaxtyping import Array, ArrayLike, Float
 
-from ._misc import is_concrete
+from ._misc import check_constraints
 from ._quadrature import normal_rule
 
 _asarray = jnp.asarray
@@ -83,18 +82,7 @@ class AbstractCreep(eqx.Module):
         return ok
 
     def __check_init__(self):
-        for name, value, cond, rule in self.constraints():
-            if not is_concrete(value, cond):
-                continue  # traced: flagged by is_valid() instead
-            cond = np.asarray(cond)
-            if not np.all(cond):
-                value = np.asarray(value)
-                if value.ndim:
-                    idx = tuple(int(i) for i in np.argwhere(~np.broadcast_to(cond, value.shape))[0])
-                    shown = f"{name}[{', '.join(map(str, idx))}] = {float(value[idx])!r}"
-                else:
-                    shown = f"{name} = {float(value)!r}"
-                raise ValueError(f"{type(self).__name__}: {name} {rule}; got {shown}")
+        check_constraints(type(self).__name__, self.constraints())
 
 
 class AbstractExponentialCreep(AbstractCreep):

@@ -158,3 +158,20 @@ def broadcast_or_raise(**arrays):
         described = ", ".join(f"{n} {s}" for n, s in shapes.items())
         raise ValueError(f"shapes do not broadcast together: {described}") from None
     return shape
+
+
+def check_constraints(owner: str, constraints):
+    """Raise ``ValueError`` for the first violated ``(name, value, ok, rule)`` whose
+    value is concrete (traced ones are left to the owner's ``is_valid()``)."""
+    for name, value, cond, rule in constraints:
+        if not is_concrete(value, cond):
+            continue
+        cond = np.asarray(cond)
+        if not np.all(cond):
+            value = np.asarray(value)
+            if value.ndim:
+                idx = tuple(int(i) for i in np.argwhere(~np.broadcast_to(cond, value.shape))[0])
+                shown = f"{name}[{', '.join(map(str, idx))}] = {float(value[idx])!r}"
+            else:
+                shown = f"{name} = {float(value)!r}"
+            raise ValueError(f"{owner}: {name} {rule}; got {shown}")

@@ -128,3 +128,70 @@ def normal_rule(order: int, panels: int, half_width: float) -> tuple[np.ndarray,
     z, w = composite(order, np.linspace(-half_width, half_width, panels + 1))
     w = w * np.exp(-0.5 * z * z)
     return z, w / w.sum()
+
+
+@dataclasses.dataclass(frozen=True)
+class FourierQuadrature:
+    """Quadrature of ``∫_0^∞ ψ'(t) e^{−iωt} dt`` for creep laws without exponential modes.
+
+    The complex compliance of such a law (`jkr_jax.complex_compliance`) needs a
+    one-sided Fourier integral of the creep rate.  In ``x = ωt`` it is split in three:
+
+    * ``0 < x ≤ π``: ``∫ ψ' dx`` is exactly ``ψ(π/ω) − ψ(0)``; the rest,
+      ``∫ (dψ/d ln t)(e^{−ix} − 1) d ln x``, is a composite Gauss–Legendre rule on
+      ``log_panels`` panels of one e-fold each below ``x = π`` (its integrand vanishes
+      like ``x``, so the part below ``x = π e^{−log_panels}`` is negligible);
+    * ``π ≤ x ≤ (2 periods + 1) π``: one panel per period of ``e^{−ix}``;
+    * beyond: the asymptotic expansion from repeated integration by parts,
+      ``e^{−iX} Σ_{n<4} (−i)^{n+1} g^{(n)}(X)`` with ``g(x) = ψ'(x/ω)/ω`` (derivatives
+      by forward-mode AD).
+
+    Parameters
+    ----------
+    order
+        Gauss–Legendre nodes per panel (default 16).
+    log_panels
+        Panels, one e-fold each, of the logarithmic part (default 40: down to
+        ``x = 1.3e-17``).
+    periods
+        Periods of ``e^{−ix}`` integrated panel by panel before the asymptotic tail
+        (default 64; the tail's error falls like ``periods^-5``).
+
+    Notes
+    -----
+    Cost: ``order × (log_panels + periods)`` evaluations of ``dψ/d ln t`` per
+    frequency (1 664 with the defaults).  Against the exact three-element compliance
+    and mpmath references for `PowerLaw` (``tests/test_rheometer.py``), the default
+    rule is accurate to about 1e-12 relative for n ≤ 2; steeper laws (a transition
+    narrower than one e-fold of time) need more, narrower panels.
+    """
+
+    order: int = 16
+    log_panels: int = 40
+    periods: int = 64
+
+    def __post_init__(self):
+        for name in ("order", "log_panels", "periods"):
+            value = getattr(self, name)
+            if not isinstance(value, int) or isinstance(value, bool) or value < 1:
+                raise ValueError(
+                    f"FourierQuadrature.{name} must be a positive integer, got {show(value)}"
+                )
+
+    @property
+    def size(self) -> int:
+        """Evaluations of ``dψ/d ln t`` per frequency (the tail's four derivatives aside)."""
+        return self.order * (self.log_panels + self.periods)
+
+    def rule(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, float]:
+        """``(ln x, weights in ln x, x, weights in x, X)`` in float64: the logarithmic
+        part, the periodic part and the start ``X`` of the asymptotic tail."""
+        return _fourier_rule(self.order, self.log_panels, self.periods)
+
+
+@functools.cache
+def _fourier_rule(order, log_panels, periods):
+    log_x, w_log = composite(order, math.log(math.pi) - np.arange(log_panels, -1, -1.0))
+    end = (2 * periods + 1) * math.pi
+    x, w_x = composite(order, np.linspace(math.pi, end, periods + 1))
+    return log_x, w_log, x, w_x, end

@@ -1,0 +1,28 @@
+"""From the rheometer to adhesion: moduli, interconversion, DMA fits, shift factors, cards."""
+
+from ._interconvert import creep_to_relaxation, relaxation_to_creep
+from ._moduli import (
+    MODULI,
+    RelaxationProny,
+    complex_compliance,
+    complex_modulus,
+    loss_modulus,
+    loss_tangent,
+    reduced_factor,
+    relaxation_modulus,
+    storage_modulus,
+)
+
+__all__ = [
+    "MODULI",
+    "RelaxationProny",
+    "complex_compliance",
+    "complex_modulus",
+    "creep_to_relaxation",
+    "loss_modulus",
+    "loss_tangent",
+    "reduced_factor",
+    "relaxation_modulus",
+    "relaxation_to_creep",
+    "storage_modulus",
+]

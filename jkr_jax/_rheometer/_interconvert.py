@@ -1,0 +1,202 @@
+"""Exact interconversion between creep (retardation) and relaxation Prony series.
+
+In the Carson domain (``s × Laplace transform``) a creep series is
+``J̃(s) = J_g + Σ_i j_i/(1 + sτ_i)`` and a relaxation series
+``M̃(s) = M∞ + Σ_m M_m sρ_m/(1 + sρ_m)``; the material is the same when
+``J̃(s) M̃(s) = 1``.  So the relaxation times are the zeros of ``J̃`` on the negative
+real axis, ``s = −1/ρ_m``, and the strengths the residues there,
+``M_m = −ρ_m/J̃′(s_m)``; the other way round, the retardation times are the zeros of
+``M̃`` and ``j_i = τ_i/M̃′(−1/τ_i)`` (``docs/theory.md`` §11).
+
+Both directions are one problem in a log-time variable ``u``:
+
+    F(u) = c0 + Σ_i w_i h(u − p_i),    h(a) = 1/(1 − e^{−a}),
+
+with poles ``p_i = ln τ_i``, ``c0 = J_g``, ``w = j`` for creep → relaxation
+(``u = ln ρ``), and ``p_m = −ln ρ_m``, ``c0 = M∞``, ``w = M`` for relaxation → creep
+(``u = −ln τ``).  ``h`` falls from 0 to −∞ below a pole and from +∞ to 1 above it, so
+F is decreasing between consecutive poles and has exactly one root below the lowest
+pole and one between each pair: the times interlace, ``ρ_1 < τ_1 < ρ_2 < τ_2 < …``.
+The residue is ``W = 1/Σ_i w_i q(u − p_i)``, ``q(a) = 1/(4 sinh²(a/2))``.
+
+Each root is bracketed between its poles (no polynomial is ever formed) and found
+by bisection on ``ln a``, ``a`` its distance from the nearer pole, with ``F``
+evaluated from the exact offsets: a root 1e-30 from its pole (a weak mode next to a
+strong one) is located to full relative precision, so its residue (≈ a²/w) is right,
+whatever the spread of the times (tested over 25 decades).  Times closer than about
+0.01 decade to each other make the residues ill-conditioned (the error grows like
+ε/spacing: 1e-11 at 0.01 decade, 1e-7 at 1e-6 decade, measured), exactly coincident
+ones are merged.  Derivatives follow the
+implicit function theorem (one Newton step whose value is removed), so they are exact
+to first order; zero-weight and coincident modes give zero-strength modes at their
+pole.
+"""
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+from jaxtyping import Array, Float
+
+from .._creep import AbstractCreep, AbstractExponentialCreep, Prony
+from ._moduli import RelaxationProny, reduced_factor
+
+_LOG2 = float(np.log(2.0))
+
+
+def _clip_bound(dtype) -> float:
+    """Largest |argument| for which ``e^{|a|}`` (and so h′, q′) stays finite."""
+    return 0.9 * float(np.log(np.finfo(dtype).max))
+
+
+def _h(a, bound):
+    """``1/(1 − e^{−a})``, saturating (to 0 or 1) beyond ``|a| > bound``."""
+    return -1.0 / jnp.expm1(-jnp.clip(a, -bound, bound))
+
+
+def _q(a, bound):
+    """``1/(4 sinh²(a/2)) = e^{a}/(e^{a} − 1)²``, the residue kernel."""
+    return 0.25 / jnp.sinh(0.5 * jnp.clip(a, -bound, bound)) ** 2
+
+
+def _masked_sum(kernel, wn, offsets, bound):
+    """``Σ_l wn_l kernel(offsets_l)`` over the last axis, zero-weight poles skipped
+    (double ``where``: their offset may be 0)."""
+    live = wn > 0
+    safe = jnp.where(live, offsets, 1.0)
+    return jnp.sum(jnp.where(live, wn * kernel(safe, bound), 0.0), axis=-1)
+
+
+def _roots(p, w, c0) -> tuple[Float[Array, " N"], Float[Array, " N"]]:
+    """Roots ``u_m`` of ``F(u) = c0 + Σ w_i h(u − p_i)`` and the residues ``W_m``.
+
+    Returns both sorted by ``u``; the slot of a zero-weight pole, or of a pole that
+    coincides with the previous one, is ``(p_i, 0)``.
+    """
+    dtype = p.dtype
+    n = p.shape[0]
+    bound = _clip_bound(dtype)
+    order = jnp.argsort(p)
+    p, wn = p[order], (w / c0)[order]  # F/c0 = 1 + Σ wn h: dimensionless
+    delta = p[:, None] - p[None, :]  # delta[i, l] = p_i − p_l
+    active = wn > 0
+    index = jnp.arange(n)
+    last = jax.lax.cummax(jnp.where(active, index, -1))
+    prev = jnp.concatenate([jnp.full((1,), -1, last.dtype), last[:-1]])
+    first = prev < 0
+    safe_prev = jnp.clip(prev, 0)
+    p_prev = p[safe_prev]
+    gap = delta[index, safe_prev]  # p_m − p_prev, exact
+    degenerate = ~active | (~first & (gap <= 0))
+
+    # below the lowest pole: F ≥ 1 − 2 e^u Σ wn e^{−p} once u ≤ p − ln 2, so this is > 0
+    log_s = jax.nn.logsumexp(jnp.where(active, -p, -jnp.inf), b=jnp.where(active, wn, 1.0))
+    u_low = jnp.minimum(p - _LOG2, -_LOG2 - log_s) - 1.0
+    below_mid = 0.5 * gap[:, None] + delta[safe_prev]  # midpoint − p_l, from p_prev
+    F_mid = 1.0 + _masked_sum(_h, wn, below_mid, bound)
+    upper_half = first | (F_mid > 0)  # the root lies in (midpoint, p_m)
+    near = jnp.where(upper_half, p, p_prev)
+    side = jnp.where(upper_half, -1.0, 1.0).astype(dtype)  # u = near + side · a
+    a_max = jnp.where(first, p - u_low, 0.5 * gap)
+    a_max = jnp.where(degenerate, 1.0, a_max)
+    # offsets of the near pole from every pole: exact 0 at itself (and its duplicates)
+    offsets0 = jnp.where(upper_half[:, None], delta, delta[safe_prev])
+
+    def F_at(log_a, wn, offsets):
+        return 1.0 + _masked_sum(_h, wn, offsets + side[:, None] * jnp.exp(log_a)[:, None], bound)
+
+    lo = jnp.full((n,), float(np.log(np.finfo(dtype).tiny)), dtype)
+    hi = jnp.log(a_max)
+    iterations = 64 if np.dtype(dtype).itemsize >= 8 else 36
+    stopped = [jax.lax.stop_gradient(x) for x in (wn, offsets0, lo, hi)]
+
+    def bisect(_, bracket):
+        lo, hi = bracket
+        mid = 0.5 * (lo + hi)
+        larger = side * F_at(mid, stopped[0], stopped[1]) > 0  # the root lies above mid
+        return jnp.where(larger, mid, lo), jnp.where(larger, hi, mid)
+
+    lo, hi = jax.lax.fori_loop(0, iterations, bisect, (stopped[2], stopped[3]))
+    log_a0 = 0.5 * (lo + hi)
+    # implicit-function derivative: ℓ = ℓ0 + δ − sg(δ), δ = −F(ℓ0; θ)/sg(∂F/∂ℓ)
+    slope = jax.lax.stop_gradient(
+        jax.jvp(lambda la: F_at(la, wn, offsets0), (log_a0,), (jnp.ones_like(log_a0),))[1]
+    )
+    slope = jnp.where(degenerate | (slope == 0), 1.0, slope)
+    step = -F_at(log_a0, wn, offsets0) / slope
+    step = jnp.where(degenerate, 0.0, step)
+    log_a = log_a0 + step - jax.lax.stop_gradient(step)
+    a = jnp.exp(log_a)
+    root = jnp.where(degenerate, p, near + side * a)
+    inverse_residue = _masked_sum(_q, wn, offsets0 + side[:, None] * a[:, None], bound)
+    safe = jnp.where(degenerate, 1.0, inverse_residue)
+    residue = jnp.where(degenerate, 0.0, 1.0 / safe) / c0
+    order = jnp.argsort(root)
+    return root[order], residue[order]
+
+
+@eqx.filter_jit
+def _creep_to_relaxation(model: AbstractExponentialCreep):
+    c, log_tau = model.modes()
+    k = model.k
+    # reduced compliance J_g = k/E∞*, j_i = c_i/E∞*: normalised by J_g, c0 = 1
+    log_rho, strength = _roots(log_tau, c / k, jnp.ones((), c.dtype))
+    return model.E_inf, strength * (model.E_inf / k), jnp.exp(log_rho)
+
+
+def creep_to_relaxation(
+    model: AbstractCreep, *, modulus: str = "E", poisson: float = 0.5
+) -> RelaxationProny:
+    """The relaxation Prony series of an exponential creep model, exactly.
+
+    Parameters
+    ----------
+    model
+        A `Prony`, `ThreeElement` or `LogNormalSpectrum` (through its quadrature nodes),
+        or any `AbstractExponentialCreep`.
+    modulus, poisson
+        Kind of modulus of the result (``"E"``, ``"G"`` or ``"reduced"``) and the Poisson
+        ratio converting it from the model's reduced moduli (default ½: ``E = (3/4) E*``).
+
+    Returns
+    -------
+    `RelaxationProny` with one relaxation mode per retardation mode (``ρ_m`` interlaced
+    below the ``τ_i``), ``M∞ = E∞*/f`` and ``M0 = E0*/f``, f = `reduced_factor`.
+
+    Notes
+    -----
+    Differentiable in every parameter (``jax.grad`` through the root solve).  In float64
+    a round trip `relaxation_to_creep` ∘ `creep_to_relaxation` reproduces 40 modes over
+    25 decades to ~1e-13; in float32 to ~1e-5 (tests in ``tests/test_rheometer.py``).
+    """
+    if not isinstance(model, AbstractExponentialCreep):
+        raise TypeError(
+            f"creep_to_relaxation needs exponential modes; {type(model).__name__} has none"
+        )
+    scale = 1.0 / reduced_factor(modulus, poisson)
+    E_inf, E, rho = _creep_to_relaxation(model)
+    return RelaxationProny(E_inf * scale, E * scale, rho, modulus=modulus, poisson=poisson)
+
+
+@eqx.filter_jit
+def _relaxation_to_creep(reduced: RelaxationProny):
+    E_inf = reduced.E_inf
+    # F(v) = M∞ + Σ M_m h(v + ln ρ_m), v = −ln τ; c_i = E∞* j_i is the normalised residue
+    minus_log_tau, c = _roots(-jnp.log(reduced.rho), reduced.E / E_inf, jnp.ones((), E_inf.dtype))
+    return c[::-1], jnp.exp(-minus_log_tau[::-1]), E_inf
+
+
+def relaxation_to_creep(relaxation: RelaxationProny) -> Prony:
+    """The creep `Prony` (retardation spectrum, reduced moduli) of a relaxation series.
+
+    Exact inverse of `creep_to_relaxation`: the retardation times are the zeros of the
+    Carson-transformed relaxation modulus, interlaced above the relaxation times
+    (``ρ_m < τ_m < ρ_{m+1}``), the weights its residues; ``E∞* = f M∞`` and
+    ``k = M∞/M0``.  Differentiable in every parameter.
+    """
+    if not isinstance(relaxation, RelaxationProny):
+        raise TypeError(
+            f"relaxation_to_creep needs a jkr_jax.RelaxationProny; got {type(relaxation).__name__}"
+        )
+    c, tau, E_inf = _relaxation_to_creep(relaxation.in_modulus("reduced"))
+    return Prony(c=c, tau=tau, E_inf=E_inf)
