@@ -330,10 +330,39 @@ def fit_command(args) -> int:
 
 
 # ---------------------------------------------------------------------- forward sweep
+def _is_json(path) -> bool:
+    """A JSON model (by extension, or by content when the name says nothing)."""
+    if path.lower().endswith(".json"):
+        return True
+    if os.path.splitext(path)[1].lower() in (".csv", ".inp", ".mac", ".cdb", ".txt", ".dat"):
+        return False
+    with contextlib.suppress(OSError):
+        with open(path, "rb") as handle:
+            return handle.read(64).lstrip(b"\xef\xbb\xbf \t\r\n").startswith(b"{")
+    return True  # missing: the JSON reader names the file
+
+
 def _model_from_args(args):
     """The creep model, and ``w``, ``eps_inf`` when the JSON is a saved fit result."""
     from jkr_jax import io
 
+    if args.model is not None and not _is_json(args.model):
+        import jkr_jax as jj
+
+        relax = io.read_prony(
+            args.model,
+            modulus=args.modulus,
+            poisson=args.poisson,
+            E_inf=args.long_term,
+            E_0=args.instantaneous,
+        )
+        model = jj.relaxation_to_creep(relax)
+        print(
+            f"{args.model}: {relax.E.size}-term relaxation Prony series ({relax.modulus} "
+            f"modulus, poisson {relax.poisson}, M_inf {float(relax.E_inf):.6g} Pa) -> creep "
+            f"Prony, E_inf* {float(model.E_inf):.6g} Pa, k {float(model.k):.4g}"
+        )
+        return model, {}
     if args.model is not None:
         spec = io.read_json(args.model)
         model = io.model_from_dict(spec, where=args.model)  # checks every field

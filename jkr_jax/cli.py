@@ -86,8 +86,35 @@ class _Parser(argparse.ArgumentParser):
 
 
 def model_arguments(p, *, k, E_inf):
-    """--model JSON, or a three-element solid from --k, --T, --E-inf."""
-    p.add_argument("--model", metavar="JSON", help="creep model or saved fit result (JSON)")
+    """--model FILE (JSON, or a relaxation Prony table or FE card), or a three-element
+    solid from --k, --T, --E-inf."""
+    p.add_argument(
+        "--model",
+        metavar="FILE",
+        help="creep model or saved fit result (JSON), or a relaxation Prony series: CSV "
+        "table (tau, E_i|G_i|g_i), ANSYS TB,PRONY or Abaqus *VISCOELASTIC card",
+    )
+    p.add_argument(
+        "--modulus",
+        choices=["E", "G"],
+        help="Prony file: kind of its moduli when the file does not say (E)",
+    )
+    p.add_argument(
+        "--poisson", type=float, help="Prony file: Poisson ratio when the file gives none (0.5)"
+    )
+    p.add_argument(
+        "--instantaneous",
+        type=_positive_float,
+        metavar="PA",
+        help="Prony file with normalised terms: instantaneous modulus, Pa",
+    )
+    p.add_argument(
+        "--long-term",
+        dest="long_term",
+        type=_positive_float,
+        metavar="PA",
+        help="Prony file with normalised terms: long-term modulus, Pa",
+    )
     p.add_argument("--k", type=_positive_float, default=k, help=f"three-element E_inf/E_0 ({k})")
     p.add_argument("--T", type=_positive_float, default=1.0, help="three-element creep time, s (1)")
     p.add_argument("--E-inf", dest="E_inf", type=_positive_float, help=E_inf)

@@ -229,16 +229,29 @@ def write_table(path, columns, *, comments=(), force: bool = False) -> None:
 
 
 # ---------------------------------------------------------------------- reading
-def read_table(path, numeric: Iterable[str], *, text: Iterable[str] = (), optional=()):
-    """Read named columns of a CSV file with a header row.
+# Units a table's optional units row may give (pyvisco writes one under the header),
+# as factors to SI; "-" or an empty cell is a dimensionless column.
+UNITS = {
+    "modulus": {"Pa": 1.0, "kPa": 1e3, "MPa": 1e6, "GPa": 1e9},
+    "time": {"s": 1.0, "ms": 1e-3, "min": 60.0, "h": 3600.0},
+    "frequency": {"Hz": 1.0, "1/s": 1.0, "kHz": 1e3},
+    "angular frequency": {"rad/s": 1.0},
+    "temperature": {"C": 1.0, "°C": 1.0, "degC": 1.0},
+    "dimensionless": {"-": 1.0, "": 1.0, "1": 1.0},
+}
 
-    ``numeric`` and ``text`` columns are required unless also in ``optional`` (then
-    absent ones are returned as None).  Numeric cells must parse as finite floats.
-    Raises ValueError naming the file, line and column of the first bad cell.
-    """
+
+def table_header(path) -> list[str]:
+    """The names of the header row of a CSV file (comments and blank lines skipped)."""
     path = os.fspath(path)
-    numeric, text, optional = list(numeric), list(text), set(optional)
-    text_content = _read_text(path)
+    header_line, header, _ = _csv_rows(path, _read_text(path))
+    if header_line is None:
+        raise ValueError(f"{path}: no header row")
+    return header
+
+
+def _csv_rows(path, text_content):
+    """``(header line, header names, [(line, row), ...])`` of a CSV text."""
     rows = []
     reader = csv.reader(_text_io.StringIO(text_content, newline=""))
     while True:
@@ -253,16 +266,71 @@ def read_table(path, numeric: Iterable[str], *, text: Iterable[str] = (), option
         if row and not row[0].lstrip().startswith("#") and any(c.strip() for c in row):
             rows.append((reader.line_num, row))
     if not rows:
-        raise ValueError(f"{path}: no header row (expected columns {numeric + text})")
+        return None, [], []
     header_line, header = rows[0]
-    header = [h.strip() for h in header]
+    return header_line, [h.strip() for h in header], rows[1:]
+
+
+def _is_number(cell: str) -> bool:
+    try:
+        float(cell)
+    except ValueError:
+        return False
+    return True
+
+
+def _units_row(path, header, body, units: Mapping[str, str]):
+    """Factors to SI of the columns in ``units`` (name -> kind) from a units row right
+    under the header (then removed from ``body``); all 1 when there is none."""
+    if not body or any(_is_number(c.strip()) for c in body[0][1] if c.strip()):
+        return {name: 1.0 for name in units}, body
+    line, row = body[0]
+    factors = {}
+    for name, kind in units.items():
+        if name not in header:
+            continue
+        j = header.index(name)
+        unit = row[j].strip() if j < len(row) else ""
+        table = UNITS[kind]
+        if unit not in table:
+            raise ValueError(
+                f"{path}, line {line}, column {show(name)}: unknown unit {show(unit)} for a "
+                f"{kind} (use one of {', '.join(repr(u) for u in table if u)})"
+            )
+        factors[name] = table[unit]
+    return factors, body[1:]
+
+
+def read_table(
+    path,
+    numeric: Iterable[str],
+    *,
+    text: Iterable[str] = (),
+    optional=(),
+    units: Mapping[str, str] | None = None,
+):
+    """Read named columns of a CSV file with a header row.
+
+    ``numeric`` and ``text`` columns are required unless also in ``optional`` (then
+    absent ones are returned as None).  Numeric cells must parse as finite floats.
+    With ``units`` (column -> kind of `UNITS`), a units row under the header (as
+    pyvisco writes) is accepted and those columns are converted to SI; without a
+    units row they are taken as SI.  Raises ValueError naming the file, line and
+    column of the first bad cell (or unknown unit).
+    """
+    path = os.fspath(path)
+    numeric, text, optional = list(numeric), list(text), set(optional)
+    text_content = _read_text(path)
+    header_line, header, body = _csv_rows(path, text_content)
+    if header_line is None:
+        raise ValueError(f"{path}: no header row (expected columns {numeric + text})")
     missing = [c for c in numeric + text if c not in header and c not in optional]
     if missing:
         raise ValueError(
             f"{path}: missing column(s) {', '.join(missing)} (header line {header_line} "
             f"has {', '.join(header)})"
         )
-    body = rows[1:]
+    factors, body = _units_row(path, header, body, units or {})
     if not body:
         raise ValueError(f"{path}: no data rows")
     out = {"_lines": np.asarray([line for line, _ in body])}  # file line of each row
@@ -291,6 +359,8 @@ def read_table(path, numeric: Iterable[str], *, text: Iterable[str] = (), option
                 )
             cells.append(value)
         out[name] = np.asarray(cells, dtype=str if name in text else np.float64)
+        if name in factors:
+            out[name] = out[name] * factors[name]
     return out
 
 
@@ -577,3 +647,11 @@ def load_fit(path) -> SavedFit:
     except ValueError as error:
         raise ValueError(f"{where}: {error}") from None
     return saved
+
+
+# ---------------------------------------------------------------------- Prony series
+from ._rheometer._files import (  # noqa: E402, F401  (they use the helpers above)
+    prony_format,
+    read_prony,
+    write_prony,
+)
