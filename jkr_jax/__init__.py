@@ -43,9 +43,11 @@ from ._quadrature import FourierQuadrature, TimeQuadrature
 from ._reduce import AdhesionData, ReductionWarning, local_slope, reduce_jkr, reduce_peel
 from ._rheometer import (
     RelaxationProny,
+    RheologyFit,
     complex_compliance,
     complex_modulus,
     creep_to_relaxation,
+    fit_rheology,
     loss_modulus,
     loss_tangent,
     reduced_factor,
@@ -102,6 +104,8 @@ __all__ = [
     "TimeQuadrature",
     "FourierQuadrature",
     "RelaxationProny",
+    "RheologyFit",
+    "fit_rheology",
     "complex_compliance",
     "complex_modulus",
     "creep_to_relaxation",

@@ -404,6 +404,9 @@ def solve_scaled(solve, problem, cfg):
         inv_s = problem.inv_s / factor[..., None]
         within = problem.rss_within / factor**2
         problem = dataclasses.replace(problem, inv_s=inv_s, rss_within=within)
+        if cfg.rheology:
+            inv_s_M = problem.inv_s_M / factor[..., None, None]
+            problem = dataclasses.replace(problem, inv_s_M=inv_s_M)
         solution = solve(problem, cfg)
     return problem, solution
 

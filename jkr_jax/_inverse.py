@@ -84,6 +84,8 @@ class FitConfig(eqx.Module):
     known_noise: bool
     memory: int  # L-BFGS pairs (a shape: static)
     callback: Callable | None = None  # progress: callback(iteration, objective, grad_norm)
+    adhesion: bool = True  # adhesion points are fitted (else ln w is pinned by a unit prior)
+    rheology: bool = False  # rheometer points too: θ gains ln E∞* as its last entry
 
 
 class Problem(eqx.Module):
@@ -106,19 +108,35 @@ class Problem(eqx.Module):
     max_rounds: Array  # int: Gauss–Newton preconditioner updates
     n_data: Float[Array, ""]  # degrees of freedom of the data: points, less one per binned line
     rss_within: Float[Array, ""]  # Σ s⁻² (ln G − bin mean)²: the scatter binning folds away
+    # rheometer points (cfg.rheology): ln ω, (ln M′, ln M″) and their 1/s; M = E*/e^{log_factor}
+    log_omega: Float[Array, " R"] | None = None
+    log_M: Float[Array, "R 2"] | None = None
+    inv_s_M: Float[Array, "R 2"] | None = None
+    log_factor: Float[Array, ""] | None = None
 
 
 # --------------------------------------------------------------------------- model
 
 
-def _split(theta, M):
-    return theta[0], theta[1 : M + 1], theta[M + 1 :]
+def _split(theta, M, cfg: FitConfig):
+    """``(ln w, z, u)`` of θ = (ln w, z_1…z_M [, u_1…u_M] [, ln E∞*])."""
+    u = theta[M + 1 : 2 * M + 1] if cfg.free_tau else theta[:0]
+    return theta[0], theta[1 : M + 1], u
+
+
+def n_parameters(M: int, cfg: FitConfig) -> int:
+    return 1 + M * (2 if cfg.free_tau else 1) + (1 if cfg.rheology else 0)
+
+
+def log_modulus(theta, problem: Problem, cfg: FitConfig):
+    """``ln E∞*``: fitted (the last entry of θ) with rheometer data, else the given one."""
+    return theta[-1] if cfg.rheology else jnp.log(problem.E_inf)
 
 
 def spectrum(theta, problem: Problem, cfg: FitConfig):
     """``(ln w, c, ln k, ln τ)`` of a parameter vector."""
     M = problem.log_tau.shape[0]
-    log_w, z, u = _split(theta, M)
+    log_w, z, u = _split(theta, M, cfg)
     log_norm = jnp.logaddexp(0.0, jax.nn.logsumexp(z))  # ln(1 + Σ e^z)
     c = jnp.exp(z - log_norm)
     log_tau = problem.log_tau
@@ -130,7 +148,7 @@ def spectrum(theta, problem: Problem, cfg: FitConfig):
 
 def model_of(theta, problem: Problem, cfg: FitConfig) -> Prony:
     _, c, _, log_tau = spectrum(theta, problem, cfg)
-    return Prony(c=c, tau=jnp.exp(log_tau), E_inf=problem.E_inf)
+    return Prony(c=c, tau=jnp.exp(log_tau), E_inf=jnp.exp(log_modulus(theta, problem, cfg)))
 
 
 # The fit's solves pre-solve in float32 (then polish in float64) only for batches of at
@@ -143,7 +161,9 @@ def edge(theta, problem, cfg, log_V, growing):
     """``(ln G_model, t_r, converged)`` at velocities ``exp(log_V)``."""
     log_w = theta[0]
     model = model_of(theta, problem, cfg)
-    log_eps = problem.log_length + (log_w if cfg.length == "sigma0" else 0.0)
+    log_eps = problem.log_length
+    if cfg.length == "sigma0":  # eps_inf = 4 w E∞*/(π σ0²); E∞* is in log_length unless fitted
+        log_eps = log_eps + log_w + (theta[-1] if cfg.rheology else 0.0)
     V, eps = jnp.exp(log_V), jnp.exp(log_eps)
     # one solve for both kinds of point (a single kind is the mixed solve's special case)
     growing = growing if cfg.receding and cfg.growing else jnp.full_like(growing, cfg.growing)
@@ -160,10 +180,39 @@ def _weighted(log_g, problem: Problem):
     return _weighted_residuals(log_g, problem.log_G, problem.inv_s)
 
 
+def log_moduli(theta, problem: Problem, cfg: FitConfig, log_omega):
+    """``(ln M′, ln M″)`` of the fitted spectrum at ``ln ω``, shape (R, 2); M = E*/factor.
+
+    Exact Carson transform of the modes: ``E∞* J*(ω) = a − i b`` with
+    ``a = k + Σ c_i/(1 + x_i²)``, ``b = Σ c_i x_i/(1 + x_i²)``, ``x = ωτ``, so
+    ``M′ = (E∞*/f) a/(a² + b²)`` and ``M″ = (E∞*/f) b/(a² + b²)``.
+    """
+    from ._rheometer._moduli import mode_response
+
+    _, c, log_k, log_tau = spectrum(theta, problem, cfg)
+    real, imag = mode_response(log_omega, log_tau)
+    a = jnp.exp(log_k) + real @ c
+    b = imag @ c
+    scale = log_modulus(theta, problem, cfg) - problem.log_factor - jnp.log(a * a + b * b)
+    return jnp.stack([scale + jnp.log(a), scale + jnp.log(b)], axis=-1)
+
+
+def rheology_residuals(theta, problem: Problem, cfg: FitConfig):
+    """``(ln M_model − ln M)/s`` of the storage and loss moduli, flattened (R·2,)."""
+    log_m = log_moduli(theta, problem, cfg, problem.log_omega)
+    return _weighted_residuals(log_m, problem.log_M, problem.inv_s_M).reshape(-1)
+
+
 def residuals(theta, problem: Problem, cfg: FitConfig):
-    """Weighted log residuals ``(ln G_model − ln G)/s`` (0 on padded points)."""
-    log_g, _, _ = edge(theta, problem, cfg, problem.log_V, problem.growing)
-    return _weighted(log_g, problem)
+    """Weighted log residuals ``(ln G_model − ln G)/s`` (0 on padded points), then the
+    rheometer's (with rheometer data)."""
+    parts = []
+    if cfg.adhesion:
+        log_g, _, _ = edge(theta, problem, cfg, problem.log_V, problem.growing)
+        parts.append(_weighted(log_g, problem))
+    if cfg.rheology:
+        parts.append(rheology_residuals(theta, problem, cfg))
+    return jnp.concatenate(parts)
 
 
 def _smoothness_matrix(M, P):
@@ -174,17 +223,31 @@ def _smoothness_matrix(M, P):
     return L
 
 
-def prior_precision(lam, problem: Problem, P, dtype):
-    """``λ ΔᵀΔ + μ D`` (D = 1 on the z and u blocks, 0 on ln w), shape (P, P)."""
+def _spectrum_block(P, cfg: FitConfig) -> slice:
+    """Where z (and u) sit in θ: between ln w and, with rheometer data, ln E∞*."""
+    return slice(1, P - 1 if cfg.rheology else P)
+
+
+def prior_precision(lam, problem: Problem, P, dtype, cfg: FitConfig):
+    """``λ ΔᵀΔ + μ D`` (D = 1 on the z and u blocks, 0 on ln w and ln E∞*), shape (P, P).
+
+    Without adhesion data nothing fixes ln w: a unit prior pins it at 0 (its curvature
+    enters both log-determinants of the evidence alike, so it cancels there).
+    """
     L = jnp.asarray(_smoothness_matrix(problem.log_tau.shape[0], P), dtype)
-    D = jnp.diag(jnp.asarray(np.r_[0.0, np.ones(P - 1)], dtype))
-    return L, lam * (L.T @ L) + problem.ridge * D
+    d = np.zeros(P)
+    d[_spectrum_block(P, cfg)] = 1.0
+    D = jnp.diag(jnp.asarray(d, dtype))
+    Q = lam * (L.T @ L) + problem.ridge * D
+    if not cfg.adhesion:
+        Q = Q.at[0, 0].add(1.0)
+    return L, Q
 
 
 def objective(theta, lam, problem: Problem, cfg: FitConfig):
     """``½|r|² + ½ θᵀ Q θ``: data misfit plus the smoothness and ridge priors."""
     r = residuals(theta, problem, cfg)
-    _, Q = prior_precision(lam, problem, theta.shape[0], theta.dtype)
+    _, Q = prior_precision(lam, problem, theta.shape[0], theta.dtype, cfg)
     return 0.5 * jnp.sum(r * r) + 0.5 * theta @ (Q @ theta)
 
 
@@ -264,7 +327,17 @@ def normal_equations(theta, problem: Problem, cfg: FitConfig) -> Normal:
         J, r = jax.jacfwd(r_of, has_aux=True)(theta)
         return Normal(J.T @ J, J.T @ r, r @ r)
 
-    return _over_chunks(chunk, problem)
+    P = theta.shape[0]
+    zero = jnp.zeros((), theta.dtype)
+    total = Normal(jnp.zeros((P, P), theta.dtype), jnp.zeros(P, theta.dtype), zero)
+    if cfg.adhesion:
+        total = _over_chunks(chunk, problem)
+    if cfg.rheology:
+        J, r = jax.jacfwd(
+            lambda th: (lambda r: (r, r))(rheology_residuals(th, problem, cfg)), has_aux=True
+        )(theta)
+        total = Normal(total.jtj + J.T @ J, total.jtr + J.T @ r, total.rss + r @ r)
+    return total
 
 
 class Linearised(eqx.Module):
@@ -291,7 +364,7 @@ def _regularised(H, ridge=1e-12):
 def linearise(theta, lam, problem: Problem, cfg: FitConfig, normal: Normal | None = None):
     """GN Hessian and the λ-choice scores at θ (from its normal equations)."""
     ne = normal_equations(theta, problem, cfg) if normal is None else normal
-    L, Q = prior_precision(lam, problem, theta.shape[0], theta.dtype)
+    L, Q = prior_precision(lam, problem, theta.shape[0], theta.dtype, cfg)
     JtJ = ne.jtj
     H = _regularised(JtJ + Q)
     chol = jnp.linalg.cholesky(H)
@@ -305,7 +378,8 @@ def linearise(theta, lam, problem: Problem, cfg: FitConfig, normal: Normal | Non
     # linearised evidence: Gaussian likelihood and prior; the prior on ln w is flat
     # (its constant drops out).  Unknown noise: σ² marginalised (Jeffreys prior).
     logdet_H = 2.0 * jnp.sum(jnp.log(jnp.diag(chol)))
-    Qs = Q[1:, 1:]
+    block = _spectrum_block(theta.shape[0], cfg)
+    Qs = Q[block, block]  # the flat priors (ln w, ln E∞*) drop out
     logdet_Q = 2.0 * jnp.sum(jnp.log(jnp.diag(jnp.linalg.cholesky(_regularised(Qs)))))
     fit_term = -0.5 * total if cfg.known_noise else -0.5 * n * jnp.log(total)
     log_evidence = fit_term - 0.5 * logdet_H + 0.5 * logdet_Q
@@ -426,6 +500,8 @@ class Solution(eqx.Module):
     c: Array
     log_k: Array
     log_tau: Array
+    log_E: Array  # ln E∞* (fitted with rheometer data)
+    rheology_residuals: Array  # (R·2,) with rheometer data, else (0,)
 
 
 # The scan stops fitting once the score (log evidence, or -n/2 ln GCV) has fallen for
@@ -535,6 +611,8 @@ def solve(problem: Problem, cfg: FitConfig) -> Solution:
         edge_converged=ok | (problem.inv_s == 0),
         log_k_var=grad_log_k @ cov @ grad_log_k,
         **dict(zip(("log_w", "c", "log_k", "log_tau"), spectrum(theta, problem, cfg))),
+        log_E=log_modulus(theta, problem, cfg),
+        rheology_residuals=(rheology_residuals(theta, problem, cfg) if cfg.rheology else theta[:0]),
     )
 
 

@@ -1,5 +1,6 @@
 """From the rheometer to adhesion: moduli, interconversion, DMA fits, shift factors, cards."""
 
+from ._fit import RheologyFit, fit_rheology
 from ._interconvert import creep_to_relaxation, relaxation_to_creep
 from ._moduli import (
     MODULI,
@@ -16,6 +17,8 @@ from ._moduli import (
 __all__ = [
     "MODULI",
     "RelaxationProny",
+    "RheologyFit",
+    "fit_rheology",
     "complex_compliance",
     "complex_modulus",
     "creep_to_relaxation",

@@ -60,8 +60,8 @@ def reduced_factor(modulus: str = "E", poisson: float = 0.5) -> float:
     return {"E": 1.0 / (1.0 - nu * nu), "G": 2.0 / (1.0 - nu), "reduced": 1.0}[modulus]
 
 
-def angular_frequency(omega, frequency, dtype=None) -> Array:
-    """ω in rad/s from exactly one of ``omega`` (rad/s) and ``frequency`` (Hz)."""
+def _chosen_frequency(omega, frequency):
+    """``(value, factor to rad/s)`` of exactly one of ``omega`` and ``frequency``, checked."""
     if (omega is None) == (frequency is None):
         raise ValueError(
             "give the frequencies exactly once: omega= (rad/s) or frequency= (Hz); got "
@@ -69,11 +69,23 @@ def angular_frequency(omega, frequency, dtype=None) -> Array:
         )
     name, value = ("omega", omega) if omega is not None else ("frequency", frequency)
     check_positive(name, value)
+    return value, (1.0 if frequency is None else 2.0 * math.pi)
+
+
+def angular_frequency(omega, frequency, dtype=None) -> Array:
+    """ω in rad/s from exactly one of ``omega`` (rad/s) and ``frequency`` (Hz)."""
+    value, factor = _chosen_frequency(omega, frequency)
     value = jnp.asarray(value) if dtype is None else jnp.asarray(value, dtype)
-    return value if frequency is None else (2.0 * math.pi) * value
+    return value if factor == 1.0 else factor * value
 
 
-def _mode_response(log_omega, log_time):
+def angular_frequency_host(omega, frequency) -> np.ndarray:
+    """`angular_frequency` in NumPy float64 (host-side data preparation)."""
+    value, factor = _chosen_frequency(omega, frequency)
+    return np.asarray(value, np.float64) * factor
+
+
+def mode_response(log_omega, log_time):
     """``(1/(1 + x²), x/(1 + x²))`` of ``x = ωτ`` from the logs, for any magnitudes."""
     y = log_omega[..., None] + log_time
     e = jnp.exp(-jnp.abs(y))
@@ -153,7 +165,7 @@ class RelaxationProny(eqx.Module):
     def complex_modulus(self, omega: Float[ArrayLike, "..."]) -> Complex[Array, "..."]:
         """``M*(ω) = M∞ + Σ M_i iωρ_i/(1 + iωρ_i)`` at ω in rad/s."""
         log_omega = jnp.log(jnp.asarray(omega))
-        real, imag = _mode_response(log_omega, jnp.log(self.rho))
+        real, imag = mode_response(log_omega, jnp.log(self.rho))
         # iωρ/(1 + iωρ) = x²/(1 + x²) + i x/(1 + x²) and x²/(1 + x²) = 1 − 1/(1 + x²)
         storage = self.E_0 - jnp.sum(self.E * real, axis=-1)
         loss = jnp.sum(self.E * imag, axis=-1)
@@ -173,7 +185,7 @@ def _creep_compliance_normalised(model: AbstractCreep, log_omega, quadrature):
     """``E∞* J*(ω)`` (dimensionless), exact for exponential models."""
     if isinstance(model, AbstractExponentialCreep):
         c, log_tau = model.modes()
-        real, imag = _mode_response(log_omega, log_tau)
+        real, imag = mode_response(log_omega, log_tau)
         storage = model.k + jnp.sum(c * real, axis=-1)
         loss = jnp.sum(c * imag, axis=-1)
         return storage, loss

@@ -1,0 +1,372 @@
+"""`fit_rheology`: a retardation spectrum from DMA storage and loss moduli.
+
+The machinery is `fit`'s (`jkr_jax._inverse`): the same softmax-with-slack spectrum
+on a log-spaced grid of retardation times, Tikhonov smoothness of the log-spectrum,
+λ chosen by the evidence (or GCV), Gauss–Newton-preconditioned L-BFGS and the
+Laplace covariance.  θ is ``(ln w, z_1…z_M [, u…], ln E∞*)``: ln w has no data here
+(a unit prior pins it), ln E∞* is free.  The residuals are the relative misfits of
+both moduli, ``(ln M′_model − ln M′)/s′`` and ``(ln M″_model − ln M″)/s″``, where the
+model's moduli follow exactly from the modes (`jkr_jax._inverse.log_moduli`).  The
+relaxation series users export (`RheologyFit.relaxation`) is the exact
+interconversion of the fitted creep spectrum.
+"""
+
+import dataclasses
+import math
+import warnings
+
+import equinox as eqx
+import jax.numpy as jnp
+import numpy as np
+from jaxtyping import ArrayLike, Float
+
+from .. import _inverse as inv
+from .._creep import Prony
+from .._fit import (
+    DEFAULT_LAM_GRID,
+    NOISE_GUESS,
+    Band,
+    _log_band,
+    _rule_and_lams,
+    _value_and_jacobian,
+    solve_scaled,
+    x64,
+)
+from .._inverse import IdentifiabilityWarning
+from .._misc import check_positive, show
+from ._interconvert import creep_to_relaxation
+from ._moduli import angular_frequency_host, reduced_factor
+
+
+@eqx.filter_jit
+def _log_moduli_and_jacobian(theta, problem, cfg, log_omega):
+    return _value_and_jacobian(lambda th: inv.log_moduli(th, problem, cfg, log_omega), theta)
+
+
+@eqx.filter_jit
+def _log_psi_and_jacobian(theta, problem, cfg, t):
+    return _value_and_jacobian(
+        lambda th: jnp.log(inv.model_of(th, problem, cfg).normalised(t)), theta
+    )
+
+
+@eqx.filter_jit
+def _log_modulus_and_k_gradients(theta, problem, cfg):
+    def f(th):
+        return jnp.stack([inv.log_modulus(th, problem, cfg), inv.spectrum(th, problem, cfg)[2]])
+
+    return _value_and_jacobian(f, theta)
+
+
+def rheology_columns(omega, storage, loss, sigma_storage, sigma_loss, frequency=None):
+    """Checked ``(ω, M′, M″, 1/s′, 1/s″, known_noise)`` of DMA data (NumPy, float64)."""
+    omega = angular_frequency_host(omega, frequency).reshape(-1)
+    n = omega.size
+    if n < 2:
+        raise ValueError(f"need at least 2 rheometer points, got {n}")
+    storage = inv.column("storage", storage, n)
+    loss = inv.column("loss", loss, n)
+    if (sigma_storage is None) != (sigma_loss is None):
+        raise ValueError("give both sigma_storage and sigma_loss, or neither")
+    known = sigma_storage is not None
+    if known:
+        inv_s = storage / inv.column("sigma_storage", sigma_storage, n)
+        inv_s_loss = loss / inv.column("sigma_loss", sigma_loss, n)
+    else:
+        inv_s = inv_s_loss = np.full(n, 1.0 / NOISE_GUESS)
+    return omega, storage, loss, inv_s, inv_s_loss, known
+
+
+def tau_window(omega, modes_per_decade, margin_decades, n_modes=None):
+    """Log-spaced retardation times spanning ``[1/ω_max, 1/ω_min]`` ± margin."""
+    check_positive("modes_per_decade", modes_per_decade)
+    check_positive("margin_decades", margin_decades, allow_zero=True)
+    lo = -math.log10(float(np.max(omega))) - margin_decades
+    hi = -math.log10(float(np.min(omega))) + margin_decades
+    if n_modes is None:
+        n_modes = max(3, math.ceil((hi - lo) * modes_per_decade) + 1)
+    return lo, hi, n_modes
+
+
+def rheology_guess(storage, factor):
+    """``(E∞*, k)`` from the moduli: the lowest and highest storage modulus."""
+    E_low, E_high = float(np.min(storage)), float(np.max(storage))
+    return factor * E_low, float(np.clip(E_low / E_high, 1e-6, 0.9))
+
+
+class RheologyFit:
+    """A retardation spectrum fitted to DMA data, with its uncertainty.
+
+    Attributes
+    ----------
+    model
+        The fitted creep `Prony` (reduced moduli: ``E_inf`` is E∞*), ready for
+        `g_eff`, `jkr_cycle`, `fit`'s comparisons.
+    relaxation
+        Its exact relaxation series (`RelaxationProny`) in the data's kind of modulus:
+        what FE codes take (`jkr_jax.io.write_prony`).
+    E_inf, E_inf_sd, E_0, k, k_sd
+        Relaxed and instantaneous modulus (the data's kind), ``k = E∞/E0`` and the
+        standard deviations (Laplace).
+    tau, theta, covariance
+        The retardation-time grid, the parameter vector and its covariance.
+    lam, lam_rule, scan
+        Chosen smoothness weight, its rule and the scan (as `FitResult`).
+    residuals
+        ``(ln M_model − ln M)/s`` of the storage (column 0) and loss (column 1) moduli.
+    chi2, dof, reduced_chi2, noise, relative_noise
+        As `FitResult` (``relative_noise``: the estimated relative noise of the
+        moduli when no sigma was given).
+    frequency_window
+        ``(ω_min, ω_max)`` of the data (rad/s): the spectrum is constrained for
+        retardation times near ``[1/ω_max, 1/ω_min]``.
+    identified
+        ``{"E_inf": bool, "k": bool}``: the relaxed modulus known to 10 %, k to 25 %.
+    converged, iterations, warnings
+        Optimiser diagnostics and human-readable warnings.
+    """
+
+    def __init__(self, solution, problem, cfg, data):
+        self._solution, self._problem, self._cfg = solution, problem, cfg
+        s = solution
+        self.omega, self.storage, self.loss, self.modulus, self.poisson = data
+        self._factor = reduced_factor(self.modulus, self.poisson)
+        self.theta = np.asarray(s.theta)
+        self.covariance = np.asarray(s.covariance)
+        self.tau = np.exp(np.asarray(s.log_tau))
+        E_star = math.exp(float(s.log_E))
+        self.model = Prony(c=s.c, tau=jnp.exp(s.log_tau), E_inf=jnp.asarray(E_star))
+        self.relaxation = creep_to_relaxation(
+            self.model, modulus=self.modulus, poisson=self.poisson
+        )
+        self.k = math.exp(float(s.log_k))
+        self.E_inf = E_star / self._factor
+        self.E_0 = self.E_inf / self.k
+        (log_E, _), jac = _log_modulus_and_k_gradients(s.theta, problem, cfg)
+        var = np.einsum("ij,jk,ik->i", np.asarray(jac), self.covariance, np.asarray(jac))
+        self.E_inf_sd = self.E_inf * math.sqrt(max(float(var[0]), 0.0))
+        self.k_sd = self.k * math.sqrt(max(float(var[1]), 0.0))
+        self.lam, self.lam_rule = float(s.lam), cfg.rule
+        self.scan = {
+            "lam": np.asarray(problem.lams),
+            **{
+                f: np.asarray(getattr(s.scan, f))
+                for f in ("rss", "penalty", "dof", "gcv", "log_evidence")
+            },
+        }
+        self.residuals = np.asarray(s.rheology_residuals).reshape(-1, 2)
+        self.chi2 = float(np.sum(self.residuals**2))
+        self.dof = float(s.scan.dof[s.index])
+        self.reduced_chi2 = self.chi2 / max(self.residuals.size - self.dof, 1.0)
+        self.noise = float(s.noise)
+        scale = 1.0 / float(np.asarray(problem.inv_s_M)[0, 0])
+        self.relative_noise = None if cfg.known_noise else scale * math.sqrt(self.noise)
+        self.frequency_window = (float(self.omega.min()), float(self.omega.max()))
+        self.iterations = int(s.minimum.iterations)
+        self.converged = bool(s.minimum.converged)
+        self.identified = {
+            "E_inf": self.E_inf_sd <= 0.1 * self.E_inf,
+            "k": self.k_sd <= 0.25 * self.k,
+        }
+        notes = []
+        if not self.identified["k"]:
+            notes.append(
+                f"k is not identified (k = {self.k:.3g} ± {self.k_sd:.2g}): the data do not "
+                "reach the glassy plateau; measure at higher frequency (or lower temperature)"
+            )
+        if not self.identified["E_inf"]:
+            notes.append(
+                f"E_inf is not identified ({self.E_inf:.3g} ± {self.E_inf_sd:.2g}): the data "
+                "do not reach the rubbery plateau; measure at lower frequency"
+            )
+        if not self.converged:
+            notes.append(
+                f"the optimiser did not meet its stopping criterion ({self.iterations} "
+                "iterations); raise max_rounds or max_iter"
+            )
+        self.warnings = tuple(notes)
+
+    def _moduli(self, omega, level, column):
+        omega = np.asarray(omega, np.float64)
+        check_positive("omega", omega)
+        flat = omega.reshape(-1)
+        cfg = dataclasses.replace(self._cfg, callback=None)
+        with x64():
+            value, jac = _log_moduli_and_jacobian(
+                self._solution.theta, self._problem, cfg, jnp.log(jnp.asarray(flat))
+            )
+        band = _log_band(
+            np.asarray(value)[:, column], np.asarray(jac)[:, column], self.covariance, level
+        )
+        return Band(*(x.reshape(omega.shape) for x in band))
+
+    def storage_modulus(self, omega, level: float = 0.95) -> Band:
+        """Fitted storage modulus ``M′(ω)`` (data's kind and units) with its band."""
+        return self._moduli(omega, level, 0)
+
+    def loss_modulus(self, omega, level: float = 0.95) -> Band:
+        """Fitted loss modulus ``M″(ω)`` with its band."""
+        return self._moduli(omega, level, 1)
+
+    def creep(self, t, level: float = 0.95) -> Band:
+        """Recovered normalised creep function ``ψ(t)`` with its band (capped at 1)."""
+        t = np.asarray(t, dtype=np.float64)
+        check_positive("t", t, allow_zero=True)
+        cfg = dataclasses.replace(self._cfg, callback=None)
+        with x64():
+            value, jac = _log_psi_and_jacobian(self._solution.theta, self._problem, cfg, t)
+        band = _log_band(np.asarray(value), np.asarray(jac), self.covariance, level)
+        return band._replace(upper=np.minimum(band.upper, 1.0))
+
+    def __repr__(self):
+        return (
+            f"RheologyFit(E_inf={self.E_inf:.4g} ± {self.E_inf_sd:.2g} ({self.modulus}), "
+            f"k={self.k:.4g} ± {self.k_sd:.2g}, modes={self.tau.size}, lam={self.lam:.3g}, "
+            f"reduced_chi2={self.reduced_chi2:.3g}, converged={self.converged})"
+        )
+
+
+def rheology_problem_fields(omega, storage, loss, inv_s, inv_s_loss, factor, weight=1.0):
+    """The rheometer arrays of an `inv.Problem` (float64), weighted by ``weight``."""
+    root = math.sqrt(weight)
+    f64 = lambda x: jnp.asarray(x, dtype=jnp.float64)  # noqa: E731
+    return {
+        "log_omega": f64(np.log(omega)),
+        "log_M": f64(np.stack([np.log(storage), np.log(loss)], axis=-1)),
+        "inv_s_M": f64(root * np.stack([inv_s, inv_s_loss], axis=-1)),
+        "log_factor": f64(math.log(factor)),
+    }
+
+
+def fit_rheology(
+    omega: Float[ArrayLike, " R"] | None = None,
+    storage: Float[ArrayLike, " R"] | None = None,
+    loss: Float[ArrayLike, " R"] | None = None,
+    *,
+    frequency: Float[ArrayLike, " R"] | None = None,
+    modulus: str = "E",
+    poisson: float = 0.5,
+    sigma_storage: Float[ArrayLike, " R"] | float | None = None,
+    sigma_loss: Float[ArrayLike, " R"] | float | None = None,
+    lam: str | float = "auto",
+    lam_grid=DEFAULT_LAM_GRID,
+    tau: Float[ArrayLike, " M"] | None = None,
+    n_modes: int | None = None,
+    modes_per_decade: float = 3.0,
+    margin_decades: float = 1.0,
+    free_tau: bool = False,
+    ridge: float = 1e-6,
+    n_starts: int = 2,
+    max_iter: int = 500,
+    max_rounds: int = 8,
+    gtol: float = 1e-3,
+    ftol: float = 1e-13,
+    patience: int = 10,
+    memory: int | None = None,
+    callback=None,
+) -> RheologyFit:
+    """Fit a retardation spectrum (and E∞*) to storage and loss moduli from a rheometer.
+
+    Parameters
+    ----------
+    omega, frequency
+        Angular frequencies (rad/s) or frequencies (Hz) of the points: exactly one.
+    storage, loss
+        Storage and loss moduli ``M′ > 0``, ``M″ > 0`` (Pa) of kind ``modulus``.
+    modulus, poisson
+        ``"E"`` (Young's, default) or ``"G"`` (shear) and ν (default ½): the contact
+        theory's reduced modulus is ``E* = reduced_factor(modulus, poisson) M``.
+    sigma_storage, sigma_loss
+        Standard uncertainties of the moduli (Pa; scalars or per point), both or
+        neither.  Without them one relative noise level is estimated from the
+        residuals.
+    lam, lam_grid, tau, n_modes, modes_per_decade, margin_decades, free_tau, ridge
+        As `fit`; the default grid spans ``[1/ω_max, 1/ω_min]`` widened by one decade
+        on each side, three modes per decade.
+    n_starts, max_iter, max_rounds, gtol, ftol, patience, memory, callback
+        Optimiser settings, as `fit`.
+
+    Returns
+    -------
+    RheologyFit
+        ``.model`` (creep `Prony`, reduced moduli), ``.relaxation`` (exact relaxation
+        series), bands on ``storage_modulus``, ``loss_modulus`` and ``creep``.
+    """
+    if storage is None or loss is None:
+        raise ValueError("fit_rheology needs storage and loss moduli")
+    factor = reduced_factor(modulus, poisson)
+    columns = rheology_columns(omega, storage, loss, sigma_storage, sigma_loss, frequency)
+    omega, storage, loss, inv_s, inv_s_loss, known = columns
+    if tau is not None:
+        grid = np.asarray(tau, np.float64)
+        check_positive("tau", grid)
+        if grid.ndim != 1 or np.any(np.diff(grid) <= 0):
+            raise ValueError("tau must be a strictly increasing 1-D grid of times")
+    else:
+        lo, hi, n = tau_window(omega, modes_per_decade, margin_decades, n_modes)
+        grid = np.logspace(lo, hi, n)
+    M = grid.size
+    rule, lams = _rule_and_lams(lam, lam_grid, known)
+    if rule != "fixed" and M < 3:
+        raise ValueError(f"smoothness regularisation needs at least 3 modes, got {M}")
+    if not isinstance(n_starts, int) or n_starts < 1:
+        raise ValueError(f"n_starts must be a positive integer, got {show(n_starts)}")
+    cfg = inv.FitConfig(
+        receding=True,
+        growing=False,
+        length="eps_inf",
+        free_tau=bool(free_tau),
+        rule=rule,
+        known_noise=known,
+        memory=0,
+        callback=callback,
+        adhesion=False,
+        rheology=True,
+    )
+    P = inv.n_parameters(M, cfg)
+    memory = P if memory is None else memory
+    for name, value in {"max_iter": max_iter, "max_rounds": max_rounds, "patience": patience,
+                        "memory": memory}.items():  # fmt: skip
+        if not isinstance(value, int) or value < 1:
+            raise ValueError(f"{name} must be a positive integer, got {show(value)}")
+    for name, value in (("ridge", ridge), ("gtol", gtol), ("ftol", ftol)):
+        check_positive(name, value)
+    cfg = dataclasses.replace(cfg, memory=memory)
+    E_star, k0 = rheology_guess(storage, factor)
+    factors = [(1.0, 0.1, 3.0, 0.01)[i % 4] for i in range(n_starts)]
+    starts = np.stack(
+        [
+            np.r_[inv.theta_from(1.0, float(np.clip(k0 * f, 1e-6, 0.9)), M, free_tau), 0.0]
+            for f in factors
+        ]
+    )
+    starts[:, -1] = math.log(E_star)
+    with x64():
+        f64 = lambda x: jnp.asarray(x, dtype=jnp.float64)  # noqa: E731
+        pad = inv.size_bucket(1)
+        problem = inv.Problem(
+            log_V=f64(np.zeros(pad)),
+            log_G=f64(np.zeros(pad)),
+            inv_s=f64(np.zeros(pad)),
+            growing=jnp.zeros(pad, bool),
+            log_tau=f64(np.log(grid)),
+            log_length=f64(0.0),
+            E_inf=f64(E_star),
+            starts=f64(starts),
+            lams=f64(lams),
+            ridge=f64(ridge),
+            gtol=f64(gtol),
+            ftol=f64(ftol),
+            max_iter=jnp.asarray(max_iter, jnp.int32),
+            patience=jnp.asarray(patience, jnp.int32),
+            max_rounds=jnp.asarray(max_rounds, jnp.int32),
+            n_data=f64(2 * omega.size),
+            rss_within=f64(0.0),
+            **rheology_problem_fields(omega, storage, loss, inv_s, inv_s_loss, factor),
+        )
+        problem, solution = solve_scaled(inv.solve_jit, problem, cfg)
+        result = RheologyFit(solution, problem, cfg, (omega, storage, loss, modulus, poisson))
+    for note in result.warnings:
+        category = RuntimeWarning if note.startswith("the optimiser") else IdentifiabilityWarning
+        warnings.warn(note, category, stacklevel=2)
+    return result
