@@ -139,7 +139,7 @@ def scipy_benchmarks(rows, data, lam, ours_seconds, repeats):
     problem, cfg = prepared.problem, prepared.cfg
     P = problem.starts.shape[1]
     with _fit.x64():
-        L, Q = inv.prior_precision(problem.lams[0], problem, P, jnp.float64)
+        L, Q = inv.prior_precision(problem.lams[0], problem, P, jnp.float64, cfg)
         root_Q = jnp.linalg.cholesky(inv._regularised(Q)).T  # θᵀQθ = |root_Q θ|²
 
         @jax.jit

@@ -117,6 +117,8 @@ def fit_many(
     unknown = sorted(set(options) - set(_FIT_OPTIONS))
     if unknown:
         raise TypeError(f"fit_many got unknown keyword(s) {unknown}; see jkr_jax.fit")
+    if options.get("rheology") is not None:
+        raise ValueError("fit_many does not take rheometer data; fit each specimen with fit")
     datasets = list(datasets)
     if not datasets:
         raise ValueError("datasets is empty")

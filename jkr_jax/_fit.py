@@ -175,7 +175,11 @@ class FitResult:
         self.w = math.exp(log_w)
         self.k = math.exp(float(s.log_k))
         self.tau = np.exp(np.asarray(s.log_tau))
-        self.model = Prony(c=s.c, tau=jnp.exp(s.log_tau), E_inf=problem.E_inf)
+        self.model = Prony(c=s.c, tau=jnp.exp(s.log_tau), E_inf=s.E_inf)
+        self.E_inf = float(s.E_inf)
+        self.rheology_residuals = (
+            np.asarray(s.rheology_residuals).reshape(-1, 2) if cfg.rheology else None
+        )
         self.w_sd = self.w * math.sqrt(max(self.covariance[0, 0], 0.0))
         self.k_sd = self.k * math.sqrt(max(float(s.log_k_var), 0.0))
         log_eps = float(problem.log_length) + (log_w if cfg.length == "sigma0" else 0.0)
@@ -230,7 +234,12 @@ class FitResult:
             return math.log(g[i]) / (sign * log_k) if log_k < -1e-12 else plateau
 
         fast_reach, slow_reach = reach(fast, 1.0), reach(slow, 0.0)
-        k_ok = fast_reach >= REACH and self.k_sd <= 0.25 * self.k
+        glassy = False  # rheometer data reaching the glassy plateau fix k directly
+        if self._cfg.rheology:
+            from ._rheometer._fit import plateaus_reached
+
+            glassy = plateaus_reached(self.theta, self._problem, self._cfg)[1]
+        k_ok = (fast_reach >= REACH or glassy) and self.k_sd <= 0.25 * self.k
         w_ok = slow_reach <= 1.0 - REACH and self.w_sd <= 0.1 * self.w
         if not k_ok:
             notes.append(
@@ -363,7 +372,32 @@ def _rule_and_lams(lam, lam_grid, known_noise):
     return "fixed", np.array([lam])
 
 
-def _tau_grid(tau, V, eps_inf0, modes_per_decade, margin_decades, n_modes):
+def _rheology_part(rheology, rheology_sigma, weight, modulus, poisson, known_noise):
+    """The rheometer points of a joint fit, checked (None without them)."""
+    from ._rheometer._fit import rheology_columns, rheology_guess, rheology_problem_fields
+    from ._rheometer._moduli import reduced_factor
+
+    if rheology is None:
+        return None
+    if not (isinstance(rheology, (tuple, list)) and len(rheology) == 3):
+        raise ValueError("rheology must be (omega, storage, loss): rad/s and Pa")
+    sig = (None, None) if rheology_sigma is None else rheology_sigma
+    if not (isinstance(sig, (tuple, list)) and len(sig) == 2):
+        raise ValueError("rheology_sigma must be (sigma_storage, sigma_loss) in Pa")
+    omega, storage, loss, inv_s, inv_s_loss, known = rheology_columns(*rheology, *sig)
+    if known != known_noise:
+        raise ValueError(
+            "give the noise of both parts (sigma and rheology_sigma) or of neither (then one "
+            "relative noise level, scaled by rheology_weight, is estimated)"
+        )
+    check_positive("rheology_weight", weight)
+    factor = reduced_factor(modulus, poisson)
+    E_star, k = rheology_guess(storage, factor)
+    fields = rheology_problem_fields(omega, storage, loss, inv_s, inv_s_loss, factor, weight)
+    return {"omega": omega, "E_star": E_star, "k": k, "fields": fields}
+
+
+def _tau_grid(tau, V, eps_inf0, modes_per_decade, margin_decades, n_modes, dma=None):
     if tau is not None:
         tau = np.asarray(tau, dtype=np.float64)
         if tau.ndim != 1 or tau.size < 1:
@@ -376,6 +410,9 @@ def _tau_grid(tau, V, eps_inf0, modes_per_decade, margin_decades, n_modes):
     check_positive("margin_decades", margin_decades, allow_zero=True)
     lo = math.log10(eps_inf0 / V.max()) - margin_decades
     hi = math.log10(eps_inf0 / V.min()) + margin_decades
+    if dma is not None:  # the window of both parts: retardation times near 1/ω too
+        lo = min(lo, -math.log10(float(dma["omega"].max())) - margin_decades)
+        hi = max(hi, -math.log10(float(dma["omega"].min())) + margin_decades)
     if n_modes is None:
         n_modes = max(3, math.ceil((hi - lo) * modes_per_decade) + 1)
     elif not isinstance(n_modes, int) or n_modes < 1:
@@ -463,6 +500,11 @@ def prepare(
     memory,
     bins_per_decade,
     callback,
+    rheology=None,
+    rheology_sigma=None,
+    rheology_weight=1.0,
+    modulus="E",
+    poisson=0.5,
 ) -> Prepared:
     """Check everything the user gave and build one specimen's problem (host side)."""
     V = inv.column("V", V)
@@ -473,20 +515,30 @@ def prepare(
     growing = inv.parse_contact(contact, n)
     known_noise = sigma is not None
     inv_s = G / inv.column("sigma", sigma, n) if known_noise else np.full(n, 1.0 / NOISE_GUESS)
+    dma = _rheology_part(rheology, rheology_sigma, rheology_weight, modulus, poisson, known_noise)
+    if dma is not None and sigma0 is not None and E_inf is None:
+        E_inf = dma["E_star"]  # fitted: E_inf* of the rheometer data starts it
     length, log_length, E = inv.length_setting(eps_inf, sigma0, E_inf)
     for name, value in (("w_init", w_init), ("k_init", k_init)):
         if value is not None:
             check_positive(name, value)
     if k_init is not None and not k_init < 1:
         raise ValueError(f"k_init must lie in (0, 1), got {show(k_init)}")
+    if dma is not None and k_init is None:
+        k_init = dma["k"]  # the rheometer's plateaus are the better guess
     w0, k0 = inv.initial_guess(V, G, growing, w_init, k_init)
     eps0 = math.exp(log_length) * (w0 if length == "sigma0" else 1.0)
+    if dma is not None:
+        E = dma["E_star"]  # fitted (the last entry of θ); the rheometer's plateau starts it
+        if length == "sigma0":  # eps_inf = 4 w E∞*/(π σ0²) takes the fitted E∞* in `edge`
+            log_length -= math.log(float(E_inf))
     _check_dwell_range(eps0, V)
-    grid = _tau_grid(tau, V, eps0, modes_per_decade, margin_decades, n_modes)
+    grid = _tau_grid(tau, V, eps0, modes_per_decade, margin_decades, n_modes, dma)
     M = grid.size
-    P = 1 + M * (2 if free_tau else 1)
+    P = 1 + M * (2 if free_tau else 1) + (dma is not None)
     rule, lams = _rule_and_lams(lam, lam_grid, known_noise)
-    if rule == "fixed" and lams[0] == 0 and n < P:
+    n_points = n + (0 if dma is None else 2 * dma["omega"].size)
+    if rule == "fixed" and lams[0] == 0 and n_points < P:
         raise ValueError(
             f"{n} data points cannot fix {P} free parameters without regularisation (lam=0): "
             "use fewer modes (tau, modes_per_decade) or lam='auto'"
@@ -506,7 +558,10 @@ def prepare(
     factors = [_START_FACTORS[i % len(_START_FACTORS)] for i in range(n_starts)]
     starts = np.stack(
         [
-            inv.theta_from(w0 * fw, float(np.clip(k0 * fk, 1e-6, 0.9)), M, free_tau)
+            np.r_[
+                inv.theta_from(w0 * fw, float(np.clip(k0 * fk, 1e-6, 0.9)), M, free_tau),
+                [] if dma is None else [math.log(E)],
+            ]
             for fw, fk in factors
         ]
     )
@@ -519,6 +574,7 @@ def prepare(
         known_noise=known_noise,
         memory=memory,
         callback=callback,
+        rheology=dma is not None,
     )
     if bins_per_decade is None:
         bins_per_decade = BINS_PER_DECADE if n > BIN_ABOVE else 0.0
@@ -546,8 +602,9 @@ def prepare(
             max_iter=jnp.asarray(max_iter, jnp.int32),
             patience=jnp.asarray(patience, jnp.int32),
             max_rounds=jnp.asarray(max_rounds, jnp.int32),
-            n_data=f64(n - lines),
+            n_data=f64(n_points - lines),
             rss_within=f64(within),
+            **({} if dma is None else dma["fields"]),
         )
         # padded to a size bucket: a dataset of a nearby size reuses the compiled fit
         problem = inv.pad_points(problem, inv.size_bucket(problem.log_V.shape[0]))
@@ -598,6 +655,11 @@ def fit(
     memory: int | None = None,
     bins_per_decade: float | None = None,
     callback=None,
+    rheology=None,
+    rheology_sigma=None,
+    rheology_weight: float = 1.0,
+    modulus: str = "E",
+    poisson: float = 0.5,
 ) -> FitResult:
     """Fit w and a retardation spectrum to effective-adhesion data.
 
@@ -670,6 +732,19 @@ def fit(
     callback
         Called as ``callback(iteration, objective, grad_norm)`` from inside the
         compiled loop (``jax.debug.callback``) to report progress.
+    rheology, rheology_sigma, rheology_weight, modulus, poisson
+        Joint fit: ``rheology=(omega, storage, loss)`` (rad/s, Pa) of a rheometer on
+        the same material, moduli of kind ``modulus`` (``"E"`` Young's, ``"G"`` shear)
+        with Poisson ratio ``poisson``.  One spectrum then explains both: E∞* becomes
+        a fitted parameter (the last entry of θ; ``FitResult.E_inf``), the time grid
+        spans both windows, and the storage and loss residuals
+        (``FitResult.rheology_residuals``) join the adhesion ones, weighted by
+        ``rheology_weight``.  ``rheology_sigma=(sigma_storage, sigma_loss)`` (Pa) must
+        be given exactly when ``sigma`` is (else one relative noise level is
+        estimated for all).  The rheometer's plateaus pin k (and the fast modes) that
+        slow adhesion data leave free; ``identified["k"]`` then asks that k be
+        known to 25 % and, unless the adhesion data reach the fast plateau, the
+        rheometer's loss tangent be down to 5 % of its peak at the highest frequency.
 
     Returns
     -------

@@ -500,7 +500,7 @@ class Solution(eqx.Module):
     c: Array
     log_k: Array
     log_tau: Array
-    log_E: Array  # ln E∞* (fitted with rheometer data)
+    E_inf: Array  # E∞* (fitted with rheometer data, else the given one)
     rheology_residuals: Array  # (R·2,) with rheometer data, else (0,)
 
 
@@ -611,7 +611,7 @@ def solve(problem: Problem, cfg: FitConfig) -> Solution:
         edge_converged=ok | (problem.inv_s == 0),
         log_k_var=grad_log_k @ cov @ grad_log_k,
         **dict(zip(("log_w", "c", "log_k", "log_tau"), spectrum(theta, problem, cfg))),
-        log_E=log_modulus(theta, problem, cfg),
+        E_inf=jnp.exp(theta[-1]) if cfg.rheology else problem.E_inf,
         rheology_residuals=(rheology_residuals(theta, problem, cfg) if cfg.rheology else theta[:0]),
     )
 
@@ -676,14 +676,14 @@ def bin_points(log_V, log_G, inv_s, growing, per_decade):
     return x, y, np.sqrt(W), kind, float(np.sum(np.maximum(scatter, 0.0))), int(line.sum())
 
 
-def column(name, values, n=None):
+def column(name, values, n=None, against="V"):
     arr = np.asarray(values, dtype=np.float64)
     if arr.ndim == 0 and n is not None:
         arr = np.full(n, float(arr))
     if arr.ndim != 1:
         raise ValueError(f"{name} must be a 1-D array of points, got shape {arr.shape}")
     if n is not None and arr.shape[0] != n:
-        raise ValueError(f"{name} has {arr.shape[0]} values but V has {n}")
+        raise ValueError(f"{name} has {arr.shape[0]} values but {against} has {n}")
     check_positive(name, arr)
     return arr
 

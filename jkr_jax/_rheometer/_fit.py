@@ -58,20 +58,41 @@ def _log_modulus_and_k_gradients(theta, problem, cfg):
     return _value_and_jacobian(f, theta)
 
 
+# A plateau counts as reached within the data when the fitted loss tangent at that end
+# of the frequency window has fallen to this fraction of its largest value in it.
+PLATEAU_TAN = 0.05
+
+
+def plateaus_reached(theta, problem, cfg) -> tuple[bool, bool]:
+    """``(rubbery, glassy)``: whether the fitted loss tangent at the lowest (highest)
+    data frequency is down to `PLATEAU_TAN` of its peak over the data window.
+
+    Beyond a plateau the fitted spectrum is the smoothness prior's extrapolation: its
+    Laplace band there measures the prior, not the material.
+    """
+    log_omega = np.asarray(problem.log_omega)
+    grid = jnp.linspace(float(log_omega.min()), float(log_omega.max()), 64)
+    with x64():
+        log_m = np.asarray(_log_moduli_and_jacobian(theta, problem, cfg, grid)[0])
+    tan = np.exp(log_m[:, 1] - log_m[:, 0])
+    peak = float(np.max(tan))
+    return bool(tan[0] <= PLATEAU_TAN * peak), bool(tan[-1] <= PLATEAU_TAN * peak)
+
+
 def rheology_columns(omega, storage, loss, sigma_storage, sigma_loss, frequency=None):
     """Checked ``(ω, M′, M″, 1/s′, 1/s″, known_noise)`` of DMA data (NumPy, float64)."""
     omega = angular_frequency_host(omega, frequency).reshape(-1)
     n = omega.size
     if n < 2:
         raise ValueError(f"need at least 2 rheometer points, got {n}")
-    storage = inv.column("storage", storage, n)
-    loss = inv.column("loss", loss, n)
+    storage = inv.column("storage", storage, n, "omega")
+    loss = inv.column("loss", loss, n, "omega")
     if (sigma_storage is None) != (sigma_loss is None):
         raise ValueError("give both sigma_storage and sigma_loss, or neither")
     known = sigma_storage is not None
     if known:
-        inv_s = storage / inv.column("sigma_storage", sigma_storage, n)
-        inv_s_loss = loss / inv.column("sigma_loss", sigma_loss, n)
+        inv_s = storage / inv.column("sigma_storage", sigma_storage, n, "omega")
+        inv_s_loss = loss / inv.column("sigma_loss", sigma_loss, n, "omega")
     else:
         inv_s = inv_s_loss = np.full(n, 1.0 / NOISE_GUESS)
     return omega, storage, loss, inv_s, inv_s_loss, known
@@ -121,7 +142,9 @@ class RheologyFit:
         ``(ω_min, ω_max)`` of the data (rad/s): the spectrum is constrained for
         retardation times near ``[1/ω_max, 1/ω_min]``.
     identified
-        ``{"E_inf": bool, "k": bool}``: the relaxed modulus known to 10 %, k to 25 %.
+        ``{"E_inf": bool, "k": bool}``: the data reach the rubbery plateau (and for k
+        also the glassy one: `plateaus_reached`), and the relaxed modulus is known to
+        10 %, k to 25 %.
     converged, iterations, warnings
         Optimiser diagnostics and human-readable warnings.
     """
@@ -134,15 +157,15 @@ class RheologyFit:
         self.theta = np.asarray(s.theta)
         self.covariance = np.asarray(s.covariance)
         self.tau = np.exp(np.asarray(s.log_tau))
-        E_star = math.exp(float(s.log_E))
-        self.model = Prony(c=s.c, tau=jnp.exp(s.log_tau), E_inf=jnp.asarray(E_star))
+        E_star = float(s.E_inf)
+        self.model = Prony(c=s.c, tau=jnp.exp(s.log_tau), E_inf=s.E_inf)
         self.relaxation = creep_to_relaxation(
             self.model, modulus=self.modulus, poisson=self.poisson
         )
         self.k = math.exp(float(s.log_k))
         self.E_inf = E_star / self._factor
         self.E_0 = self.E_inf / self.k
-        (log_E, _), jac = _log_modulus_and_k_gradients(s.theta, problem, cfg)
+        _, jac = _log_modulus_and_k_gradients(s.theta, problem, cfg)
         var = np.einsum("ij,jk,ik->i", np.asarray(jac), self.covariance, np.asarray(jac))
         self.E_inf_sd = self.E_inf * math.sqrt(max(float(var[0]), 0.0))
         self.k_sd = self.k * math.sqrt(max(float(var[1]), 0.0))
@@ -164,20 +187,24 @@ class RheologyFit:
         self.frequency_window = (float(self.omega.min()), float(self.omega.max()))
         self.iterations = int(s.minimum.iterations)
         self.converged = bool(s.minimum.converged)
+        rubbery, glassy = plateaus_reached(s.theta, problem, cfg)
         self.identified = {
-            "E_inf": self.E_inf_sd <= 0.1 * self.E_inf,
-            "k": self.k_sd <= 0.25 * self.k,
+            "E_inf": rubbery and self.E_inf_sd <= 0.1 * self.E_inf,
+            "k": rubbery and glassy and self.k_sd <= 0.25 * self.k,
         }
         notes = []
         if not self.identified["k"]:
             notes.append(
                 f"k is not identified (k = {self.k:.3g} ± {self.k_sd:.2g}): the data do not "
-                "reach the glassy plateau; measure at higher frequency (or lower temperature)"
+                "reach both plateaus (loss tangent down to "
+                f"{PLATEAU_TAN:.0%} of its peak at both ends); measure over a wider window "
+                "(higher frequency or lower temperature for the glassy one)"
             )
         if not self.identified["E_inf"]:
             notes.append(
                 f"E_inf is not identified ({self.E_inf:.3g} ± {self.E_inf_sd:.2g}): the data "
-                "do not reach the rubbery plateau; measure at lower frequency"
+                "do not reach the rubbery plateau; measure at lower frequency (the value and "
+                "band beyond it are the smoothness prior's extrapolation)"
             )
         if not self.converged:
             notes.append(

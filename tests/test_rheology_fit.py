@@ -1,0 +1,141 @@
+"""fit_rheology (spectra from DMA data) and the joint adhesion + rheometer fit."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import jkr_jax as jj
+
+TRUTH = jj.LogNormalSpectrum(c=[0.7, 0.28], tau=[1e-4, 1e-1], sigma=[1.5, 1.0], E_inf=4e6)
+EPS, W = 1e-6, 0.05
+
+
+def _dma(omega, seed, noise=0.02, modulus="E"):
+    rng = np.random.default_rng(seed)
+    truth = jax.tree.map(lambda x: jnp.asarray(x, jnp.float64) if hasattr(x, "dtype") else x, TRUTH)
+    E1 = np.asarray(jj.storage_modulus(truth, jnp.asarray(omega), modulus=modulus))
+    E2 = np.asarray(jj.loss_modulus(truth, jnp.asarray(omega), modulus=modulus))
+    noisy = [x * (1 + noise * rng.normal(size=x.size)) for x in (E1, E2)]
+    return E1, E2, *noisy
+
+
+def _adhesion(V, seed, noise=0.02):
+    rng = np.random.default_rng(seed)
+    G = W * np.asarray(jj.g_eff(TRUTH, jnp.asarray(V), eps_inf=EPS, contact="receding"))
+    return G * (1 + noise * rng.normal(size=G.size))
+
+
+def _covered(band, truth):
+    return np.mean((band.lower <= truth) & (truth <= band.upper))
+
+
+def test_fit_rheology_recovers_a_known_spectrum():
+    omega = np.logspace(-3, 9, 200)
+    E1, E2, S, L = _dma(omega, seed=0)
+    res = jj.fit_rheology(omega, S, L)
+    assert res.converged and res.identified == {"E_inf": True, "k": True}
+    storage, loss = res.storage_modulus(omega), res.loss_modulus(omega)
+    assert np.max(np.abs(storage.value / E1 - 1)) < 0.03
+    assert np.max(np.abs(loss.value / E2 - 1)) < 0.03
+    assert _covered(storage, E1) >= 0.9 and _covered(loss, E2) >= 0.9
+    np.testing.assert_allclose(res.k, float(TRUTH.k), rtol=0.1)
+    np.testing.assert_allclose(res.E_inf, 0.75 * 4e6, rtol=0.03)  # Young's = 3/4 E*
+    np.testing.assert_allclose(res.relative_noise, 0.02, rtol=0.25)
+    # the exported relaxation series is the same material as the fitted spectrum
+    assert res.relaxation.modulus == "E"
+    np.testing.assert_allclose(jj.storage_modulus(res.relaxation, omega), storage.value, rtol=1e-9)
+    np.testing.assert_allclose(jj.storage_modulus(res.model, omega), storage.value, rtol=1e-9)
+    t = np.logspace(-7, 3, 11)
+    psi = res.creep(t)
+    np.testing.assert_allclose(psi.value, TRUTH.normalised(jnp.asarray(t)), rtol=0.05)
+
+
+def test_shear_moduli_in_hertz_give_the_same_material():
+    omega = np.logspace(-3, 9, 120)
+    _, _, S, L = _dma(omega, seed=3, modulus="G")
+    a = jj.fit_rheology(frequency=omega / (2 * np.pi), storage=S, loss=L, modulus="G")
+    b = jj.fit_rheology(omega, 3 * S, 3 * L, modulus="E")  # E = 3G at ν = ½
+    np.testing.assert_allclose(a.model.E_inf, b.model.E_inf, rtol=1e-6)
+    np.testing.assert_allclose(a.E_inf * 3, b.E_inf, rtol=1e-6)
+    assert a.relaxation.modulus == "G"
+
+
+def test_a_window_short_of_the_rubbery_plateau_is_flagged():
+    omega = np.logspace(3, 6, 40)
+    _, _, S, L = _dma(omega, seed=1)
+    with pytest.warns(jj.IdentifiabilityWarning) as record:
+        res = jj.fit_rheology(omega, S, L)
+    messages = " ".join(str(r.message) for r in record)
+    assert "E_inf is not identified" in messages and "k is not identified" in messages
+    assert not res.identified["E_inf"] and not res.identified["k"]
+
+
+def test_rheometer_data_pin_k_that_slow_adhesion_data_leave_free():
+    V = np.logspace(-8, -5, 30)  # dwell times 0.1-100 s: the fast plateau is never reached
+    G = _adhesion(V, seed=0)
+    omega = np.logspace(2, 9, 60)
+    _, _, S, L = _dma(omega, seed=2)
+    with pytest.warns(jj.IdentifiabilityWarning, match="k is not identified"):
+        alone = jj.fit(V, G, "receding", eps_inf=EPS, E_inf=4e6)
+    joint = jj.fit(V, G, "receding", eps_inf=EPS, rheology=(omega, S, L))
+    assert not alone.identified["k"] and joint.identified == {"k": True, "w": True}
+    np.testing.assert_allclose(joint.k, float(TRUTH.k), rtol=0.1)
+    np.testing.assert_allclose(joint.E_inf, 4e6, rtol=0.03)
+    np.testing.assert_allclose(joint.w, W, rtol=0.03)
+    assert joint.rheology_residuals.shape == (60, 2)
+    fast = np.asarray([1e-6])  # the fast modes: ψ there is known from the rheometer
+    band_alone, band_joint = alone.creep(fast), joint.creep(fast)
+    width = lambda b: float(np.log(b.upper / b.lower)[0])  # noqa: E731
+    assert width(band_joint) < 0.1 * width(band_alone)
+    assert band_joint.lower[0] <= float(TRUTH.normalised(jnp.asarray(1e-6))) <= band_joint.upper[0]
+
+
+def test_adhesion_data_constrain_the_window_the_rheometer_misses():
+    omega = np.logspace(3, 6, 40)  # short of the slow relaxation near τ = 0.1 s
+    _, _, S, L = _dma(omega, seed=1)
+    V = np.logspace(-9, -5, 30)  # dwell times 0.1-1000 s: the slow relaxation
+    G = _adhesion(V, seed=1)
+    with pytest.warns(jj.IdentifiabilityWarning):
+        alone = jj.fit_rheology(omega, S, L)
+    with pytest.warns(jj.IdentifiabilityWarning, match="k is not identified"):  # no plateau
+        joint = jj.fit(V, G, "receding", eps_inf=EPS, rheology=(omega, S, L))
+    low = np.logspace(-2, 0, 5)  # where the rheometer has no data
+    truth = np.asarray(jj.storage_modulus(TRUTH, jnp.asarray(low)))
+    error_joint = np.max(np.abs(np.asarray(jj.storage_modulus(joint.model, low)) / truth - 1))
+    error_alone = np.max(np.abs(alone.storage_modulus(low).value / truth - 1))
+    assert error_joint < 0.02 and error_alone > 0.2
+
+
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        ({"storage": [1.0, -2.0], "loss": [1.0, 1.0]}, r"storage\[1\] = -2.0"),
+        (
+            {"storage": [1.0, 2.0], "loss": [1.0, 0.0]},
+            r"loss must be positive and finite; got loss\[1\] = 0.0",
+        ),
+        ({"storage": [1.0, 2.0], "loss": [1.0, np.nan]}, r"loss\[1\] = nan"),
+        ({"storage": [1.0, 2.0, 3.0], "loss": [1.0, 1.0]}, "loss has 2 values but omega has 3"),
+        ({"storage": [1.0, 2.0], "loss": [1.0, 1.0], "sigma_storage": 0.1}, "both sigma_storage"),
+        ({"storage": [1.0, 2.0], "loss": [1.0, 1.0], "frequency": [1.0, 2.0]}, "both"),
+        ({"storage": [1.0, 2.0], "loss": [1.0, 1.0], "modulus": "K"}, "modulus must be"),
+    ],
+)
+def test_bad_rheometer_input_is_named(kwargs, match):
+    omega = np.logspace(0, 1, len(kwargs["storage"]))
+    with pytest.raises(ValueError, match=match):
+        jj.fit_rheology(omega, **kwargs)
+
+
+def test_joint_fit_needs_the_noise_of_both_parts_or_neither():
+    V = np.logspace(-8, -5, 10)
+    G = _adhesion(V, seed=0)
+    omega = np.logspace(2, 6, 10)
+    _, _, S, L = _dma(omega, seed=0)
+    with pytest.raises(ValueError, match="noise of both parts"):
+        jj.fit(V, G, "receding", eps_inf=EPS, sigma=0.02 * G, rheology=(omega, S, L))
+    with pytest.raises(ValueError, match=r"rheology must be \(omega, storage, loss\)"):
+        jj.fit(V, G, "receding", eps_inf=EPS, rheology=(omega, S))
+    with pytest.raises(ValueError, match="fit_many does not take rheometer data"):
+        jj.fit_many([(V, G, "receding")], eps_inf=EPS, rheology=(omega, S, L))
