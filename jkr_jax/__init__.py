@@ -42,11 +42,14 @@ from ._kinetics import GROWING, JUMP_IN, RECEDING, REST, SNAP_OFF, EdgeKinetics,
 from ._quadrature import FourierQuadrature, TimeQuadrature
 from ._reduce import AdhesionData, ReductionWarning, local_slope, reduce_jkr, reduce_peel
 from ._rheometer import (
+    MasterCurve,
     RelaxationProny,
     RheologyFit,
+    arrhenius_shift,
     complex_compliance,
     complex_modulus,
     creep_to_relaxation,
+    fit_master_curve,
     fit_rheology,
     loss_modulus,
     loss_tangent,
@@ -54,6 +57,7 @@ from ._rheometer import (
     relaxation_modulus,
     relaxation_to_creep,
     storage_modulus,
+    wlf_shift,
 )
 from ._table import Tabulated, dwell_time_range, tabulate
 
@@ -104,6 +108,10 @@ __all__ = [
     "TimeQuadrature",
     "FourierQuadrature",
     "RelaxationProny",
+    "MasterCurve",
+    "arrhenius_shift",
+    "fit_master_curve",
+    "wlf_shift",
     "RheologyFit",
     "fit_rheology",
     "complex_compliance",

@@ -155,6 +155,12 @@ class FitResult:
         not fixed either: the fast plateau fixes only w/k.
     warnings
         Human-readable identifiability and convergence warnings (also issued).
+    E_inf, rheology_residuals
+        E∞* of the model (fitted in a joint fit) and, in a joint fit, the storage and
+        loss residuals ``(ln M_model − ln M)/s`` (column 0 and 1), else None.
+    log_aT
+        With ``temperature``/``shift``: ``log10 a_T`` of each point (``V`` is then
+        the reduced velocity ``V a_T``), else None.
     converged, iterations, rounds, newton_step
         Optimiser diagnostics at the chosen λ: converged (which also requires every
         dwell-time solve at the data to have converged), L-BFGS iterations and
@@ -167,6 +173,7 @@ class FitResult:
         self._problem = problem
         self._cfg = cfg
         self.V, self.G, self.growing = data
+        self.log_aT = None  # set by `fit` when the velocities were shifted to T_ref
         s = solution
         theta = np.asarray(s.theta)
         self.theta = theta
@@ -660,6 +667,8 @@ def fit(
     rheology_weight: float = 1.0,
     modulus: str = "E",
     poisson: float = 0.5,
+    temperature: Float[ArrayLike, " N"] | float | None = None,
+    shift=None,
 ) -> FitResult:
     """Fit w and a retardation spectrum to effective-adhesion data.
 
@@ -746,6 +755,16 @@ def fit(
         known to 25 % and, unless the adhesion data reach the fast plateau, the
         rheometer's loss tangent be down to 5 % of its peak at the highest frequency.
 
+    temperature, shift
+        Time–temperature superposition: the temperature of each point (°C; or one
+        for all) and the shift law, a `MasterCurve` (its fitted law), ``("wlf", C1, C2,
+        T_ref)``, ``("arrhenius", E_a, T_ref)`` or a function ``T -> log10 a_T``.  The
+        velocities are reduced to ``V a_T`` (T_ref) before fitting (``FitResult.V``
+        holds them, ``FitResult.log_aT`` the factors).  With ``rheology`` a
+        `MasterCurve`, its law is the default.  The uncertainty of a_T is not
+        propagated.
+        ``rheology`` may also be a `MasterCurve`: its master curve at T_ref.
+
     Returns
     -------
     FitResult
@@ -758,10 +777,25 @@ def fit(
         parameters with ``lam=0``; bad knobs.
     """
     options = {k: v for k, v in locals().items() if k not in ("V", "G", "contact")}
+    temperature, shift = options.pop("temperature"), options.pop("shift")
+    from ._rheometer._shift import MasterCurve, shift_function
+
+    if isinstance(rheology, MasterCurve):
+        shift = rheology if shift is None and temperature is not None else shift
+        options["rheology"] = rheology.master
+    log_aT = None
+    if temperature is not None or shift is not None:
+        if temperature is None or shift is None:
+            raise ValueError("time-temperature superposition needs both temperature and shift")
+        V = inv.column("V", V)
+        T = np.broadcast_to(np.asarray(temperature, np.float64), V.shape)
+        log_aT = np.asarray(shift_function(shift)(T), np.float64)
+        V = V * 10.0**log_aT
     prepared = prepare(V, G, contact, **options)
     with x64():
         problem, solution = solve_scaled(inv.solve_jit, *prepared[:2])
         result = FitResult(solution, problem, *prepared[1:3], rescaled(prepared, problem))
+    result.log_aT = log_aT
     _issue(result)
     return result
 

@@ -13,9 +13,14 @@ from ._moduli import (
     relaxation_modulus,
     storage_modulus,
 )
+from ._shift import MasterCurve, arrhenius_shift, fit_master_curve, wlf_shift
 
 __all__ = [
     "MODULI",
+    "MasterCurve",
+    "arrhenius_shift",
+    "fit_master_curve",
+    "wlf_shift",
     "RelaxationProny",
     "RheologyFit",
     "fit_rheology",

@@ -1,0 +1,370 @@
+"""Time–temperature superposition: shift factors and master curves from DMA sweeps.
+
+A thermorheologically simple material measured at temperature T and frequency ω
+behaves as at the reference temperature ``T_ref`` and the *reduced* frequency
+``ω a_T``; adhesion data shift the same way (``V a_T``).  Temperatures are in °C.
+
+* WLF: ``log10 a_T = −C1 (T − T_ref)/(C2 + T − T_ref)``;
+* Arrhenius: ``log10 a_T = E_a/(R ln 10) (1/T − 1/T_ref)``, T in kelvin;
+* free: one ``log10 a_T`` per temperature (``a_{T_ref}`` = 1).
+
+`fit_master_curve` starts from pairwise shifts of neighbouring sweeps (the overlap of
+their ln M′ and ln M″ curves), fits a spectrum to the shifted data (`fit_rheology`),
+then refines the spectrum and the shift parameters together by Levenberg–Marquardt
+(``optimistix``): the model's storage and loss moduli are tied by the exact modes
+(Kramers–Kronig consistent), which locates sweeps far better than matching curves
+one by one.  Uncertainties are Gauss–Newton (Laplace) at the optimum.
+"""
+
+import dataclasses
+import math
+import warnings
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import optimistix as optx
+
+from .. import _inverse as inv
+from .._fit import x64
+from .._inverse import IdentifiabilityWarning
+from .._misc import check_finite, is_concrete, show
+from ._fit import RheologyFit, fit_rheology, rheology_columns
+
+R_GAS = 8.314462618  # J/(mol K)
+KELVIN = 273.15
+SHIFTS = ("wlf", "arrhenius", "free")
+
+
+def wlf_shift(T, C1, C2, T_ref):
+    """``log10 a_T = −C1 (T − T_ref)/(C2 + T − T_ref)`` (Williams–Landel–Ferry), T in °C.
+
+    Defined for ``T > T_ref − C2`` (the law's divergence, near the Vogel temperature);
+    a temperature at or below it is an error.
+    """
+    dT = np.asarray(T, np.float64) - T_ref if not isinstance(T, jax.Array) else T - T_ref
+    if is_concrete(dT, C2):
+        below = np.asarray(C2 + dT) <= 0
+        if np.any(below):
+            bad = float(np.asarray(T, np.float64).reshape(-1)[np.argmax(below.reshape(-1))])
+            raise ValueError(
+                f"WLF shift undefined at T = {bad:g} °C: at or below T_ref - C2 = "
+                f"{float(T_ref) - float(C2):g} °C"
+            )
+    return -C1 * dT / (C2 + dT)
+
+
+def arrhenius_shift(T, activation_energy, T_ref):
+    """``log10 a_T = E_a/(R ln 10) (1/T − 1/T_ref)`` with T, T_ref in °C (E_a in J/mol)."""
+    T = np.asarray(T, np.float64) if not isinstance(T, jax.Array) else T
+    return activation_energy / (R_GAS * math.log(10.0)) * (1 / (T + KELVIN) - 1 / (T_ref + KELVIN))
+
+
+@dataclasses.dataclass(frozen=True)
+class MasterCurve:
+    """Shift factors and the master curve of DMA sweeps at several temperatures.
+
+    Attributes
+    ----------
+    temperatures, log_aT, log_aT_sd
+        The distinct temperatures (°C, ascending), ``log10 a_T`` of each and its
+        standard deviation (Laplace; 0 at T_ref for free shifts).
+    shift, T_ref
+        ``"wlf"``, ``"arrhenius"`` or ``"free"``, and the reference temperature.
+    C1, C2, C1_sd, C2_sd
+        WLF constants (C2 in °C) and their standard deviations (None otherwise).
+    activation_energy, activation_energy_sd
+        Arrhenius activation energy (J/mol) and its sd (None otherwise).
+    omega, temperature, storage, loss
+        The data, per point; ``omega_reduced = omega a_T`` their reduced frequencies.
+    rheology
+        `RheologyFit` of the master curve (the spectrum at T_ref, with its bands).
+    converged
+        Whether the joint refinement met its tolerance.
+    """
+
+    temperatures: np.ndarray
+    log_aT: np.ndarray
+    log_aT_sd: np.ndarray
+    shift: str
+    T_ref: float
+    C1: float | None
+    C2: float | None
+    C1_sd: float | None
+    C2_sd: float | None
+    activation_energy: float | None
+    activation_energy_sd: float | None
+    omega: np.ndarray
+    temperature: np.ndarray
+    storage: np.ndarray
+    loss: np.ndarray
+    omega_reduced: np.ndarray
+    rheology: RheologyFit
+    converged: bool
+
+    def log_shift(self, T) -> np.ndarray:
+        """``log10 a_T`` at any temperature (°C): the fitted law, or for free shifts the
+        fitted values interpolated linearly (no extrapolation beyond the data)."""
+        T = np.asarray(T, np.float64)
+        if self.shift == "wlf":
+            return wlf_shift(T, self.C1, self.C2, self.T_ref)
+        if self.shift == "arrhenius":
+            return arrhenius_shift(T, self.activation_energy, self.T_ref)
+        lo, hi = self.temperatures[0], self.temperatures[-1]
+        if np.any((T < lo) | (T > hi)):
+            raise ValueError(
+                f"free shift factors are known from {lo:g} to {hi:g} °C only; got {show(T)}"
+            )
+        return np.interp(T, self.temperatures, self.log_aT)
+
+    @property
+    def master(self):
+        """``(omega_reduced, storage, loss)`` sorted by reduced frequency: the input of
+        `fit` (``rheology=``) or `fit_rheology` at T_ref."""
+        order = np.argsort(self.omega_reduced)
+        return self.omega_reduced[order], self.storage[order], self.loss[order]
+
+
+def shift_function(shift):
+    """``T -> log10 a_T`` of a `MasterCurve`, a ``("wlf", C1, C2, T_ref)`` or
+    ``("arrhenius", E_a, T_ref)`` tuple, or a function (returned as it is)."""
+    if isinstance(shift, MasterCurve):
+        return shift.log_shift
+    if callable(shift):
+        return shift
+    if isinstance(shift, (tuple, list)) and shift and shift[0] in ("wlf", "arrhenius"):
+        law, *numbers = shift
+        need = 3 if law == "wlf" else 2
+        if len(numbers) != need:
+            names = "C1, C2, T_ref" if law == "wlf" else "E_a, T_ref"
+            raise ValueError(f"shift ({law!r}, {names}) needs {need} numbers, got {len(numbers)}")
+        numbers = [float(x) for x in numbers]
+        if law == "wlf":
+            return lambda T: wlf_shift(T, *numbers)
+        return lambda T: arrhenius_shift(T, *numbers)
+    raise ValueError(
+        "shift must be a MasterCurve, ('wlf', C1, C2, T_ref), ('arrhenius', E_a, T_ref) or a "
+        f"function T -> log10 a_T; got {show(shift)}"
+    )
+
+
+def _groups(temperature, omega):
+    """Distinct temperatures (ascending) and each point's group; ω must increase within one."""
+    temps = np.unique(temperature)
+    if temps.size < 2:
+        raise ValueError(f"need sweeps at 2 or more temperatures, got {temps.size}")
+    group = np.searchsorted(temps, temperature)
+    for g in range(temps.size):
+        idx = np.flatnonzero(group == g)
+        bad = np.flatnonzero(np.diff(omega[idx]) <= 0)
+        if bad.size:
+            i = int(idx[bad[0] + 1])
+            raise ValueError(
+                f"frequencies must increase within a temperature: at T = {temps[g]:g}, point "
+                f"{i} (omega = {omega[i]:.6g}) follows omega = {omega[idx[bad[0]]]:.6g}; "
+                "sort each sweep by frequency"
+            )
+        if idx.size < 2:
+            raise ValueError(f"the sweep at T = {temps[g]:g} has {idx.size} point; need 2")
+    return temps, group
+
+
+def _pairwise_shift(x_a, y_a, x_b, y_b, min_overlap=0.3):
+    """δ (decades) such that curve a shifted by δ overlays curve b best (ln M′, ln M″)."""
+    best, best_cost = 0.0, np.inf
+    for delta in np.arange(-15.0, 15.0, 0.02):
+        lo, hi = max(x_a[0] + delta, x_b[0]), min(x_a[-1] + delta, x_b[-1])
+        if hi - lo < min_overlap:
+            continue
+        grid = np.linspace(lo, hi, 24)
+        cost = 0.0
+        for j in range(2):
+            diff = np.interp(grid - delta, x_a, y_a[:, j]) - np.interp(grid, x_b, y_b[:, j])
+            cost += float(np.mean(diff**2))
+        if cost < best_cost:
+            best, best_cost = float(delta), cost
+    return best
+
+
+def _initial_shifts(temps, group, log_omega10, log_m):
+    """Free ``log10 a_T`` per temperature from neighbour-to-neighbour overlays (0 at the first)."""
+    log_a = np.zeros(temps.size)
+    for g in range(1, temps.size):
+        a, b = group == g - 1, group == g
+        # colder sweep (a) overlays the warmer one (b) at higher reduced frequency
+        delta = _pairwise_shift(log_omega10[b], log_m[b], log_omega10[a], log_m[a])
+        log_a[g] = log_a[g - 1] + delta
+    return log_a
+
+
+def _regress_wlf(dT, log_a):
+    """C1, C2 from ``dT/log a = −C2/C1 − dT/C1`` (least squares), with fallbacks."""
+    keep = np.abs(log_a) > 1e-6
+    if keep.sum() >= 2:
+        slope, intercept = np.polyfit(dT[keep], dT[keep] / log_a[keep], 1)
+        C1 = -1.0 / slope if slope != 0 else 8.86
+        C2 = intercept * C1 * -1.0
+        if C1 > 0 and C2 > 0 and np.all(C2 + dT > 0):
+            return float(C1), float(C2)
+    return 8.86, max(101.6, float(-dT.min()) + 10.0)
+
+
+def fit_master_curve(
+    temperature,
+    omega=None,
+    storage=None,
+    loss=None,
+    *,
+    frequency=None,
+    T_ref: float,
+    shift: str = "wlf",
+    modulus: str = "E",
+    poisson: float = 0.5,
+    modes_per_decade: float = 3.0,
+    max_steps: int = 200,
+) -> MasterCurve:
+    """Shift DMA sweeps at several temperatures onto one master curve at ``T_ref``.
+
+    Parameters
+    ----------
+    temperature
+        Temperature of each point (°C); points of one temperature form a sweep whose
+        frequencies must increase.
+    omega, frequency, storage, loss, modulus, poisson
+        As `fit_rheology`.
+    T_ref
+        Reference temperature (°C); for free shifts one of the measured temperatures.
+    shift
+        ``"wlf"`` (fit C1, C2), ``"arrhenius"`` (fit E_a) or ``"free"`` (one factor per
+        temperature).
+    modes_per_decade
+        Density of the master curve's spectrum (`fit_rheology`).
+    max_steps
+        Levenberg–Marquardt steps of the joint refinement.
+
+    Returns
+    -------
+    MasterCurve
+    """
+    if shift not in SHIFTS:
+        raise ValueError(f"shift must be one of {', '.join(SHIFTS)}; got {show(shift)}")
+    if storage is None or loss is None:
+        raise ValueError("fit_master_curve needs storage and loss moduli")
+    omega, storage, loss, *_ = rheology_columns(omega, storage, loss, None, None, frequency)
+    T = np.asarray(temperature, np.float64).reshape(-1)
+    if T.size != omega.size:
+        raise ValueError(f"temperature has {T.size} values but omega has {omega.size}")
+    check_finite("temperature", T)
+    T_ref = float(T_ref)
+    temps, group = _groups(T, omega)
+    if shift == "free" and T_ref not in temps:
+        raise ValueError(
+            "with free shifts T_ref must be a measured temperature ("
+            + ", ".join(f"{t:g}" for t in temps)
+            + f"); got {T_ref:g}"
+        )
+    log_m = np.stack([np.log(storage), np.log(loss)], axis=-1)
+    log_a0 = _initial_shifts(temps, group, np.log10(omega), log_m)
+    ref = np.interp(T_ref, temps, log_a0)
+    log_a0 = log_a0 - ref
+    dT = temps - T_ref
+    if shift == "wlf":
+        shift_params0 = np.array(_regress_wlf(dT, log_a0))
+    elif shift == "arrhenius":
+        x = 1 / (temps + KELVIN) - 1 / (T_ref + KELVIN)
+        slope = float(np.dot(x, log_a0) / np.dot(x, x))
+        shift_params0 = np.array([max(slope, 1e-3) * R_GAS * math.log(10.0)])
+    else:
+        free = temps != T_ref
+        shift_params0 = log_a0[free]
+    with warnings.catch_warnings():  # the start's plateaus are judged on the final fit
+        warnings.simplefilter("ignore", IdentifiabilityWarning)
+        start = fit_rheology(
+            omega * 10.0 ** log_a0[group], storage, loss, modulus=modulus, poisson=poisson,
+            modes_per_decade=modes_per_decade,
+        )  # fmt: skip
+    problem, cfg = start._problem, start._cfg
+    lam = float(start.lam)
+    P = start.theta.size
+    L = jnp.asarray(inv._smoothness_matrix(problem.log_tau.shape[0], P))
+    block = inv._spectrum_block(P, cfg)
+    scale = float(shift_params0[1]) if shift == "wlf" else 1.0
+
+    def log_a_of(params):
+        s = params[P:]
+        if shift == "wlf":
+            return -s[0] * dT / (s[1] * scale + dT)
+        if shift == "arrhenius":
+            return s[0] / (R_GAS * math.log(10.0)) * (1 / (temps + KELVIN) - 1 / (T_ref + KELVIN))
+        full = jnp.zeros(temps.size, params.dtype)
+        return full.at[np.flatnonzero(temps != T_ref)].set(s)
+
+    log_M = jnp.asarray(log_m)
+    inv_s = problem.inv_s_M
+    log_omega = jnp.log(jnp.asarray(omega))
+    group_j = jnp.asarray(group)
+    ridge = float(problem.ridge)
+
+    def residuals(params, _):
+        theta = params[:P]
+        shifted = log_omega + math.log(10.0) * log_a_of(params)[group_j]
+        model = inv.log_moduli(theta, problem, cfg, shifted)
+        data = ((model - log_M) * inv_s).reshape(-1)
+        prior = [math.sqrt(lam) * (L @ theta), math.sqrt(ridge) * theta[block], theta[:1]]
+        return jnp.concatenate([data, *prior])
+
+    s0 = shift_params0.copy()
+    if shift == "wlf":
+        s0[1] = 1.0  # C2 in units of its start (a well-scaled parameter)
+    with x64():
+        params0 = jnp.asarray(np.r_[start.theta, s0])
+        solver = optx.LevenbergMarquardt(rtol=1e-8, atol=1e-8)
+        solution = optx.least_squares(residuals, solver, params0, max_steps=max_steps, throw=False)
+        params = solution.value
+        converged = bool(solution.result == optx.RESULTS.successful)
+        J = np.asarray(jax.jacfwd(lambda p: residuals(p, None))(params))
+        r = np.asarray(residuals(params, None))
+        n_data = 2 * omega.size
+        H = J.T @ J + 1e-12 * np.max(np.diag(J.T @ J)) * np.eye(J.shape[1])
+        cov_unit = np.linalg.inv(H)
+        J_data = J[:n_data]
+        dof = float(np.trace(J_data.T @ J_data @ cov_unit))
+        noise = float(np.sum(r[:n_data] ** 2) / max(n_data - dof, 1.0))
+        cov = noise * cov_unit
+        log_a = np.asarray(log_a_of(params))
+        jac_a = np.asarray(jax.jacfwd(log_a_of)(params))
+        log_a_sd = np.sqrt(np.maximum(np.einsum("ij,jk,ik->i", jac_a, cov, jac_a), 0.0))
+    s = np.asarray(params[P:])
+    s_sd = np.sqrt(np.maximum(np.diag(cov)[P:], 0.0))
+    C1 = C2 = C1_sd = C2_sd = Ea = Ea_sd = None
+    if shift == "wlf":
+        C1, C1_sd = float(s[0]), float(s_sd[0])
+        C2, C2_sd = float(s[1] * scale), float(s_sd[1] * scale)
+    elif shift == "arrhenius":
+        Ea, Ea_sd = float(s[0]), float(s_sd[0])
+    reduced = omega * 10.0 ** log_a[group]
+    order = np.argsort(reduced)
+    master = fit_rheology(
+        reduced[order], storage[order], loss[order], modulus=modulus, poisson=poisson,
+        modes_per_decade=modes_per_decade,
+    )  # fmt: skip
+    return MasterCurve(
+        temperatures=temps,
+        log_aT=log_a,
+        log_aT_sd=log_a_sd,
+        shift=shift,
+        T_ref=T_ref,
+        C1=C1,
+        C2=C2,
+        C1_sd=C1_sd,
+        C2_sd=C2_sd,
+        activation_energy=Ea,
+        activation_energy_sd=Ea_sd,
+        omega=omega,
+        temperature=T,
+        storage=storage,
+        loss=loss,
+        omega_reduced=reduced,
+        rheology=master,
+        converged=converged,
+    )

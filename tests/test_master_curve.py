@@ -1,0 +1,111 @@
+"""Time–temperature superposition: shift laws, master curves, shifted adhesion data."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import jkr_jax as jj
+
+TRUTH = jj.LogNormalSpectrum(c=[0.7, 0.28], tau=[1e-4, 1e-1], sigma=[1.5, 1.0], E_inf=4e6)
+C1, C2, T_REF = 8.86, 101.6, 20.0
+TEMPS = np.array([-30.0, -20.0, -10.0, 0.0, 10.0, 20.0])
+
+
+def _sweeps(log_shift, seed=0, noise=0.02, temps=TEMPS):
+    rng = np.random.default_rng(seed)
+    w = np.logspace(-2, 2, 25)
+    truth = jax.tree.map(lambda x: jnp.asarray(x, jnp.float64) if hasattr(x, "dtype") else x, TRUTH)
+    T, omega, S, L = [], [], [], []
+    for t in temps:
+        reduced = jnp.asarray(w * 10.0 ** log_shift(t))
+        for out, fn in ((S, jj.storage_modulus), (L, jj.loss_modulus)):
+            out.append(np.asarray(fn(truth, reduced)) * (1 + noise * rng.normal(size=w.size)))
+        T.append(np.full(w.size, t))
+        omega.append(w)
+    return [np.concatenate(x) for x in (T, omega, S, L)]
+
+
+def test_wlf_and_arrhenius_laws():
+    np.testing.assert_allclose(jj.wlf_shift(T_REF, C1, C2, T_REF), 0.0)
+    np.testing.assert_allclose(jj.wlf_shift(-30.0, C1, C2, T_REF), C1 * 50 / (C2 - 50))
+    np.testing.assert_allclose(jj.arrhenius_shift(20.0, 1e5, 20.0), 0.0)
+    expected = 1e5 / (8.314462618 * np.log(10)) * (1 / 263.15 - 1 / 293.15)
+    np.testing.assert_allclose(jj.arrhenius_shift(-10.0, 1e5, 20.0), expected)
+    with pytest.raises(ValueError, match="WLF shift undefined at T = -90"):
+        jj.wlf_shift([0.0, -90.0], C1, C2, T_REF)
+
+
+def test_master_curve_recovers_wlf_constants():
+    T, omega, S, L = _sweeps(lambda t: jj.wlf_shift(t, C1, C2, T_REF))
+    m = jj.fit_master_curve(T, omega, S, L, T_ref=T_REF, shift="wlf")
+    assert m.converged
+    np.testing.assert_allclose(m.C1, C1, rtol=0.03)
+    np.testing.assert_allclose(m.C2, C2, rtol=0.03)
+    assert m.C1_sd < 0.05 * C1 and m.C2_sd < 0.05 * C2
+    np.testing.assert_allclose(m.log_aT, jj.wlf_shift(TEMPS, C1, C2, T_REF), atol=0.05)
+    # the master curve at T_ref is the material's: its spectrum fit reaches both plateaus
+    assert m.rheology.identified == {"E_inf": True, "k": True}
+    np.testing.assert_allclose(m.rheology.k, float(TRUTH.k), rtol=0.05)
+    w = np.logspace(-2, 8, 11)
+    truth = np.asarray(jj.storage_modulus(TRUTH, jnp.asarray(w)))
+    np.testing.assert_allclose(m.rheology.storage_modulus(w).value, truth, rtol=0.03)
+
+
+def test_free_shifts_are_smooth_and_monotone_on_noisy_data():
+    T, omega, S, L = _sweeps(lambda t: jj.wlf_shift(t, C1, C2, T_REF), seed=5, noise=0.03)
+    m = jj.fit_master_curve(T, omega, S, L, T_ref=T_REF, shift="free")
+    assert np.all(np.diff(m.log_aT) < 0)  # colder is slower: a_T falls with T
+    truth = jj.wlf_shift(TEMPS, C1, C2, T_REF)
+    assert np.all(np.abs(m.log_aT - truth) <= np.maximum(4 * m.log_aT_sd, 0.03))
+    assert m.log_aT_sd[-1] == 0.0 and np.all(m.log_aT_sd[:-1] > 0)
+    np.testing.assert_allclose(m.log_shift(5.0), np.interp(5.0, TEMPS, m.log_aT))
+    with pytest.raises(ValueError, match="known from -30 to 20"):
+        m.log_shift(40.0)
+
+
+@pytest.mark.filterwarnings("ignore::jkr_jax.IdentifiabilityWarning")  # four sweeps: no glass
+def test_arrhenius_master_curve():
+    Ea = 2.0e5
+    T, omega, S, L = _sweeps(lambda t: jj.arrhenius_shift(t, Ea, T_REF), temps=TEMPS[2:])
+    m = jj.fit_master_curve(T, omega, S, L, T_ref=T_REF, shift="arrhenius")
+    np.testing.assert_allclose(m.activation_energy, Ea, rtol=0.03)
+    assert m.C1 is None and m.activation_energy_sd < 0.05 * Ea
+
+
+@pytest.mark.filterwarnings("ignore::jkr_jax.IdentifiabilityWarning")  # no fast plateau here
+def test_adhesion_data_at_several_temperatures_shift_onto_one_curve():
+    eps, w = 1e-6, 0.05
+    V_ref = np.logspace(-9, -3, 24)
+    T = np.repeat([0.0, 20.0, 40.0], 8)
+    log_a = jj.wlf_shift(T, C1, C2, T_REF)
+    V = V_ref / 10.0**log_a  # what was measured at T: the same G as V a_T at T_ref
+    G = w * np.asarray(jj.g_eff(TRUTH, jnp.asarray(V_ref), eps_inf=eps, contact="receding"))
+    shifted = jj.fit(V, G, "receding", eps_inf=eps, temperature=T, shift=("wlf", C1, C2, T_REF))
+    direct = jj.fit(V_ref, G, "receding", eps_inf=eps)
+    np.testing.assert_allclose(shifted.V, V_ref, rtol=1e-12)
+    np.testing.assert_allclose(shifted.log_aT, log_a)
+    np.testing.assert_allclose(shifted.w, direct.w, rtol=1e-8)
+    np.testing.assert_allclose(shifted.k, direct.k, rtol=1e-6)
+    with pytest.raises(ValueError, match="needs both temperature and shift"):
+        jj.fit(V, G, "receding", eps_inf=eps, temperature=T)
+    with pytest.raises(ValueError, match=r"\('wlf', C1, C2, T_ref\) needs 3 numbers"):
+        jj.fit(V, G, "receding", eps_inf=eps, temperature=T, shift=("wlf", C1, C2))
+
+
+@pytest.mark.parametrize(
+    "change, kwargs, match",
+    [
+        (lambda T, w: (T, w[::-1].copy()), {}, "frequencies must increase within a temperature"),
+        (lambda T, w: (np.full_like(T, 20.0), w), {}, "2 or more temperatures"),
+        (lambda T, w: (T, w), {"T_ref": 25.0, "shift": "free"}, "T_ref must be a measured"),
+        (lambda T, w: (T, w), {"shift": "williams"}, "shift must be one of"),
+        (lambda T, w: (np.where(T == -20, np.nan, T), w), {}, "temperature must be finite"),
+    ],
+)
+def test_bad_sweeps_are_named(change, kwargs, match):
+    T, omega, S, L = _sweeps(lambda t: jj.wlf_shift(t, C1, C2, T_REF), temps=TEMPS[:2])
+    T, omega = change(T, omega)
+    options = {"T_ref": -30.0, "shift": "wlf", **kwargs}
+    with pytest.raises(ValueError, match=match):
+        jj.fit_master_curve(T, omega, S, L, **options)
