@@ -131,6 +131,24 @@ def _run_fit(args, data, *, eps_inf, sigma0, E_inf, outputs, truth=None):
 
     V, G, contact, sigma = data["velocity"], data["G"], data["contact"], data["sigma"]
     kwargs = {"eps_inf": eps_inf, "sigma0": sigma0, "E_inf": E_inf, "sigma": sigma}
+    if getattr(args, "rheology", None) is not None:  # joint fit with rheometer data
+        from ._commands_rheometer import read_dma_for
+
+        dma = read_dma_for(args.rheology, args.modulus)
+        if (dma["sigma_storage"] is None) != (sigma is None):
+            raise UserError(
+                f"give uncertainties in both files or in neither: {args.data} "
+                f"{'has' if sigma is not None else 'has no'} sigma column, {args.rheology} "
+                f"{'has' if dma['sigma_storage'] is not None else 'has no'} sigma_storage/"
+                "sigma_loss columns"
+            )
+        kwargs |= {
+            "rheology": (dma["omega"], dma["storage"], dma["loss"]),
+            "rheology_sigma": None if sigma is None else (dma["sigma_storage"], dma["sigma_loss"]),
+            "rheology_weight": args.rheology_weight,
+            "modulus": dma["modulus"],
+            "poisson": 0.5 if args.poisson is None else args.poisson,
+        }
     stages = ["fit: lambda scan, L-BFGS, Laplace covariance", "fit: bands", "fit: files and plots"]
     in_summary = set()
     from jkr_jax import _fit
@@ -235,6 +253,14 @@ def _summary(result, saved, truth):
             else f"{100 * result.relative_noise:.3g} % of G (estimated: no sigma column)"
         ),
         f"dwell times probed: {result.dwell_window[0]:.3g} .. {result.dwell_window[1]:.3g} s",
+    ]
+    if result.rheology_residuals is not None:
+        r = result.rheology_residuals
+        lines += [
+            f"E_inf*  = {result.E_inf:.5g} Pa (reduced; fitted with the rheometer data)",
+            f"rheometer chi2/N = {float((r**2).sum()):.4g}/{r.size} (storage and loss moduli)",
+        ]
+    lines += [
         "identified: "
         + ", ".join(f"{p} {'yes' if ok else 'NO'}" for p, ok in result.identified.items()),
     ]
@@ -303,8 +329,10 @@ def fit_command(args) -> int:
 
     if (args.eps_inf is None) == (args.sigma0 is None):
         raise UserError("give either --eps-inf METRES or --sigma0 PA with --E-inf PA")
-    if args.sigma0 is not None and args.E_inf is None:
-        raise UserError("--sigma0 needs --E-inf (the reduced relaxed modulus, Pa)")
+    if args.sigma0 is not None and args.E_inf is None and args.rheology is None:
+        raise UserError(
+            "--sigma0 needs --E-inf (the reduced relaxed modulus, Pa) or --rheology DMA.csv"
+        )
     stem = args.out[:-5] if args.out.endswith(".json") else args.out
     if args.out.endswith(("/", os.sep)) or os.path.isdir(args.out) or not os.path.basename(stem):
         raise UserError(

@@ -5,7 +5,9 @@
 * ``fit``       a G(V) CSV -> fitted w, k and spectrum with uncertainties (JSON + plots);
 * ``reduce``    a raw JKR record (t, a, F) or peel forces -> the G(V) CSV ``fit`` reads;
 * ``simulate``  a viscoelastic JKR loading-unloading cycle -> CSV and hysteresis plot;
-* ``figures``   the seed paper's figures 3-7 (three-element model, k = 0.01).
+* ``figures``   the seed paper's figures 3-7 (three-element model, k = 0.01);
+* ``rheology``  DMA storage and loss moduli -> a spectrum with bands (JSON, plots, FE card);
+* ``master``    DMA sweeps at several temperatures -> shift factors and a master curve.
 
 The command line computes in float64 (it enables JAX's x64 mode for its own process; the
 library never changes JAX's configuration) and keeps JAX's compilation cache in
@@ -32,6 +34,7 @@ from ._commands import (
     simulate,
     sweep,
 )
+from ._commands_rheometer import master_command, rheology_command
 from ._misc import show
 
 
@@ -120,6 +123,16 @@ def model_arguments(p, *, k, E_inf):
     p.add_argument("--E-inf", dest="E_inf", type=_positive_float, help=E_inf)
 
 
+def rheometer_arguments(p):
+    """--modulus and --poisson of the rheometer data."""
+    p.add_argument(
+        "--modulus",
+        choices=["E", "G"],
+        help="kind of the moduli when the columns do not say (E: Young's; G: shear)",
+    )
+    p.add_argument("--poisson", type=float, help="Poisson ratio (0.5)")
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(
         prog="jkr-jax",
@@ -200,8 +213,56 @@ def build_parser() -> argparse.ArgumentParser:
         "--E-inf", dest="E_inf", type=_positive_float, help="reduced relaxed modulus, Pa"
     )
     p.add_argument("--out", required=True, metavar="RESULT.json", help="result file")
+    p.add_argument(
+        "--rheology",
+        metavar="DMA.csv",
+        help="joint fit: storage and loss moduli of the same material (one temperature)",
+    )
+    p.add_argument(
+        "--rheology-weight",
+        dest="rheology_weight",
+        type=_positive_float,
+        default=1.0,
+        help="weight of the rheometer residuals in the joint fit (1)",
+    )
+    rheometer_arguments(p)
     fit_knobs(p)
     p.set_defaults(func=fit_command)
+
+    p = sub.add_parser(
+        "rheology",
+        parents=[common],
+        help="a spectrum from DMA data -> JSON + plots",
+        description="Fit a retardation spectrum (and the relaxed modulus) to storage and "
+        "loss moduli: DATA.csv with columns f [Hz] or omega [rad/s], E_stor/E_loss (or "
+        "G_stor/G_loss, or storage/loss) [Pa], optional sigma_storage, sigma_loss; a units "
+        "row as pyvisco writes is accepted.  Writes R.json (a model for sweep/simulate "
+        "--model), R.png and, with --card, the relaxation series as an FE card.",
+    )
+    p.add_argument("data", help="the DMA CSV file (one temperature)")
+    p.add_argument("--out", required=True, metavar="R.json", help="result file")
+    p.add_argument(
+        "--card", metavar="FILE", help="also write the relaxation series: .inp, .mac or .csv"
+    )
+    rheometer_arguments(p)
+    fit_knobs(p)
+    p.set_defaults(func=rheology_command)
+
+    p = sub.add_parser(
+        "master",
+        parents=[common],
+        help="time-temperature superposition of DMA sweeps -> master curve",
+        description="Shift DMA sweeps at several temperatures (DATA.csv as for rheology, "
+        "with a column T [C]) onto one master curve at --T-ref.  Writes MASTER.csv (reduced "
+        "frequencies: an input of rheology and fit --rheology), MASTER_shift.csv (log10 "
+        "a_T and sd per temperature) and MASTER.png.",
+    )
+    p.add_argument("data", help="the DMA CSV file (sweeps at several temperatures)")
+    p.add_argument("--T-ref", dest="T_ref", type=float, required=True, help="reference T, C")
+    p.add_argument("--shift", choices=["wlf", "arrhenius", "free"], default="wlf")
+    p.add_argument("--out", required=True, metavar="MASTER.csv", help="master curve file")
+    rheometer_arguments(p)
+    p.set_defaults(func=master_command)
 
     p = sub.add_parser(
         "reduce",

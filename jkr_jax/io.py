@@ -37,6 +37,7 @@ from ._creep import LogNormalSpectrum, PowerLaw, Prony, ThreeElement
 from ._misc import show
 
 FIT_FORMAT = "jkr_jax.fit/1"
+RHEOLOGY_FORMAT = "jkr_jax.rheology/1"
 CONTACT_LABELS = ("receding", "growing")
 
 
@@ -478,7 +479,13 @@ def _fit_fields(spec: Mapping, where: str) -> dict:
 
 
 def model_from_dict(spec: Mapping, *, where: str = "model"):
-    """Build a creep model from `model_to_dict`'s form, or from a saved fit result."""
+    """Build a creep model from `model_to_dict`'s form, a saved fit result or a saved
+    rheology fit (`save_rheology`: its creep spectrum)."""
+    if spec.get("format") == RHEOLOGY_FORMAT:
+        inner = spec.get("model")
+        if not isinstance(inner, Mapping):
+            raise ValueError(f"{where}: a rheology result needs a 'model' object")
+        return model_from_dict(inner, where=f"{where}.model")
     if _check_format(spec, where):
         f = _fit_fields(spec, where)
         try:
@@ -610,6 +617,9 @@ def fit_to_dict(result, *, t=None, settings: Mapping | None = None) -> dict:
         "chi2": result.chi2,
         "dof": result.dof,
         "n_points": int(result.residuals.size),
+        "rheology_chi2": None
+        if result.rheology_residuals is None
+        else float((result.rheology_residuals**2).sum()),
         "reduced_chi2": result.reduced_chi2,
         "relative_noise": result.relative_noise,
         "lam": result.lam,
@@ -651,7 +661,77 @@ def load_fit(path) -> SavedFit:
 
 # ---------------------------------------------------------------------- Prony series
 from ._rheometer._files import (  # noqa: E402, F401  (they use the helpers above)
+    dma_table_text,
     prony_format,
+    read_dma,
     read_prony,
     write_prony,
 )
+
+
+# ---------------------------------------------------------------------- rheology results
+def _band_dict(band, x_name, x):
+    return {
+        x_name: np.asarray(x, dtype=float).tolist(),
+        "value": np.asarray(band.value).tolist(),
+        "lower": np.asarray(band.lower).tolist(),
+        "upper": np.asarray(band.upper).tolist(),
+        "level": 0.95,
+    }
+
+
+def rheology_to_dict(result, *, t=None, omega=None, settings: Mapping | None = None) -> dict:
+    """JSON-able summary of a `RheologyFit`: moduli, spectrum, relaxation series, bands.
+
+    Its ``model`` entry is the creep `Prony` (reduced moduli), so the file is a model
+    for ``jkr-jax sweep --model`` / ``simulate --model`` and `load_model`.
+    """
+    lo, hi = result.frequency_window
+    t = np.geomspace(0.01 / hi, 100.0 / lo, 61) if t is None else np.asarray(t)
+    omega = np.geomspace(lo / 10.0, hi * 10.0, 61) if omega is None else np.asarray(omega)
+    relax = result.relaxation
+    return {
+        "format": RHEOLOGY_FORMAT,
+        "modulus": result.modulus,
+        "poisson": result.poisson,
+        "E_inf": result.E_inf,
+        "E_inf_sd": result.E_inf_sd,
+        "E_0": result.E_0,
+        "k": result.k,
+        "k_sd": result.k_sd,
+        "model": model_to_dict(result.model),
+        "relaxation": {
+            "E_inf": float(relax.E_inf),
+            "E": np.asarray(relax.E, dtype=float).tolist(),
+            "rho": np.asarray(relax.rho, dtype=float).tolist(),
+        },
+        "frequency_window": list(result.frequency_window),
+        "identified": dict(result.identified),
+        "warnings": list(result.warnings),
+        "converged": result.converged,
+        "chi2": result.chi2,
+        "dof": result.dof,
+        "n_points": int(result.residuals.shape[0]),
+        "reduced_chi2": result.reduced_chi2,
+        "relative_noise": result.relative_noise,
+        "lam": result.lam,
+        "lam_rule": result.lam_rule,
+        "psi": _band_dict(result.creep(t), "t", t),
+        "storage": _band_dict(result.storage_modulus(omega), "omega", omega),
+        "loss": _band_dict(result.loss_modulus(omega), "omega", omega),
+        "settings": dict(settings or {}),
+        "units": {
+            "E_inf": "Pa (the data's modulus)",
+            "model.E_inf": "Pa (reduced E* = E/(1 - nu^2))",
+            "relaxation": "Pa, s (the data's modulus)",
+            "omega": "rad/s",
+            "t": "s",
+        },
+    }
+
+
+def save_rheology(result, path, *, force: bool = False, settings=None) -> dict:
+    """Write `rheology_to_dict` of ``result`` to ``path`` as JSON (atomically)."""
+    data = rheology_to_dict(result, settings=settings)
+    write_atomically(path, json.dumps(data, indent=2) + "\n", force=force)
+    return data

@@ -193,3 +193,73 @@ def paper_figure(number: int, data: dict, *, path=None, force=False) -> Figure:
     ax.set_title(f"Fig. {number}: {paper.TITLES[number]}", fontsize=9)
     ax.legend(fontsize=7)
     return _finish(fig, path, force)
+
+
+def rheology(result, omega, storage, loss, *, path=None, force=False) -> Figure:
+    """A DMA fit: storage and loss moduli and tan δ (data and fit with its 95 % band),
+    and the recovered creep function ψ(t)."""
+    fig = Figure(figsize=(10, 7.5))
+    ax1, ax2 = fig.add_subplot(2, 2, 1), fig.add_subplot(2, 2, 2)
+    ax3 = fig.add_subplot(2, 2, 3)
+    lo, hi = result.frequency_window
+    grid = np.geomspace(lo / 10.0, hi * 10.0, CURVE_POINTS)
+    name = result.modulus
+    for values, band, colour, label in (
+        (storage, result.storage_modulus(grid), "tab:blue", f"{name}′"),
+        (loss, result.loss_modulus(grid), "tab:red", f"{name}″"),
+    ):
+        ax1.plot(omega, values, "o", ms=3, color=colour, label=f"data {label}")
+        ax1.plot(grid, band.value, color=colour, label=f"fit {label}")
+        ax1.fill_between(grid, band.lower, band.upper, color=colour, alpha=0.2, lw=0)
+    ax1.set(xscale="log", yscale="log", xlabel="ω (rad/s)", ylabel=f"{name} (Pa)",
+            title="Storage and loss moduli (95 % band)")  # fmt: skip
+    ax1.legend(fontsize=8)
+    tan = result.loss_modulus(grid).value / result.storage_modulus(grid).value
+    ax2.plot(omega, np.asarray(loss) / np.asarray(storage), "o", ms=3, color="k", label="data")
+    ax2.plot(grid, tan, color="k", label="fit")
+    ax2.set(xscale="log", yscale="log", xlabel="ω (rad/s)", ylabel="tan δ", title="Loss tangent")
+    ax2.legend(fontsize=8)
+    t = np.geomspace(0.01 / hi, 100.0 / lo, CURVE_POINTS)
+    band = result.creep(t)
+    ax3.plot(t, band.value, color="k", label="ψ(t)")
+    ax3.fill_between(t, band.lower, band.upper, color="0.6", alpha=0.4, lw=0, label="95 % band")
+    ax3.axvspan(1.0 / hi, 1.0 / lo, color="tab:orange", alpha=0.1, label="1/ω of the data")
+    ax3.set(xscale="log", xlabel="t (s)", ylabel="ψ(t) = φ(t)/φ(∞)", title="Creep function")
+    ax3.legend(fontsize=8)
+    ax4 = fig.add_subplot(2, 2, 4)
+    relax = result.relaxation
+    ax4.plot(relax.rho, relax.E, "o-", ms=3, color="k")
+    ax4.set_ylim(bottom=1e-6 * float(np.max(relax.E)))  # weaker modes are the prior's tail
+    ax4.set(xscale="log", yscale="log", xlabel="relaxation time ρ (s)", ylabel=f"{name}_i (Pa)",
+            title=f"Relaxation spectrum ({name}∞ = {result.E_inf:.3g} Pa)")  # fmt: skip
+    return _finish(fig, path, force)
+
+
+def master_curve(curve, *, path=None, force=False) -> Figure:
+    """Time–temperature superposition: the shifted sweeps (master curve at T_ref) and
+    log a_T against temperature with its ± 2 sd bars and the fitted law."""
+    fig = Figure(figsize=(10, 4))
+    ax1, ax2 = fig.add_subplot(1, 2, 1), fig.add_subplot(1, 2, 2)
+    temps = curve.temperatures
+    colours = [f"C{i % 10}" for i in range(temps.size)]
+    for T, colour in zip(temps, colours):
+        sel = curve.temperature == T
+        ax1.plot(curve.omega_reduced[sel], curve.storage[sel], "o", ms=3, color=colour,
+                 label=f"{T:g} °C")  # fmt: skip
+        ax1.plot(curve.omega_reduced[sel], curve.loss[sel], "^", ms=3, color=colour)
+    grid = np.geomspace(curve.omega_reduced.min(), curve.omega_reduced.max(), CURVE_POINTS)
+    ax1.plot(grid, curve.rheology.storage_modulus(grid).value, color="k", lw=1, label="fit ′")
+    ax1.plot(grid, curve.rheology.loss_modulus(grid).value, color="k", ls="--", lw=1,
+             label="fit ″")  # fmt: skip
+    title = f"Master curve at {curve.T_ref:g} °C (o ′, ^ ″)"
+    ax1.set(xscale="log", yscale="log", xlabel="reduced frequency ω a_T (rad/s)",
+            ylabel="modulus (Pa)", title=title)  # fmt: skip
+    ax1.legend(fontsize=7, ncol=2)
+    ax2.errorbar(temps, curve.log_aT, yerr=2 * curve.log_aT_sd, fmt="o", color="k",
+                 label="shift factors")  # fmt: skip
+    if curve.shift != "free":
+        T = np.linspace(temps.min(), temps.max(), CURVE_POINTS)
+        ax2.plot(T, curve.log_shift(T), color="tab:red", label=curve.shift.upper())
+    ax2.set(xlabel="T (°C)", ylabel="log10 a_T", title="Shift factors (± 2 sd)")
+    ax2.legend(fontsize=8)
+    return _finish(fig, path, force)

@@ -79,8 +79,9 @@ class MasterCurve:
         The data, per point; ``omega_reduced = omega a_T`` their reduced frequencies.
     rheology
         `RheologyFit` of the master curve (the spectrum at T_ref, with its bands).
-    converged
-        Whether the joint refinement met its tolerance.
+    converged, steps
+        Whether the joint refinement met its tolerance, and its Levenberg–Marquardt
+        steps.
     """
 
     temperatures: np.ndarray
@@ -101,6 +102,7 @@ class MasterCurve:
     omega_reduced: np.ndarray
     rheology: RheologyFit
     converged: bool
+    steps: int
 
     def log_shift(self, T) -> np.ndarray:
         """``log10 a_T`` at any temperature (°C): the fitted law, or for free shifts the
@@ -221,7 +223,8 @@ def fit_master_curve(
     modulus: str = "E",
     poisson: float = 0.5,
     modes_per_decade: float = 3.0,
-    max_steps: int = 200,
+    max_steps: int = 500,
+    tolerance: float = 1e-5,
 ) -> MasterCurve:
     """Shift DMA sweeps at several temperatures onto one master curve at ``T_ref``.
 
@@ -239,8 +242,9 @@ def fit_master_curve(
         temperature).
     modes_per_decade
         Density of the master curve's spectrum (`fit_rheology`).
-    max_steps
-        Levenberg–Marquardt steps of the joint refinement.
+    max_steps, tolerance
+        Levenberg–Marquardt steps of the joint refinement and its relative and
+        absolute tolerance on the parameters (optimistix's Cauchy criterion).
 
     Returns
     -------
@@ -318,10 +322,11 @@ def fit_master_curve(
         s0[1] = 1.0  # C2 in units of its start (a well-scaled parameter)
     with x64():
         params0 = jnp.asarray(np.r_[start.theta, s0])
-        solver = optx.LevenbergMarquardt(rtol=1e-8, atol=1e-8)
+        solver = optx.LevenbergMarquardt(rtol=tolerance, atol=tolerance)
         solution = optx.least_squares(residuals, solver, params0, max_steps=max_steps, throw=False)
         params = solution.value
         converged = bool(solution.result == optx.RESULTS.successful)
+        steps = int(solution.stats["num_steps"])
         J = np.asarray(jax.jacfwd(lambda p: residuals(p, None))(params))
         r = np.asarray(residuals(params, None))
         n_data = 2 * omega.size
@@ -367,4 +372,5 @@ def fit_master_curve(
         omega_reduced=reduced,
         rheology=master,
         converged=converged,
+        steps=steps,
     )

@@ -15,6 +15,9 @@ TRUTH = {
     "E_inf": 1e6,  # Pa, reduced relaxed modulus
     "eps_inf": 1e-6,  # m, cohesive-zone size at E_inf
 }
+#: The rheometer behind ``dma.csv`` and ``dma_sweeps.csv``: TRUTH's Young's moduli
+#: (E = 3/4 E* at nu = 1/2), sweeps shifted by WLF at T_ref.
+DMA_SETTING = {"poisson": 0.5, "T_ref": 20.0, "C1": 8.86, "C2": 101.6}
 JKR_SETTING = {"R": 2e-3, "w": 0.04, "E_inf": 1e6, "eps_inf": 1e-6, "k": 0.1, "T": 1.0}
 PEEL_SETTING = {"angle": 90.0, "width": 0.02}
 
@@ -29,6 +32,12 @@ DATASETS = {
     "approach to 6 um, hold, retract to -12 um in 10 s; 1e-4 noise on a and F",
     "jkr_cycle_100s.csv": "JKR displacement cycle of a three-element solid (JKR_SETTING), "
     "approach to 6 um, hold, retract to -12 um in 100 s; 1e-4 noise on a and F",
+    "dma.csv": "DMA master curve of TRUTH at 20 C: Young's storage and loss moduli at 56 "
+    "frequencies 1.6e-4..1.6e7 Hz (omega 1e-3..1e8 rad/s), 2 % noise on each, sigma columns = 2 %",
+    "dma_sweeps.csv": "DMA frequency sweeps of TRUTH at -20..40 C (7 temperatures, 21 "
+    "frequencies 0.01..100 Hz each), WLF-shifted (DMA_SETTING), 2 % noise, pyvisco layout",
+    "rubber_prony.inp": "Abaqus card of TRUTH's exact relaxation series (creep_to_relaxation, "
+    "Young's moduli, nu = 0.5)",
 }
 
 

@@ -10,7 +10,7 @@ import jax
 import numpy as np
 
 from .. import io
-from . import DATASETS, JKR_SETTING, PEEL_SETTING, TRUTH
+from . import DATASETS, DMA_SETTING, JKR_SETTING, PEEL_SETTING, TRUTH
 
 
 def adhesion_table(seed: int = 0) -> dict:
@@ -61,6 +61,58 @@ def jkr_table(duration: float, seed: int = 0) -> dict:
     return {"time": res.time[c], "penetration": res.penetration[c], "radius": a, "force": F}
 
 
+def _truth():
+    import jkr_jax as jj
+
+    return jj.Prony(c=np.asarray(TRUTH["c"]), tau=np.asarray(TRUTH["tau"]), E_inf=TRUTH["E_inf"])
+
+
+def _moduli(omega, rng, clean=None):
+    """Noisy storage and loss moduli (2 %); the clean ones are appended to ``clean``."""
+    import jkr_jax as jj
+
+    out = []
+    for fn in (jj.storage_modulus, jj.loss_modulus):
+        exact = np.asarray(fn(_truth(), omega, modulus="E", poisson=DMA_SETTING["poisson"]))
+        out.append(exact * (1 + 0.02 * rng.standard_normal(omega.size)))
+        if clean is not None:
+            clean.append(exact)
+    return out
+
+
+def dma_table(seed: int = 0) -> dict:
+    """The master curve of ``dma.csv`` (at T_ref), with its standard uncertainties."""
+    omega = np.logspace(-3, 8, 56)
+    clean = []
+    storage, loss = _moduli(omega, np.random.default_rng(seed), clean)
+    return {
+        "f": omega / (2 * np.pi),
+        "E_stor": storage,
+        "E_loss": loss,
+        "sigma_storage": 0.02 * clean[0],
+        "sigma_loss": 0.02 * clean[1],
+    }
+
+
+def dma_sweeps_table(seed: int = 0) -> dict:
+    """The sweeps of ``dma_sweeps.csv``: measured at T, the master curve at omega a_T."""
+    import jkr_jax as jj
+
+    rng = np.random.default_rng(seed)
+    f = np.logspace(-2, 2, 21)
+    s = DMA_SETTING
+    rows = {"f": [], "E_stor": [], "E_loss": [], "T": [], "Set": []}
+    for i, T in enumerate(np.arange(-20.0, 41.0, 10.0)):
+        a = 10.0 ** jj.wlf_shift(T, s["C1"], s["C2"], s["T_ref"])
+        storage, loss = _moduli(2 * np.pi * f * a, rng)
+        rows["f"] += list(f)
+        rows["E_stor"] += list(storage)
+        rows["E_loss"] += list(loss)
+        rows["T"] += [T] * f.size
+        rows["Set"] += [i] * f.size
+    return rows
+
+
 UNITS = {
     "adhesion.csv": "velocity m/s, G J/m^2, contact receding|growing, sigma J/m^2",
     "peel.csv": "crosshead_speed m/s, force N",
@@ -83,16 +135,34 @@ def make(name: str) -> tuple[dict, list[str]]:
     return table, [DATASETS[name], material, units, "made by python -m jkr_jax.data._make"]
 
 
+def _comments(name):
+    setting = ", ".join(f"{k} = {v}" for k, v in (TRUTH | DMA_SETTING).items())
+    return [DATASETS[name], setting, "made by python -m jkr_jax.data._make"]
+
+
+def write_rheometer_files(out, force):
+    import jkr_jax as jj
+
+    for name, table in (("dma.csv", dma_table()), ("dma_sweeps.csv", dma_sweeps_table())):
+        text = io.dma_table_text(table, comments=_comments(name))
+        io.write_atomically(os.path.join(out, name), text, force=force)
+        print("wrote", name)
+    relax = jj.creep_to_relaxation(_truth(), modulus="E", poisson=DMA_SETTING["poisson"])
+    io.write_prony(relax, os.path.join(out, "rubber_prony.inp"), format="abaqus", force=force)
+    print("wrote rubber_prony.inp")
+
+
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--out", default=os.path.dirname(__file__))
     parser.add_argument("--force", action="store_true")
     args = parser.parse_args(argv)
     jax.config.update("jax_enable_x64", True)
-    for name in DATASETS:
+    for name in [n for n in DATASETS if not n.startswith(("dma", "rubber"))]:
         table, comments = make(name)
         io.write_table(os.path.join(args.out, name), table, comments=comments, force=args.force)
         print("wrote", name)
+    write_rheometer_files(args.out, args.force)
 
 
 if __name__ == "__main__":
