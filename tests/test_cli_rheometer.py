@@ -1,0 +1,110 @@
+"""DMA tables and the rheometer commands (rheology, master, fit --rheology) end to end."""
+
+import json
+
+import numpy as np
+import pytest
+from files import assert_png, columns
+
+import jkr_jax as jj
+from jkr_jax import data, io
+from jkr_jax.cli import main
+
+
+def test_bundled_dma_files_read_back_the_truth():
+    table = io.read_dma(data.path("dma.csv"))
+    truth = jj.Prony(c=np.asarray(data.TRUTH["c"]), tau=np.asarray(data.TRUTH["tau"]), E_inf=1e6)
+    exact = np.asarray(jj.storage_modulus(truth, table["omega"]))
+    assert table["modulus"] == "E" and table["temperature"] is None
+    np.testing.assert_allclose(table["sigma_storage"], 0.02 * exact, rtol=1e-12)
+    assert np.std(table["storage"] / exact - 1) == pytest.approx(0.02, rel=0.3)
+    sweeps = io.read_dma(data.path("dma_sweeps.csv"))
+    assert sorted(set(sweeps["temperature"].tolist())) == [-20, -10, 0, 10, 20, 30, 40]
+    card = io.read_prony(data.path("rubber_prony.inp"))
+    w = np.logspace(-3, 8, 12)
+    np.testing.assert_allclose(
+        jj.complex_modulus(card, w), jj.complex_modulus(truth, w), rtol=1e-12
+    )
+
+
+@pytest.mark.parametrize(
+    "text, match",
+    [
+        ("f,E_stor,E_loss\nHz,MPa,MPa\n1,2,-0.1\n", r"line 3, column 'E_loss': must be positive"),
+        ("f,E_stor,E_loss\n1,2,nan\n2,3,1\n", r"line 2, column 'E_loss': not finite"),
+        ("f,E_stor,E_loss\nHz,psi,MPa\n1,2,0.1\n", r"line 2, column 'E_stor': unknown unit 'psi'"),
+        ("f,E_stor,E_loss\n2,2,0.1\n1,3,0.1\n", r"line 3, column 'f': frequencies must increase"),
+        (
+            "f,E_stor,E_loss,T\n1,2,0.1,20\n2,3,0.1,20\n1,2,0.1,0\n0.5,2,0.1,0\n",
+            r"line 5, column 'f': frequencies must increase at T = 0",
+        ),
+        ("f,E_stor,G_loss\n1,2,0.1\n", "of different moduli"),
+        ("freq,E_stor,E_loss\n1,2,0.1\n", "no frequency column"),
+        ("f,E_stor,E_loss,sigma_storage\n1,2,0.1,0.1\n2,2,0.1,0.1\n", "both sigma_storage"),
+        ("f,E_stor\n1,2\n", "no loss modulus column"),
+    ],
+)
+def test_bad_dma_tables_name_file_line_and_column(tmp_path, text, match):
+    path = tmp_path / "dma.csv"
+    path.write_text(text)
+    with pytest.raises(ValueError, match=match):
+        io.read_dma(path)
+
+
+def test_rheology_command_writes_a_model_plots_and_a_card(tmp_path, capsys):
+    out, card = tmp_path / "R.json", tmp_path / "R.inp"
+    args = ["rheology", str(data.path("dma.csv")), "--out", str(out), "--card", str(card)]
+    assert main([*args, "--quiet"]) == 0
+    printed = capsys.readouterr().out
+    assert "identified: E_inf yes, k yes" in printed and "relaxation spectrum" in printed
+    saved = json.loads(out.read_text())
+    assert saved["format"] == io.RHEOLOGY_FORMAT and saved["modulus"] == "E"
+    assert saved["E_inf"] == pytest.approx(0.75e6, rel=0.02)
+    assert saved["k"] == pytest.approx(0.05, rel=0.03)
+    assert_png(tmp_path / "R.png")
+    model = io.load_model(out)  # the creep spectrum, a model for sweep and simulate
+    relax = io.read_prony(card)
+    w = np.logspace(-2, 7, 10)
+    np.testing.assert_allclose(
+        jj.complex_modulus(relax, w), jj.complex_modulus(model, w), rtol=1e-9
+    )
+    assert main([*args, "--quiet"]) == 2  # nothing is overwritten without --force
+    assert "--force" in capsys.readouterr().err
+    sweep = tmp_path / "sweep.csv"
+    assert (
+        main(["sweep", "--model", str(out), "--points", "3", "--out", str(sweep), "--quiet"]) == 0
+    )
+    assert columns(sweep)["g_eff_receding"].size == 3
+
+
+def test_master_command_shifts_the_bundled_sweeps(tmp_path, capsys):
+    out = tmp_path / "MASTER.csv"
+    args = ["master", str(data.path("dma_sweeps.csv")), "--T-ref", "20", "--out", str(out)]
+    assert main([*args, "--quiet"]) == 0
+    printed = capsys.readouterr().out
+    assert "WLF C1 = " in printed and "converged: True" in printed
+    shift = columns(tmp_path / "MASTER_shift.csv")
+    s = data.DMA_SETTING
+    np.testing.assert_allclose(
+        shift["log_aT"], jj.wlf_shift(shift["T"], s["C1"], s["C2"], s["T_ref"]), atol=0.05
+    )
+    assert_png(tmp_path / "MASTER.png")
+    # the master curve is a one-temperature DMA table: the input of rheology
+    master = io.read_dma(out)
+    assert master["temperature"] is None and np.all(np.diff(master["omega"]) > 0)
+    assert (
+        main(["rheology", str(data.path("dma_sweeps.csv")), "--out", str(tmp_path / "x.json")]) == 2
+    )
+    assert "jkr-jax master" in capsys.readouterr().err
+
+
+def test_fit_with_rheology_is_the_joint_fit(tmp_path, capsys):
+    out = tmp_path / "J.json"
+    args = ["fit", str(data.path("adhesion.csv")), "--rheology", str(data.path("dma.csv"))]
+    assert main([*args, "--eps-inf", "1e-6", "--out", str(out), "--quiet"]) == 0
+    printed = capsys.readouterr().out
+    assert "fitted with the rheometer data" in printed and "rheometer chi2/N" in printed
+    saved = io.load_fit(out)
+    assert saved.E_inf == pytest.approx(1e6, rel=0.02)  # E_inf* now comes from the fit
+    assert saved.k == pytest.approx(0.05, rel=0.05)
+    assert saved.data["rheology_chi2"] > 0
