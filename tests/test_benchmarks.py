@@ -87,3 +87,16 @@ def test_quick_throughput_through_the_entry_point_writes_results_and_a_report(tm
     text = report.section(str(tmp_path))
     assert text.startswith(report.START) and text.endswith(report.END)
     assert "reverse gradient / forward" in text
+
+
+def test_quick_rheology_benchmark_fits_and_interconverts_accurately(tmp_path):
+    from benchmarks import rheology
+
+    rheology.main(["--quick", "--out", str(tmp_path)])
+    with open(tmp_path / "rheology.csv") as handle:
+        rows = list(csv.DictReader(handle))
+    ours = next(r for r in rows if r["tool"] == "jkr_jax.fit_rheology")
+    assert float(ours["storage_err"]) < 0.03 and float(ours["loss_err"]) < 0.05
+    assert float(ours["seconds"]) > 0
+    trips = [r for r in rows if r["section"] == "interconversion"]
+    assert len(trips) == 2 and all(float(r["round_trip_err"]) < 1e-10 for r in trips)

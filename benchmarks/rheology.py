@@ -1,0 +1,226 @@
+"""The rheometer bridge: DMA fits against pyvisco, interconversion cost, the joint fit.
+
+    python benchmarks/rheology.py            # full (~2 min)
+    python benchmarks/rheology.py --quick    # small sizes (smoke test)
+
+Sections:
+
+* ``dma fit``: `fit_rheology` and pyvisco (``load.user_master``, ``master.smooth``
+  with ``win=1``, ``prony.discretize`` + ``prony.fit``, its
+  default linear solve and its ``opt=True`` minimisation) on the same 200-point master
+  curve over 12 decades with 2 % noise (``--quick``: 60 points), 30 modes each: time
+  after compilation (median of repeats), the rms relative misfit of both moduli to the
+  data, and the largest relative error of E′ and of E″ against the noise-free truth.  pyvisco
+  rows are skipped, with a note, when pyvisco is not installed (``pip install pyvisco``).
+* ``interconversion``: `creep_to_relaxation` and `relaxation_to_creep` against the
+  number of modes (spread over 25 decades): time after compilation and the round-trip
+  error of the complex modulus.
+* ``joint fit``: `fit` on the bundled adhesion data with the bundled DMA master curve
+  (``rheology=``), and `fit_master_curve` on the bundled sweeps: first call and later
+  calls.
+
+Writes ``rheology.csv`` and ``rheology.md`` to ``--out`` (default benchmarks/results).
+"""
+
+import argparse
+import io as text_io
+import os
+import sys
+import time
+import warnings
+
+import jax
+import numpy as np
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from _common import machine_description, median_time, print_row, write_results  # noqa: E402
+
+RESULTS = os.path.join(os.path.dirname(os.path.abspath(__file__)), "results")
+
+
+def _truth():
+    import jkr_jax as jj
+
+    return jj.LogNormalSpectrum(c=[0.7, 0.28], tau=[1e-4, 1e-1], sigma=[1.5, 1.0], E_inf=4e6)
+
+
+def _master(n, seed=0):
+    import jkr_jax as jj
+
+    omega = np.logspace(-3, 9, n)
+    truth = _truth()
+    exact = [
+        np.asarray(fn(truth, omega, modulus="E")) for fn in (jj.storage_modulus, jj.loss_modulus)
+    ]
+    rng = np.random.default_rng(seed)
+    noisy = [x * (1 + 0.02 * rng.standard_normal(n)) for x in exact]
+    return omega, exact, noisy
+
+
+def _errors(storage, loss, exact, noisy):
+    """rms relative misfit to the data; max relative error of E′ and of E″ to the truth."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        misfit = np.r_[np.log(storage / noisy[0]), np.log(loss / noisy[1])]
+    rms = float(np.sqrt(np.mean(misfit**2)))
+    return {
+        "rms_vs_data": rms,
+        "storage_err": float(np.max(np.abs(storage / exact[0] - 1))),
+        "loss_err": float(np.max(np.abs(loss / exact[1] - 1))),
+    }
+
+
+def dma_fit(rows, n, repeats):
+    import jkr_jax as jj
+
+    omega, exact, noisy = _master(n)
+    n_modes = 30
+
+    def ours():
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            return jj.fit_rheology(omega, *noisy, n_modes=n_modes, margin_decades=0.5)
+
+    t0 = time.perf_counter()
+    result = ours()
+    first = time.perf_counter() - t0
+    seconds, result = median_time(ours, repeats)
+    errors = _errors(
+        result.storage_modulus(omega).value, result.loss_modulus(omega).value, exact, noisy
+    )
+    row = {"section": "dma fit", "tool": "jkr_jax.fit_rheology", "points": n, "modes": n_modes}
+    row |= {"first_s": first, "seconds": seconds, **errors}
+    rows.append(row)
+    print_row(row)
+    try:
+        from pyvisco import load, master, prony
+    except ImportError:
+        print("[dma fit] pyvisco is not installed: its rows are skipped (pip install pyvisco)")
+        return
+    csv = "f,E_stor,E_loss\nHz,MPa,MPa\n" + "\n".join(
+        f"{w / (2 * np.pi)!r},{s / 1e6!r},{l_ / 1e6!r}"
+        for w, s, l_ in zip(omega.tolist(), noisy[0].tolist(), noisy[1].tolist())
+    )
+    for opt in (False, True):
+
+        def theirs(opt=opt):
+            with warnings.catch_warnings(), _quiet():
+                warnings.simplefilter("ignore")
+                df_master, _ = load.user_master(csv.encode(), "freq", 20.0, "E")
+                df_master = master.smooth(df_master, 1)  # win = 1: the data as they are
+                df_dis = prony.discretize(df_master, nprony=n_modes)
+                terms, _ = prony.fit(df_dis, df_master, opt=opt)
+            return terms
+
+        seconds, terms = median_time(theirs, repeats)
+        # pyvisco's series (E_0 in MPa); it may renormalise sum(alpha) to 1 (E_inf = 0)
+        alpha = terms["df_terms"]["alpha_i"].to_numpy()
+        rho = terms["df_terms"]["tau_i"].to_numpy()
+        x = omega[:, None] * rho
+        E_0 = terms["E_0"] * 1e6
+        storage = E_0 * (1 - alpha.sum()) + E_0 * np.sum(alpha * x * x / (1 + x * x), axis=1)
+        loss = E_0 * np.sum(alpha * x / (1 + x * x), axis=1)
+        errors = _errors(storage, loss, exact, noisy)
+        row = {"section": "dma fit", "tool": f"pyvisco prony.fit(opt={opt})", "points": n}
+        row |= {"modes": int(terms["df_terms"].shape[0]), "seconds": seconds, **errors}
+        rows.append(row)
+        print_row(row)
+
+
+class _quiet:
+    """pyvisco prints; keep the table readable."""
+
+    def __enter__(self):
+        self._stdout, sys.stdout = sys.stdout, text_io.StringIO()
+
+    def __exit__(self, *exc):
+        sys.stdout = self._stdout
+
+
+def interconversion(rows, sizes, repeats):
+    import jax.numpy as jnp
+
+    import jkr_jax as jj
+
+    rng = np.random.default_rng(0)
+    for n in sizes:
+        tau = np.logspace(-12, 13, n)
+        c = rng.uniform(0.1, 1.0, n)
+        model = jj.Prony(c=jnp.asarray(c / c.sum() * 0.999), tau=jnp.asarray(tau), E_inf=2.0)
+        t0 = time.perf_counter()
+        relax = jj.creep_to_relaxation(model)
+        jax.block_until_ready(relax.E)
+        first = time.perf_counter() - t0
+        forward, relax = median_time(
+            lambda model=model: jax.block_until_ready(jj.creep_to_relaxation(model)), repeats
+        )
+        jj.relaxation_to_creep(relax)
+        backward, back = median_time(lambda relax=relax: jj.relaxation_to_creep(relax), repeats)
+        w = np.logspace(-15, 15, 61)
+        error = float(
+            np.max(np.abs(jj.complex_modulus(back, w) / jj.complex_modulus(model, w) - 1))
+        )
+        row = {"section": "interconversion", "modes": n, "first_s": first}
+        row |= {"creep_to_relaxation_s": forward, "relaxation_to_creep_s": backward}
+        row |= {"round_trip_err": error}
+        rows.append(row)
+        print_row(row)
+
+
+def joint(rows, repeats):
+    import jkr_jax as jj
+    from jkr_jax import data, io
+
+    adhesion = io.read_adhesion(data.path("adhesion.csv"))
+    dma = io.read_dma(data.path("dma.csv"))
+
+    def fit():
+        return jj.fit(
+            adhesion["velocity"], adhesion["G"], adhesion["contact"], sigma=adhesion["sigma"],
+            eps_inf=1e-6, rheology=(dma["omega"], dma["storage"], dma["loss"]),
+            rheology_sigma=(dma["sigma_storage"], dma["sigma_loss"]),
+        )  # fmt: skip
+
+    t0 = time.perf_counter()
+    fit()
+    first = time.perf_counter() - t0
+    seconds, result = median_time(fit, repeats)
+    row = {"section": "joint fit", "case": "fit(adhesion.csv, rheology=dma.csv)"}
+    row |= {"first_s": first, "seconds": seconds, "k": result.k, "E_inf": result.E_inf}
+    rows.append(row)
+    print_row(row)
+    sweeps = io.read_dma(data.path("dma_sweeps.csv"))
+
+    def master():
+        return jj.fit_master_curve(
+            sweeps["temperature"], sweeps["omega"], sweeps["storage"], sweeps["loss"],
+            T_ref=20.0,
+        )  # fmt: skip
+
+    t0 = time.perf_counter()
+    master()
+    first = time.perf_counter() - t0
+    seconds, curve = median_time(master, max(1, repeats // 2))
+    row = {"section": "joint fit", "case": "fit_master_curve(dma_sweeps.csv, wlf)"}
+    row |= {"first_s": first, "seconds": seconds, "C1": curve.C1, "C2": curve.C2}
+    rows.append(row)
+    print_row(row)
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true")
+    parser.add_argument("--out", default=RESULTS)
+    args = parser.parse_args(argv)
+    jax.config.update("jax_enable_x64", True)
+    rows = []
+    repeats = 2 if args.quick else 5
+    dma_fit(rows, 60 if args.quick else 200, repeats)
+    interconversion(rows, (10, 40) if args.quick else (10, 20, 40, 80, 160), repeats)
+    if not args.quick:
+        joint(rows, repeats)
+    write_results(rows, args.out, machine_description(), "rheology", "Rheometer bridge")
+    print(f"wrote {os.path.join(args.out, 'rheology.csv')} and rheology.md")
+
+
+if __name__ == "__main__":
+    main()
