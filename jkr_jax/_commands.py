@@ -131,6 +131,17 @@ def _run_fit(args, data, *, eps_inf, sigma0, E_inf, outputs, truth=None):
 
     V, G, contact, sigma = data["velocity"], data["G"], data["contact"], data["sigma"]
     kwargs = {"eps_inf": eps_inf, "sigma0": sigma0, "E_inf": E_inf, "sigma": sigma}
+    shift = getattr(args, "shift", None)
+    if (shift is None) != (data.get("temperature") is None):
+        raise UserError(
+            f"{args.data} has a temperature column: give --shift to reduce it to one T_ref"
+            if shift is None
+            else f"--shift needs a temperature column (C) in {args.data}"
+        )
+    if shift is not None:
+        from ._commands_rheometer import parse_shift
+
+        kwargs |= {"temperature": data["temperature"], "shift": parse_shift(shift)}
     if getattr(args, "rheology", None) is not None:  # joint fit with rheometer data
         from ._commands_rheometer import read_dma_for
 

@@ -186,3 +186,39 @@ def _law(curve) -> str:
         Ea, sd = curve.activation_energy, curve.activation_energy_sd
         return f"Arrhenius E_a = {Ea:.4g} ± {sd:.2g} J/mol"
     return "free shift factors"
+
+
+def parse_shift(text):
+    """``--shift``: ``wlf:C1,C2,T_ref``, ``arrhenius:E_a,T_ref`` or a ``*_shift.csv`` of
+    ``jkr-jax master`` (its log10 a_T interpolated in T, no extrapolation)."""
+    import numpy as np
+
+    from jkr_jax import io
+
+    law, _, numbers = text.partition(":")
+    if law.lower() in ("wlf", "arrhenius") and numbers:
+        try:
+            values = [float(x) for x in numbers.split(",")]
+        except ValueError:
+            raise UserError(f"--shift {text}: the constants must be numbers") from None
+        need = 3 if law.lower() == "wlf" else 2
+        if len(values) != need:
+            form = "wlf:C1,C2,T_ref" if need == 3 else "arrhenius:E_a,T_ref"
+            raise UserError(f"--shift {text}: give {form}")
+        return (law.lower(), *values)
+    table = io.read_table(text, ["T", "log_aT"])
+    T, log_a = table["T"], table["log_aT"]
+    order = np.argsort(T)
+    T, log_a = T[order], log_a[order]
+
+    def log_shift(t):
+        t = np.asarray(t, np.float64)
+        if np.any((t < T[0]) | (t > T[-1])):
+            bad = float(t[(t < T[0]) | (t > T[-1])].flat[0])
+            raise UserError(
+                f"temperature {bad:g} C lies outside the shift table {text} "
+                f"({T[0]:g} .. {T[-1]:g} C)"
+            )
+        return np.interp(t, T, log_a)
+
+    return log_shift

@@ -219,6 +219,12 @@ def build_parser() -> argparse.ArgumentParser:
         help="joint fit: storage and loss moduli of the same material (one temperature)",
     )
     p.add_argument(
+        "--shift",
+        metavar="LAW",
+        help="data with a temperature column [C]: reduce V to V a_T at T_ref with "
+        "wlf:C1,C2,T_ref, arrhenius:E_a,T_ref or the MASTER_shift.csv of jkr-jax master",
+    )
+    p.add_argument(
         "--rheology-weight",
         dest="rheology_weight",
         type=_positive_float,

@@ -398,9 +398,15 @@ def read_adhesion(path) -> dict:
     """Adhesion data from CSV: ``{"velocity", "G", "contact", "sigma"}`` (sigma may be None).
 
     Columns ``velocity`` (m/s), ``G`` (J/m²), ``contact`` (receding | growing; case and
-    surrounding spaces ignored), optional ``sigma`` (J/m²).
+    surrounding spaces ignored), optional ``sigma`` (J/m²) and ``temperature`` (°C: the
+    points are then shifted to a reference temperature, ``jkr-jax fit --shift``).
     """
-    table = read_table(path, ["velocity", "G", "sigma"], text=["contact"], optional={"sigma"})
+    table = read_table(
+        path,
+        ["velocity", "G", "sigma", "temperature"],
+        text=["contact"],
+        optional={"sigma", "temperature"},
+    )
     for name in ("velocity", "G") + (("sigma",) if table["sigma"] is not None else ()):
         _require_positive(path, table, name)
     contact = np.char.lower(table["contact"])
@@ -416,6 +422,7 @@ def read_adhesion(path) -> dict:
         "G": table["G"],
         "contact": contact,
         "sigma": table["sigma"],
+        "temperature": table["temperature"],
     }
 
 

@@ -108,3 +108,29 @@ def test_fit_with_rheology_is_the_joint_fit(tmp_path, capsys):
     assert saved.E_inf == pytest.approx(1e6, rel=0.02)  # E_inf* now comes from the fit
     assert saved.k == pytest.approx(0.05, rel=0.05)
     assert saved.data["rheology_chi2"] > 0
+
+
+@pytest.mark.filterwarnings("ignore::jkr_jax.IdentifiabilityWarning")
+def test_fit_shifts_adhesion_data_measured_at_several_temperatures(tmp_path, capsys):
+    truth = jj.Prony(c=np.asarray(data.TRUTH["c"]), tau=np.asarray(data.TRUTH["tau"]))
+    s = data.DMA_SETTING
+    V_ref = np.logspace(-8, 1, 18)
+    T = np.repeat([0.0, 20.0, 40.0], 6)
+    V = V_ref / 10.0 ** jj.wlf_shift(T, s["C1"], s["C2"], s["T_ref"])
+    G = 0.05 * np.asarray(jj.g_eff(truth, V_ref, eps_inf=1e-6, contact="receding"))
+    hot = tmp_path / "hot.csv"
+    io.write_table(hot, {"velocity": V, "G": G, "contact": ["receding"] * 18, "temperature": T})
+    base = ["fit", str(hot), "--eps-inf", "1e-6", "--quiet"]
+    assert main([*base, "--out", str(tmp_path / "a.json")]) == 2
+    assert "give --shift" in capsys.readouterr().err
+    law = f"wlf:{s['C1']},{s['C2']},{s['T_ref']}"
+    assert main([*base, "--shift", law, "--out", str(tmp_path / "b.json")]) == 0
+    table = tmp_path / "shift.csv"
+    nodes = np.array([-10.0, 0.0, 20.0, 40.0, 50.0])  # the data's temperatures are nodes
+    io.write_table(table, {"T": nodes, "log_aT": jj.wlf_shift(nodes, s["C1"], s["C2"], s["T_ref"])})
+    assert main([*base, "--shift", str(table), "--out", str(tmp_path / "c.json")]) == 0
+    direct = jj.fit(V_ref, G, "receding", eps_inf=1e-6)
+    assert io.load_fit(tmp_path / "b.json").w == pytest.approx(direct.w, rel=1e-6)
+    assert io.load_fit(tmp_path / "c.json").w == pytest.approx(direct.w, rel=1e-6)
+    assert main([*base, "--shift", "wlf:1,2", "--out", str(tmp_path / "d.json")]) == 2
+    assert "wlf:C1,C2,T_ref" in capsys.readouterr().err
