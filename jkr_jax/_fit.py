@@ -801,9 +801,10 @@ def fit(
 
 
 def fit_defaults() -> dict:
-    """The keyword-only options of `fit` with their defaults (for `prepare` callers)."""
+    """The keyword-only options of `fit` with their defaults (for `prepare` callers):
+    all but ``temperature`` and ``shift``, which `fit` applies to V before `prepare`."""
     return {
         name: p.default
         for name, p in inspect.signature(fit).parameters.items()
-        if p.kind is inspect.Parameter.KEYWORD_ONLY
+        if p.kind is inspect.Parameter.KEYWORD_ONLY and name not in ("temperature", "shift")
     }

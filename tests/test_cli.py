@@ -189,7 +189,9 @@ def test_model_json_errors_name_the_field(tmp_path, capsys):
 def test_every_command_has_help(capsys):
     parser = build_parser()
     commands = parser._subparsers._group_actions[0].choices
-    assert set(commands) == {"demo", "sweep", "fit", "reduce", "simulate", "figures"}
+    assert set(commands) == {
+        "demo", "sweep", "fit", "reduce", "simulate", "figures", "rheology", "master",
+    }  # fmt: skip
     for name in commands:
         with pytest.raises(SystemExit) as exit_info:
             main([name, "--help"])

@@ -75,10 +75,13 @@ def test_bundled_datasets_are_documented_and_reproducible():
     readme = (data.path("adhesion.csv").parent / "README.md").read_text()
     for name, note in data.DATASETS.items():
         assert data.path(name).exists() and name in readme
+        marker = "**" if name.endswith(".inp") else "#"  # the format's own comments
         with open(data.path(name)) as handle:
-            assert handle.readline().strip() == f"# {note}"  # provenance in the file itself
+            assert handle.readline().strip() == f"{marker} {note}"  # provenance in the file
     with pytest.raises(ValueError, match="no bundled dataset"):
         data.path("nope.csv")
     for name in ("adhesion.csv", "peel.csv"):  # the cheap ones: regenerated bit for bit
         table, comments = _make.make(name)
         assert io.table_text(table, comments) == data.path(name).read_text()
+    for name in ("dma.csv", "dma_sweeps.csv"):
+        assert _make.rheometer_text(name) == data.path(name).read_text()

@@ -390,15 +390,22 @@ def read_prony(path, *, modulus=None, poisson=None, E_inf=None, E_0=None) -> Rel
     return reader(path, poisson=poisson, **kwargs)
 
 
-def write_prony(relax: RelaxationProny, path, *, format: str = "csv", force: bool = False):
+_COMMENT = {"csv": "#", "ansys": "!", "abaqus": "**"}
+
+
+def write_prony(
+    relax: RelaxationProny, path, *, format: str = "csv", force: bool = False, comments=()
+):
     """Write a series as a CSV table (``format="csv"``), an ANSYS or an Abaqus card,
-    atomically; an existing file is replaced only with ``force=True``."""
+    atomically; an existing file is replaced only with ``force=True``.  ``comments``
+    (lines) go first, behind the format's comment marker (``#``, ``!``, ``**``)."""
     texts = {"csv": prony_table_text, "ansys": ansys_text, "abaqus": abaqus_text}
     if format not in texts:
         raise ValueError(f"format must be one of {', '.join(FORMATS)}; got {show(format)}")
     if not isinstance(relax, RelaxationProny):
         raise TypeError(f"write_prony needs a RelaxationProny, got {type(relax).__name__}")
-    io.write_atomically(os.fspath(path), texts[format](relax), force=force)
+    head = "".join(f"{_COMMENT[format]} {line}\n" for line in comments)
+    io.write_atomically(os.fspath(path), head + texts[format](relax), force=force)
 
 
 # ---------------------------------------------------------------------- DMA tables

@@ -140,15 +140,23 @@ def _comments(name):
     return [DATASETS[name], setting, "made by python -m jkr_jax.data._make"]
 
 
+def rheometer_text(name: str) -> str:
+    """The text of ``dma.csv`` or ``dma_sweeps.csv`` as `main` writes it."""
+    table = dma_table() if name == "dma.csv" else dma_sweeps_table()
+    return io.dma_table_text(table, comments=_comments(name))
+
+
 def write_rheometer_files(out, force):
     import jkr_jax as jj
 
-    for name, table in (("dma.csv", dma_table()), ("dma_sweeps.csv", dma_sweeps_table())):
-        text = io.dma_table_text(table, comments=_comments(name))
-        io.write_atomically(os.path.join(out, name), text, force=force)
+    for name in ("dma.csv", "dma_sweeps.csv"):
+        io.write_atomically(os.path.join(out, name), rheometer_text(name), force=force)
         print("wrote", name)
     relax = jj.creep_to_relaxation(_truth(), modulus="E", poisson=DMA_SETTING["poisson"])
-    io.write_prony(relax, os.path.join(out, "rubber_prony.inp"), format="abaqus", force=force)
+    io.write_prony(
+        relax, os.path.join(out, "rubber_prony.inp"), format="abaqus", force=force,
+        comments=_comments("rubber_prony.inp"),
+    )  # fmt: skip
     print("wrote rubber_prony.inp")
 
 
