@@ -129,8 +129,12 @@ def test_fit_shifts_adhesion_data_measured_at_several_temperatures(tmp_path, cap
     nodes = np.array([-10.0, 0.0, 20.0, 40.0, 50.0])  # the data's temperatures are nodes
     io.write_table(table, {"T": nodes, "log_aT": jj.wlf_shift(nodes, s["C1"], s["C2"], s["T_ref"])})
     assert main([*base, "--shift", str(table), "--out", str(tmp_path / "c.json")]) == 0
-    direct = jj.fit(V_ref, G, "receding", eps_inf=1e-6)
-    assert io.load_fit(tmp_path / "b.json").w == pytest.approx(direct.w, rel=1e-6)
-    assert io.load_fit(tmp_path / "c.json").w == pytest.approx(direct.w, rel=1e-6)
+    # the law and a table of it (exact at the data's temperatures) shift alike
+    assert io.load_fit(tmp_path / "c.json").w == pytest.approx(
+        io.load_fit(tmp_path / "b.json").w, rel=1e-9
+    )
+    # dwell times are those of the reduced velocities: t_r in [eps_inf/V, eps_inf/(k V)]
+    lo, hi = json.loads((tmp_path / "b.json").read_text())["dwell_window"]
+    assert 0.99e-6 / V_ref.max() <= lo and hi <= 1.01e-6 / (0.05 * V_ref.min())
     assert main([*base, "--shift", "wlf:1,2", "--out", str(tmp_path / "d.json")]) == 2
     assert "wlf:C1,C2,T_ref" in capsys.readouterr().err

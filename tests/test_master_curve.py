@@ -37,19 +37,31 @@ def test_wlf_and_arrhenius_laws():
 
 
 def test_master_curve_recovers_wlf_constants():
-    T, omega, S, L = _sweeps(lambda t: jj.wlf_shift(t, C1, C2, T_REF))
-    m = jj.fit_master_curve(T, omega, S, L, T_ref=T_REF, shift="wlf")
+    """The bundled sweeps (7 temperatures, WLF of `data.DMA_SETTING`, 2 % noise)."""
+    from jkr_jax import data, io
+
+    sweeps = io.read_dma(data.path("dma_sweeps.csv"))
+    s = data.DMA_SETTING
+    m = jj.fit_master_curve(
+        sweeps["temperature"], sweeps["omega"], sweeps["storage"], sweeps["loss"],
+        T_ref=s["T_ref"], shift="wlf",
+    )  # fmt: skip
     assert m.converged
-    np.testing.assert_allclose(m.C1, C1, rtol=0.03)
-    np.testing.assert_allclose(m.C2, C2, rtol=0.03)
-    assert m.C1_sd < 0.05 * C1 and m.C2_sd < 0.05 * C2
-    np.testing.assert_allclose(m.log_aT, jj.wlf_shift(TEMPS, C1, C2, T_REF), atol=0.05)
+    np.testing.assert_allclose(m.C1, s["C1"], rtol=0.03)
+    np.testing.assert_allclose(m.C2, s["C2"], rtol=0.03)
+    assert m.C1_sd < 0.05 * s["C1"] and m.C2_sd < 0.05 * s["C2"]
+    truth_shift = jj.wlf_shift(m.temperatures, s["C1"], s["C2"], s["T_ref"])
+    np.testing.assert_allclose(m.log_aT, truth_shift, atol=0.05)
     # the master curve at T_ref is the material's: its spectrum fit reaches both plateaus
+    truth = jj.Prony(c=np.asarray(data.TRUTH["c"]), tau=np.asarray(data.TRUTH["tau"]), E_inf=1e6)
     assert m.rheology.identified == {"E_inf": True, "k": True}
-    np.testing.assert_allclose(m.rheology.k, float(TRUTH.k), rtol=0.05)
+    np.testing.assert_allclose(m.rheology.k, float(truth.k), rtol=0.05)
     w = np.logspace(-2, 8, 11)
-    truth = np.asarray(jj.storage_modulus(TRUTH, jnp.asarray(w)))
-    np.testing.assert_allclose(m.rheology.storage_modulus(w).value, truth, rtol=0.03)
+    expected = np.asarray(jj.storage_modulus(truth, jnp.asarray(w)))
+    # (5 %: at the steepest point of the glass transition a 0.01-decade shift error shows)
+    np.testing.assert_allclose(m.rheology.storage_modulus(w).value, expected, rtol=0.05)
+    # the master curve of `master` is sorted by reduced frequency
+    assert np.all(np.diff(m.master[0]) >= 0)
 
 
 def test_free_shifts_are_smooth_and_monotone_on_noisy_data():
@@ -81,8 +93,9 @@ def test_adhesion_data_at_several_temperatures_shift_onto_one_curve():
     log_a = jj.wlf_shift(T, C1, C2, T_REF)
     V = V_ref / 10.0**log_a  # what was measured at T: the same G as V a_T at T_ref
     G = w * np.asarray(jj.g_eff(TRUTH, jnp.asarray(V_ref), eps_inf=eps, contact="receding"))
-    shifted = jj.fit(V, G, "receding", eps_inf=eps, temperature=T, shift=("wlf", C1, C2, T_REF))
-    direct = jj.fit(V_ref, G, "receding", eps_inf=eps)
+    law = ("wlf", C1, C2, T_REF)
+    shifted = jj.fit(V, G, "receding", eps_inf=eps, temperature=T, shift=law, lam=0.01)
+    direct = jj.fit(V_ref, G, "receding", eps_inf=eps, lam=0.01)
     np.testing.assert_allclose(shifted.V, V_ref, rtol=1e-12)
     np.testing.assert_allclose(shifted.log_aT, log_a)
     np.testing.assert_allclose(shifted.w, direct.w, rtol=1e-8)

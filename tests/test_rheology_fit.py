@@ -31,24 +31,41 @@ def _covered(band, truth):
 
 
 def test_fit_rheology_recovers_a_known_spectrum():
-    omega = np.logspace(-3, 9, 200)
-    E1, E2, S, L = _dma(omega, seed=0)
-    res = jj.fit_rheology(omega, S, L)
+    """The bundled master curve: the 3-mode material of `data.TRUTH`, 2 % noise, sigma given."""
+    from jkr_jax import data, io
+
+    table = io.read_dma(data.path("dma.csv"))
+    omega = table["omega"]
+    truth = jj.Prony(c=np.asarray(data.TRUTH["c"]), tau=np.asarray(data.TRUTH["tau"]), E_inf=1e6)
+    E1, E2 = (np.asarray(fn(truth, omega)) for fn in (jj.storage_modulus, jj.loss_modulus))
+    res = jj.fit_rheology(
+        omega, table["storage"], table["loss"],
+        sigma_storage=table["sigma_storage"], sigma_loss=table["sigma_loss"],
+    )  # fmt: skip
     assert res.converged and res.identified == {"E_inf": True, "k": True}
     storage, loss = res.storage_modulus(omega), res.loss_modulus(omega)
     assert np.max(np.abs(storage.value / E1 - 1)) < 0.03
     assert np.max(np.abs(loss.value / E2 - 1)) < 0.03
     assert _covered(storage, E1) >= 0.9 and _covered(loss, E2) >= 0.9
-    np.testing.assert_allclose(res.k, float(TRUTH.k), rtol=0.1)
-    np.testing.assert_allclose(res.E_inf, 0.75 * 4e6, rtol=0.03)  # Young's = 3/4 E*
-    np.testing.assert_allclose(res.relative_noise, 0.02, rtol=0.25)
+    assert res.reduced_chi2 == pytest.approx(1.0, abs=0.3)  # sigma given: chi2 per dof ~ 1
+    np.testing.assert_allclose(res.k, float(truth.k), rtol=0.05)
+    np.testing.assert_allclose(res.E_inf, 0.75e6, rtol=0.03)  # Young's = 3/4 E*
     # the exported relaxation series is the same material as the fitted spectrum
     assert res.relaxation.modulus == "E"
     np.testing.assert_allclose(jj.storage_modulus(res.relaxation, omega), storage.value, rtol=1e-9)
     np.testing.assert_allclose(jj.storage_modulus(res.model, omega), storage.value, rtol=1e-9)
     t = np.logspace(-7, 3, 11)
     psi = res.creep(t)
-    np.testing.assert_allclose(psi.value, TRUTH.normalised(jnp.asarray(t)), rtol=0.05)
+    np.testing.assert_allclose(psi.value, truth.normalised(jnp.asarray(t)), rtol=0.05)
+    assert _covered(psi, np.asarray(truth.normalised(jnp.asarray(t)))) >= 0.8
+
+
+def test_unknown_noise_is_estimated():
+    omega = np.logspace(-3, 9, 120)
+    _, _, S, L = _dma(omega, seed=0)
+    res = jj.fit_rheology(omega, S, L)
+    np.testing.assert_allclose(res.relative_noise, 0.02, rtol=0.25)
+    np.testing.assert_allclose(res.k, float(TRUTH.k), rtol=0.1)
 
 
 def test_shear_moduli_in_hertz_give_the_same_material():

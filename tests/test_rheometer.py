@@ -168,9 +168,9 @@ def test_relaxation_first_round_trip():
     assert back.modulus == "G" and back.poisson == 0.45
 
 
-@settings(max_examples=25, deadline=None)
+@settings(max_examples=12, deadline=None)
 @given(
-    n=st.integers(1, 40),
+    n=st.sampled_from([1, 3, 12, 40]),  # a compilation per size: a few sizes, many spectra
     decades=st.floats(0.5, 25.0),
     log_k=st.floats(-6.0, -0.01),
     seed=st.integers(0, 2**31),
