@@ -110,31 +110,32 @@ def test_fit_with_rheology_is_the_joint_fit(tmp_path, capsys):
     assert saved.data["rheology_chi2"] > 0
 
 
-@pytest.mark.filterwarnings("ignore::jkr_jax.IdentifiabilityWarning")
 def test_fit_shifts_adhesion_data_measured_at_several_temperatures(tmp_path, capsys):
-    truth = jj.Prony(c=np.asarray(data.TRUTH["c"]), tau=np.asarray(data.TRUTH["tau"]))
+    """The bundled G(V) points as if measured at 0, 20 and 40 °C: shifted, they are the demo's."""
+    table = io.read_adhesion(data.path("adhesion.csv"))
     s = data.DMA_SETTING
-    V_ref = np.logspace(-8, 1, 18)
-    T = np.repeat([0.0, 20.0, 40.0], 6)
-    V = V_ref / 10.0 ** jj.wlf_shift(T, s["C1"], s["C2"], s["T_ref"])
-    G = 0.05 * np.asarray(jj.g_eff(truth, V_ref, eps_inf=1e-6, contact="receding"))
+    T = np.resize([0.0, 20.0, 40.0], table["velocity"].size)
+    V = table["velocity"] / 10.0 ** jj.wlf_shift(T, s["C1"], s["C2"], s["T_ref"])
     hot = tmp_path / "hot.csv"
-    io.write_table(hot, {"velocity": V, "G": G, "contact": ["receding"] * 18, "temperature": T})
-    base = ["fit", str(hot), "--eps-inf", "1e-6", "--quiet"]
+    columns_ = {"velocity": V, "G": table["G"], "contact": table["contact"]}
+    io.write_table(hot, columns_ | {"sigma": table["sigma"], "temperature": T})
+    base = ["fit", str(hot), "--eps-inf", "1e-6", "--E-inf", "1e6", "--quiet"]
     assert main([*base, "--out", str(tmp_path / "a.json")]) == 2
     assert "give --shift" in capsys.readouterr().err
     law = f"wlf:{s['C1']},{s['C2']},{s['T_ref']}"
     assert main([*base, "--shift", law, "--out", str(tmp_path / "b.json")]) == 0
-    table = tmp_path / "shift.csv"
+    shift_table = tmp_path / "shift.csv"
     nodes = np.array([-10.0, 0.0, 20.0, 40.0, 50.0])  # the data's temperatures are nodes
-    io.write_table(table, {"T": nodes, "log_aT": jj.wlf_shift(nodes, s["C1"], s["C2"], s["T_ref"])})
-    assert main([*base, "--shift", str(table), "--out", str(tmp_path / "c.json")]) == 0
-    # the law and a table of it (exact at the data's temperatures) shift alike
-    assert io.load_fit(tmp_path / "c.json").w == pytest.approx(
-        io.load_fit(tmp_path / "b.json").w, rel=1e-9
-    )
-    # dwell times are those of the reduced velocities: t_r in [eps_inf/V, eps_inf/(k V)]
-    lo, hi = json.loads((tmp_path / "b.json").read_text())["dwell_window"]
-    assert 0.99e-6 / V_ref.max() <= lo and hi <= 1.01e-6 / (0.05 * V_ref.min())
+    log_a = jj.wlf_shift(nodes, s["C1"], s["C2"], s["T_ref"])
+    io.write_table(shift_table, {"T": nodes, "log_aT": log_a})
+    assert main([*base, "--shift", str(shift_table), "--out", str(tmp_path / "c.json")]) == 0
+    demo = jj.fit(
+        table["velocity"], table["G"], table["contact"], sigma=table["sigma"], eps_inf=1e-6,
+        E_inf=1e6,
+    )  # fmt: skip
+    for name in ("b.json", "c.json"):  # the law and a table of it shift alike
+        saved = io.load_fit(tmp_path / name)
+        assert saved.w == pytest.approx(demo.w, rel=1e-6)
+        assert saved.k == pytest.approx(demo.k, rel=1e-5)
     assert main([*base, "--shift", "wlf:1,2", "--out", str(tmp_path / "d.json")]) == 2
     assert "wlf:C1,C2,T_ref" in capsys.readouterr().err

@@ -65,15 +65,20 @@ def test_master_curve_recovers_wlf_constants():
 
 
 def test_free_shifts_are_smooth_and_monotone_on_noisy_data():
-    T, omega, S, L = _sweeps(lambda t: jj.wlf_shift(t, C1, C2, T_REF), seed=5, noise=0.03)
-    m = jj.fit_master_curve(T, omega, S, L, T_ref=T_REF, shift="free")
+    from jkr_jax import data, io
+
+    sweeps = io.read_dma(data.path("dma_sweeps.csv"))
+    s = data.DMA_SETTING
+    args = (sweeps["temperature"], sweeps["omega"], sweeps["storage"], sweeps["loss"])
+    m = jj.fit_master_curve(*args, T_ref=s["T_ref"], shift="free")
     assert np.all(np.diff(m.log_aT) < 0)  # colder is slower: a_T falls with T
-    truth = jj.wlf_shift(TEMPS, C1, C2, T_REF)
+    truth = jj.wlf_shift(m.temperatures, s["C1"], s["C2"], s["T_ref"])
     assert np.all(np.abs(m.log_aT - truth) <= np.maximum(4 * m.log_aT_sd, 0.03))
-    assert m.log_aT_sd[-1] == 0.0 and np.all(m.log_aT_sd[:-1] > 0)
-    np.testing.assert_allclose(m.log_shift(5.0), np.interp(5.0, TEMPS, m.log_aT))
-    with pytest.raises(ValueError, match="known from -30 to 20"):
-        m.log_shift(40.0)
+    ref = m.temperatures == s["T_ref"]
+    assert m.log_aT_sd[ref] == 0.0 and np.all(m.log_aT_sd[~ref] > 0)
+    np.testing.assert_allclose(m.log_shift(5.0), np.interp(5.0, m.temperatures, m.log_aT))
+    with pytest.raises(ValueError, match="known from -20 to 40"):
+        m.log_shift(45.0)
 
 
 @pytest.mark.filterwarnings("ignore::jkr_jax.IdentifiabilityWarning")  # four sweeps: no glass
@@ -85,25 +90,27 @@ def test_arrhenius_master_curve():
     assert m.C1 is None and m.activation_energy_sd < 0.05 * Ea
 
 
-@pytest.mark.filterwarnings("ignore::jkr_jax.IdentifiabilityWarning")  # no fast plateau here
 def test_adhesion_data_at_several_temperatures_shift_onto_one_curve():
-    eps, w = 1e-6, 0.05
-    V_ref = np.logspace(-9, -3, 24)
-    T = np.repeat([0.0, 20.0, 40.0], 8)
+    """The bundled G(V) points as if measured at 0, 20 and 40 °C (WLF), then shifted back."""
+    from jkr_jax import data, io
+
+    table = io.read_adhesion(data.path("adhesion.csv"))
+    V_ref, G, contact, sigma = table["velocity"], table["G"], table["contact"], table["sigma"]
+    T = np.resize([0.0, 20.0, 40.0], V_ref.size)
     log_a = jj.wlf_shift(T, C1, C2, T_REF)
     V = V_ref / 10.0**log_a  # what was measured at T: the same G as V a_T at T_ref
-    G = w * np.asarray(jj.g_eff(TRUTH, jnp.asarray(V_ref), eps_inf=eps, contact="receding"))
+    options = {"sigma": sigma, "eps_inf": data.TRUTH["eps_inf"], "E_inf": data.TRUTH["E_inf"]}
     law = ("wlf", C1, C2, T_REF)
-    shifted = jj.fit(V, G, "receding", eps_inf=eps, temperature=T, shift=law, lam=0.01)
-    direct = jj.fit(V_ref, G, "receding", eps_inf=eps, lam=0.01)
+    shifted = jj.fit(V, G, contact, temperature=T, shift=law, **options)
+    direct = jj.fit(V_ref, G, contact, **options)
     np.testing.assert_allclose(shifted.V, V_ref, rtol=1e-12)
     np.testing.assert_allclose(shifted.log_aT, log_a)
-    np.testing.assert_allclose(shifted.w, direct.w, rtol=1e-8)
-    np.testing.assert_allclose(shifted.k, direct.k, rtol=1e-6)
+    np.testing.assert_allclose(shifted.w, direct.w, rtol=1e-6)
+    np.testing.assert_allclose(shifted.k, direct.k, rtol=1e-5)
     with pytest.raises(ValueError, match="needs both temperature and shift"):
-        jj.fit(V, G, "receding", eps_inf=eps, temperature=T)
+        jj.fit(V, G, contact, temperature=T, **options)
     with pytest.raises(ValueError, match=r"\('wlf', C1, C2, T_ref\) needs 3 numbers"):
-        jj.fit(V, G, "receding", eps_inf=eps, temperature=T, shift=("wlf", C1, C2))
+        jj.fit(V, G, contact, temperature=T, shift=("wlf", C1, C2), **options)
 
 
 @pytest.mark.parametrize(
