@@ -85,6 +85,17 @@ def _log_psi_and_jacobian(theta, problem, cfg, t):
     )
 
 
+def creep_band(theta, problem, cfg, covariance, t, level) -> Band:
+    """ψ(t) of a fitted θ with its delta-method band in ln ψ, the upper edge capped at 1."""
+    t = np.asarray(t, dtype=np.float64)
+    check_positive("t", t, allow_zero=True)
+    cfg = dataclasses.replace(cfg, callback=None)
+    with x64():
+        value, jac = _log_psi_and_jacobian(theta, problem, cfg, t)
+    band = _log_band(np.asarray(value), np.asarray(jac), covariance, level)
+    return band._replace(upper=np.minimum(band.upper, 1.0))
+
+
 @eqx.filter_jit
 def _weights_and_jacobian(theta, problem, cfg):
     return _value_and_jacobian(lambda th: inv.model_of(th, problem, cfg).c, theta)
@@ -302,13 +313,7 @@ class FitResult:
         has by construction.  (A band in logit ψ would claim relative knowledge of
         1 − ψ far below what any G can resolve, where ψ is within 1e-5 of 1.)
         """
-        t = np.asarray(t, dtype=np.float64)
-        check_positive("t", t, allow_zero=True)
-        cfg = dataclasses.replace(self._cfg, callback=None)
-        with x64():
-            value, jac = _log_psi_and_jacobian(self._solution.theta, self._problem, cfg, t)
-        band = _log_band(np.asarray(value), np.asarray(jac), self.covariance, level)
-        return band._replace(upper=np.minimum(band.upper, 1.0))
+        return creep_band(self._solution.theta, self._problem, self._cfg, self.covariance, t, level)
 
     def weights(self) -> tuple[np.ndarray, np.ndarray]:
         """Mode weights ``c_i`` of the fitted `Prony` on ``tau`` and their standard deviations.
@@ -377,6 +382,16 @@ def _rule_and_lams(lam, lam_grid, known_noise):
     lam = float(lam)
     check_positive("lam", lam, allow_zero=True)
     return "fixed", np.array([lam])
+
+
+def check_optimiser_knobs(max_iter, max_rounds, patience, memory, ridge, gtol, ftol):
+    """The optimiser's settings: positive integers and positive numbers, or a ValueError."""
+    ints = {"max_iter": max_iter, "max_rounds": max_rounds, "patience": patience}
+    for name, value in {**ints, "memory": memory}.items():
+        if not isinstance(value, int) or isinstance(value, bool) or value < 1:
+            raise ValueError(f"{name} must be a positive integer, got {show(value)}")
+    for name, value in (("ridge", ridge), ("gtol", gtol), ("ftol", ftol)):
+        check_positive(name, value)
 
 
 def _rheology_part(rheology, rheology_sigma, weight, modulus, poisson, known_noise):
@@ -555,13 +570,7 @@ def prepare(
     if not isinstance(n_starts, int) or n_starts < 1:
         raise ValueError(f"n_starts must be a positive integer, got {show(n_starts)}")
     memory = P if memory is None else memory  # full-rank BFGS memory: P is small
-    ints = {"max_iter": max_iter, "max_rounds": max_rounds, "patience": patience}
-    for name, value in {**ints, "memory": memory}.items():
-        if not isinstance(value, int) or value < 1:
-            raise ValueError(f"{name} must be a positive integer, got {show(value)}")
-    check_positive("ridge", ridge)
-    check_positive("gtol", gtol)
-    check_positive("ftol", ftol)
+    check_optimiser_knobs(max_iter, max_rounds, patience, memory, ridge, gtol, ftol)
     factors = [_START_FACTORS[i % len(_START_FACTORS)] for i in range(n_starts)]
     starts = np.stack(
         [

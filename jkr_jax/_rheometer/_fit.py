@@ -29,6 +29,8 @@ from .._fit import (
     _log_band,
     _rule_and_lams,
     _value_and_jacobian,
+    check_optimiser_knobs,
+    creep_band,
     solve_scaled,
     x64,
 )
@@ -41,13 +43,6 @@ from ._moduli import angular_frequency_host, reduced_factor
 @eqx.filter_jit
 def _log_moduli_and_jacobian(theta, problem, cfg, log_omega):
     return _value_and_jacobian(lambda th: inv.log_moduli(th, problem, cfg, log_omega), theta)
-
-
-@eqx.filter_jit
-def _log_psi_and_jacobian(theta, problem, cfg, t):
-    return _value_and_jacobian(
-        lambda th: jnp.log(inv.model_of(th, problem, cfg).normalised(t)), theta
-    )
 
 
 @eqx.filter_jit
@@ -237,13 +232,7 @@ class RheologyFit:
 
     def creep(self, t, level: float = 0.95) -> Band:
         """Recovered normalised creep function ``ψ(t)`` with its band (capped at 1)."""
-        t = np.asarray(t, dtype=np.float64)
-        check_positive("t", t, allow_zero=True)
-        cfg = dataclasses.replace(self._cfg, callback=None)
-        with x64():
-            value, jac = _log_psi_and_jacobian(self._solution.theta, self._problem, cfg, t)
-        band = _log_band(np.asarray(value), np.asarray(jac), self.covariance, level)
-        return band._replace(upper=np.minimum(band.upper, 1.0))
+        return creep_band(self._solution.theta, self._problem, self._cfg, self.covariance, t, level)
 
     def __repr__(self):
         return (
@@ -352,12 +341,7 @@ def fit_rheology(
     )
     P = inv.n_parameters(M, cfg)
     memory = P if memory is None else memory
-    for name, value in {"max_iter": max_iter, "max_rounds": max_rounds, "patience": patience,
-                        "memory": memory}.items():  # fmt: skip
-        if not isinstance(value, int) or value < 1:
-            raise ValueError(f"{name} must be a positive integer, got {show(value)}")
-    for name, value in (("ridge", ridge), ("gtol", gtol), ("ftol", ftol)):
-        check_positive(name, value)
+    check_optimiser_knobs(max_iter, max_rounds, patience, memory, ridge, gtol, ftol)
     cfg = dataclasses.replace(cfg, memory=memory)
     E_star, k0 = rheology_guess(storage, factor)
     factors = [(1.0, 0.1, 3.0, 0.01)[i % 4] for i in range(n_starts)]
