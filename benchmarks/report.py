@@ -163,6 +163,7 @@ def section(results=RESULTS) -> str:
             + "."
         )
         lines.append("")
+    lines += _rheology_lines(results)
     lines += [
         "![speed against accuracy](benchmarks/results/pareto.png)",
         "",
@@ -171,6 +172,48 @@ def section(results=RESULTS) -> str:
         END,
     ]
     return "\n".join(lines)
+
+
+def _rheology_lines(results=RESULTS) -> list:
+    """The rheometer bridge (`benchmarks/rheology.py`): DMA fits against pyvisco,
+    interconversion cost, joint fit and master curve times."""
+    rows = _rows("rheology", results)
+    fits = [r for r in rows if r["section"] == "dma fit"]
+    if not fits:
+        return []
+    lines = [
+        "DMA fits on one master curve with 2 % noise (`benchmarks/rheology.py`; seconds after "
+        "compilation; errors: rms relative misfit to the data, largest relative error of E′ "
+        "and E″ against the truth):",
+        "",
+        "| tool | points | modes | s | rms misfit | E′ error | E″ error |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    lines += [
+        f"| {r['tool']} | {r['points']} | {r['modes']} | {_f(r, 'seconds'):.3g} | "
+        f"{_f(r, 'rms_vs_data'):.3g} | {_f(r, 'storage_err'):.2g} | {_f(r, 'loss_err'):.2g} |"
+        for r in fits
+    ]
+    lines.append("")
+    trips = [r for r in rows if r["section"] == "interconversion"]
+    if trips:
+        lines.append(
+            "Exact interconversion (modes over 25 decades; creep → relaxation ms, round-trip "
+            "error): "
+            + "; ".join(
+                f"{r['modes']}: {1e3 * _f(r, 'creep_to_relaxation_s'):.2g} ms, "
+                f"{_f(r, 'round_trip_err'):.1g}"
+                for r in trips
+            )
+            + "."
+        )
+        lines.append("")
+    for r in (r for r in rows if r["section"] == "joint fit"):
+        lines.append(
+            f"`{r['case']}`: first call {_f(r, 'first_s'):.3g} s, then {_f(r, 'seconds'):.3g} s."
+        )
+    lines.append("")
+    return lines
 
 
 def update_readme(readme=README, results=RESULTS) -> None:
