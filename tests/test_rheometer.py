@@ -357,6 +357,21 @@ def test_fourier_quadrature_matches_exact_three_element():
     )
 
 
+def test_relaxation_modulus_of_a_law_without_modes_by_quadrature():
+    """The sine transform of the quadrature's storage modulus against the exact three-element
+    relaxation (a coarser rule than the default, to keep the test fast)."""
+    law = jj.CreepFunction(
+        lambda t, p: 1 - (1 - p["k"]) * jnp.exp(-t / p["T"]),
+        {"k": jnp.asarray(0.01), "T": jnp.asarray(2.0)},
+        E_inf=3.0,
+    )
+    t = np.logspace(-4, 2, 4)
+    rule = jj.FourierQuadrature(order=8, log_panels=40, periods=32)
+    got = jj.relaxation_modulus(law, t, modulus="reduced", quadrature=rule)
+    exact = 3.0 + (300.0 - 3.0) * np.exp(-t / 0.02)  # relaxation time k T
+    np.testing.assert_allclose(got, exact, rtol=1e-8)
+
+
 def _power_law_reference(omega, k, T, n):
     """``k + ∫ ψ'(t) e^{−iωt} dt`` in mpmath (split at the transition, then oscillatory)."""
     mp.mp.dps = 30
@@ -400,7 +415,7 @@ def test_relaxation_prony_kinds_and_relaxation_modulus():
     np.testing.assert_allclose(r.normalised_weights, [2 / 6, 3 / 6])
     np.testing.assert_allclose(jj.relaxation_modulus(r, [0.0], modulus="G"), [6.0])
     np.testing.assert_allclose(jj.relaxation_modulus(r, [np.inf], modulus="E"), [3.0])
-    with pytest.raises(TypeError, match="PowerLaw has none"):
-        jj.relaxation_modulus(jj.PowerLaw(0.1, 1.0, 0.5), [1.0])
+    with pytest.raises(ValueError, match=r"t must be positive and finite; got t\[0\] = 0.0"):
+        jj.relaxation_modulus(jj.PowerLaw(0.1, 1.0, 0.5), [0.0])  # the quadrature needs t > 0
     with pytest.raises(TypeError, match="RelaxationProny"):
         jj.relaxation_to_creep(jj.ThreeElement(0.1, 1.0))

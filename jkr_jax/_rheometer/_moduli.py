@@ -228,6 +228,37 @@ def _fourier_compliance(model: AbstractCreep, log_omega, quadrature: FourierQuad
     return storage, loss
 
 
+def _fourier_relaxation(model: AbstractCreep, log_t, quadrature: FourierQuadrature):
+    """``M(t)/E∞*`` of a law without modes (one t), from its storage modulus:
+
+    ``M(t)/E∞* = 1 + (2/π) ∫_0^∞ f(x) sin(x)/x dx``,  ``f(x) = Re(1/(E∞* J*(x/t))) − 1``,
+
+    with the same split as `FourierQuadrature` (log panels below x = π, one panel per
+    period, then the integration-by-parts tail ``−g(X) + g″(X)``, ``g = f/x``, with g″
+    by a central difference).
+    """
+    dtype = log_t.dtype
+    log_x, w_log, x, w_x, end = (jnp.asarray(a, dtype) for a in quadrature.rule())
+
+    def f(xx):  # normalised storage modulus at ω = x/t, less its relaxed value
+        a, b = _fourier_compliance(model, jnp.log(xx) - log_t, quadrature)
+        return a / (a * a + b * b) - 1.0
+
+    f_all = jax.vmap(f)
+    xs = jnp.exp(log_x)
+    head = jnp.sum(w_log * f_all(xs) * jnp.sin(xs))  # ∫ f sin(x)/x dx = ∫ f sin x d ln x
+    mid = jnp.sum(w_x * f_all(x) * jnp.sin(x) / x)
+
+    # x >= X: −g(X) + g″(X) − …, g = f/x; g″ by a central difference over ±π (its error,
+    # ~(π/X)² of a term already ~X⁻² of the total, is far below the rule's; no nested AD)
+    X = jnp.asarray(end, dtype)  # cos X = −1, sin X = 0
+    step = jnp.asarray(math.pi, dtype)
+    points = X + jnp.stack([-step, jnp.zeros((), dtype), step])
+    g_m, g_0, g_p = f_all(points) / points
+    tail = -g_0 + (g_p - 2.0 * g_0 + g_m) / (step * step)
+    return 1.0 + (2.0 / math.pi) * (head + mid + tail)
+
+
 def _as_creep_or_relaxation(model):
     if isinstance(model, (AbstractCreep, RelaxationProny)):
         return model
@@ -329,23 +360,34 @@ def loss_tangent(model, omega=None, **kwargs) -> Float[Array, "..."]:
 
 
 def relaxation_modulus(
-    model, t: Float[ArrayLike, "..."], *, modulus: str = "E", poisson: float = 0.5
+    model,
+    t: Float[ArrayLike, "..."],
+    *,
+    modulus: str = "E",
+    poisson: float = 0.5,
+    quadrature: FourierQuadrature = DEFAULT_FOURIER,
 ) -> Float[Array, "..."]:
     """Relaxation modulus ``M(t)`` of kind ``modulus`` (Young's by default).
 
     Exact for exponential creep models (through `creep_to_relaxation`, the exact
-    interconversion) and for a `RelaxationProny`.  Creep laws without modes have no
-    finite relaxation series: fit one to their complex modulus (`fit_rheology`) first.
+    interconversion) and for a `RelaxationProny`.  For creep laws without modes
+    (`PowerLaw`, `CreepFunction`) it is the sine transform of the storage modulus,
+    ``M(t) = M∞ + (2/π) ∫ (M′(ω) − M∞) sin(ωt)/ω dω``, by `FourierQuadrature` over the
+    `FourierQuadrature` compliance (``docs/theory.md`` §11): about 2.8 million
+    evaluations of ψ′ per time (t > 0, finite), accurate to ~1e-8 relative for smooth laws.
     """
     from ._interconvert import creep_to_relaxation
 
     model = _as_creep_or_relaxation(model)
+    if isinstance(model, AbstractCreep) and not isinstance(model, AbstractExponentialCreep):
+        if is_concrete(t):
+            check_positive("t", t)
+        dtype = common_float_dtype(model, t)
+        log_t = jnp.log(jnp.asarray(t, dtype))
+        values = jax.vmap(lambda lt: _fourier_relaxation(model, lt, quadrature))(log_t.ravel())
+        scale = model.E_inf / reduced_factor(modulus, poisson)
+        return scale * values.reshape(log_t.shape)
     if isinstance(model, AbstractCreep):
-        if not isinstance(model, AbstractExponentialCreep):
-            raise TypeError(
-                f"relaxation_modulus needs exponential modes; {type(model).__name__} has none "
-                "(fit a Prony series to its complex modulus with jkr_jax.fit_rheology)"
-            )
         model = creep_to_relaxation(model, modulus=modulus, poisson=poisson)
     else:
         model = model.in_modulus(modulus, poisson)
