@@ -20,6 +20,12 @@ Objective
     (taking k to 0): the weak ridge μ (default 1e-6, far below the curvature any
     data point gives) pulls what the data do not fix towards ``c_i = k``.
 
+Rheometer data (`fit_rheology`, the joint `fit(..., rheology=)`)
+    Storage and loss moduli add residuals ``(ln M′_model − ln M′)/s′`` and
+    ``(ln M″_model − ln M″)/s″`` (`log_moduli`: exact from the modes) and θ gains
+    ``ln E∞*`` as its last entry (flat prior); without adhesion data a unit prior pins
+    the unused ln w.  ``docs/theory.md`` §11.
+
 Regularisation weight
     A descending scan of λ, each fit warm-started from the previous one, scored
     by the Bayesian evidence of the linearised problem (the noise variance
