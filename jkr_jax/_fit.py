@@ -85,6 +85,14 @@ def _log_psi_and_jacobian(theta, problem, cfg, t):
     )
 
 
+def scan_table(problem, solution) -> dict:
+    """The λ scan of a solution: ``lam, rss, penalty, dof, gcv, log_evidence`` arrays."""
+    fields = ("rss", "penalty", "dof", "gcv", "log_evidence")
+    return {"lam": np.asarray(problem.lams)} | {
+        f: np.asarray(getattr(solution.scan, f)) for f in fields
+    }
+
+
 def creep_band(theta, problem, cfg, covariance, t, level) -> Band:
     """ψ(t) of a fitted θ with its delta-method band in ln ψ, the upper edge capped at 1."""
     t = np.asarray(t, dtype=np.float64)
@@ -204,13 +212,7 @@ class FitResult:
         self.eps_inf = math.exp(log_eps)
         self.lam = float(s.lam)
         self.lam_rule = cfg.rule
-        self.scan = {
-            "lam": np.asarray(problem.lams),
-            **{
-                f: np.asarray(getattr(s.scan, f))
-                for f in ("rss", "penalty", "dof", "gcv", "log_evidence")
-            },
-        }
+        self.scan = scan_table(problem, s)
         weight = np.asarray(problem.inv_s) > 0
         if points is None:  # the rows are the points
             self.residuals = np.asarray(s.residuals)[weight]

@@ -13,7 +13,6 @@ interconversion of the fitted creep spectrum.
 
 import dataclasses
 import math
-import warnings
 
 import equinox as eqx
 import jax.numpy as jnp
@@ -26,15 +25,16 @@ from .._fit import (
     DEFAULT_LAM_GRID,
     NOISE_GUESS,
     Band,
+    _issue,
     _log_band,
     _rule_and_lams,
     _value_and_jacobian,
     check_optimiser_knobs,
     creep_band,
+    scan_table,
     solve_scaled,
     x64,
 )
-from .._inverse import IdentifiabilityWarning
 from .._misc import check_positive, show
 from ._interconvert import creep_to_relaxation
 from ._moduli import angular_frequency_host, reduced_factor
@@ -165,13 +165,7 @@ class RheologyFit:
         self.E_inf_sd = self.E_inf * math.sqrt(max(float(var[0]), 0.0))
         self.k_sd = self.k * math.sqrt(max(float(var[1]), 0.0))
         self.lam, self.lam_rule = float(s.lam), cfg.rule
-        self.scan = {
-            "lam": np.asarray(problem.lams),
-            **{
-                f: np.asarray(getattr(s.scan, f))
-                for f in ("rss", "penalty", "dof", "gcv", "log_evidence")
-            },
-        }
+        self.scan = scan_table(problem, s)
         self.residuals = np.asarray(s.rheology_residuals).reshape(-1, 2)
         self.chi2 = float(np.sum(self.residuals**2))
         self.dof = float(s.scan.dof[s.index])
@@ -377,7 +371,5 @@ def fit_rheology(
         )
         problem, solution = solve_scaled(inv.solve_jit, problem, cfg)
         result = RheologyFit(solution, problem, cfg, (omega, storage, loss, modulus, poisson))
-    for note in result.warnings:
-        category = RuntimeWarning if note.startswith("the optimiser") else IdentifiabilityWarning
-        warnings.warn(note, category, stacklevel=2)
+    _issue(result)
     return result
