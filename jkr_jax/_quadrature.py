@@ -51,6 +51,16 @@ _WEIGHTS = {
 }
 
 
+def _require_positive_integers(rule) -> None:
+    """Every field of a quadrature rule must be a positive integer (a ValueError names it)."""
+    for field in dataclasses.fields(rule):
+        value = getattr(rule, field.name)
+        if not isinstance(value, int) or isinstance(value, bool) or value < 1:
+            raise ValueError(
+                f"{type(rule).__name__}.{field.name} must be a positive integer, got {show(value)}"
+            )
+
+
 @dataclasses.dataclass(frozen=True)
 class TimeQuadrature:
     """Quadrature in time for creep laws without exponential modes.
@@ -83,12 +93,7 @@ class TimeQuadrature:
     decades: int = 20
 
     def __post_init__(self):
-        for name in ("order", "panels_per_decade", "decades"):
-            value = getattr(self, name)
-            if not isinstance(value, int) or isinstance(value, bool) or value < 1:
-                raise ValueError(
-                    f"TimeQuadrature.{name} must be a positive integer, got {show(value)}"
-                )
+        _require_positive_integers(self)
 
     @property
     def size(self) -> int:
@@ -162,8 +167,9 @@ class FourierQuadrature:
     Cost: ``order × (log_panels + periods)`` evaluations of ``dψ/d ln t`` per
     frequency (1 664 with the defaults).  Against the exact three-element compliance
     and mpmath references for `PowerLaw` (``tests/test_rheometer.py``), the default
-    rule is accurate to about 1e-12 relative for n ≤ 2; steeper laws (a transition
-    narrower than one e-fold of time) need more, narrower panels.
+    rule agrees to 1e-9 relative or better for n = 0.5, 1 and 2 (what the tests pin);
+    steeper laws (a transition narrower than one e-fold of time) need more, narrower
+    panels.
     """
 
     order: int = 16
@@ -171,12 +177,7 @@ class FourierQuadrature:
     periods: int = 64
 
     def __post_init__(self):
-        for name in ("order", "log_panels", "periods"):
-            value = getattr(self, name)
-            if not isinstance(value, int) or isinstance(value, bool) or value < 1:
-                raise ValueError(
-                    f"FourierQuadrature.{name} must be a positive integer, got {show(value)}"
-                )
+        _require_positive_integers(self)
 
     @property
     def size(self) -> int:
