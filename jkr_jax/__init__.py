@@ -60,6 +60,7 @@ from ._rheometer import (
     wlf_shift,
 )
 from ._table import Tabulated, dwell_time_range, tabulate
+from ._zone import AbstractZone, DoubleHertz, Dugdale
 
 __all__ = [
     "Band",
@@ -130,4 +131,7 @@ __all__ = [
     "phi0",
     "phi1_closing",
     "phi1_opening",
+    "AbstractZone",
+    "DoubleHertz",
+    "Dugdale",
 ]

@@ -30,6 +30,7 @@ from ._misc import (
     show,
 )
 from ._quadrature import TimeQuadrature
+from ._zone import DOUBLE_HERTZ, AbstractZone, check_zone
 
 CONTACTS = {"receding": "opening", "growing": "closing"}
 CRACKS = ("opening", "closing")
@@ -211,7 +212,7 @@ def _edge_core(cfg: SolverConfig, contact: str, model, V, length, relaxed: bool,
     elif cfg.crack == "opening":  # Eq_Effective_Adhesion_Receding, phi1op(inf) = 2/E_inf
         g = 1.0 / _compliance(cfg, model, log_t_r)
     else:  # Eq_Effective_Adhesion_Growing, phi1cl(inf) = 2/E_inf
-        psi0 = normalised_functional(model, log_t_r, "coupling", cfg.quadrature)
+        psi0 = normalised_functional(model, log_t_r, "coupling", cfg.quadrature, zone=cfg.zone)
         psi1 = _compliance(cfg, model, log_t_r, growing)
         g = psi0 * psi0 / psi1
         coupling = two_over_E * psi0
@@ -228,16 +229,20 @@ def _edge_core(cfg: SolverConfig, contact: str, model, V, length, relaxed: bool,
     )
 
 
-def edge_mixed(model, V, eps_inf, growing, presolve=True) -> EdgeResponse:
+def edge_mixed(model, V, eps_inf, growing, presolve=True, zone=DOUBLE_HERTZ) -> EdgeResponse:
     """`edge_response` of traced inputs, growing where ``growing`` is set and receding
     elsewhere, in one dwell-time solve (default knobs; for the fit)."""
-    cfg = SolverConfig("mixed", DEFAULT_QUADRATURE, DEFAULT_MAX_STEPS, None, presolve=presolve)
+    cfg = SolverConfig(
+        "mixed", DEFAULT_QUADRATURE, DEFAULT_MAX_STEPS, None, presolve=presolve, zone=zone
+    )
     return _edge_core(cfg, "mixed", model, V, eps_inf, True, jnp.asarray(growing, bool))
 
 
-def _respond(model, V, eps0, eps_inf, crack, contact, quadrature, max_steps, rtol, p=1.0):
+def _respond(
+    model, V, eps0, eps_inf, crack, contact, quadrature, max_steps, rtol, p=1.0, zone=DOUBLE_HERTZ
+):
     V, length, relaxed = _validate(model, V, eps0, eps_inf, max_steps, rtol)
-    cfg = SolverConfig(crack, quadrature, max_steps, rtol, p)
+    cfg = SolverConfig(crack, quadrature, max_steps, rtol, p, zone=check_zone(zone))
     return _edge_core(cfg, contact, model, V, length, relaxed)
 
 
@@ -253,7 +258,13 @@ _COMMON_DOC = """
     eps0, eps_inf
         Exactly one: the cohesive-zone size with the instantaneous modulus (the
         paper's ε0, so ``V T/ε0`` is its normalised velocity) or with the relaxed
-        modulus (``ε_inf = k ε0 = 4 w E_inf*/(π σ0²)``).  Broadcasts against V.
+        modulus (``ε_inf = k ε0``: ``4 w E_inf*/(π σ0²)`` for the double-Hertz zone,
+        ``π w E_inf*/(4 σ0²)`` for the Dugdale zone; ``zone.eps_inf(w, E_inf,
+        sigma0)``).  Broadcasts against V.
+    zone
+        The cohesive zone (`DoubleHertz`, the paper's and the default, or `Dugdale`, or
+        their names ``"double-hertz"``, ``"dugdale"``): its weights define φ0, φ1,op
+        and φ1,cl; the dwell-time equation and the G_eff formulas are the same.
     quadrature
         Time quadrature for creep laws without exponential modes (ignored otherwise).
     max_steps
@@ -288,6 +299,7 @@ def edge_response(
     eps0: Float[ArrayLike, "..."] | None = None,
     eps_inf: Float[ArrayLike, "..."] | None = None,
     contact: str = "receding",
+    zone: AbstractZone | str = DOUBLE_HERTZ,
     quadrature: TimeQuadrature = DEFAULT_QUADRATURE,
     max_steps: int = DEFAULT_MAX_STEPS,
     rtol: float | None = None,
@@ -300,7 +312,7 @@ def edge_response(
     check ``converged``.
     """
     crack = _check_contact(contact)
-    return _respond(model, V, eps0, eps_inf, crack, contact, quadrature, max_steps, rtol)
+    return _respond(model, V, eps0, eps_inf, crack, contact, quadrature, max_steps, rtol, zone=zone)
 
 
 edge_response.__doc__ += _COMMON_DOC
@@ -316,6 +328,7 @@ def _eager(name, response_field):
         eps0: Float[ArrayLike, "..."] | None = None,
         eps_inf: Float[ArrayLike, "..."] | None = None,
         contact: str = "receding",
+        zone: AbstractZone | str = DOUBLE_HERTZ,
         quadrature: TimeQuadrature = DEFAULT_QUADRATURE,
         max_steps: int = DEFAULT_MAX_STEPS,
         rtol: float | None = None,
@@ -326,6 +339,7 @@ def _eager(name, response_field):
             eps0=eps0,
             eps_inf=eps_inf,
             contact=contact,
+            zone=zone,
             quadrature=quadrature,
             max_steps=max_steps,
             rtol=rtol,
@@ -371,6 +385,7 @@ def dwell_time(
     eps0: Float[ArrayLike, "..."] | None = None,
     eps_inf: Float[ArrayLike, "..."] | None = None,
     crack: str = "opening",
+    zone: AbstractZone | str = DOUBLE_HERTZ,
     quadrature: TimeQuadrature = DEFAULT_QUADRATURE,
     max_steps: int = DEFAULT_MAX_STEPS,
     rtol: float | None = None,
@@ -384,7 +399,9 @@ def dwell_time(
     if crack not in CRACKS:
         raise ValueError(f"crack must be 'opening' or 'closing', got {show(crack)}")
     contact = {v: k for k, v in CONTACTS.items()}[crack]
-    response = _respond(model, V, eps0, eps_inf, crack, contact, quadrature, max_steps, rtol)
+    response = _respond(
+        model, V, eps0, eps_inf, crack, contact, quadrature, max_steps, rtol, zone=zone
+    )
     _raise_if_failed(response, "dwell_time")
     return _masked(response, "dwell_time")
 

@@ -26,6 +26,7 @@ from ._creep import AbstractCreep
 from ._functionals import DEFAULT_QUADRATURE
 from ._misc import check_positive, show
 from ._quadrature import TimeQuadrature
+from ._zone import DOUBLE_HERTZ, AbstractZone
 
 PI = jnp.pi
 
@@ -134,6 +135,7 @@ def viscoelastic_contact(
     w: Float[ArrayLike, "..."],
     eps0: Float[ArrayLike, "..."] | None = None,
     eps_inf: Float[ArrayLike, "..."] | None = None,
+    zone: AbstractZone | str = DOUBLE_HERTZ,
     quadrature: TimeQuadrature = DEFAULT_QUADRATURE,
     max_steps: int = DEFAULT_MAX_STEPS,
     rtol: float | None = None,
@@ -155,6 +157,8 @@ def viscoelastic_contact(
         Reversible adhesion energy.
     eps0, eps_inf
         Exactly one cohesive-zone length (see `g_eff`).
+    zone
+        The cohesive zone (`DoubleHertz` default, `Dugdale`; see `g_eff`).
     quadrature, max_steps, rtol
         Knobs of the dwell-time solve (see `g_eff`).
 
@@ -172,7 +176,7 @@ def viscoelastic_contact(
     moving = speed > 0
     V = jnp.where(moving, speed, 1.0)  # dummy velocity at rest, masked below
     lengths = dict(eps0=eps0, eps_inf=eps_inf)
-    kw = dict(quadrature=quadrature, max_steps=max_steps, rtol=rtol, **lengths)
+    kw = dict(zone=zone, quadrature=quadrature, max_steps=max_steps, rtol=rtol, **lengths)
     grow = edge_response(model, V, contact="growing", **kw)
     recede = edge_response(model, V, contact="receding", **kw)
     E = model.E_inf

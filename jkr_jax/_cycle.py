@@ -51,6 +51,7 @@ from ._adhesion import validate_model_and_length
 from ._creep import AbstractCreep
 from ._kinetics import GROWING, RECEDING, REST, edge_kinetics
 from ._misc import check_finite, check_positive, show
+from ._zone import DOUBLE_HERTZ, AbstractZone, check_zone
 
 CONTROLS = ("displacement", "load")
 SLOW, FAST_RECEDING, FAST_GROWING, QUASI_STATIC, SEPARATED = (
@@ -79,6 +80,7 @@ class _Scene(eqx.Module):
     v_grow: jax.Array  # edge speeds there
     v_recede: jax.Array
     control: str = eqx.field(static=True)
+    zone: AbstractZone = eqx.field(static=True, default=DOUBLE_HERTZ)
 
     def imposed(self, t):
         return jnp.interp(t, self.knots_t, self.knots_v)
@@ -115,7 +117,9 @@ class _Scene(eqx.Module):
         """``d ln a/dt`` from the kinetics, with r clipped into the slow band."""
         a = self.radius(y)
         r = jnp.clip(self.ratio(y, t), self.r_grow, self.r_recede)
-        kin = edge_kinetics(self.model, a, r * self.d_eq(a), w=self.w, eps_inf=self.eps_inf)
+        kin = edge_kinetics(
+            self.model, a, r * self.d_eq(a), w=self.w, eps_inf=self.eps_inf, zone=self.zone
+        )
         return kin.velocity / a
 
     def branch_rate(self, y, t):
@@ -479,11 +483,11 @@ def _check_history(times, values):
 
 
 @eqx.filter_jit
-def _band_speed(model, R, w, eps, r):
+def _band_speed(model, R, w, eps, r, zone):
     """|V| of an edge running at ratio r (independent of a)."""
     a = jnp.asarray(R)
     d = r * jnp.sqrt(2.0 * jnp.pi * a * w / model.E_inf)
-    return jnp.abs(edge_kinetics(model, a, d, w=w, eps_inf=eps).velocity)
+    return jnp.abs(edge_kinetics(model, a, d, w=w, eps_inf=eps, zone=zone).velocity)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -499,6 +503,7 @@ class _Setting:
     relaxed: bool  # the length is eps_inf (else eps0, eps_inf = k eps0)
     fast_tolerance: float
     quasi: bool  # k so close to 1 that the whole band lies within fast_tolerance of w
+    zone: AbstractZone = DOUBLE_HERTZ
 
 
 def _scene(model, setting: _Setting) -> _Scene:
@@ -513,12 +518,12 @@ def _scene(model, setting: _Setting) -> _Scene:
     else:
         r_grow, r_recede = jnp.sqrt(k * (1.0 + f)), jnp.sqrt((1.0 - f) / k)
         R, w, eps = jnp.asarray(setting.R), jnp.asarray(setting.w), jnp.asarray(eps)
-        v_grow = _band_speed(model, R, w, eps, r_grow)
-        v_recede = _band_speed(model, R, w, eps, r_recede)
+        v_grow = _band_speed(model, R, w, eps, r_grow, setting.zone)
+        v_recede = _band_speed(model, R, w, eps, r_recede, setting.zone)
     arr = jnp.asarray
     return _Scene(
         model, arr(setting.times), arr(setting.values), arr(setting.R), arr(setting.w),
-        arr(eps), r_grow, r_recede, v_grow, v_recede, setting.control,
+        arr(eps), r_grow, r_recede, v_grow, v_recede, setting.control, setting.zone,
     )  # fmt: skip
 
 
@@ -559,6 +564,7 @@ def jkr_cycle(
     w: float,
     eps0: float | None = None,
     eps_inf: float | None = None,
+    zone: AbstractZone | str = DOUBLE_HERTZ,
     n_save: int = 1000,
     fast_tolerance: float = 1e-4,
     rtol: float = 1e-8,
@@ -582,6 +588,8 @@ def jkr_cycle(
         Sphere radius and reversible adhesion energy.
     eps0, eps_inf
         Exactly one cohesive-zone length (see `jkr_jax.g_eff`).
+    zone
+        The cohesive zone (`DoubleHertz` default, `Dugdale`; see `jkr_jax.g_eff`).
     n_save
         Number of equally spaced output times.
     fast_tolerance
@@ -607,6 +615,7 @@ def jkr_cycle(
     if control not in CONTROLS:
         raise ValueError(f"control must be 'displacement' or 'load', got {show(control)}")
     length_name, length = validate_model_and_length(model, eps0, eps_inf)
+    zone = check_zone(zone)
     times, values = _check_history(times, values)
     check_positive("R", R)
     check_positive("w", w)
@@ -632,6 +641,7 @@ def jkr_cycle(
         setting = _Setting(
             tuple(times.tolist()), tuple(values.tolist()), control, float(R), float(w),
             float(length), length_name == "eps_inf", f, k * (1 + f) >= 1 or (1 - f) / k <= 1,
+            zone,
         )  # fmt: skip
         return _simulate(_scene_jit(model, setting), setting, n_save, rtol, atol, max_steps)
 
@@ -928,7 +938,9 @@ def _replay_key(result) -> tuple:
     )
     pull = result._pull_off_at
     setting = result._setting
-    structure = (setting.control, setting.relaxed, setting.quasi, len(setting.times))
+    structure = (
+        setting.control, setting.relaxed, setting.quasi, len(setting.times), setting.zone
+    )  # fmt: skip
     return plan, (pull[0], pull[3] if pull[0] == "branch" else None), result._solver[2], structure
 
 
@@ -951,10 +963,10 @@ def _replay_numbers(result) -> _ReplayNumbers:
 def _replay(model, numbers: _ReplayNumbers, key: tuple):
     """The replayed cycle, one compiled program per `_replay_key` (and its gradient:
     one more), instead of segment by segment from Python at every call."""
-    plan, (pull_kind, pull_mode), max_steps, (control, relaxed, quasi, _) = key
+    plan, (pull_kind, pull_mode), max_steps, (control, relaxed, quasi, _, zone) = key
     n = numbers
     setting = _Setting(
-        n.times, n.values, control, n.R, n.w, n.length, relaxed, n.fast_tolerance, quasi
+        n.times, n.values, control, n.R, n.w, n.length, relaxed, n.fast_tolerance, quasi, zone
     )
     scene = _scene(_in_float64(model), setting)
     rtol, atol, ts = n.rtol, n.atol, n.time

@@ -8,7 +8,9 @@ solves
     V t_r φ1(t_r) = φ(0) ε0 = φ(∞) ε_inf,   i.e.   t_r ψ1(t_r) = L := ε_inf / V,
 
 with ψ1 = (E_inf*/2) φ1 ∈ [k, 1].  ``t ψ1(t)`` is increasing, so the root is unique
-and lies in ``[L, L/k]``.  We solve for ``σ = ln(t_r/L) ∈ [0, ln(1/k)]``:
+and lies in ``[L, L/k]``.  We solve for ``σ = ln(t_r/L) ∈ [0, ln(1/k)]``
+(from ``−ln(1 + overshoot)`` for a zone whose closing compliance can exceed φ(∞),
+`jkr_jax.Dugdale`):
 
     f(σ) = σ + ln ψ1(L e^σ) = 0,      f' >= 1,
 
@@ -23,6 +25,7 @@ its primal, so derivatives of every order (forward and reverse) are exact.
 """
 
 import functools
+import math
 from typing import NamedTuple
 
 import jax
@@ -37,6 +40,7 @@ from ._functionals import (
 )
 from ._misc import cast_floats
 from ._quadrature import TimeQuadrature
+from ._zone import DOUBLE_HERTZ, AbstractZone
 
 
 class SolverConfig(NamedTuple):
@@ -53,6 +57,7 @@ class SolverConfig(NamedTuple):
     # float64: find the root in float32 first, then polish (cheaper per step on CPUs for
     # many velocities; False halves the compiled program, for small batches in big jobs)
     presolve: bool = True
+    zone: AbstractZone = DOUBLE_HERTZ  # the cohesive zone whose functionals define ψ1
 
 
 def _log_time(cfg: SolverConfig, log_t):
@@ -72,6 +77,7 @@ def _per_crack(functional, cfg: SolverConfig, model, log_t, growing, **kwargs):
     the modes); other functionals evaluate both cracks and select per lane.
     """
     log_t = _log_time(cfg, log_t)
+    kwargs["zone"] = cfg.zone
     if cfg.crack != "mixed":
         return functional(model, log_t, cfg.crack, cfg.quadrature, **kwargs)
     if functional in _FUSED:  # one pass over the modes for both cracks
@@ -104,6 +110,14 @@ def _tolerance(cfg, sigma, log_L):
 _QUADRATIC_CONSTANT = 100.0
 
 
+def _lowest(cfg: SolverConfig) -> float:
+    """Lower end of the bracket of σ: 0, or ``−ln(1 + overshoot)`` where the zone's
+    closing compliance can exceed φ(∞) (`jkr_jax.Dugdale`)."""
+    if cfg.crack in ("closing", "mixed") and cfg.zone.overshoot > 0:
+        return -math.log1p(cfg.zone.overshoot)
+    return 0.0
+
+
 def _newton(cfg: SolverConfig, model: AbstractCreep, log_L, growing, start=None, start_error=None):
     """Safeguarded Newton iterations; returns ``(σ, error estimate)``.
 
@@ -115,7 +129,7 @@ def _newton(cfg: SolverConfig, model: AbstractCreep, log_L, growing, start=None,
     a bisection) is within tolerance, or after ``cfg.max_steps`` steps.
     """
     tiny = jnp.finfo(log_L.dtype).tiny
-    lo = jnp.zeros_like(log_L)
+    lo = jnp.full_like(log_L, _lowest(cfg))
     hi = jnp.broadcast_to(-jnp.log(jnp.clip(model.k, tiny, 1.0)), log_L.shape)
     if start is None:
         f_lo = _residual(cfg, model, lo, log_L, growing)
@@ -219,7 +233,7 @@ def _halley_polish(cfg, model, log_L, growing, sigma):
     step = -2.0 * f * f1 / jnp.where(denominator > 0, denominator, 1.0)
     small = (jnp.abs(step) < 1e-3) & (denominator > 0)
     hi = -jnp.log(jnp.clip(model.k, tiny, 1.0))
-    polished = jnp.clip(sigma + jnp.where(small, step, 0.0), 0.0, hi)
+    polished = jnp.clip(sigma + jnp.where(small, step, 0.0), _lowest(cfg), hi)
     size = jnp.abs(step)
     error = jnp.where(small, jnp.minimum(size, _QUADRATIC_CONSTANT * size**3), jnp.inf)
     return polished, error

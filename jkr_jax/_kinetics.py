@@ -30,23 +30,24 @@ from ._functionals import DEFAULT_QUADRATURE, normalised_crack, normalised_funct
 from ._kernels import log_float_max
 from ._misc import cast_floats, check_positive, common_float_dtype
 from ._quadrature import TimeQuadrature
+from ._zone import DOUBLE_HERTZ, AbstractZone, check_zone
 
 REST, GROWING, RECEDING, JUMP_IN, SNAP_OFF = 0, 1, -1, 2, -2
 
 
-def _log_g(model, s, growing, quadrature):
+def _log_g(model, s, growing, quadrature, zone):
     """ln(G_eff/w) as a function of s = ln t_r: growing where ``growing``, else receding.
 
     Receding ``−ln ψ1,op``, growing ``2 ln ψ0 − ln ψ1,cl``; the crack's compliance
     of every lane comes from one pass over the modes (`normalised_crack`).
     """
-    psi1, _ = normalised_crack(model, s, growing, quadrature)
-    psi0 = normalised_functional(model, s, "coupling", quadrature)
+    psi1, _ = normalised_crack(model, s, growing, quadrature, zone=zone)
+    psi0 = normalised_functional(model, s, "coupling", quadrature, zone=zone)
     return jnp.where(growing, 2.0 * jnp.log(psi0), 0.0) - jnp.log(psi1)
 
 
-@functools.partial(jax.custom_jvp, nondiff_argnums=(0,))
-def _log_dwell_for(quadrature, model, log_rho, growing):
+@functools.partial(jax.custom_jvp, nondiff_argnums=(0, 1))
+def _log_dwell_for(quadrature, zone, model, log_rho, growing):
     """s = ln t_r with ln(G_eff(t_r)/w) = log_rho, by bisection over the dtype's range.
 
     G_eff/w is monotone in t_r (decreasing for receding, increasing for growing), so
@@ -64,7 +65,7 @@ def _log_dwell_for(quadrature, model, log_rho, growing):
     def body(_, bracket):
         lo, hi = bracket
         mid = 0.5 * (lo + hi)
-        above = sign * (_log_g(model, mid, growing, quadrature) - log_rho) > 0
+        above = sign * (_log_g(model, mid, growing, quadrature, zone) - log_rho) > 0
         return jnp.where(above, lo, mid), jnp.where(above, mid, hi)
 
     lo = jnp.full_like(log_rho, -bound)
@@ -74,13 +75,13 @@ def _log_dwell_for(quadrature, model, log_rho, growing):
 
 
 @_log_dwell_for.defjvp
-def _log_dwell_for_jvp(quadrature, primals, tangents):
+def _log_dwell_for_jvp(quadrature, zone, primals, tangents):
     model, log_rho, growing = primals
     d_model, d_log_rho, _ = tangents
-    s = _log_dwell_for(quadrature, model, log_rho, growing)
+    s = _log_dwell_for(quadrature, zone, model, log_rho, growing)
 
     def h(m, s_, lr):
-        return _log_g(m, s_, growing, quadrature) - lr
+        return _log_g(m, s_, growing, quadrature, zone) - lr
 
     _, h_s = jax.jvp(lambda s_: h(model, s_, log_rho), (s,), (jnp.ones_like(s),))
     _, h_theta = jax.jvp(lambda m, lr: h(m, s, lr), (model, log_rho), (d_model, d_log_rho))
@@ -118,6 +119,7 @@ def edge_kinetics(
     w: Float[ArrayLike, "..."],
     eps0: Float[ArrayLike, "..."] | None = None,
     eps_inf: Float[ArrayLike, "..."] | None = None,
+    zone: AbstractZone | str = DOUBLE_HERTZ,
     quadrature: TimeQuadrature = DEFAULT_QUADRATURE,
 ) -> EdgeKinetics:
     """Edge velocity of a contact of radius ``a`` with flat-punch displacement ``d``.
@@ -135,9 +137,14 @@ def edge_kinetics(
         Reversible adhesion energy.
     eps0, eps_inf
         Exactly one cohesive-zone length (see `g_eff`).
+    zone
+        The cohesive zone (`DoubleHertz` default, `Dugdale`; see `g_eff`).  Both give
+        a growing G_eff/w increasing from k to 1 and a receding one decreasing from
+        1/k to 1 with the dwell time, so the regimes above hold for either.
     quadrature
         Time quadrature for laws without exponential modes.
     """
+    zone = check_zone(zone)
     check_positive("a", a)
     check_positive("w", w)
     length_name, length = validate_model_and_length(model, eps0, eps_inf)
@@ -159,8 +166,8 @@ def edge_kinetics(
     # finite; masked below
     half = 0.5 * jnp.log(jnp.clip(k, jnp.finfo(dtype).tiny, 1.0))
     target = jnp.where(moving, jnp.log(jnp.where(moving, rho, 1.0)), -half)
-    s = _log_dwell_for(quadrature, model, target, growing)
-    psi1, _ = normalised_crack(model, s, growing, quadrature)
+    s = _log_dwell_for(quadrature, zone, model, target, growing)
+    psi1, _ = normalised_crack(model, s, growing, quadrature, zone=zone)
     t_r = jnp.exp(s)
     speed = eps_inf_value / (psi1 * t_r)
     velocity = jnp.where(growing, speed, jnp.where(receding, -speed, 0.0))

@@ -41,16 +41,6 @@ def composite(order: int, edges: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return x, w
 
 
-# Weight functions of the three functionals in u = tau / t, with their integrals
-# over [0, a] (used for the sliver next to u = 0).
-_WEIGHTS = {
-    "creep": None,
-    "coupling": (lambda u: np.ones_like(u), lambda a: a),
-    "opening": (lambda u: 2.0 * (1.0 - u), lambda a: 2.0 * a - a * a),
-    "closing": (lambda u: 2.0 * u, lambda a: a * a),
-}
-
-
 def _require_positive_integers(rule) -> None:
     """Every field of a quadrature rule must be a positive integer (a ValueError names it)."""
     for field in dataclasses.fields(rule):
@@ -100,22 +90,39 @@ class TimeQuadrature:
         """Number of evaluations of ψ per time and functional."""
         return self.order * self.panels_per_decade * self.decades + 1
 
-    def rule(self, kind: str) -> tuple[np.ndarray, np.ndarray]:
-        """Nodes ``u`` in (0, 1) and weights for the functional ``kind`` (float64)."""
-        return _time_rule(self.order, self.panels_per_decade, self.decades, kind)
+    def rule(self, kind: str, zone=None) -> tuple[np.ndarray, np.ndarray]:
+        """Nodes ``u`` in (0, 1) and weights for the functional ``kind`` of ``zone``
+        (a `jkr_jax.DoubleHertz` (default) or `jkr_jax.Dugdale` cohesive zone; float64)."""
+        if zone is None:
+            from ._zone import DOUBLE_HERTZ as zone
+        return _time_rule(self.order, self.panels_per_decade, self.decades, kind, zone)
+
+
+# Where a zone's weights are singular at u = 1 (Dugdale: 1/sqrt(1 - u)), the rule
+# switches at u = 1/2 from ln u to s = sqrt(1 - u), in which the weight times du is
+# smooth; the log panels then end at u = 1/10 plus one panel [1/10, 1/2].
+_SWITCH = 0.5
 
 
 @functools.cache
-def _time_rule(order, panels_per_decade, decades, kind):
-    weight, weight_integral = _WEIGHTS[kind]
+def _time_rule(order, panels_per_decade, decades, kind, zone):
     n_panels = panels_per_decade * decades
     v_min = -decades * math.log(10.0)
-    v, wv = composite(order, np.linspace(v_min, 0.0, n_panels + 1))
+    if zone.singular_at_one:
+        edges = np.linspace(v_min, -math.log(10.0), n_panels - panels_per_decade + 1)
+        v, wv = composite(order, np.append(edges, math.log(_SWITCH)))
+        s, ws = composite(order, np.linspace(0.0, math.sqrt(1.0 - _SWITCH), 3))
+        u_s = 1.0 - s * s
+        # W(u) du = W(1 - s^2) 2 s ds, finite at s = 0
+        w_s = ws * 2.0 * s * zone.weight(kind, u_s)
+    else:
+        v, wv = composite(order, np.linspace(v_min, 0.0, n_panels + 1))
+        u_s = w_s = np.zeros(0)
     u = np.exp(v)
-    w = wv * u * weight(u)
+    w = wv * u * zone.weight(kind, u)
     u_min = math.exp(v_min)
-    u = np.concatenate([[0.5 * u_min], u])
-    w = np.concatenate([[weight_integral(u_min)], w])
+    u = np.concatenate([[0.5 * u_min], u, u_s])
+    w = np.concatenate([[zone.weight_integral(kind, u_min)], w, w_s])
     return u, w
 
 

@@ -33,6 +33,7 @@ from jaxtyping import Array
 from ._creep import AbstractCreep, _modulus_ratio_constraint
 from ._misc import cast_floats, check_positive, common_float_dtype, is_concrete, show
 from ._quadrature import TimeQuadrature
+from ._zone import DOUBLE_HERTZ, AbstractZone, check_zone
 
 KINDS = ("creep", "coupling", "opening", "closing")
 DEFAULT_ORDER = 16
@@ -62,7 +63,8 @@ class Tabulated(AbstractCreep):
 
     ``coeffs[i, p]`` are the Chebyshev coefficients of ``ln ψ_F`` (F = `KINDS[i]`:
     creep, coupling, opening, closing) on panel p of width ``panel_width`` starting
-    at ``log_t_lo + p · panel_width``; ``k`` and ``E_inf`` are the material's.
+    at ``log_t_lo + p · panel_width``; ``k`` and ``E_inf`` are the material's;
+    ``zone`` is the cohesive zone whose functionals the table holds.
     """
 
     coeffs: Array
@@ -70,6 +72,7 @@ class Tabulated(AbstractCreep):
     panel_width: Array
     k: Array
     E_inf: Array
+    zone: AbstractZone = eqx.field(static=True, default=DOUBLE_HERTZ)
 
     def constraints(self):
         return (*super().constraints(), _modulus_ratio_constraint(self.k))
@@ -130,7 +133,7 @@ def tabulated_functional(model: Tabulated, log_t, kind, derivatives=0):
 
 
 @eqx.filter_jit
-def _build(model, log_t_lo, width, panels: int, order: int, quadrature):
+def _build(model, log_t_lo, width, panels: int, order: int, quadrature, zone):
     """Coefficients ``(4, panels, order)`` of ``ln ψ_F`` (differentiable in the model)."""
     from ._functionals import normalised_functional
 
@@ -141,14 +144,24 @@ def _build(model, log_t_lo, width, panels: int, order: int, quadrature):
     tiny = jnp.finfo(dtype).tiny
     values = jnp.stack(
         [
-            jnp.log(jnp.maximum(normalised_functional(model, log_t, kind, quadrature), tiny))
+            jnp.log(
+                jnp.maximum(normalised_functional(model, log_t, kind, quadrature, zone=zone), tiny)
+            )
             for kind in KINDS
         ]
     )
     return values @ jnp.asarray(C, dtype)
 
 
-def table_of(model, log_t_lo, log_t_hi, panels: int, order: int = DEFAULT_ORDER, quadrature=None):
+def table_of(
+    model,
+    log_t_lo,
+    log_t_hi,
+    panels: int,
+    order: int = DEFAULT_ORDER,
+    quadrature=None,
+    zone: AbstractZone = DOUBLE_HERTZ,
+):
     """The `Tabulated` model on ``panels`` equal panels of ``[log_t_lo, log_t_hi]``.
 
     No checks and nothing on the host: usable with traced models and bounds (the fit
@@ -158,8 +171,8 @@ def table_of(model, log_t_lo, log_t_hi, panels: int, order: int = DEFAULT_ORDER,
 
     quadrature = DEFAULT_QUADRATURE if quadrature is None else quadrature
     width = (log_t_hi - log_t_lo) / panels
-    coeffs = _build(model, log_t_lo, width, panels, order, quadrature)
-    return Tabulated(coeffs, log_t_lo, width, model.k, model.E_inf)
+    coeffs = _build(model, log_t_lo, width, panels, order, quadrature, zone)
+    return Tabulated(coeffs, log_t_lo, width, model.k, model.E_inf, zone)
 
 
 def _error_estimate(coeffs) -> float:
@@ -191,6 +204,7 @@ def tabulate(
     order: int = DEFAULT_ORDER,
     panels: int | None = None,
     quadrature: TimeQuadrature | None = None,
+    zone: AbstractZone | str = DOUBLE_HERTZ,
 ) -> Tabulated:
     """Tabulate a material's normalised functionals over ``[t_min, t_max]``.
 
@@ -212,6 +226,9 @@ def tabulate(
     quadrature
         The time quadrature used to build the table for laws without exponential
         modes (default `TimeQuadrature()`).
+    zone
+        The cohesive zone whose functionals are tabulated (`DoubleHertz` default,
+        `Dugdale`); the table then serves that zone only (another raises).
 
     Returns
     -------
@@ -224,6 +241,7 @@ def tabulate(
     if isinstance(model, Tabulated):
         raise TypeError("model is already tabulated")
     quadrature = DEFAULT_QUADRATURE if quadrature is None else quadrature
+    zone = check_zone(zone)
     for name, value in (("t_min", t_min), ("t_max", t_max)):
         check_positive(name, value)
     if not float(t_min) < float(t_max):
@@ -254,7 +272,7 @@ def tabulate(
     bounds = jnp.asarray(lo, dtype), jnp.asarray(hi, dtype)
     previous = math.inf
     for count in counts:
-        table = table_of(model, *bounds, count, order, quadrature)
+        table = table_of(model, *bounds, count, order, quadrature, zone)
         if panels is not None:
             return table
         estimate = _error_estimate(table.coeffs)

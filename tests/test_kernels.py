@@ -99,7 +99,7 @@ def test_composite_rule_integrates_piecewise_polynomials():
 
 @pytest.mark.parametrize("kind,exact", [("coupling", 1.0), ("opening", 1.0), ("closing", 1.0)])
 def test_time_rule_weights_integrate_to_one(kind, exact):
-    u, w = TimeQuadrature().rule(kind)
+    u, w = TimeQuadrature().rule(kind)  # the double-Hertz zone (tests/test_zone.py: others)
     assert np.all((u > 0) & (u < 1)) and np.all(w > 0)
     assert abs(np.sum(w) - exact) < 1e-14
 
