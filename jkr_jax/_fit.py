@@ -23,6 +23,7 @@ from . import _inverse as inv
 from ._creep import Prony
 from ._inverse import IdentifiabilityWarning
 from ._misc import check_positive, show
+from ._zone import DOUBLE_HERTZ, AbstractZone, check_zone
 
 DEFAULT_LAM_GRID = tuple(float(x) for x in np.logspace(4.0, -6.0, 21))
 _Z95 = 1.959963984540054
@@ -174,6 +175,8 @@ class FitResult:
         not fixed either: the fast plateau fixes only w/k.
     warnings
         Human-readable identifiability and convergence warnings (also issued).
+    zone
+        The cohesive zone the model was fitted with.
     E_inf, rheology_residuals
         E∞* of the model (fitted in a joint fit) and, in a joint fit, the storage and
         loss residuals ``(ln M_model − ln M)/s`` (column 0 and 1), else None.
@@ -193,6 +196,7 @@ class FitResult:
         self._cfg = cfg
         self.V, self.G, self.growing = data
         self.log_aT = None  # set by `fit` when the velocities were shifted to T_ref
+        self.zone = cfg.zone
         s = solution
         theta = np.asarray(s.theta)
         self.theta = theta
@@ -355,7 +359,8 @@ class FitResult:
         return (
             f"FitResult(w={self.w:.4g} ± {self.w_sd:.2g}, k={self.k:.4g} ± {self.k_sd:.2g}, "
             f"modes={self.tau.size}, lam={self.lam:.3g} ({self.lam_rule}), "
-            f"reduced_chi2={self.reduced_chi2:.3g}, converged={self.converged})"
+            f"reduced_chi2={self.reduced_chi2:.3g}, zone={self.zone.name!r}, "
+            f"converged={self.converged})"
         )
 
 
@@ -529,6 +534,7 @@ def prepare(
     rheology_weight=1.0,
     modulus="E",
     poisson=0.5,
+    zone=DOUBLE_HERTZ,
 ) -> Prepared:
     """Check everything the user gave and build one specimen's problem (host side)."""
     V = inv.column("V", V)
@@ -542,7 +548,8 @@ def prepare(
     dma = _rheology_part(rheology, rheology_sigma, rheology_weight, modulus, poisson, known_noise)
     if dma is not None and sigma0 is not None and E_inf is None:
         E_inf = dma["E_star"]  # fitted: E_inf* of the rheometer data starts it
-    length, log_length, E = inv.length_setting(eps_inf, sigma0, E_inf)
+    zone = check_zone(zone)
+    length, log_length, E = inv.length_setting(eps_inf, sigma0, E_inf, zone)
     for name, value in (("w_init", w_init), ("k_init", k_init)):
         if value is not None:
             check_positive(name, value)
@@ -554,7 +561,7 @@ def prepare(
     eps0 = math.exp(log_length) * (w0 if length == "sigma0" else 1.0)
     if dma is not None:
         E = dma["E_star"]  # fitted (the last entry of θ); the rheometer's plateau starts it
-        if length == "sigma0":  # eps_inf = 4 w E∞*/(π σ0²) takes the fitted E∞* in `edge`
+        if length == "sigma0":  # eps_inf = w E∞*/(2c σ0²) takes the fitted E∞* in `edge`
             log_length -= math.log(float(E_inf))
     _check_dwell_range(eps0, V)
     grid = _tau_grid(tau, V, eps0, modes_per_decade, margin_decades, n_modes, dma)
@@ -593,6 +600,7 @@ def prepare(
         memory=memory,
         callback=callback,
         rheology=dma is not None,
+        zone=zone,
     )
     if bins_per_decade is None:
         bins_per_decade = BINS_PER_DECADE if n > BIN_ABOVE else 0.0
@@ -678,6 +686,7 @@ def fit(
     rheology_weight: float = 1.0,
     modulus: str = "E",
     poisson: float = 0.5,
+    zone: AbstractZone | str = DOUBLE_HERTZ,
     temperature: Float[ArrayLike, " N"] | float | None = None,
     shift=None,
 ) -> FitResult:
@@ -704,8 +713,9 @@ def fit(
         scale (``docs/theory.md``, identifiability).  Or give
     sigma0, E_inf
         the cohesive stress and the reduced relaxed modulus (Pa), and
-        ``eps_inf = 4 w E_inf/(π σ0²)`` follows with the fitted w.  ``E_inf`` alone
-        (with eps_inf) only sets the model's modulus.
+        ``eps_inf = 4 w E_inf/(π σ0²)`` (double-Hertz zone; ``π w E_inf/(4 σ0²)``
+        Dugdale: ``zone.eps_inf``) follows with the fitted w.  ``E_inf`` alone (with
+        eps_inf) only sets the model's modulus.
     lam
         Smoothness weight: ``"auto"`` (= ``"evidence"``: the linearised Bayesian
         evidence, with the noise level marginalised when sigma is not given),
@@ -765,6 +775,10 @@ def fit(
         slow adhesion data leave free; ``identified["k"]`` then asks that k be
         known to 25 % and, unless the adhesion data reach the fast plateau, the
         rheometer's loss tangent be down to 5 % of its peak at the highest frequency.
+    zone
+        The cohesive zone of the model (`DoubleHertz`, the paper's and the default, or
+        `Dugdale`, or their names): fitting the same data under each shows how much
+        the recovered ψ(t) and w depend on that choice (``FitResult.zone``).
 
     temperature, shift
         Time–temperature superposition: the temperature of each point (°C; or one

@@ -66,6 +66,7 @@ from jaxtyping import Array, Float
 from ._adhesion import edge_mixed
 from ._creep import Prony
 from ._misc import check_positive
+from ._zone import DOUBLE_HERTZ, AbstractZone
 
 _LABELS = {"receding": False, "growing": True}
 
@@ -92,6 +93,7 @@ class FitConfig(eqx.Module):
     callback: Callable | None = None  # progress: callback(iteration, objective, grad_norm)
     adhesion: bool = True  # adhesion points are fitted (else ln w is pinned by a unit prior)
     rheology: bool = False  # rheometer points too: θ gains ln E∞* as its last entry
+    zone: AbstractZone = DOUBLE_HERTZ  # the cohesive zone of the adhesion model
 
 
 class Problem(eqx.Module):
@@ -102,7 +104,7 @@ class Problem(eqx.Module):
     inv_s: Float[Array, " N"]  # 1/(relative uncertainty); 0 on padding
     growing: Array  # bool (N,)
     log_tau: Float[Array, " M"]
-    log_length: Float[Array, ""]  # ln eps_inf, or ln(4 E_inf/(pi sigma0^2))
+    log_length: Float[Array, ""]  # ln eps_inf, or ln(E_inf/(2 c sigma0^2)) (zone's c)
     E_inf: Float[Array, ""]
     starts: Float[Array, "S P"]
     lams: Float[Array, " L"]
@@ -168,12 +170,13 @@ def edge(theta, problem, cfg, log_V, growing):
     log_w = theta[0]
     model = model_of(theta, problem, cfg)
     log_eps = problem.log_length
-    if cfg.length == "sigma0":  # eps_inf = 4 w E∞*/(π σ0²); E∞* is in log_length unless fitted
+    if cfg.length == "sigma0":  # eps_inf = w E∞*/(2c σ0²); E∞* is in log_length unless fitted
         log_eps = log_eps + log_w + (theta[-1] if cfg.rheology else 0.0)
     V, eps = jnp.exp(log_V), jnp.exp(log_eps)
     # one solve for both kinds of point (a single kind is the mixed solve's special case)
     growing = growing if cfg.receding and cfg.growing else jnp.full_like(growing, cfg.growing)
-    r = edge_mixed(model, V, eps, growing, presolve=log_V.shape[0] >= PRESOLVE_FROM)
+    presolve = log_V.shape[0] >= PRESOLVE_FROM
+    r = edge_mixed(model, V, eps, growing, presolve=presolve, zone=cfg.zone)
     return log_w + jnp.log(r.g_eff), r.dwell_time, r.converged
 
 
@@ -694,8 +697,9 @@ def column(name, values, n=None, against="V"):
     return arr
 
 
-def length_setting(eps_inf, sigma0, E_inf):
-    """``(kind, ln length, E_inf)`` from the user's length-scale keywords."""
+def length_setting(eps_inf, sigma0, E_inf, zone=DOUBLE_HERTZ):
+    """``(kind, ln length, E_inf)`` from the user's length-scale keywords; with σ0 the
+    length is ``eps_inf / w = E_inf/(2 c σ0²)``, ``c`` the zone's energy constant."""
     if eps_inf is not None:
         if sigma0 is not None:
             raise ValueError("give eps_inf or (sigma0 and E_inf), not both")
@@ -707,11 +711,12 @@ def length_setting(eps_inf, sigma0, E_inf):
         raise ValueError(
             "missing length scale: give eps_inf (cohesive-zone size at the relaxed modulus, "
             "metres) or both sigma0 (Pa) and E_inf (Pa), from which eps_inf = 4 w E_inf/(pi "
-            "sigma0^2) follows with the fitted w"
+            "sigma0^2) (double-Hertz zone; pi w E_inf/(4 sigma0^2) Dugdale) follows with the "
+            "fitted w"
         )
     check_positive("sigma0", sigma0)
     check_positive("E_inf", E_inf)
-    return "sigma0", math.log(4.0 * float(E_inf) / (math.pi * float(sigma0) ** 2)), float(E_inf)
+    return "sigma0", math.log(float(zone.eps_inf(1.0, float(E_inf), float(sigma0)))), float(E_inf)
 
 
 def initial_guess(V, G, growing, w_init=None, k_init=None):
