@@ -130,7 +130,8 @@ def _run_fit(args, data, *, eps_inf, sigma0, E_inf, outputs, truth=None):
     from jkr_jax import io, plot
 
     V, G, contact, sigma = data["velocity"], data["G"], data["contact"], data["sigma"]
-    kwargs = {"eps_inf": eps_inf, "sigma0": sigma0, "E_inf": E_inf, "sigma": sigma}
+    zone = getattr(args, "zone", None) or "double-hertz"
+    kwargs = {"eps_inf": eps_inf, "sigma0": sigma0, "E_inf": E_inf, "sigma": sigma, "zone": zone}
     shift = getattr(args, "shift", None)
     if (shift is None) != (data.get("temperature") is None):
         raise UserError(
@@ -185,6 +186,7 @@ def _run_fit(args, data, *, eps_inf, sigma0, E_inf, outputs, truth=None):
             "E_inf": E_inf,
             "lam": args.lam,
             "modes_per_decade": args.modes_per_decade,
+            "zone": zone,
         }
         saved = io.save_fit(result, outputs["json"], force=args.force, t=t, settings=settings)
         grid = np.geomspace(V.min() / 3, V.max() * 3, plot.CURVE_POINTS)
@@ -408,6 +410,7 @@ def _model_from_args(args):
         fitted = {}
         if spec.get("format") == io.FIT_FORMAT:
             fitted = {"w": float(spec["w"]), "eps_inf": float(spec["eps_inf"])}
+            fitted["zone"] = io.zone_of(spec, where=args.model)
         return model, fitted
     import jkr_jax as jj
 
@@ -436,6 +439,7 @@ def sweep(args) -> int:
     if args.eps0 is None and args.eps_inf is None and "eps_inf" in fitted:
         args.eps_inf = fitted["eps_inf"]  # a fit result knows its length scale
     length = {"eps_inf": args.eps_inf} if args.eps_inf is not None else {"eps0": args.eps0 or 1.0}
+    zone = args.zone or fitted.get("zone", "double-hertz")  # a fit result knows its zone
     V = np.logspace(math.log10(args.vmin), math.log10(args.vmax), args.points)
     table = {"velocity": V}
     chunk = 4096
@@ -444,7 +448,9 @@ def sweep(args) -> int:
             parts = []
             for start in range(0, V.size, chunk):
                 parts.append(
-                    jj.edge_response(model, V[start : start + chunk], contact=contact, **length)
+                    jj.edge_response(
+                        model, V[start : start + chunk], contact=contact, zone=zone, **length
+                    )
                 )
                 bar.update(min(chunk, V.size - start))
             for field in ("g_eff", "dwell_time", "zone_size", "coupling"):
@@ -475,7 +481,7 @@ def sweep(args) -> int:
             io.write_table(
                 args.out,
                 table,
-                comments=[units, f"model: {io.model_to_dict(model)}"],
+                comments=[units, f"model: {io.model_to_dict(model)}", f"zone: {zone}"],
                 force=args.force,
             )
             plot.sweep(table, path=png, force=args.force)
@@ -591,8 +597,8 @@ def simulate(args) -> int:
     if args.E_inf is None:
         args.E_inf = 1e6
     model, fitted = _model_from_args(args)
-    for name, default in (("w", 0.04), ("eps_inf", 1e-6)):  # a fit result gives its own
-        if getattr(args, name) is None:
+    for name, default in (("w", 0.04), ("eps_inf", 1e-6), ("zone", "double-hertz")):
+        if getattr(args, name) is None:  # a fit result gives its own
             setattr(args, name, fitted.get(name, default))
     times = args.times if args.times is not None else [0.0, 4.0, 6.0, 10.0]
     if args.values is not None:
@@ -612,6 +618,7 @@ def simulate(args) -> int:
             R=args.R,
             w=args.w,
             eps_inf=args.eps_inf,
+            zone=args.zone,
             n_save=args.samples,
         )
         bar.update(1)
@@ -621,7 +628,8 @@ def simulate(args) -> int:
     }
     comments = [
         f"jkr_cycle of {io.model_to_dict(model)}, R = {args.R} m, w = {args.w} J/m^2, "
-        f"eps_inf = {args.eps_inf} m, {args.control} control, knots {times} -> {values}",
+        f"eps_inf = {args.eps_inf} m, {args.zone} zone, {args.control} control, knots {times} "
+        f"-> {values}",
         "time s, penetration m, radius m, force N (compression > 0), G J/m^2, "
         "velocity m/s (da/dt), regime 1 growing / -1 receding / 0 rest",
     ]

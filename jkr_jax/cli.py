@@ -88,6 +88,15 @@ class _Parser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
 
 
+def zone_argument(p, default_note="double-hertz"):
+    """--zone: the cohesive zone of the adhesion model."""
+    p.add_argument(
+        "--zone",
+        choices=["double-hertz", "dugdale"],
+        help=f"cohesive zone: double-hertz (the paper's) or dugdale (default {default_note})",
+    )
+
+
 def model_arguments(p, *, k, E_inf):
     """--model FILE (JSON, or a relaxation Prony table or FE card), or a three-element
     solid from --k, --T, --E-inf."""
@@ -189,6 +198,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--vmin", type=_positive_float, default=1e-4, help="lowest V (1e-4)")
     p.add_argument("--vmax", type=_positive_float, default=1e4, help="highest V (1e4)")
     p.add_argument("--points", type=_points, default=17, help="number of velocities (17)")
+    zone_argument(p, "a fit result's, else double-hertz")
     p.add_argument("--out", metavar="CSV", help="write every column here (and a .png beside it)")
     p.set_defaults(func=sweep)
 
@@ -232,6 +242,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="weight of the rheometer residuals in the joint fit (1)",
     )
     rheometer_arguments(p)
+    zone_argument(p)
     fit_knobs(p)
     p.set_defaults(func=fit_command)
 
@@ -323,6 +334,7 @@ def build_parser() -> argparse.ArgumentParser:
         "when the first is negative",
     )
     p.add_argument("--samples", type=_points, default=1000, help="saved samples (1000)")
+    zone_argument(p, "a fit result's, else double-hertz")
     p.add_argument("--out", default="cycle.csv", help="CSV to write (and a .png beside it)")
     p.set_defaults(func=simulate)
 

@@ -485,6 +485,17 @@ def _fit_fields(spec: Mapping, where: str) -> dict:
     return out
 
 
+def zone_of(spec: Mapping, *, where: str = "fit result") -> str:
+    """The cohesive zone a saved fit was made with (``"double-hertz"`` for files
+    written before zones existed), or an error naming the file."""
+    from ._zone import ZONES
+
+    zone = spec.get("zone", "double-hertz")
+    if zone not in ZONES:
+        raise ValueError(f"{where}: unknown 'zone' {show(zone)} (one of {tuple(ZONES)})")
+    return zone
+
+
 def model_from_dict(spec: Mapping, *, where: str = "model"):
     """Build a creep model from `model_to_dict`'s form, a saved fit result or a saved
     rheology fit (`save_rheology`: its creep spectrum)."""
@@ -592,6 +603,7 @@ class SavedFit:
     E_inf: float
     eps_inf: float
     data: dict = dataclasses.field(repr=False)
+    zone: str = "double-hertz"  # the cohesive zone of the fit
 
     @property
     def model(self) -> Prony:
@@ -616,6 +628,7 @@ def fit_to_dict(result, *, t=None, settings: Mapping | None = None) -> dict:
         "tau": np.asarray(result.tau, dtype=float).tolist(),
         "E_inf": float(result.model.E_inf),
         "eps_inf": result.eps_inf,
+        "zone": result.zone.name,
         "creep_time_half": result.creep_time(0.5),
         "dwell_window": list(result.dwell_window),
         "identified": dict(result.identified),
@@ -658,7 +671,7 @@ def load_fit(path) -> SavedFit:
     if not _check_format(data, where):
         raise ValueError(f"{where}: not a jkr_jax fit result (no 'format': {FIT_FORMAT})")
     fields = _fit_fields(data, where)
-    saved = SavedFit(**fields, data=data)
+    saved = SavedFit(**fields, data=data, zone=zone_of(data, where=where))
     try:
         saved.model  # noqa: B018  (the spectrum must be a valid Prony)
     except ValueError as error:
