@@ -231,11 +231,23 @@ def _edge_core(cfg: SolverConfig, contact: str, model, V, length, relaxed: bool,
 
 def edge_mixed(model, V, eps_inf, growing, presolve=True, zone=DOUBLE_HERTZ) -> EdgeResponse:
     """`edge_response` of traced inputs, growing where ``growing`` is set and receding
-    elsewhere, in one dwell-time solve (default knobs; for the fit)."""
+    elsewhere, in one dwell-time solve (default knobs; for the fit).
+
+    ``growing`` may also be a Python bool (every point of one contact): zones without
+    the fused double-Hertz kernel (`normalised_crack`) then solve that crack alone
+    instead of evaluating both and selecting.
+    """
+    if isinstance(growing, bool) and zone != DOUBLE_HERTZ:
+        crack, contact = ("closing", "growing") if growing else ("opening", "receding")
+        cfg = SolverConfig(
+            crack, DEFAULT_QUADRATURE, DEFAULT_MAX_STEPS, None, presolve=presolve, zone=zone
+        )
+        return _edge_core(cfg, contact, model, V, eps_inf, True)
+    growing = jnp.broadcast_to(jnp.asarray(growing, bool), jnp.shape(V))
     cfg = SolverConfig(
         "mixed", DEFAULT_QUADRATURE, DEFAULT_MAX_STEPS, None, presolve=presolve, zone=zone
     )
-    return _edge_core(cfg, "mixed", model, V, eps_inf, True, jnp.asarray(growing, bool))
+    return _edge_core(cfg, "mixed", model, V, eps_inf, True, growing)
 
 
 def _respond(

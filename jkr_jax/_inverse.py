@@ -173,8 +173,10 @@ def edge(theta, problem, cfg, log_V, growing):
     if cfg.length == "sigma0":  # eps_inf = w E∞*/(2c σ0²); E∞* is in log_length unless fitted
         log_eps = log_eps + log_w + (theta[-1] if cfg.rheology else 0.0)
     V, eps = jnp.exp(log_V), jnp.exp(log_eps)
-    # one solve for both kinds of point (a single kind is the mixed solve's special case)
-    growing = growing if cfg.receding and cfg.growing else jnp.full_like(growing, cfg.growing)
+    # one solve for both kinds of point (a single kind is the mixed solve's special case,
+    # or, for zones without a fused kernel, a solve of that crack alone)
+    if not (cfg.receding and cfg.growing):
+        growing = cfg.growing if cfg.zone != DOUBLE_HERTZ else jnp.full_like(growing, cfg.growing)
     presolve = log_V.shape[0] >= PRESOLVE_FROM
     r = edge_mixed(model, V, eps, growing, presolve=presolve, zone=cfg.zone)
     return log_w + jnp.log(r.g_eff), r.dwell_time, r.converged

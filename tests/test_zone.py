@@ -1,5 +1,7 @@
 """Cohesive zones: weights, Dugdale kernels, functionals and solves under each zone."""
 
+import functools
+
 import jax
 import jax.numpy as jnp
 import mpmath as mp
@@ -93,13 +95,25 @@ def _dugdale_closed_mp(kind, x):
     return {"coupling": 1 - k0, "opening": 1 - kop, "closing": 1 - 2 * k0 + kop}[kind]
 
 
+# t/τ over 24 decades, every branch switch (1 and 40) and the closing maximum (6.2)
+_X = np.concatenate([np.logspace(-12, 12, 13), [0.5, 0.999, 1.001, 3.0, 39.99, 40.01, 6.2, 1e3]])
+
+
+@functools.cache
+def _references(kind):
+    """``1 − K`` at `_X` from the definition and from the closed forms (mpmath)."""
+    mp.mp.dps = 25
+    return tuple(
+        np.array([float(reference(kind, mp.mpf(float(v)))) for v in _X])
+        for reference in (_dugdale_mp, _dugdale_closed_mp)
+    )
+
+
 @pytest.mark.parametrize("kind", ZONE_KINDS)
 def test_dugdale_kernels_match_mpmath_definitions(kind, dtype):
-    mp.mp.dps = 30
-    x = np.concatenate([np.logspace(-12, 12, 25), [0.999, 1.001, 39.99, 40.01, 6.2]])
+    x = _X.astype(np.dtype(dtype))
     got = np.asarray(dugdale_complement(kind, jnp.asarray(x, dtype)), np.float64)
-    for reference in (_dugdale_mp, _dugdale_closed_mp):
-        want = np.array([float(reference(kind, mp.mpf(float(v)))) for v in x])
+    for reference, want in zip(("definition", "closed form"), _references(kind)):
         rel = np.abs(got / want - 1)
         assert rel.max() < tolerance(dtype, 1e-13, 1e-6), (reference, x[rel.argmax()], rel.max())
 
@@ -232,3 +246,49 @@ def test_creep_function_approximation_p_under_each_zone():
     assert abs(short_dh - 1 / 3) < 1e-3 and abs(short_d - 1 / 3) < 1e-3  # mean lag 1/3
     assert 0.24 < best_d < 0.28  # Greenwood (2004), Dugdale zone: about 1/4
     assert best_d < best_dh < 0.3
+
+
+def test_fit_recovers_data_generated_with_the_dugdale_zone(tmp_path):
+    truth = jj.Prony(jnp.asarray([0.45, 0.5]), jnp.asarray([1e-2, 1.0]))  # k = 0.05
+    V = np.logspace(-7, 1, 20)
+    noise = np.exp(0.02 * np.random.default_rng(1).standard_normal(V.size))
+    G = 0.05 * np.asarray(jj.g_eff(truth, V, eps_inf=1e-4, zone="dugdale")) * noise
+    r = jj.fit(
+        V, G, "receding", eps_inf=1e-4, sigma=0.02 * G, zone="dugdale",
+        lam=1.0, n_starts=1, modes_per_decade=2.0,
+    )  # fmt: skip
+    assert r.converged and r.zone == jj.Dugdale()
+    assert abs(r.w - 0.05) < 3 * r.w_sd and abs(r.k - 0.05) < 3 * r.k_sd
+    assert r.reduced_chi2 < 2.5
+    # the fitted curve is the Dugdale model of the fitted spectrum
+    want = r.w * np.asarray(jj.g_eff(r.model, V, eps_inf=r.eps_inf, zone="dugdale"))
+    assert np.max(np.abs(r.g_eff(V).value / want - 1)) < 1e-9
+    # saved and read back with its zone
+    from jkr_jax import io
+
+    io.save_fit(r, tmp_path / "fit.json")
+    assert io.load_fit(tmp_path / "fit.json").zone == "dugdale"
+
+
+def test_sigma0_length_follows_the_zone():
+    from jkr_jax import _inverse as inv
+
+    E, sigma0 = 1e6, 2e5
+    for zone, factor in ((jj.DoubleHertz(), 4 / np.pi), (jj.Dugdale(), np.pi / 4)):
+        kind, log_length, _ = inv.length_setting(None, sigma0, E, zone)
+        assert kind == "sigma0"
+        assert abs(np.exp(log_length) / (factor * E / sigma0**2) - 1) < 1e-14
+        assert abs(zone.eps_inf(0.05, E, sigma0) / (factor * 0.05 * E / sigma0**2) - 1) < 1e-14
+
+
+def test_sweep_command_takes_the_zone(tmp_path):
+    from jkr_jax import io
+    from jkr_jax.cli import main
+
+    out = tmp_path / "s.csv"
+    assert main(["sweep", "--zone", "dugdale", "--points", "3", "--out", str(out), "--quiet"]) == 0
+    text = out.read_text()
+    assert "# zone: dugdale" in text
+    table = io.read_table(out, ["velocity", "g_eff_receding"])
+    want = jj.g_eff(jj.ThreeElement(0.01, 1.0), table["velocity"], eps0=1.0, zone="dugdale")
+    assert np.allclose(table["g_eff_receding"], np.asarray(want), rtol=1e-12)
