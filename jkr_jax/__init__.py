@@ -30,6 +30,7 @@ from ._creep import (
     AbstractExponentialCreep,
     CreepFunction,
     LogNormalSpectrum,
+    ModifiedPowerLaw,
     PowerLaw,
     Prony,
     ThreeElement,
@@ -39,6 +40,7 @@ from ._fit import Band, FitResult, fit
 from ._functionals import phi, phi0, phi1_closing, phi1_opening
 from ._inverse import IdentifiabilityWarning
 from ._kinetics import GROWING, JUMP_IN, RECEDING, REST, SNAP_OFF, EdgeKinetics, edge_kinetics
+from ._persson import persson_brener
 from ._quadrature import FourierQuadrature, TimeQuadrature
 from ._reduce import AdhesionData, ReductionWarning, local_slope, reduce_jkr, reduce_peel
 from ._rheometer import (
@@ -103,6 +105,7 @@ __all__ = [
     "AbstractExponentialCreep",
     "CreepFunction",
     "LogNormalSpectrum",
+    "ModifiedPowerLaw",
     "PowerLaw",
     "Prony",
     "ThreeElement",
@@ -131,6 +134,7 @@ __all__ = [
     "phi0",
     "phi1_closing",
     "phi1_opening",
+    "persson_brener",
     "AbstractZone",
     "DoubleHertz",
     "Dugdale",

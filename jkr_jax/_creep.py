@@ -15,16 +15,19 @@ Adding a creep law is one class: subclass `AbstractExponentialCreep` and impleme
 """
 
 import abc
+import functools
+import math
 from collections.abc import Callable
 from typing import Any
 
 import equinox as eqx
 import jax
 import jax.numpy as jnp
+import numpy as np
 from jaxtyping import Array, ArrayLike, Float
 
 from ._misc import check_constraints
-from ._quadrature import normal_rule
+from ._quadrature import composite, normal_rule
 
 _asarray = jnp.asarray
 
@@ -262,6 +265,82 @@ class LogNormalSpectrum(AbstractExponentialCreep):
             *_weights_and_times_constraints(self.c, self.tau),
             _time_constraint("sigma", self.sigma),
         )
+
+
+class ModifiedPowerLaw(AbstractExponentialCreep):
+    """The modified power law of Maghami et al. (2024): Gamma-distributed retardation times.
+
+    ``ψ(t) = k + (1 − k) [1 − E_s e^{−t/(τ0 s)}]`` with ``s = τ/τ0`` Gamma(n)-distributed
+    (density ``s^{n−1} e^{−s}/Γ(n)``), i.e.
+
+        ψ(t) = k + (1 − k) [1 − 2 (t/τ0)^{n/2} K_n(2 √(t/τ0)) / Γ(n)],
+
+    a broad spectrum whose short-time creep is a power law ``(t/τ0)^n`` and whose
+    long-time approach is stretched, ``exp(−2 √(t/τ0))``.  Its Persson–Brener integral
+    is the closed form of Maghami et al.'s eqs. (B.2–B.3) (``tests/test_persson.py``).
+
+    The distribution is replaced by exponential modes (exact per-mode functionals): a
+    composite Gauss–Legendre rule of ``order`` nodes per unit of ``ln s`` on
+    ``[ln s_min, ln 40]`` (beyond 40 the density is below e^{−40}), and one mode at
+    ``s_min/40`` holding the exact mass ``s_min^n/Γ(n+1)`` below ``s_min``.  With the
+    defaults (``s_min = 2.5e-14``, 8 nodes per unit: 289 modes) ψ agrees with mpmath
+    to 2e-12 for ``t/τ0`` in ``[1e-12, 1e12]`` and n in [0.1, 2] (6 nodes: 2e-9;
+    10: 1e-15); times shorter than ``s_min τ0`` see the lumped mode.
+
+    Parameters
+    ----------
+    k
+        ψ(0) = E_inf*/E_0*, in (0, 1].
+    tau0
+        Time scale τ0 of the distribution (> 0).
+    n
+        Shape (power-law exponent) of the Gamma distribution, > 0 (0.1 to 2 tested).
+    E_inf
+        Reduced relaxed modulus E_inf*.
+    order, log_s_min
+        Quadrature knobs (static): nodes per unit of ln s and ``ln s_min``.
+    """
+
+    k: Array = eqx.field(converter=_asarray)
+    tau0: Array = eqx.field(converter=_asarray)
+    n: Array = eqx.field(converter=_asarray)
+    E_inf: Array = eqx.field(converter=_asarray, default=1.0)
+    order: int = eqx.field(static=True, default=8)
+    log_s_min: float = eqx.field(static=True, default=-31.32)  # ln 2.5e-14
+
+    def modes(self):
+        y, w = _gamma_rule(self.order, self.log_s_min)
+        dtype = jnp.result_type(self.k, self.tau0, self.n)
+        y, w = jnp.asarray(y, dtype), jnp.asarray(w, dtype)
+        n = self.n
+        log_norm = jax.scipy.special.gammaln(n)
+        density = w * jnp.exp(n * y - jnp.exp(y) - log_norm)  # s^n e^{-s}/Γ(n) d ln s
+        tail = jnp.exp(n * self.log_s_min - jax.scipy.special.gammaln(n + 1.0))
+        mass = jnp.concatenate([tail[None], density])
+        c = (1.0 - self.k) * mass / jnp.sum(mass)
+        log_s = jnp.concatenate([jnp.asarray([self.log_s_min - math.log(40.0)], dtype), y])
+        return c, jnp.log(self.tau0) + log_s
+
+    def _parameters(self):
+        return {**super()._parameters(), "k": (0, 0.5), "tau0": (0, 1.0), "n": (0, 1.0)}
+
+    def constraints(self):
+        return (
+            *super().constraints(),
+            _modulus_ratio_constraint(self.k),
+            _time_constraint("tau0", self.tau0),
+            ("n", self.n, (self.n > 0) & jnp.isfinite(self.n), "must be positive and finite"),
+        )
+
+
+@functools.cache
+def _gamma_rule(order: int, log_s_min: float):
+    """Nodes ``ln s`` and Gauss–Legendre weights on unit panels of ``[log_s_min, ln 40]``."""
+    if not isinstance(order, int) or order < 1:
+        raise ValueError(f"order must be a positive integer, got {order!r}")
+    hi = math.log(40.0)
+    panels = max(1, math.ceil(hi - log_s_min))
+    return composite(order, np.linspace(log_s_min, hi, panels + 1))
 
 
 def _safe_log(t):

@@ -1,0 +1,153 @@
+"""Persson–Brener and the modified power law: limits, references and a cross-check."""
+
+import jax
+import jax.numpy as jnp
+import mpmath as mp
+import numpy as np
+import pytest
+from conftest import tolerance
+from jax.test_util import check_grads
+
+import jkr_jax as jj
+
+# Γ_eff(ν̂) of Maghami et al. (2024), computed by running the public reference
+# implementation (github.com/alimaghamii/Persson-Brener, main.py at 752e6cc: the
+# closed form of their eqs. B.1–B.3, solved by its fixed point, tolerance tightened
+# to 1e-14) for k = 0.1 at ν̂ = 10^-2 … 10^8.  Their closed form divides by n − 1, so
+# the n = 1 row is the mean of n = 1 ± 1e-4 (error ~1e-8).
+MAGHAMI_K = 0.1
+MAGHAMI_NU = np.logspace(-2, 8, 11)
+MAGHAMI = {
+    0.2: [
+        1.00564065343,
+        1.05022354442,
+        1.24154736917,
+        1.63167805003,
+        2.20990815523,
+        2.96427093654,
+        3.87280928665,
+        4.88732162431,
+        5.93071135454,
+        6.91365351022,
+        7.76236449681,
+    ],
+    0.6: [
+        1.01689921098,
+        1.14546316577,
+        1.67746077599,
+        2.903374545,
+        4.98424435265,
+        7.41042998156,
+        9.06406283882,
+        9.73172389801,
+        9.92987726336,
+        9.98218353529,
+        9.99550973941,
+    ],
+    1.0: [
+        1.02812135544,
+        1.23456202284,
+        2.05812404592,
+        3.99634931281,
+        7.00536352926,
+        9.23541569118,
+        9.88128747588,
+        9.98460700521,
+        9.99812703774,
+        9.99977966369,
+        9.99997466734,
+    ],
+    1.6: [
+        1.04487227502,
+        1.35841695638,
+        2.54539170047,
+        5.22753604373,
+        8.46946752091,
+        9.77893595662,
+        9.97643740154,
+        9.99761889202,
+        9.99976140735,
+        9.9999761301,
+        9.99999761276,
+    ],
+}
+
+
+def _pb_reference(k, T, V, a0):
+    """Persson–Brener for a three-element solid from its definition (mpmath): the
+    frequency integral of the loss compliance up to 2πV/a, a = a0 G/w, solved for G/w."""
+
+    def integral(G):
+        top = 2 * mp.pi * V / (a0 * G)
+        loss = lambda w: (1 - k) * T / (1 + (w * T) ** 2)  # E∞* J″(ω)/ω  # noqa: E731
+        return 2 / mp.pi * mp.quad(lambda w: mp.sqrt(1 - (w / top) ** 2) * loss(w), [0, top])
+
+    return mp.findroot(lambda G: G * (1 - integral(G)) - 1, 1.0 + 0.5 * (1 / k - 1))
+
+
+def test_three_element_matches_the_definition():
+    mp.mp.dps = 25
+    k, T, a0 = 0.1, 2.0, 3.0
+    V = np.logspace(-3, 4, 8)
+    got = np.asarray(jj.persson_brener(jj.ThreeElement(k, T), V, a0=a0))
+    want = np.array([float(_pb_reference(k, T, v, a0)) for v in V])
+    assert np.max(np.abs(got / want - 1)) < 1e-13
+
+
+def test_limits_both_dtypes(dtype):
+    model = jj.Prony(jnp.asarray([0.5, 0.49], dtype), jnp.asarray([1e-3, 10.0], dtype))
+    V = jnp.asarray([1e-12, 1e18], dtype)  # the fast approach goes like 1/V
+    g = np.asarray(jj.persson_brener(model, V, a0=jnp.asarray(1.0, dtype)), np.float64)
+    tol = tolerance(dtype, 1e-9, 1e-5)
+    assert abs(g[0] - 1) < tol and abs(g[1] * 0.01 - 1) < tol
+
+
+def test_cross_check_against_maghami_et_al():
+    # their groups: ν̂ = V τ0/a0, Γ̂ = G/w, k = E∞/E0 (ours); V = ν̂ a0/τ0
+    a0, tau0 = 2.0, 0.5
+    for n, want in MAGHAMI.items():
+        model = jj.ModifiedPowerLaw(MAGHAMI_K, tau0, n)
+        got = np.asarray(jj.persson_brener(model, MAGHAMI_NU * a0 / tau0, a0=a0))
+        assert np.max(np.abs(got / np.asarray(want) - 1)) < 1e-8, n
+
+
+@pytest.mark.parametrize("n", [0.1, 0.5, 1.0, 2.0])
+def test_modified_power_law_matches_its_closed_form(n, dtype):
+    mp.mp.dps = 30
+    k = 0.05
+    t = np.logspace(-12, 12, 25)
+    model = jj.ModifiedPowerLaw(
+        jnp.asarray(k, dtype), jnp.asarray(1.0, dtype), jnp.asarray(n, dtype)
+    )
+    got = np.asarray(jj.phi(model, jnp.asarray(t, dtype)), np.float64) / 2
+    x = [mp.mpf(float(v)) for v in t]
+    want = np.array(
+        [float(k + (1 - k) * (1 - 2 * v ** (n / 2) * mp.besselk(n, 2 * mp.sqrt(v)) / mp.gamma(n)))
+         for v in x]
+    )  # fmt: skip
+    assert np.max(np.abs(got / want - 1)) < tolerance(dtype, 1e-10, 1e-5)
+
+
+def test_gradients_through_the_self_consistent_solve():
+    V = jnp.asarray([1e-2, 1.0, 1e2])
+
+    def f(k, T, a0):
+        return jj.persson_brener(jj.ThreeElement(k, T), V, a0=a0)
+
+    check_grads(f, (0.1, 1.0, 1.0), order=1, modes=["fwd", "rev"], eps=1e-6, atol=1e-7, rtol=1e-7)
+
+    def g(n):
+        return jj.persson_brener(jj.ModifiedPowerLaw(0.1, 1.0, n), V, a0=1.0)
+
+    check_grads(g, (0.6,), order=1, modes=["fwd"], eps=1e-6, atol=1e-7, rtol=1e-7)
+
+
+def test_vmap_over_materials_and_errors():
+    ks = jnp.asarray([0.05, 0.1, 0.3])
+    batch = jax.vmap(lambda k: jj.persson_brener(jj.ThreeElement(k, 1.0), 1.0, a0=1.0))(ks)
+    one = [float(jj.persson_brener(jj.ThreeElement(float(k), 1.0), 1.0, a0=1.0)) for k in ks]
+    assert np.allclose(np.asarray(batch), one, rtol=1e-13)
+    with pytest.raises(ValueError, match="exponential creep model"):
+        jj.persson_brener(jj.PowerLaw(0.1, 1.0, 0.5), 1.0, a0=1.0)
+    with pytest.raises(ValueError, match="a0"):
+        jj.persson_brener(jj.ThreeElement(0.1, 1.0), 1.0, a0=-1.0)
