@@ -7,7 +7,8 @@
 * ``simulate``  a viscoelastic JKR loading-unloading cycle -> CSV and hysteresis plot;
 * ``figures``   the seed paper's figures 3-7 (three-element model, k = 0.01);
 * ``rheology``  DMA storage and loss moduli -> a spectrum with bands (JSON, plots, FE card);
-* ``master``    DMA sweeps at several temperatures -> shift factors and a master curve.
+* ``master``    DMA sweeps at several temperatures -> shift factors and a master curve;
+* ``compare``   one material's G_eff(V) under each crack-tip theory (CSV and plot).
 
 The command line computes in float64 (it enables JAX's x64 mode for its own process; the
 library never changes JAX's configuration) and keeps JAX's compilation cache in
@@ -35,6 +36,7 @@ from ._commands import (
     sweep,
 )
 from ._commands_rheometer import master_command, rheology_command
+from ._commands_theories import compare
 from ._misc import show
 
 
@@ -337,6 +339,35 @@ def build_parser() -> argparse.ArgumentParser:
     zone_argument(p, "a fit result's, else double-hertz")
     p.add_argument("--out", default="cycle.csv", help="CSV to write (and a .png beside it)")
     p.set_defaults(func=simulate)
+
+    p = sub.add_parser(
+        "compare",
+        parents=[common],
+        help="one material's G_eff(V) under each crack-tip theory",
+        description="G_eff/w versus V for receding and growing contacts under the "
+        "double-Hertz zone (the paper), the Dugdale zone, Persson-Brener (receding) and "
+        "the creep-function approximation (p = 1/3, 1/4), for a JSON model or fit result "
+        "(--model) or a three-element solid (--k, --T).  Writes DIR/compare.csv and "
+        "DIR/compare.png.",
+    )
+    model_arguments(p, k=0.01, E_inf="reduced relaxed modulus, Pa (1)")
+    p.add_argument(
+        "--eps-inf",
+        dest="eps_inf",
+        type=_positive_float,
+        help="cohesive-zone size at E_inf, m (a fit result's, else k: eps0 = 1)",
+    )
+    p.add_argument(
+        "--a0",
+        type=_positive_float,
+        help="Persson-Brener's slow crack-tip size, m (default 2 pi eps_inf: the same "
+        "length in the dwell-time equation)",
+    )
+    p.add_argument("--vmin", type=_positive_float, default=1e-4, help="lowest V (1e-4)")
+    p.add_argument("--vmax", type=_positive_float, default=1e4, help="highest V (1e4)")
+    p.add_argument("--points", type=_points, default=61, help="number of velocities (61)")
+    p.add_argument("--out", default="jkr-jax-compare", help="output folder")
+    p.set_defaults(func=compare)
 
     p = sub.add_parser(
         "figures",

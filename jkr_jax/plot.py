@@ -126,6 +126,31 @@ def sweep(table: dict, *, path=None, force=False) -> Figure:
     return _finish(fig, path, force)
 
 
+THEORY_STYLES = {
+    "double_hertz": ("double-Hertz zone (the paper)", "k", "-"),
+    "dugdale": ("Dugdale zone", "tab:orange", "-"),
+    "persson_brener": ("Persson-Brener", "tab:green", "-"),
+    "creep_p1_3": ("creep-function approx., p = 1/3", "tab:grey", "--"),
+    "creep_p1_4": ("creep-function approx., p = 1/4", "tab:grey", ":"),
+}
+
+
+def theories(table: dict, *, path=None, force=False) -> Figure:
+    """G_eff/w versus V under each crack-tip theory (a `jkr-jax compare` table)."""
+    fig = Figure(figsize=(9, 3.8))
+    for i, contact in enumerate(("receding", "growing")):
+        ax = fig.add_subplot(1, 2, i + 1)
+        for name, (label, colour, style) in THEORY_STYLES.items():
+            column = f"{contact}_{name}"
+            if column in table:
+                ax.plot(table["velocity"], table[column], style, color=colour, label=label)
+        ax.set(xscale="log", yscale="log", xlabel="V", ylabel="G_eff / w", title=contact)
+        ax.grid(True, which="both", alpha=0.3)
+        if i == 0:
+            ax.legend(fontsize=7)
+    return _finish(fig, path, force)
+
+
 def cycle(result, *, path=None, force=False) -> Figure:
     """A JKR cycle: force against penetration (hysteresis loop) and radius against time."""
     fig = Figure(figsize=(9, 3.8))

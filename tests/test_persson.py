@@ -151,3 +151,20 @@ def test_vmap_over_materials_and_errors():
         jj.persson_brener(jj.PowerLaw(0.1, 1.0, 0.5), 1.0, a0=1.0)
     with pytest.raises(ValueError, match="a0"):
         jj.persson_brener(jj.ThreeElement(0.1, 1.0), 1.0, a0=-1.0)
+
+
+def test_compare_command_writes_every_theory(tmp_path):
+    from jkr_jax import io
+    from jkr_jax.cli import main
+
+    out = tmp_path / "cmp"
+    assert main(["compare", "--k", "0.05", "--points", "4", "--out", str(out), "--quiet"]) == 0
+    assert (out / "compare.png").stat().st_size > 0
+    names = [f"{c}_{t}" for c in ("receding", "growing") for t in ("double_hertz", "dugdale")]
+    names += ["receding_persson_brener", "receding_creep_p1_3", "growing_creep_p1_4"]
+    table = io.read_table(out / "compare.csv", ["velocity", *names])
+    model, V = jj.ThreeElement(0.05, 1.0), table["velocity"]
+    want = jj.g_eff(model, V, eps_inf=0.05, contact="growing", zone="dugdale")
+    assert np.allclose(table["growing_dugdale"], np.asarray(want), rtol=1e-12)
+    want = jj.persson_brener(model, V, a0=2 * np.pi * 0.05)
+    assert np.allclose(table["receding_persson_brener"], np.asarray(want), rtol=1e-12)
