@@ -164,6 +164,7 @@ def section(results=RESULTS) -> str:
         )
         lines.append("")
     lines += _rheology_lines(results)
+    lines += _theories_lines(results)
     lines += [
         "![speed against accuracy](benchmarks/results/pareto.png)",
         "",
@@ -213,6 +214,40 @@ def _rheology_lines(results=RESULTS) -> list:
             f"`{r['case']}`: first call {_f(r, 'first_s'):.3g} s, then {_f(r, 'seconds'):.3g} s."
         )
     lines.append("")
+    return lines
+
+
+def _theories_lines(results=RESULTS) -> list:
+    """Crack-tip theories (`benchmarks/theories.py`): cost per velocity next to the
+    double-Hertz default, and the Dugdale time quadrature's error against its nodes."""
+    rows = _rows("theories", results)
+    cost = [r for r in rows if r["section"] == "cost"]
+    if not cost:
+        return []
+    lines = [
+        f"Crack-tip theories (`benchmarks/theories.py`; {cost[0]['velocities']} velocities, "
+        "µs per velocity after compilation, ratio to the double-Hertz zone in the same run):",
+        "",
+        "| model | contact | theory | µs/velocity | × double Hertz | first call s |",
+        "|---|---|---|---|---|---|",
+    ]
+    lines += [
+        f"| {r['model']} | {r['contact']} | {r['theory']} | {_f(r, 'per_velocity_us'):.3g} | "
+        f"{_f(r, 'vs_double_hertz'):.2f} | {_f(r, 'first_s'):.2g} |"
+        for r in cost
+    ]
+    lines.append("")
+    quad = [r for r in rows if r["section"] == "quadrature" and r["kind"] == "closing"]
+    if quad:
+        lines.append(
+            "Dugdale functionals of a law without modes (`TimeQuadrature`, closing crack, the "
+            "worst) against the exact kernels, t/T in [1e-8, 1e8]: "
+            + "; ".join(
+                f"order {r['order']} ({r['nodes']} nodes) {_f(r, 'max_rel_err'):.1g}" for r in quad
+            )
+            + "."
+        )
+        lines.append("")
     return lines
 
 
