@@ -110,6 +110,10 @@ def normalised_with_slope(
     if isinstance(model, Tabulated):  # the table's own derivative
         _check_table_zone(model, kind, zone)
         return tabulated_functional(model, log_t, kind, derivatives=1)
+    if kind != "creep" and zone != DOUBLE_HERTZ and isinstance(model, AbstractExponentialCreep):
+        c, log_tau = model.modes()  # per-mode slopes of the zone (closed form for Dugdale)
+        terms, slopes = zone.complement_and_slope(kind, _mode_ratios(log_t, log_tau, fast))
+        return model.k + jnp.sum(c * terms, axis=-1), jnp.sum(c * slopes, axis=-1)
     value = normalised_functional(model, log_t, kind, quadrature, fast=fast, zone=zone)
     if kind == "creep" or zone != DOUBLE_HERTZ:
         return _log_slope(

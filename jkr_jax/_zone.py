@@ -39,6 +39,7 @@ import functools
 import math
 from typing import ClassVar
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 
@@ -71,6 +72,11 @@ class AbstractZone(abc.ABC):
     @abc.abstractmethod
     def complement(self, kind: str, x):
         """Per-mode complement ``1 − K_F(x)``, ``K_F(x) = ∫_0^1 W_F(u) e^{−x u} du``."""
+
+    def complement_and_slope(self, kind: str, x):
+        """``(1 − K_F(x), x d(1 − K_F)/dx)`` per mode (the slope by forward mode unless a
+        zone knows it in closed form)."""
+        return jax.jvp(lambda v: self.complement(kind, v), (x,), (x,))
 
     @property
     def singular_at_one(self) -> bool:
@@ -153,6 +159,9 @@ class Dugdale(AbstractZone):
 
     def complement(self, kind, x):
         return dugdale_complement(kind, x)
+
+    def complement_and_slope(self, kind, x):
+        return dugdale_complement_and_slope(kind, x)
 
 
 DOUBLE_HERTZ = DoubleHertz()
@@ -263,12 +272,53 @@ def _clenshaw(a, x):
 
 
 def _asymptotic_kernels(x):
-    """``(K_0, K_op)`` for ``x >= 40``."""
+    """``(K_0, K_op, x K_0 − 1/2)`` for ``x >= 40`` (the last without cancellation)."""
     b0, bop = _asymptotic_coefficients()
     z = 1.0 / x
-    k0 = z * _horner(tuple(float(v) for v in b0), z)
+    x_k0_minus_half = z * _horner(tuple(float(v) for v in b0[1:]), z)
+    k0 = z * (float(b0[0]) + x_k0_minus_half)
     kop = 0.5 * z * (jnp.log(4.0 * x) + _EULER_GAMMA) + z * _horner(tuple(float(v) for v in bop), z)
-    return k0, kop
+    return k0, kop, x_k0_minus_half
+
+
+def _dugdale_modes(x):
+    """``(1 − K_0, 1 − K_op, t d(1 − K_0)/dt)`` per mode in one pass over the branches.
+
+    The slope follows from the differential equation of ₁F₁: ``x K_0′ = −x K_0 +
+    (1 − K_0)/2``, so ``D(1 − K_0) = x K_0 − (1 − K_0)/2``, with ``x K_0 − 1/2`` taken
+    from the asymptotic series at large x (no cancellation).
+    """
+    x = jnp.asarray(x)
+    dtype = x.dtype
+    xmax = 1.0 / float(jnp.finfo(dtype).eps) ** 2
+    small = x < _CHEB_LO
+    large = x >= _CHEB_HI
+    middle = ~small & ~large
+    x_small = jnp.where(small, x, 0.5)
+    x_mid = jnp.where(middle, x, 2.0)
+    x_large = jnp.minimum(jnp.where(large, x, 2.0 * _CHEB_HI), xmax)
+
+    series = [x_small * _horner(_series_coefficients(k), x_small) for k in ("coupling", "opening")]
+
+    tables, lo, width = _chebyshev_tables()
+    a = jnp.asarray(np.stack([tables["coupling"], tables["opening"]]), dtype)
+    s = (jnp.log(x_mid) - lo) / width
+    index = jnp.clip(jnp.floor(s), 0, _CHEB_PANELS - 1)
+    local = 2.0 * (s - index) - 1.0
+    i = index.astype(jnp.int32)
+    chebyshev = [_clenshaw(a[j][i], local) for j in range(2)]
+
+    k0, kop, x_k0_minus_half = _asymptotic_kernels(x_large)
+
+    def pick(lo_value, mid_value, hi_value):
+        return jnp.where(small, lo_value, jnp.where(large, hi_value, mid_value))
+
+    c0 = pick(series[0], chebyshev[0], 1.0 - k0)
+    cop = pick(series[1], chebyshev[1], 1.0 - kop)
+    x_lo = jnp.where(large, 2.0, x)  # below 40: x K_0 = x (1 − C_0) is accurate
+    slope_low = x_lo * (1.0 - c0) - 0.5 * c0
+    d0 = jnp.where(large, x_k0_minus_half + 0.5 * k0, slope_low)
+    return c0, cop, d0
 
 
 def dugdale_complement(kind: str, x):
@@ -286,27 +336,18 @@ def dugdale_complement(kind: str, x):
     Array of ``x``'s dtype: relative error about 1e-15 (float64) / 1e-7 (float32)
     against mpmath for every ``x`` (``tests/test_zone.py``), finite derivatives.
     """
+    return dugdale_complement_and_slope(kind, x)[0]
+
+
+def dugdale_complement_and_slope(kind: str, x):
+    """``(1 − K_F, t d(1 − K_F)/dt)`` per mode: the slopes in closed form,
+    ``D C_op = C_0 − C_op`` (``K_op`` is ``K_0^DH`` averaged over ``x(1 − s²)``) and
+    ``D C_cl = 2 D C_0 − D C_op``."""
     if kind not in ZONE_KINDS:
         raise ValueError(f"kernel kind must be one of {ZONE_KINDS}, got {show(kind)}")
-    x = jnp.asarray(x)
-    dtype = x.dtype
-    xmax = 1.0 / float(jnp.finfo(dtype).eps) ** 2
-    small = x < _CHEB_LO
-    large = x >= _CHEB_HI
-    middle = ~small & ~large
-    x_small = jnp.where(small, x, 0.5)
-    x_mid = jnp.where(middle, x, 2.0)
-    x_large = jnp.minimum(jnp.where(large, x, 2.0 * _CHEB_HI), xmax)
-
-    series = x_small * _horner(_series_coefficients(kind), x_small)
-
-    tables, lo, width = _chebyshev_tables()
-    a = jnp.asarray(tables[kind], dtype)
-    s = (jnp.log(x_mid) - lo) / width
-    index = jnp.clip(jnp.floor(s), 0, _CHEB_PANELS - 1)
-    local = 2.0 * (s - index) - 1.0
-    chebyshev = _clenshaw(a[index.astype(jnp.int32)], local)
-
-    k0, kop = _asymptotic_kernels(x_large)
-    asymptotic = {"coupling": 1.0 - k0, "opening": 1.0 - kop, "closing": 1.0 - 2.0 * k0 + kop}[kind]
-    return jnp.where(small, series, jnp.where(large, asymptotic, chebyshev))
+    c0, cop, d0 = _dugdale_modes(x)
+    if kind == "coupling":
+        return c0, d0
+    if kind == "opening":
+        return cop, c0 - cop
+    return 2.0 * c0 - cop, 2.0 * d0 - (c0 - cop)
