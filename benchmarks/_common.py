@@ -10,6 +10,18 @@ import jax
 import numpy as np
 
 
+def parse_arguments(doc, argv, results):
+    """``--quick`` and ``--out`` of a benchmark script (float64 enabled for the run)."""
+    import argparse
+
+    parser = argparse.ArgumentParser(description=doc.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="small sizes (smoke test)")
+    parser.add_argument("--out", default=results, help="results folder")
+    args = parser.parse_args(argv)
+    jax.config.update("jax_enable_x64", True)
+    return args
+
+
 def timed(fn, *args, repeats=5):
     """(compile+first-call seconds, median seconds of later calls)."""
     t0 = time.perf_counter()

@@ -22,7 +22,6 @@ Sections:
 Writes ``rheology.csv`` and ``rheology.md`` to ``--out`` (default benchmarks/results).
 """
 
-import argparse
 import io as text_io
 import os
 import sys
@@ -33,7 +32,7 @@ import jax
 import numpy as np
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from _common import machine_description, median_time, print_row, write_results  # noqa: E402
+from _common import machine_description, median_time, parse_arguments, print_row, write_results  # noqa: E402
 
 RESULTS = os.path.join(os.path.dirname(os.path.abspath(__file__)), "results")
 
@@ -207,11 +206,7 @@ def joint(rows, repeats):
 
 
 def main(argv=None):
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--quick", action="store_true")
-    parser.add_argument("--out", default=RESULTS)
-    args = parser.parse_args(argv)
-    jax.config.update("jax_enable_x64", True)
+    args = parse_arguments(__doc__, argv, RESULTS)
     rows = []
     repeats = 2 if args.quick else 5
     dma_fit(rows, 60 if args.quick else 200, repeats)

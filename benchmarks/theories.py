@@ -18,14 +18,11 @@ Sections:
 Writes ``theories.csv`` and ``theories.md`` to ``--out`` (default benchmarks/results).
 """
 
-import argparse
 import os
 import sys
 
-import jax
-
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from _common import machine_description, print_row, timed, write_results  # noqa: E402
+from _common import machine_description, parse_arguments, print_row, timed, write_results  # noqa: E402
 
 RESULTS = os.path.join(os.path.dirname(os.path.abspath(__file__)), "results")
 
@@ -112,11 +109,7 @@ def quadrature(orders):
 
 
 def main(argv=None):
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--quick", action="store_true")
-    parser.add_argument("--out", default=RESULTS)
-    args = parser.parse_args(argv)
-    jax.config.update("jax_enable_x64", True)
+    args = parse_arguments(__doc__, argv, RESULTS)
     n, repeats = (1_000, 2) if args.quick else (100_000, 3)
     rows = cost(n, repeats)
     rows += quadrature((6, 8) if args.quick else (4, 6, 8, 12, 16))
