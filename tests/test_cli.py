@@ -190,7 +190,7 @@ def test_every_command_has_help(capsys):
     parser = build_parser()
     commands = parser._subparsers._group_actions[0].choices
     assert set(commands) == {
-        "demo", "sweep", "fit", "reduce", "simulate", "figures", "rheology", "master",
+        "demo", "sweep", "fit", "reduce", "simulate", "figures", "rheology", "master", "compare",
     }  # fmt: skip
     for name in commands:
         with pytest.raises(SystemExit) as exit_info:

@@ -71,6 +71,22 @@ def test_read_adhesion_accepts_comments_case_and_optional_sigma(tmp_path):
         io.read_adhesion(path)
 
 
+def _same_table(new: str, old: str) -> None:
+    """The same CSV text up to a few ulp in numbers (NumPy releases round ``logspace``
+    differently in the last bit); comments, header and labels exactly."""
+    new_lines, old_lines = new.splitlines(), old.splitlines()
+    assert len(new_lines) == len(old_lines)
+    for a, b in zip(new_lines, old_lines):
+        if a.startswith("#") or a == b:
+            assert a == b
+            continue
+        for x, y in zip(a.split(","), b.split(","), strict=True):
+            try:
+                assert abs(float(x) - float(y)) <= 4 * np.spacing(abs(float(y))), (a, b)
+            except ValueError:
+                assert x == y, (a, b)
+
+
 def test_bundled_datasets_are_documented_and_reproducible():
     readme = (data.path("adhesion.csv").parent / "README.md").read_text()
     for name, note in data.DATASETS.items():
@@ -80,8 +96,8 @@ def test_bundled_datasets_are_documented_and_reproducible():
             assert handle.readline().strip() == f"{marker} {note}"  # provenance in the file
     with pytest.raises(ValueError, match="no bundled dataset"):
         data.path("nope.csv")
-    for name in ("adhesion.csv", "peel.csv"):  # the cheap ones: regenerated bit for bit
+    for name in ("adhesion.csv", "peel.csv"):  # the cheap ones: regenerated
         table, comments = _make.make(name)
-        assert io.table_text(table, comments) == data.path(name).read_text()
+        _same_table(io.table_text(table, comments), data.path(name).read_text())
     for name in ("dma.csv", "dma_sweeps.csv"):
-        assert _make.rheometer_text(name) == data.path(name).read_text()
+        _same_table(_make.rheometer_text(name), data.path(name).read_text())
