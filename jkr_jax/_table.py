@@ -30,6 +30,7 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array
 
+from ._chebyshev import chebyshev_matrices, clenshaw, derivative_matrix
 from ._creep import AbstractCreep, _modulus_ratio_constraint
 from ._misc import cast_floats, check_positive, common_float_dtype, is_concrete, show
 from ._quadrature import TimeQuadrature
@@ -38,24 +39,6 @@ from ._zone import DOUBLE_HERTZ, AbstractZone, check_zone
 KINDS = ("creep", "coupling", "opening", "closing")
 DEFAULT_ORDER = 16
 MAX_PANELS = 1 << 14
-
-
-def _chebyshev_matrices(order: int):
-    """Host float64: nodes ``x_j`` (first kind) and ``C`` with coefficients ``a = f @ C``."""
-    j = np.arange(order)
-    x = np.cos(np.pi * (j + 0.5) / order)
-    C = (2.0 / order) * np.cos(np.outer(np.pi * (j + 0.5) / order, np.arange(order)))
-    C[:, 0] *= 0.5
-    return x, C
-
-
-def _derivative_matrix(order: int):
-    """``D`` with ``a' = a @ D``: coefficients of d/dx of a Chebyshev series."""
-    D = np.zeros((order, order))
-    for m in range(1, order):  # T_m' = m (2 Σ_{j<m, m-j odd} T_j), halved for j = 0
-        for jj in range(m - 1, -1, -2):
-            D[m, jj] = 2.0 * m * (0.5 if jj == 0 else 1.0)
-    return D
 
 
 class Tabulated(AbstractCreep):
@@ -93,15 +76,15 @@ class Tabulated(AbstractCreep):
         derivative with respect to ``ln t``; zero slopes outside the table."""
         a = self.coeffs[KINDS.index(kind)]  # (panels, order)
         index, x = self._panel(log_t)
-        out = [_clenshaw(a[index], x)]
+        out = [clenshaw(a[index], x)]
         if derivatives:
-            D = jnp.asarray(_derivative_matrix(a.shape[-1]), a.dtype)
+            D = jnp.asarray(derivative_matrix(a.shape[-1]), a.dtype)
             end = self.log_t_lo + self.coeffs.shape[1] * self.panel_width
             inside = (log_t >= self.log_t_lo) & (log_t <= end)
             scale = 2.0 / self.panel_width
             for _ in range(derivatives):
                 a = a @ D  # per panel, before the gather: cheap
-                value = (scale ** len(out)) * _clenshaw(a[index], x)
+                value = (scale ** len(out)) * clenshaw(a[index], x)
                 out.append(jnp.where(inside, value, 0.0))
         return out[0] if not derivatives else tuple(out)
 
@@ -109,16 +92,6 @@ class Tabulated(AbstractCreep):
         t = jnp.asarray(t)
         log_t = jnp.log(jnp.where(t > 0, t, 1.0))
         return jnp.where(t > 0, jnp.exp(self.log_functional(log_t, "creep")), self.k)
-
-
-def _clenshaw(a, x):
-    """``Σ_m a_m T_m(x)`` along the last axis of ``a``."""
-    order = a.shape[-1]
-    b1 = jnp.zeros_like(x)
-    b2 = jnp.zeros_like(x)
-    for m in range(order - 1, 0, -1):
-        b1, b2 = 2.0 * x * b1 - b2 + a[..., m], b1
-    return x * b1 - b2 + a[..., 0]
 
 
 def tabulated_functional(model: Tabulated, log_t, kind, derivatives=0):
@@ -137,7 +110,7 @@ def _build(model, log_t_lo, width, panels: int, order: int, quadrature, zone):
     """Coefficients ``(4, panels, order)`` of ``ln ψ_F`` (differentiable in the model)."""
     from ._functionals import normalised_functional
 
-    x, C = _chebyshev_matrices(order)
+    x, C = chebyshev_matrices(order)
     dtype = common_float_dtype(model, log_t_lo)
     starts = log_t_lo + width * jnp.arange(panels, dtype=dtype)
     log_t = starts[:, None] + (0.5 * width) * (jnp.asarray(x, dtype) + 1.0)[None, :]

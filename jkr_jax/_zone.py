@@ -43,6 +43,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from ._chebyshev import chebyshev_matrices, clenshaw
 from ._kernels import complement_kernel
 from ._misc import show
 
@@ -205,7 +206,7 @@ def _series_coefficients(kind):
     poch = np.cumprod(1.5 + j)  # (3/2)_{j+1}
     coupling = 1.0 / poch
     opening = 1.0 / (poch * (j + 2.0))
-    a = {"coupling": coupling, "opening": opening, "closing": 2.0 * coupling - opening}[kind]
+    a = {"coupling": coupling, "opening": opening}[kind]  # closing: 2 C_0 − C_op
     return tuple(float(v) * (-1.0) ** int(m) for m, v in zip(j, a))
 
 
@@ -231,19 +232,14 @@ def _host_kernels(x):
 @functools.cache
 def _chebyshev_tables():
     """Chebyshev coefficients ``(kind, panel, order)`` of ``1 − K`` in ``ln x``."""
-    order = _CHEB_ORDER
-    j = np.arange(order)
-    nodes = np.cos(np.pi * (j + 0.5) / order)
-    C = (2.0 / order) * np.cos(np.outer(np.pi * (j + 0.5) / order, np.arange(order)))
-    C[:, 0] *= 0.5
+    nodes, C = chebyshev_matrices(_CHEB_ORDER)
     lo, hi = math.log(_CHEB_LO), math.log(_CHEB_HI)
     width = (hi - lo) / _CHEB_PANELS
     centres = lo + width * (np.arange(_CHEB_PANELS) + 0.5)
     log_x = centres[:, None] + 0.5 * width * nodes[None, :]
     k0, kop = _host_kernels(np.exp(log_x.ravel()))
     k0, kop = k0.reshape(log_x.shape), kop.reshape(log_x.shape)
-    values = {"coupling": 1.0 - k0, "opening": 1.0 - kop}
-    values["closing"] = 2.0 * values["coupling"] - values["opening"]
+    values = {"coupling": 1.0 - k0, "opening": 1.0 - kop}  # closing: 2 C_0 − C_op
     return {kind: v @ C for kind, v in values.items()}, lo, width
 
 
@@ -261,14 +257,6 @@ def _horner(coeffs, z):
     for a in reversed(coeffs):
         acc = acc * z + a
     return acc
-
-
-def _clenshaw(a, x):
-    b1 = jnp.zeros_like(x)
-    b2 = jnp.zeros_like(x)
-    for m in range(a.shape[-1] - 1, 0, -1):
-        b1, b2 = 2.0 * x * b1 - b2 + a[..., m], b1
-    return x * b1 - b2 + a[..., 0]
 
 
 def _asymptotic_kernels(x):
@@ -306,7 +294,7 @@ def _dugdale_modes(x):
     index = jnp.clip(jnp.floor(s), 0, _CHEB_PANELS - 1)
     local = 2.0 * (s - index) - 1.0
     i = index.astype(jnp.int32)
-    chebyshev = [_clenshaw(a[j][i], local) for j in range(2)]
+    chebyshev = [clenshaw(a[j][i], local) for j in range(2)]
 
     k0, kop, x_k0_minus_half = _asymptotic_kernels(x_large)
 

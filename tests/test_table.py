@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 import jkr_jax as jj
-from jkr_jax._table import _chebyshev_matrices, _clenshaw, _derivative_matrix
+from jkr_jax._chebyshev import chebyshev_matrices, clenshaw, derivative_matrix
 
 V = np.logspace(-6, 6, 41)
 MODELS = {
@@ -21,18 +21,18 @@ MODELS = {
 
 def test_chebyshev_pieces_are_exact_for_polynomials_and_not_beyond():
     order = 8
-    x, C = _chebyshev_matrices(order)
+    x, C = chebyshev_matrices(order)
     for degree in (order - 1, order):
         f = x**degree
         a = jnp.asarray(f @ C)
         probe = np.linspace(-1, 1, 7)
-        got = np.asarray(_clenshaw(jnp.broadcast_to(a, (7, order)), jnp.asarray(probe)))
+        got = np.asarray(clenshaw(jnp.broadcast_to(a, (7, order)), jnp.asarray(probe)))
         error = np.max(np.abs(got - probe**degree))
         assert (error < 1e-13) if degree < order else (error > 1e-4)
     # the derivative matrix differentiates: d/dx x^5 = 5 x^4
-    a = jnp.asarray((x**5) @ C) @ jnp.asarray(_derivative_matrix(order))
+    a = jnp.asarray((x**5) @ C) @ jnp.asarray(derivative_matrix(order))
     probe = np.linspace(-1, 1, 5)
-    got = np.asarray(_clenshaw(jnp.broadcast_to(a, (5, order)), jnp.asarray(probe)))
+    got = np.asarray(clenshaw(jnp.broadcast_to(a, (5, order)), jnp.asarray(probe)))
     assert np.allclose(got, 5 * probe**4, atol=1e-12)
 
 
