@@ -105,7 +105,8 @@ def normalised_with_slope(
 
     so they cost one more (cheap) functional instead of a derivative pass; for exact
     modes XLA shares ``x = t/τ`` and the exponentials between the two.  Other zones
-    (and ψ itself) take one forward-mode pass.
+    use their per-mode slopes for exponential models (`AbstractZone.complement_and_slope`:
+    closed form for `Dugdale`) and one forward-mode pass otherwise, as ψ itself does.
     """
     if isinstance(model, Tabulated):  # the table's own derivative
         _check_table_zone(model, kind, zone)
@@ -114,12 +115,12 @@ def normalised_with_slope(
         c, log_tau = model.modes()  # per-mode slopes of the zone (closed form for Dugdale)
         terms, slopes = zone.complement_and_slope(kind, _mode_ratios(log_t, log_tau, fast))
         return model.k + jnp.sum(c * terms, axis=-1), jnp.sum(c * slopes, axis=-1)
-    value = normalised_functional(model, log_t, kind, quadrature, fast=fast, zone=zone)
     if kind == "creep" or zone != DOUBLE_HERTZ:
         return _log_slope(
             lambda lt: normalised_functional(model, lt, kind, quadrature, fast=fast, zone=zone),
             log_t,
         )
+    value = normalised_functional(model, log_t, kind, quadrature, fast=fast)
     partner = "coupling" if kind == "opening" else "creep"
     other = normalised_functional(model, log_t, partner, quadrature, fast=fast)
     factor = 1.0 if kind == "coupling" else 2.0
