@@ -491,7 +491,7 @@ def zone_of(spec: Mapping, *, where: str = "fit result") -> str:
     from ._zone import ZONES
 
     zone = spec.get("zone", "double-hertz")
-    if zone not in ZONES:
+    if not isinstance(zone, str) or zone not in ZONES:
         raise ValueError(f"{where}: unknown 'zone' {show(zone)} (one of {tuple(ZONES)})")
     return zone
 

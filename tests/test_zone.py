@@ -304,3 +304,12 @@ def test_jkr_cycle_takes_the_zone():
     assert 0 < abs(dugdale.pull_off_force / dh.pull_off_force - 1) < 0.01
     # (replay keys on the zone too: `_replay_key`; its gradient was checked by hand,
     # d pull-off/dk = 0.005598 N for Dugdale against 0.005630 N for double Hertz)
+
+
+def test_saved_zone_is_checked():
+    from jkr_jax import io
+
+    assert io.zone_of({}) == "double-hertz"  # files written before zones existed
+    for bad in ("maugis", [1], 3):
+        with pytest.raises(ValueError, match="f.json: unknown 'zone'"):
+            io.zone_of({"zone": bad}, where="f.json")
