@@ -335,9 +335,8 @@ class ModifiedPowerLaw(AbstractExponentialCreep):
 
 @functools.cache
 def _gamma_rule(order: int, log_s_min: float):
-    """Nodes ``ln s`` and Gauss–Legendre weights on unit panels of ``[log_s_min, ln 40]``."""
-    if not isinstance(order, int) or order < 1:
-        raise ValueError(f"order must be a positive integer, got {order!r}")
+    """Nodes ``ln s`` and Gauss–Legendre weights on unit panels of ``[log_s_min, ln 40]``
+    (`gauss_legendre` rejects a bad ``order``)."""
     hi = math.log(40.0)
     panels = max(1, math.ceil(hi - log_s_min))
     return composite(order, np.linspace(log_s_min, hi, panels + 1))
