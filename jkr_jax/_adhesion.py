@@ -28,6 +28,7 @@ from ._misc import (
     common_float_dtype,
     is_concrete,
     show,
+    traced,
 )
 from ._quadrature import TimeQuadrature
 from ._zone import DOUBLE_HERTZ, AbstractZone, check_zone
@@ -242,12 +243,12 @@ def edge_mixed(model, V, eps_inf, growing, presolve=True, zone=DOUBLE_HERTZ) -> 
         cfg = SolverConfig(
             crack, DEFAULT_QUADRATURE, DEFAULT_MAX_STEPS, None, presolve=presolve, zone=zone
         )
-        return _edge_core(cfg, contact, model, V, eps_inf, True)
+        return _edge_core(cfg, contact, model, V, traced(eps_inf), True)
     growing = jnp.broadcast_to(jnp.asarray(growing, bool), jnp.shape(V))
     cfg = SolverConfig(
         "mixed", DEFAULT_QUADRATURE, DEFAULT_MAX_STEPS, None, presolve=presolve, zone=zone
     )
-    return _edge_core(cfg, "mixed", model, V, eps_inf, True, growing)
+    return _edge_core(cfg, "mixed", model, V, traced(eps_inf), True, growing)
 
 
 def _respond(
@@ -255,7 +256,7 @@ def _respond(
 ):
     V, length, relaxed = _validate(model, V, eps0, eps_inf, max_steps, rtol)
     cfg = SolverConfig(crack, quadrature, max_steps, rtol, p, zone=check_zone(zone))
-    return _edge_core(cfg, contact, model, V, length, relaxed)
+    return _edge_core(cfg, contact, model, *traced(V, length), relaxed)
 
 
 _COMMON_DOC = """

@@ -22,7 +22,7 @@ from jaxtyping import Array, ArrayLike, Float
 
 from ._creep import AbstractCreep, AbstractExponentialCreep, _safe_log
 from ._kernels import complement_kernel, crack_complements, log_float_max, log_x_max
-from ._misc import cast_floats, check_positive, common_float_dtype, show
+from ._misc import cast_floats, check_positive, common_float_dtype, show, traced
 from ._quadrature import TimeQuadrature
 from ._table import Tabulated, tabulated_functional
 from ._zone import DOUBLE_HERTZ, AbstractZone, check_zone
@@ -179,7 +179,7 @@ def normalised_with_two_slopes(
 
 def _evaluate(kind, model, t, quadrature, zone=DOUBLE_HERTZ):
     check_positive("t", t, allow_zero=True, allow_inf=True)
-    return _evaluate_core(kind, model, t, quadrature, check_zone(zone))
+    return _evaluate_core(kind, model, traced(t), quadrature, check_zone(zone))
 
 
 @eqx.filter_jit

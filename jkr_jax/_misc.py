@@ -49,6 +49,18 @@ def common_float_dtype(*trees):
     return jax.dtypes.canonicalize_dtype(best)
 
 
+def traced(*values):
+    """Python numbers as (weakly typed) JAX scalars, so that a jitted function traces
+    them instead of compiling anew for every value (``eqx.filter_jit`` holds Python
+    scalars static).  Weak typing keeps their promotion exactly that of the scalar;
+    everything else passes through."""
+    out = tuple(
+        jnp.asarray(v) if isinstance(v, int | float) and not isinstance(v, bool) else v
+        for v in values
+    )
+    return out[0] if len(out) == 1 else out
+
+
 def cast_floats(tree, dtype):
     """Cast every floating (or integer) array leaf of ``tree`` to ``dtype``."""
 

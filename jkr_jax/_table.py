@@ -32,7 +32,7 @@ from jaxtyping import Array
 
 from ._chebyshev import chebyshev_matrices, clenshaw, derivative_matrix
 from ._creep import AbstractCreep, _modulus_ratio_constraint
-from ._misc import cast_floats, check_positive, common_float_dtype, is_concrete, show
+from ._misc import cast_floats, check_positive, common_float_dtype, is_concrete, show, traced
 from ._quadrature import TimeQuadrature
 from ._zone import DOUBLE_HERTZ, AbstractZone, check_zone
 
@@ -143,7 +143,7 @@ def table_of(
     from ._functionals import DEFAULT_QUADRATURE
 
     quadrature = DEFAULT_QUADRATURE if quadrature is None else quadrature
-    width = (log_t_hi - log_t_lo) / panels
+    log_t_lo, width = traced(log_t_lo, (log_t_hi - log_t_lo) / panels)  # no recompile per range
     coeffs = _build(model, log_t_lo, width, panels, order, quadrature, zone)
     return Tabulated(coeffs, log_t_lo, width, model.k, model.E_inf, zone)
 

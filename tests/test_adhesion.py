@@ -437,3 +437,44 @@ def test_mixed_solve_matches_each_contact_values_and_gradients(name):
     grad = [jax.jacrev(lambda p, f=f: f(p).g_eff)(params) for f in (mixed, separate)]
     for a, b in zip(jax.tree.leaves(grad[0]), jax.tree.leaves(grad[1])):
         np.testing.assert_allclose(a, b, rtol=1e-9, atol=1e-13)
+
+
+def _traces(name):
+    """A list that records every trace of the jitted function ``name`` (a new trace is
+    a new compiled program; the persistent cache cannot hide it)."""
+    seen = []
+
+    def listen(event, duration, **kwargs):
+        if event == "/jax/core/compile/jaxpr_trace_duration" and kwargs.get("fun_name") == name:
+            seen.append(duration)
+
+    return seen, listen
+
+
+_SEVEN = np.logspace(-4, 1, 7)
+
+
+@pytest.mark.parametrize(
+    "call, name",
+    [
+        (lambda m, x: jj.g_eff(m, _SEVEN, eps_inf=x), "_edge_core"),
+        (lambda m, x: jj.dwell_time(m, _SEVEN, eps0=x, crack="closing"), "_edge_core"),
+        (lambda m, x: jj.phi1_opening(m, x), "_evaluate_core"),
+    ],
+    ids=["g_eff-eps_inf", "dwell_time-eps0", "phi1-time"],
+)
+def test_a_new_length_or_time_value_reuses_the_compiled_program(call, name):
+    # Python numbers are traced, not held static: a user scanning eps_inf (or a test
+    # with several lengths) compiles the solve once, not once per value
+    model = jj.ThreeElement(k=0.03, T=2.0)
+    seen, listen = _traces(name)
+    jax.monitoring.register_event_duration_secs_listener(listen)
+    try:
+        first = call(model, 0.37)
+        traced = len(seen)
+        second = [call(model, x) for x in (0.41, 3.0, 1e-5)]
+    finally:
+        jax.monitoring.unregister_event_duration_listener(listen)
+    assert traced <= 1 and len(seen) == traced  # at most the first call compiles
+    assert not np.allclose(first, second[0])  # and the value is the new one
+    assert np.allclose(call(model, 0.37), first, rtol=0, atol=0)
