@@ -1,5 +1,7 @@
 import os
 import pathlib
+import subprocess
+import sys
 
 # One persistent compilation cache for the whole run, shared by the xdist workers and
 # by the processes tests start (notebook kernels, subprocesses): a program that two
@@ -10,6 +12,26 @@ _CACHE = os.environ.get("JKR_JAX_TEST_CACHE", str(pathlib.Path(__file__).parents
 if _CACHE.lower() != "off":
     os.environ.setdefault("JAX_COMPILATION_CACHE_DIR", _CACHE)
     os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "0.2")
+
+# Compiling is most of this suite's time: each test compiles programs it then runs a
+# few times.  XLA's classic CPU emitters compile the library's programs about 45 %
+# faster than its default fusion emitters, with bit-identical results (G_eff of 1e5
+# velocities for three model families, both contacts), so the tests use them; users
+# keep XLA's defaults.  An XLA flag this jaxlib does not know aborts the process, so
+# the flag is probed once in a child process (the verdict is inherited by the xdist
+# workers and by the processes the tests start).  JKR_JAX_TEST_XLA=default skips it.
+_FAST_COMPILE = "--xla_cpu_use_fusion_emitters=false"
+if os.environ.get("JKR_JAX_TEST_XLA", "").lower() not in ("default", "known", "unknown"):
+    _flags = f"{os.environ.get('XLA_FLAGS', '')} {_FAST_COMPILE}".strip()
+    _probe = subprocess.run(
+        [sys.executable, "-c", "import jax.numpy as jnp; jnp.zeros(1).block_until_ready()"],
+        env={**os.environ, "XLA_FLAGS": _flags, "JAX_PLATFORMS": "cpu"},
+        capture_output=True,
+        timeout=120,
+    )
+    os.environ["JKR_JAX_TEST_XLA"] = "known" if _probe.returncode == 0 else "unknown"
+    if _probe.returncode == 0:
+        os.environ["XLA_FLAGS"] = _flags
 
 import jax  # noqa: E402
 import jax.numpy as jnp  # noqa: E402

@@ -222,7 +222,8 @@ print(json.dumps(out))
 
 
 def test_fit_many_shards_a_batch_over_host_devices_and_matches_single_fits():
-    env = {**os.environ, "XLA_FLAGS": "--xla_force_host_platform_device_count=4"}
+    flags = f"{os.environ.get('XLA_FLAGS', '')} --xla_force_host_platform_device_count=4"
+    env = {**os.environ, "XLA_FLAGS": flags.strip()}
     here = os.path.dirname(__file__)
     proc = subprocess.run(
         [sys.executable, "-c", _MANY, here], env=env, capture_output=True, text=True, timeout=900
