@@ -170,13 +170,15 @@ def _events(scene: _Scene, mode: str):
 
 @eqx.filter_jit
 def _segment(
-    scene: _Scene, mode: str, t0, y0, t1, ts, rtol, atol, max_steps: int, events=True, at=None
-):
+    scene: _Scene, mode: str, t0, y0, t1, ts, rtol, atol, max_steps: int, events=True, at=None,
+    adjoint=None,
+):  # fmt: skip
     """Integrate one segment from ``(t0, y0)`` until ``t1`` or (with events) the first
     event.  Without events it is the differentiable replay of a known segment; ``at``
     (a time) adds the solution there as a third output (dense output of the same
     solve).  The tolerances are arrays (traced), so that changing them does not
-    recompile."""
+    recompile.  ``adjoint``: diffrax's (`dfx.ForwardMode` for the replay, which is
+    differentiated in forward mode only)."""
     rate = scene.slow_rate if mode == SLOW else scene.branch_rate
     conditions = _events(scene, mode)
     span = scene.knots_t[-1] - scene.knots_t[0]
@@ -206,6 +208,7 @@ def _segment(
         event=event,
         max_steps=max_steps,
         throw=False,
+        **({} if adjoint is None else {"adjoint": adjoint}),
     )
 
 
@@ -342,6 +345,7 @@ def _tail(scene, y_x, t_x, target, rtol, atol, max_steps):
         y0=jnp.stack([t_x, y_x]),
         stepsize_controller=dfx.PIDController(rtol=rtol, atol=atol),
         max_steps=max_steps,
+        adjoint=dfx.ForwardMode(),  # only the replay integrates tails (forward mode)
     )
     return sol.ys[0, 0], sol.ys[0, 1]
 
@@ -453,13 +457,16 @@ class CycleResult:
         The sequence of modes, events and jumps is the one this simulation took; event
         times, jump targets and the samples follow ``model`` to first order (implicit
         differentiation at each event).  Valid for models near the simulated one, e.g.
-        ``jax.grad(lambda m: result.replay(m).pull_off_force)(model)``.  Runs in
-        float64 (enable x64 for gradients in float64 outside).
+        ``jax.grad(lambda m: result.replay(m).pull_off_force)(model)``, with or
+        without x64 enabled: the replay and its Jacobian are computed in float64 (the
+        Jacobian in forward mode, one tangent per model parameter), and reverse mode
+        only transposes that Jacobian.  The outputs are float64 arrays.
         """
         from ._fit import x64
 
         with x64():
-            return _replay(model, _replay_numbers(self), _replay_key(self))
+            numbers, key = _replay_numbers(self), _replay_key(self)
+        return _differentiable_replay(model, numbers, key)
 
 
 def _check_history(times, values):
@@ -959,6 +966,45 @@ def _replay_numbers(result) -> _ReplayNumbers:
     )  # fmt: skip
 
 
+def _differentiable_replay(model, numbers: _ReplayNumbers, key: tuple) -> CycleTrace:
+    """`_replay` in float64 whatever the caller's x64 setting, differentiable in the
+    model's floating leaves through a `jax.custom_jvp`: the tangent is the float64
+    forward-mode Jacobian applied to the input tangent.  Reverse mode (``jax.grad``
+    outside an x64 context) then transposes a matrix product, never diffrax's loop,
+    whose transposition would be traced outside the float64 context."""
+    from ._fit import x64
+
+    dynamic, static = eqx.partition(model, eqx.is_inexact_array)
+
+    def run(leaves):
+        return _replay(eqx.combine(leaves, static), numbers, key)
+
+    @jax.custom_jvp
+    def replay(leaves):
+        with x64():
+            return run(_in_float64(leaves))
+
+    @replay.defjvp
+    def replay_jvp(primals, tangents):
+        (leaves,), (d_leaves,) = primals, tangents
+        with x64():
+            leaves = _in_float64(leaves)
+            out, jacobian = run(leaves), jax.jacfwd(run)(leaves)
+
+            def apply(jac_of_output):  # Σ over parameters of J · dθ, in dθ's dtype
+                products = jax.tree.map(
+                    lambda j, t: jnp.tensordot(j.astype(t.dtype), t, axes=t.ndim),
+                    jac_of_output,
+                    d_leaves,
+                )
+                return functools.reduce(jnp.add, jax.tree.leaves(products)).astype(jnp.float64)
+
+            d_out = jax.tree.map(apply, jacobian, is_leaf=lambda x: isinstance(x, type(dynamic)))
+        return out, d_out
+
+    return replay(dynamic)
+
+
 @eqx.filter_jit
 def _replay(model, numbers: _ReplayNumbers, key: tuple):
     """The replayed cycle, one compiled program per `_replay_key` (and its gradient:
@@ -988,7 +1034,10 @@ def _replay(model, numbers: _ReplayNumbers, key: tuple):
         y0 = y_s - rate(y_s, t_s) * (t_s - t0)  # the start time's sensitivity
         tail = end == "event" and mode == SLOW and has_tail
         t_x = n.t_tail[i] if tail else None  # where the tail's run in r begins
-        sol = _segment(scene, mode, t0, y0, t1, ts, rtol, atol, max_steps, events=False, at=t_x)
+        sol = _segment(
+            scene, mode, t0, y0, t1, ts, rtol, atol, max_steps, events=False, at=t_x,
+            adjoint=dfx.ForwardMode(),
+        )  # fmt: skip
         y_saved, y_last = sol.ys[:2]
         span = (ts >= t0) & (ts <= t1)
         if mode != SLOW:

@@ -177,6 +177,21 @@ def test_pull_off_gradient_matches_finite_differences_load_control():
     ) / (2 * h * T)
     assert float(grad.k) == pytest.approx(fd_k, rel=2e-3)
     assert float(grad.T) == pytest.approx(fd_T, rel=2e-3)
+    # without x64 (a float32 model) the same gradient: the replay and its Jacobian are
+    # float64 inside; reverse mode only transposes that Jacobian
+    if callable(getattr(jax, "enable_x64", None)):
+        without_x64 = jax.enable_x64(False)
+    else:  # older JAX
+        from jax.experimental import disable_x64
+
+        without_x64 = disable_x64()
+    with without_x64:
+        model32 = jj.ThreeElement(k, T, E_inf=E)
+        grad32 = jax.grad(lambda m: res.replay(m).pull_off_force)(model32)
+        assert model32.k.dtype == grad32.k.dtype == np.float32
+    assert float(grad32.k) == pytest.approx(float(grad.k), rel=1e-5)
+    assert float(grad32.T) == pytest.approx(float(grad.T), rel=1e-5)
+    assert float(grad32.E_inf) == pytest.approx(float(grad.E_inf), rel=1e-5)
 
 
 def test_replay_reproduces_the_simulation(approach_cycles):
