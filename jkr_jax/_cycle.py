@@ -989,7 +989,8 @@ def _differentiable_replay(model, numbers: _ReplayNumbers, key: tuple) -> CycleT
         (leaves,), (d_leaves,) = primals, tangents
         with x64():
             leaves = _in_float64(leaves)
-            out, jacobian = run(leaves), jax.jacfwd(run)(leaves)
+            # the primal as jacfwd's aux output: one program, one pass for both
+            jacobian, out = jax.jacfwd(lambda x: (run(x),) * 2, has_aux=True)(leaves)
 
             def apply(jac_of_output):  # Σ over parameters of J · dθ, in dθ's dtype
                 products = jax.tree.map(
