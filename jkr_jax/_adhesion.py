@@ -230,7 +230,7 @@ def _edge_core(cfg: SolverConfig, contact: str, model, V, length, relaxed: bool,
     )
 
 
-def edge_mixed(model, V, eps_inf, growing, presolve=True, zone=DOUBLE_HERTZ) -> EdgeResponse:
+def edge_mixed(model, V, eps_inf, growing, presolve=None, zone=DOUBLE_HERTZ) -> EdgeResponse:
     """`edge_response` of traced inputs, growing where ``growing`` is set and receding
     elsewhere, in one dwell-time solve (default knobs; for the fit).
 

@@ -55,9 +55,24 @@ class SolverConfig(NamedTuple):
     rtol: float | None
     p: float = 1.0  # time scale factor: ψ1(t) := ψ_F(p t) (1 for the exact functionals)
     # float64: find the root in float32 first, then polish (cheaper per step on CPUs for
-    # many velocities; False halves the compiled program, for small batches in big jobs)
-    presolve: bool = True
+    # many velocities; without it the compiled program is half the size).  None: only
+    # for batches of at least `PRESOLVE_FROM` lanes, counted where the solve runs (so a
+    # ``vmap`` over velocities counts the whole batch)
+    presolve: bool | None = None
     zone: AbstractZone = DOUBLE_HERTZ  # the cohesive zone whose functionals define ψ1
+
+
+# Where ``presolve`` is None, float64 solves of at least this many lanes pre-solve in
+# float32.  Measured on 2 CPU cores (three-element and 16-mode Prony, both contacts):
+# the pre-solve costs 0.3-0.5 s more compilation; 40-256 lanes run equally fast either
+# way, 4096 lanes 1.0-1.6x faster with it.
+PRESOLVE_FROM = 1024
+
+
+def _presolves(cfg: SolverConfig, log_L) -> bool:
+    if log_L.dtype != jnp.float64 or cfg.crack == "creep":
+        return False
+    return log_L.size >= PRESOLVE_FROM if cfg.presolve is None else cfg.presolve
 
 
 def _log_time(cfg: SolverConfig, log_t):
@@ -206,9 +221,10 @@ def solve_log_dwell(cfg: SolverConfig, model: AbstractCreep, log_L, growing=None
     ``growing`` (booleans of ``log_L``'s shape) picks the crack per lane when
     ``cfg.crack`` is ``"mixed"``; otherwise it is None.
 
-    In float64 the root is first found in float32 (about three times cheaper per
-    step on CPUs), then polished in float64 by one Halley step, which triples the
-    number of correct digits, and Newton steps only where that was not enough.
+    In float64, for large batches (``cfg.presolve``), the root is first found in
+    float32 (about three times cheaper per step on CPUs), then polished in float64 by
+    one Halley step, which triples the number of correct digits, and Newton steps only
+    where that was not enough.
     """
     model, log_L = jax.lax.stop_gradient((model, log_L))
     return _batch_friendly_solver(cfg)(model, log_L, growing)
@@ -240,7 +256,7 @@ def _halley_polish(cfg, model, log_L, growing, sigma):
 
 
 def _solve(cfg, model, log_L, growing):
-    if log_L.dtype == jnp.float64 and cfg.crack != "creep" and cfg.presolve:
+    if _presolves(cfg, log_L):
         rough, _ = _newton(cfg, _in_float32(model), log_L.astype(jnp.float32), growing)
         sigma, error = _halley_polish(cfg, model, log_L, growing, rough.astype(jnp.float64))
         return _newton(cfg, model, log_L, growing, sigma, error)

@@ -410,6 +410,47 @@ def test_vmap_over_velocities_and_models():
         np.testing.assert_allclose(per_k[i], jj.g_eff(jj.ThreeElement(k, 1.0), V, eps0=1.0))
 
 
+@pytest.mark.parametrize("name", ["three_element", "power_law"])
+def test_large_batches_presolve_in_float32_to_the_same_roots(name):
+    # the float32 pre-solve + Halley polish (the default from PRESOLVE_FROM lanes,
+    # counted over a vmap too) against the plain float64 Newton solve, both cracks
+    from jkr_jax import _dwell
+    from jkr_jax._functionals import DEFAULT_QUADRATURE
+
+    model_fn, params = GRAD_CASES[name]
+    model = model_fn(*(jnp.asarray(p, jnp.float64) for p in params))
+    n = _dwell.PRESOLVE_FROM
+    log_L = jnp.linspace(-30.0, 30.0, n)  # L = eps_inf / V over 26 decades
+    growing = jnp.arange(n) % 3 == 0
+
+    def solve(presolve, log_L, growing):
+        cfg = _dwell.SolverConfig("mixed", DEFAULT_QUADRATURE, 16, None, presolve=presolve)
+        sigma, error = _dwell.solve_log_dwell(cfg, model, log_L, growing)
+        return sigma, _dwell.converged(cfg, sigma, error, log_L)
+
+    @jax.jit
+    def roots():  # one program
+        auto = jax.vmap(lambda x, g: solve(None, x, g))  # a vmap counts the whole batch
+        small = (log_L[:8], growing[:8])
+        return {
+            "pre": solve(True, log_L, growing),
+            "plain": solve(False, log_L, growing),
+            "auto": auto(log_L, growing),
+            "small plain": solve(False, *small),
+            "small auto": solve(None, *small),
+        }
+
+    got = roots()
+    assert all(bool(jnp.all(ok)) for _, ok in got.values())
+    sigma = {key: np.asarray(s) for key, (s, _) in got.items()}
+    ln_t_r = {key: np.asarray(log_L[: s.size]) + s for key, s in sigma.items()}
+    np.testing.assert_allclose(ln_t_r["pre"], ln_t_r["plain"], rtol=0, atol=4e-15 * 34)
+    # the two paths differ at rounding level, which shows which one each default took
+    assert np.any(sigma["pre"] != sigma["plain"])
+    np.testing.assert_array_equal(sigma["auto"], sigma["pre"])
+    np.testing.assert_array_equal(sigma["small auto"], sigma["small plain"])
+
+
 @pytest.mark.parametrize("name", GRAD_CASES)
 def test_mixed_solve_matches_each_contact_values_and_gradients(name):
     # the fit's one solve for both contacts (fused kernels for exponential modes,
