@@ -56,9 +56,18 @@ def _fmt(value):
     return str(value)
 
 
-def write_results(rows, out_dir, machine, name, title):
-    """Write ``name.csv`` (one row per measurement) and ``name.md``, atomically."""
+def write_results(rows, out_dir, machine, name, title, merge=False):
+    """Write ``name.csv`` (one row per measurement) and ``name.md``, atomically.
+
+    ``merge``: a partial run; the sections it did not run are kept from the existing
+    ``name.csv`` (in their place), and the Markdown says which ones they are.
+    """
     os.makedirs(out_dir, exist_ok=True)
+    kept = []
+    if merge:
+        rows, kept = _merged(rows, os.path.join(out_dir, f"{name}.csv"))
+        if kept:
+            machine += f" Sections {', '.join(kept)} are kept from an earlier run."
     keys = []
     for row in rows:
         keys += [k for k in row if k not in keys]
@@ -77,6 +86,36 @@ def write_results(rows, out_dir, machine, name, title):
         with os.fdopen(fd, "w") as handle:
             handle.write(text)
         os.replace(tmp, os.path.join(out_dir, filename))
+
+
+def _merged(rows, path):
+    """``rows`` with the sections of ``path`` they lack; and the names of those."""
+    import csv
+
+    if not os.path.exists(path):
+        return rows, []
+    with open(path, newline="") as handle:
+        old = [{k: _number(v) for k, v in r.items() if v != ""} for r in csv.DictReader(handle)]
+    new = {r["section"] for r in rows}
+    merged, placed, kept = [], set(), []
+    for r in old:
+        section = r["section"]
+        if section not in new:
+            merged.append(r)
+            kept += [section] if section not in kept else []
+        elif section not in placed:  # the new rows of a section replace its old ones
+            merged += [x for x in rows if x["section"] == section]
+            placed.add(section)
+    merged += [x for x in rows if x["section"] not in placed]
+    return merged, kept
+
+
+def _number(text):
+    """A CSV cell back as a float where it is one (booleans and labels stay text)."""
+    try:
+        return float(text)
+    except ValueError:
+        return text
 
 
 def _csv(value):

@@ -2,6 +2,7 @@
 
     python benchmarks/fit.py            # full run (64-specimen batch), a few minutes
     python benchmarks/fit.py --quick    # 16-mode fits and the scipy baseline only
+    python benchmarks/fit.py --only large,size   # some sections; the others are kept
 
 The problem: a 3-mode Prony material (k = 0.05, times 1e-5, 1e-2, 10 s), w = 0.05,
 eps_inf = 1 µm, 20 receding + 20 growing points over 8 decades of velocity with
@@ -53,6 +54,7 @@ from jkr_jax import _fit  # noqa: E402
 from jkr_jax import _inverse as inv  # noqa: E402
 
 RESULTS = os.path.join(os.path.dirname(__file__), "results")
+SECTIONS = ("fit", "batch", "knob", "size", "large")
 EPS_INF, W, NOISE = 1e-6, 0.05, 0.025
 TRUTH = jj.Prony(c=jnp.asarray([0.3, 0.4, 0.25]), tau=jnp.asarray([1e-5, 1e-2, 10.0]))
 
@@ -257,8 +259,18 @@ def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--quick", action="store_true", help="small sizes (smoke test)")
     parser.add_argument("--out", default=RESULTS, help="results folder")
+    parser.add_argument(
+        "--only",
+        default="",
+        help="comma-separated sections to run (fit (with baseline), batch, knob, size, large); "
+        "the results file keeps the other sections from its last run",
+    )
     parser.add_argument("--large-child", nargs=2, help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
+    wanted = {w.strip() for w in args.only.split(",") if w.strip()}
+    unknown = wanted - set(SECTIONS)
+    if unknown:
+        parser.error(f"unknown section(s) {sorted(unknown)}; choose from {', '.join(SECTIONS)}")
     if args.large_child:
         n, bins = args.large_child
         large_child(int(n), None if bins == "None" else float(bins))
@@ -268,16 +280,25 @@ def main(argv=None):
     repeats = 1 if args.quick else 3
     rows = []
     data = dataset(0)
+
+    def run(section):
+        return section in wanted if wanted else section == "fit" or not args.quick
+
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", jj.IdentifiabilityWarning)
-        chosen, fixed_seconds = fit_benchmarks(rows, data, repeats, quick=args.quick)
-        scipy_benchmarks(rows, data, chosen.lam, fixed_seconds, repeats)
-        if not args.quick:  # each needs compilations of its own
+        if run("fit"):
+            chosen, fixed_seconds = fit_benchmarks(rows, data, repeats, quick=args.quick)
+            scipy_benchmarks(rows, data, chosen.lam, fixed_seconds, repeats)
+        # each of these needs compilations of its own
+        if run("batch"):
             batch_benchmarks(rows, 64)
+        if run("knob"):
             knob_benchmarks(rows, data, (1.5, 2.0, 3.0, 4.0), repeats)
+        if run("size"):
             size_benchmarks(rows, repeats)
+        if run("large"):
             large_benchmarks(rows, (1_000, 10_000, 100_000), (10_000,))
-    write_results(rows, args.out, machine, "fit", "Inverse-fit benchmark")
+    write_results(rows, args.out, machine, "fit", "Inverse-fit benchmark", merge=bool(wanted))
     print(f"wrote {os.path.join(args.out, 'fit.csv')} and fit.md")
     return rows
 

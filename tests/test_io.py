@@ -72,8 +72,10 @@ def test_read_adhesion_accepts_comments_case_and_optional_sigma(tmp_path):
 
 
 def _same_table(new: str, old: str) -> None:
-    """The same CSV text up to a few ulp in numbers (NumPy releases round ``logspace``
-    differently in the last bit); comments, header and labels exactly."""
+    """The same CSV text up to 1e-12 relative in numbers, comments, header and labels
+    exactly.  Not bit for bit: NumPy releases round ``logspace`` differently in the
+    last bit, and the dwell-time solve is exact to its tolerance (about 1e-13
+    relative), not to the bit (a batch of 1024 velocities takes another path)."""
     new_lines, old_lines = new.splitlines(), old.splitlines()
     assert len(new_lines) == len(old_lines)
     for a, b in zip(new_lines, old_lines):
@@ -82,7 +84,7 @@ def _same_table(new: str, old: str) -> None:
             continue
         for x, y in zip(a.split(","), b.split(","), strict=True):
             try:
-                assert abs(float(x) - float(y)) <= 4 * np.spacing(abs(float(y))), (a, b)
+                assert abs(float(x) - float(y)) <= 1e-12 * abs(float(y)), (a, b)
             except ValueError:
                 assert x == y, (a, b)
 
