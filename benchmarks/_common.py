@@ -111,11 +111,13 @@ def _merged(rows, path):
 
 
 def _number(text):
-    """A CSV cell back as a float where it is one (booleans and labels stay text)."""
-    try:
-        return float(text)
-    except ValueError:
-        return text
+    """A CSV cell back as the int or float it was written from (labels stay text)."""
+    for kind in (int, float):
+        try:
+            return kind(text)
+        except ValueError:
+            pass
+    return text
 
 
 def _csv(value):

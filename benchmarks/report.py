@@ -100,6 +100,17 @@ def section(results=RESULTS) -> str:
                 None,
             )
         )
+    for r in (r for r in fit if r["section"] == "large" and r["binned"] != "no"):
+        s, gb = _f(r, "seconds"), _f(r, "peak_GB")
+        targets.append(
+            (
+                f"fit of {int(_f(r, 'points')):.0e} points (binned; w error {_f(r, 'w_err'):.2g}, "
+                f"ψ error {_f(r, 'psi_err'):.2g}), time and peak memory",
+                "≤ 30 s, ≤ 2 GB" if _f(r, "points") >= 1e5 else "–",
+                f"{s:.3g} s, {gb:.3g} GB",
+                (s <= 30 and gb <= 2) if _f(r, "points") >= 1e5 else None,
+            )
+        )
     batch = next((r for r in fit if r["section"] == "batch"), None)
     if batch:
         targets.append(
