@@ -361,6 +361,8 @@ class Linearised(eqx.Module):
     log_evidence: Array
     hessian: Array  # JᵀJ + λ ΔᵀΔ (+ a whisper of ridge)
     newton_step: Array  # max |C⁻¹ ∇f|, H = C Cᵀ: the Newton step in standard deviations
+    value: Array  # the objective f = ½|r|² + ½ θᵀQθ
+    grad: Array  # ∇f = Jᵀr + Qθ
 
 
 PRECONDITIONER_RIDGE = 1e-6
@@ -399,14 +401,17 @@ def linearise(theta, lam, problem: Problem, cfg: FitConfig, normal: Normal | Non
     # than the best one counts as unfixed, not as unconverged
     chol_pre = jnp.linalg.cholesky(_regularised(H, PRECONDITIONER_RIDGE))
     step = jax.scipy.linalg.solve_triangular(chol_pre, grad, lower=True)
-    return Linearised(rss, penalty, dof, gcv, log_evidence, H, jnp.max(jnp.abs(step)))
+    value = 0.5 * (ne.rss + theta @ (Q @ theta))  # `objective` from the same residuals
+    newton_step = jnp.max(jnp.abs(step))
+    return Linearised(rss, penalty, dof, gcv, log_evidence, H, newton_step, value, grad)
 
 
 def _blank_linearised(P, dtype) -> Linearised:
     """A placeholder of `linearise`'s structure (identity Hessian), built without
     tracing it: tracing only for shapes would double the fit's trace time."""
     zero = jnp.zeros((), dtype)
-    return Linearised(zero, zero, zero, zero, zero, jnp.eye(P, dtype=dtype), zero)
+    eye, zeros = jnp.eye(P, dtype=dtype), jnp.zeros(P, dtype)
+    return Linearised(zero, zero, zero, zero, zero, eye, zero, zero, zeros)
 
 
 class Minimum(eqx.Module):
@@ -418,10 +423,18 @@ class Minimum(eqx.Module):
     linear: Linearised  # at theta
 
 
-def _lbfgs(fun, xi0, limit, problem: Problem, cfg: FitConfig):
-    """optax L-BFGS (zoom line search) from ``xi0`` for at most ``limit`` iterations."""
+def _lbfgs(fun, xi0, value0, grad0, limit, problem: Problem, cfg: FitConfig):
+    """optax L-BFGS (zoom line search) from ``xi0`` for at most ``limit`` iterations.
+
+    ``value0, grad0``: ``fun`` and its gradient at ``xi0``, known from the round's
+    linearisation.  Every later value and gradient is the line search's, kept in the
+    state, so ``fun`` is evaluated only inside the line search: one copy of the
+    objective's gradient fewer in the compiled program than with optax's
+    ``value_and_grad_from_state``, whose fallback branch is compiled although it
+    would only run at the start (measured: XLA time of one minimisation 7.3-8.1 ->
+    5.8 s, of the whole fit 9.6-10.5 -> 8.7-9.6 s on 2 loaded cores).
+    """
     opt = optax.lbfgs(memory_size=cfg.memory)
-    value_and_grad = optax.value_and_grad_from_state(fun)
     tree_get = optax.tree_utils.tree_get
 
     def cond(carry):
@@ -434,7 +447,7 @@ def _lbfgs(fun, xi0, limit, problem: Problem, cfg: FitConfig):
 
     def body(carry):
         xi, state, it, stall = carry
-        value, grad = value_and_grad(xi, state=state)
+        value, grad = tree_get(state, "value"), tree_get(state, "grad")
         updates, state = opt.update(grad, state, xi, value=value, grad=grad, value_fn=fun)
         xi = optax.apply_updates(xi, updates)
         new = tree_get(state, "value")  # f at the new point
@@ -444,7 +457,8 @@ def _lbfgs(fun, xi0, limit, problem: Problem, cfg: FitConfig):
             jax.debug.callback(cfg.callback, it, new, jnp.max(jnp.abs(tree_get(state, "grad"))))
         return xi, state, it + 1, stall
 
-    init = (xi0, opt.init(xi0), jnp.asarray(0), jnp.asarray(0))
+    state = optax.tree_utils.tree_set(opt.init(xi0), value=value0, grad=grad0)
+    init = (xi0, state, jnp.asarray(0), jnp.asarray(0))
     xi, _, it, _ = jax.lax.while_loop(cond, body, init)
     return xi, it
 
@@ -479,7 +493,9 @@ def minimise(lam, theta0, problem: Problem, cfg: FitConfig) -> Minimum:
         chol = jnp.linalg.cholesky(_regularised(lin.hessian, PRECONDITIONER_RIDGE))
         to_theta, fun = fun_at(theta, chol)
         limit = jnp.where(rounds == 0, 0, problem.max_iter)
-        xi, it = _lbfgs(fun, jnp.zeros_like(theta), limit, problem, cfg)
+        # at ξ = 0 (θ): f and ∂f/∂ξ = C⁻¹ ∇f from the linearisation (round 0 runs no step)
+        grad0 = jax.scipy.linalg.solve_triangular(chol, lin.grad, lower=True)
+        xi, it = _lbfgs(fun, jnp.zeros_like(theta), lin.value, grad0, limit, problem, cfg)
         theta = to_theta(xi)
         lin = linearise(theta, lam, problem, cfg)
         return theta, lin, rounds + 1, total + it, lin.newton_step <= problem.gtol
