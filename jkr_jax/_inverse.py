@@ -161,7 +161,9 @@ def model_of(theta, problem: Problem, cfg: FitConfig) -> Prony:
 
 # The fit's solves pre-solve in float32 (then polish in float64) only for batches of at
 # least this many points: the pre-solve doubles the compiled program, and it pays only
-# where the arithmetic, not the fixed overhead, dominates the run time.
+# where the arithmetic, not the fixed overhead, dominates the run time.  (Measured for
+# the fit's solves, which also run in every gradient; forward calls follow the rule of
+# `_dwell.PRESOLVE_FROM`, measured for them.)
 PRESOLVE_FROM = 256
 
 
