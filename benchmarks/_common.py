@@ -56,18 +56,18 @@ def _fmt(value):
     return str(value)
 
 
-def write_results(rows, out_dir, machine, name, title, merge=False):
+def write_results(rows, out_dir, machine, name, title, merge=False, key=("section",)):
     """Write ``name.csv`` (one row per measurement) and ``name.md``, atomically.
 
-    ``merge``: a partial run; the sections it did not run are kept from the existing
-    ``name.csv`` (in their place), and the Markdown says which ones they are.
+    ``merge``: a partial run.  Rows of the existing ``name.csv`` whose ``key`` columns
+    match none of ``rows`` are kept (in their place), the others are replaced by the
+    new rows; the Markdown says which sections hold rows from an earlier run.
     """
     os.makedirs(out_dir, exist_ok=True)
-    kept = []
     if merge:
-        rows, kept = _merged(rows, os.path.join(out_dir, f"{name}.csv"))
+        rows, kept = _merged(rows, os.path.join(out_dir, f"{name}.csv"), key)
         if kept:
-            machine += f" Sections {', '.join(kept)} are kept from an earlier run."
+            machine += f" Rows of {', '.join(kept)} are kept from an earlier run."
     keys = []
     for row in rows:
         keys += [k for k in row if k not in keys]
@@ -88,25 +88,30 @@ def write_results(rows, out_dir, machine, name, title, merge=False):
         os.replace(tmp, os.path.join(out_dir, filename))
 
 
-def _merged(rows, path):
-    """``rows`` with the sections of ``path`` they lack; and the names of those."""
+def _merged(rows, path, key):
+    """``rows`` in place of the rows of ``path`` with the same ``key`` columns, the
+    others of ``path`` kept; and the sections of the kept ones."""
     import csv
 
     if not os.path.exists(path):
         return rows, []
+
+    def ident(row):
+        return tuple(str(row.get(k, "")) for k in key)
+
     with open(path, newline="") as handle:
         old = [{k: _number(v) for k, v in r.items() if v != ""} for r in csv.DictReader(handle)]
-    new = {r["section"] for r in rows}
+    new = {ident(r) for r in rows}
     merged, placed, kept = [], set(), []
     for r in old:
-        section = r["section"]
-        if section not in new:
+        i = ident(r)
+        if i not in new:
             merged.append(r)
-            kept += [section] if section not in kept else []
-        elif section not in placed:  # the new rows of a section replace its old ones
-            merged += [x for x in rows if x["section"] == section]
-            placed.add(section)
-    merged += [x for x in rows if x["section"] not in placed]
+            kept += [r["section"]] if r["section"] not in kept else []
+        elif i not in placed:  # the new rows of this key replace the old ones here
+            merged += [x for x in rows if ident(x) == i]
+            placed.add(i)
+    merged += [x for x in rows if ident(x) not in placed]
     return merged, kept
 
 

@@ -339,7 +339,13 @@ def main(argv=None):
 
     jax.config.update("jax_enable_x64", True)
     write_results(
-        rows, args.out, machine_description(), "compile", "Compile-time and cold-start benchmark"
+        rows,
+        args.out,
+        machine_description(),
+        "compile",
+        "Compile-time and cold-start benchmark",
+        merge=bool(wanted),  # --only: the other cases' rows stay
+        key=("section", "case", "command", "program", "cache"),
     )
 
 
