@@ -174,6 +174,7 @@ def section(results=RESULTS) -> str:
             + "."
         )
         lines.append("")
+    lines += _uncertainty_lines(results)
     lines += _rheology_lines(results)
     lines += _theories_lines(results)
     lines += [
@@ -184,6 +185,40 @@ def section(results=RESULTS) -> str:
         END,
     ]
     return "\n".join(lines)
+
+
+def _uncertainty_lines(results=RESULTS) -> list:
+    """Coverage of the fit's 95 % bands (`benchmarks/uncertainty.py`)."""
+    rows = [r for r in _rows("uncertainty", results) if r["section"] == "coverage"]
+    if not rows:
+        return []
+    lines = [
+        f"Coverage of the fit's 95 % bands ({rows[0]['realisations']} noise realisations "
+        "per truth, 30 + 30 points, 3 % noise, σ given; `benchmarks/uncertainty.py`): the "
+        "fraction of the truth's ψ(t) inside the pointwise band over the dwell window "
+        "(mean, and range over realisations), the share of realisations whose whole curve "
+        "lies in the simultaneous band, and the coverage of the w and k intervals. "
+        "`laplace`: the plain band at the chosen λ (before issue 16); `bias-aware`: the "
+        "default. Target: pointwise 90–98 %.",
+        "",
+        "| truth | band | modes/decade | pointwise | range | simultaneous | w | k | "
+        "width | ψ error |",
+        "|---|---|---|---|---|---|---|---|---|---|",
+    ]
+
+    def pct(r, key):
+        value = _f(r, key)
+        return "–" if value != value else f"{100 * value:.0f} %"
+
+    for r in rows:
+        lines.append(
+            f"| {r['truth']} | {r['band']} | {_f(r, 'per_decade'):g} | "
+            f"{100 * _f(r, 'pointwise'):.1f} % | {pct(r, 'pointwise_min')}–"
+            f"{pct(r, 'pointwise_max')} | {pct(r, 'simultaneous')} | {pct(r, 'w_cover')} | "
+            f"{pct(r, 'k_cover')} | {_f(r, 'width'):.3f} | {_f(r, 'psi_err'):.3f} |"
+        )
+    lines.append("")
+    return lines
 
 
 def _rheology_lines(results=RESULTS) -> list:

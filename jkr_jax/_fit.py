@@ -62,10 +62,36 @@ def _z(level):
     return NormalDist().inv_cdf(0.5 + 0.5 * level)
 
 
-def _log_band(log_value, jac, cov, level):
-    """Band of ``exp(f)`` with ``f`` linearised: ``f ± z sqrt(jᵀ Cov j)``."""
-    sd = np.sqrt(np.maximum(np.einsum("...i,ij,...j->...", jac, cov, jac), 0.0))
-    z = _z(level)
+SUP_DRAWS = 4000  # Gaussian draws that set a simultaneous band's multiplier
+
+
+def sup_multiplier(jac, cov, level, draws=SUP_DRAWS, seed=0):
+    """``c`` with ``P(max_t |jᵀδ|/sd(t) <= c) = level`` for ``δ ~ N(0, Cov)``: the
+    simultaneous band's multiplier of the pointwise standard deviations (Monte Carlo,
+    seeded: the same band on every call; ``c >= z`` of the pointwise band).
+
+    Curves are compared over the given points only, so the multiplier holds for
+    that grid (a denser grid of the same range changes it little: neighbouring
+    points of a smooth curve move together)."""
+    jac = np.asarray(jac).reshape(-1, np.shape(jac)[-1])
+    sd = np.sqrt(np.maximum(np.einsum("ti,ij,tj->t", jac, cov, jac), 0.0))
+    keep = sd > 1e-12 * max(float(sd.max(initial=0.0)), 1e-300)  # ψ ≡ 1 moves nowhere
+    if not keep.any():
+        return _z(level)
+    values, vectors = np.linalg.eigh(0.5 * (cov + cov.T))
+    root = vectors * np.sqrt(np.maximum(values, 0.0))  # Cov = root rootᵀ
+    eps = np.random.default_rng(seed).standard_normal((draws, root.shape[1]))
+    deviations = (eps @ root.T) @ jac[keep].T / sd[keep]  # (draws, points)
+    return max(float(np.quantile(np.max(np.abs(deviations), axis=1), level)), _z(level))
+
+
+def _log_band(log_value, jac, cov, level, bias=None, simultaneous=False):
+    """Band of ``exp(f)`` with ``f`` linearised: ``f ± c sqrt(jᵀ Cov j + b²)``, ``b`` the
+    estimated smoothing bias of f (`bias_of`; none when not given), ``c = z`` of the
+    level (pointwise) or `sup_multiplier` (``simultaneous``: the whole curve at once)."""
+    var = np.maximum(np.einsum("...i,ij,...j->...", jac, cov, jac), 0.0)
+    sd = np.sqrt(var if bias is None else var + np.square(bias))
+    z = sup_multiplier(jac, cov, level) if simultaneous else _z(level)
     return Band(np.exp(log_value), np.exp(log_value - z * sd), np.exp(log_value + z * sd))
 
 
@@ -94,14 +120,28 @@ def scan_table(problem, solution) -> dict:
     }
 
 
-def creep_band(theta, problem, cfg, covariance, t, level) -> Band:
-    """ψ(t) of a fitted θ with its delta-method band in ln ψ, the upper edge capped at 1."""
+def bias_of(f, theta, theta_under):
+    """Estimated smoothing bias of ``f(θ)``: ``f(θ_under) − f(θ)``, the change from the
+    chosen λ to the undersmoothed one (`_inverse.UNDERSMOOTH`); None when they coincide
+    (λ fixed, or the grid's smallest λ chosen)."""
+    if np.array_equal(np.asarray(theta), np.asarray(theta_under)):
+        return None
+    return np.asarray(f(theta_under)[0]) - np.asarray(f(theta)[0])
+
+
+def creep_band(
+    theta, problem, cfg, covariance, t, level, theta_under=None, simultaneous=False
+) -> Band:
+    """ψ(t) of a fitted θ with its delta-method band in ln ψ, the upper edge capped at 1;
+    with ``theta_under`` the band also carries the smoothing bias (`bias_of`)."""
     t = np.asarray(t, dtype=np.float64)
     check_positive("t", t, allow_zero=True)
     cfg = dataclasses.replace(cfg, callback=None)
     with x64():
-        value, jac = _log_psi_and_jacobian(theta, problem, cfg, t)
-    band = _log_band(np.asarray(value), np.asarray(jac), covariance, level)
+        f = lambda th: _log_psi_and_jacobian(th, problem, cfg, t)  # noqa: E731
+        value, jac = f(theta)
+        bias = None if theta_under is None else bias_of(f, theta, theta_under)
+    band = _log_band(np.asarray(value), np.asarray(jac), covariance, level, bias, simultaneous)
     return band._replace(upper=np.minimum(band.upper, 1.0))
 
 
@@ -210,8 +250,13 @@ class FitResult:
         self.rheology_residuals = (
             np.asarray(s.rheology_residuals).reshape(-1, 2) if cfg.rheology else None
         )
-        self.w_sd = self.w * math.sqrt(max(self.covariance[0, 0], 0.0))
-        self.k_sd = self.k * math.sqrt(max(float(s.log_k_var), 0.0))
+        # standard deviations with the smoothing bias in quadrature (as the bands)
+        self._theta_under = np.asarray(s.theta_under)
+        self.lam_under = float(s.lam_under)
+        bias_w = float(self._theta_under[0] - theta[0])
+        bias_k = float(s.log_k_under - s.log_k)
+        self.w_sd = self.w * math.sqrt(max(self.covariance[0, 0], 0.0) + bias_w**2)
+        self.k_sd = self.k * math.sqrt(max(float(s.log_k_var), 0.0) + bias_k**2)
         log_eps = float(problem.log_length) + (log_w if cfg.length == "sigma0" else 0.0)
         self.eps_inf = math.exp(log_eps)
         self.lam = float(s.lam)
@@ -286,40 +331,63 @@ class FitResult:
         return {"k": k_ok, "w": w_ok}, tuple(notes)
 
     # ---------------------------------------------------------------- curves
-    def _curve(self, V, growing, level):
+    def _curve(self, V, growing, level, simultaneous):
         # One program for every curve: both contacts (selected per point) and the
         # velocities padded to a size bucket, so the bands of the receding and the
         # growing curve, and of any grid, share one compilation.
         cfg = dataclasses.replace(self._cfg, receding=True, growing=True, callback=None)
         n = V.size
+        points = _bucketed(np.log(V), growing)
         with x64():
-            value, jac = _log_g_and_jacobian(
-                self._solution.theta, self._problem, cfg, *_bucketed(np.log(V), growing)
-            )
+            f = lambda th: _log_g_and_jacobian(th, self._problem, cfg, *points)  # noqa: E731
+            value, jac = f(self._solution.theta)
+            bias = bias_of(f, self._solution.theta, self._theta_under)
         value, jac = np.asarray(value)[:n], np.asarray(jac)[:n]
-        return _log_band(value, jac, self.covariance, level)
+        bias = None if bias is None else bias[:n]
+        return _log_band(value, jac, self.covariance, level, bias, simultaneous)
 
-    def g_eff(self, V, contact="receding", level: float = 0.95) -> Band:
+    def g_eff(self, V, contact="receding", level: float = 0.95, simultaneous: bool = False) -> Band:
         """Fitted ``G(V) = w g_eff(V)`` (units of the data) with its credible band.
 
         ``contact``: ``"receding"``/``"growing"``, or one label (or boolean, True =
-        receding) per velocity.  ``level`` is the band's probability (0.95).
+        receding) per velocity.  ``level`` is the band's probability (0.95);
+        ``simultaneous``: a band that holds the whole curve over ``V`` at once (see
+        `creep`).
         """
         V = np.asarray(V, dtype=np.float64)
         check_positive("V", V)
         flat = V.reshape(-1)
         growing = inv.parse_contact(contact, flat.size)
-        band = self._curve(flat, growing, level)
+        band = self._curve(flat, growing, level, simultaneous)
         return Band(*(x.reshape(V.shape) for x in band))
 
-    def creep(self, t, level: float = 0.95) -> Band:
+    def creep(self, t, level: float = 0.95, simultaneous: bool = False) -> Band:
         """Recovered normalised creep function ``ψ(t) = φ(t)/φ(∞)`` with its band.
 
-        The band is linearised in ln ψ and its upper edge capped at 1, the bound ψ
-        has by construction.  (A band in logit ψ would claim relative knowledge of
-        1 − ψ far below what any G can resolve, where ψ is within 1e-5 of 1.)
+        The band is linearised in ln ψ, its half-width ``z sqrt(σ² + b²)`` holds the
+        Laplace standard deviation σ and the estimated smoothing bias b (the change
+        of the curve from the chosen λ to ``lam_under``, `docs/theory.md` §14), and
+        its upper edge is capped at 1, the bound ψ has by construction.  (A band in
+        logit ψ would claim relative knowledge of 1 − ψ far below what any G can
+        resolve, where ψ is within 1e-5 of 1.)
+
+        Pointwise (default), each time's band holds the truth with probability
+        ``level``, so a fraction ``1 − level`` of a curve's times may fall outside.
+        ``simultaneous=True`` widens it by a common factor (Monte Carlo of the
+        largest standardised deviation over ``t``) so that it holds the whole curve
+        over the given times at once: read it that way when judging the shape.
         """
-        return creep_band(self._solution.theta, self._problem, self._cfg, self.covariance, t, level)
+        s = self._solution
+        return creep_band(
+            s.theta,
+            self._problem,
+            self._cfg,
+            self.covariance,
+            t,
+            level,
+            self._theta_under,
+            simultaneous,
+        )
 
     def weights(self) -> tuple[np.ndarray, np.ndarray]:
         """Mode weights ``c_i`` of the fitted `Prony` on ``tau`` and their standard deviations.
@@ -448,6 +516,11 @@ def _tau_grid(tau, V, eps_inf0, modes_per_decade, margin_decades, n_modes, dma=N
         raise ValueError(f"n_modes must be a positive integer, got {show(n_modes)}")
     return np.logspace(lo, hi, n_modes)
 
+
+# 4 per decade: at 3 a single-mode material's sharp knee is represented about 3 %
+# off, several standard deviations of typical data, and its 95 % bands covered 88 %
+# of the truth (`benchmarks/uncertainty.py`; 95 % at 4).
+MODES_PER_DECADE = 4.0
 
 NOISE_GUESS = 0.03  # relative noise of G assumed before it is estimated
 
@@ -666,7 +739,7 @@ def fit(
     lam_grid=DEFAULT_LAM_GRID,
     tau: Float[ArrayLike, " M"] | None = None,
     n_modes: int | None = None,
-    modes_per_decade: float = 3.0,
+    modes_per_decade: float = MODES_PER_DECADE,
     margin_decades: float = 1.5,
     free_tau: bool = False,
     ridge: float = 1e-6,
@@ -726,8 +799,9 @@ def fit(
         The retardation-time grid: explicit, or log-spaced spanning the probed
         window ``[eps_inf/V_max, eps_inf/V_min]`` widened by ``margin_decades`` on each
         side, with ``n_modes`` modes or else ``modes_per_decade`` per decade
-        (defaults 3 per decade, 1.5 decades; coarser grids bias the spectrum and
-        make the bands overconfident).
+        (defaults 4 per decade, 1.5 decades; coarser grids bias the spectrum of a
+        material with sharp features and make its bands overconfident:
+        ``benchmarks/uncertainty.py``).
     free_tau
         Also fit each time within its grid cell.
     ridge

@@ -525,6 +525,9 @@ class Solution(eqx.Module):
     dwell_time: Array
     edge_converged: Array
     log_k_var: Array  # variance of ln k
+    theta_under: Array  # the minimum at the undersmoothed λ (= theta with λ fixed)
+    lam_under: Array
+    log_k_under: Array
     log_w: Array
     c: Array
     log_k: Array
@@ -537,6 +540,21 @@ class Solution(eqx.Module):
 # two λ in a row and lies this far (nats) below its best: the remaining, smaller λ
 # are not chosen (a Bayes factor of e^-3 ≈ 1/20 against them, and falling).
 SCAN_DROP = 3.0
+
+# The bands add the smoothing bias, estimated as the change of the curve from the
+# chosen λ to an undersmoothed λ ≤ λ/UNDERSMOOTH (`docs/theory.md` §14): the scan goes
+# on at least that far below its best λ before it stops.
+UNDERSMOOTH = 100.0
+
+
+_UNDER = (1.0 + 1e-9) / UNDERSMOOTH  # a grid point at λ/UNDERSMOOTH to rounding counts
+
+
+def undersmoothed_index(lams, index):
+    """Index of the first scanned λ ≤ ``lams[index]/UNDERSMOOTH`` (the last one if the
+    grid ends before; ``index`` itself with a fixed λ)."""
+    later = (jnp.arange(lams.shape[0]) > index) & (lams <= lams[index] * _UNDER)
+    return jnp.where(jnp.any(later), jnp.argmax(later), lams.shape[0] - 1)
 
 
 def _score(linear: Linearised, problem: Problem, cfg: FitConfig):
@@ -567,8 +585,9 @@ def _path(problem: Problem, cfg: FitConfig) -> Minimum:
     traced (and compiled) once.  The starts run one after another rather than
     vmapped: a vmapped while loop runs every start as long as the slowest one, and
     a second trace of the optimiser would double the compile time.  Once the rule's
-    score is past its peak (`SCAN_DROP`) the smaller λ are skipped: small λ are the
-    slowest to fit, and the scan's tail costs most of the time.
+    score is past its peak (`SCAN_DROP`) and the scan has reached the undersmoothed
+    λ ≤ λ_best/`UNDERSMOOTH` that the bands need, the smaller λ are skipped: small λ
+    are the slowest to fit, and the scan's tail costs most of the time.
     """
     starts, lams = problem.starts, problem.lams
     S, P = starts.shape
@@ -577,9 +596,10 @@ def _path(problem: Problem, cfg: FitConfig) -> Minimum:
     fresh_seq = jnp.arange(lam_seq.shape[0]) < S
 
     def step(carry, x):
-        best_theta, best_value, previous, top, last, falls, stopped = carry
+        best_theta, best_value, previous, top, last, falls, top_lam, last_lam, stopped = carry
         lam, start, fresh = x
-        stopped = stopped | (~fresh & (falls >= 2) & (last < top - SCAN_DROP))
+        past = (falls >= 2) & (last < top - SCAN_DROP) & (last_lam <= top_lam * _UNDER)
+        stopped = stopped | (~fresh & past)
         theta0 = jnp.where(fresh, start, best_theta)
         m = jax.lax.cond(
             stopped, lambda: _skipped(previous), lambda: minimise(lam, theta0, problem, cfg)
@@ -587,11 +607,14 @@ def _path(problem: Problem, cfg: FitConfig) -> Minimum:
         value = jnp.where(jnp.isfinite(m.value), m.value, jnp.inf)
         take = ~fresh | (value < best_value)
         score = _score(m.linear, problem, cfg)
+        raised = jnp.where(fresh, take, score > top)
+        top_lam = jnp.where(raised, lam, top_lam)
         top = jnp.where(fresh, jnp.where(take, score, top), jnp.maximum(top, score))
         falls = jnp.where(fresh, 0, jnp.where(score < last, falls + 1, 0))
         last = jnp.where(fresh & ~take, last, score)
         best_theta = jnp.where(take, m.theta, best_theta)
-        carry = (best_theta, jnp.where(take, value, best_value), m, top, last, falls, stopped)
+        best_value = jnp.where(take, value, best_value)
+        carry = (best_theta, best_value, m, top, last, falls, top_lam, lam, stopped)
         return carry, m
 
     zero = jnp.zeros((), starts.dtype)
@@ -599,7 +622,7 @@ def _path(problem: Problem, cfg: FitConfig) -> Minimum:
     template = Minimum(starts[0], zero, jnp.asarray(0), jnp.asarray(0), jnp.asarray(False), blank)
     minus_inf = jnp.asarray(-jnp.inf, starts.dtype)
     init = (starts[0], jnp.asarray(jnp.inf, starts.dtype), template, minus_inf, minus_inf, 0)
-    init += (jnp.asarray(False),)
+    init += (lams[0], lams[0], jnp.asarray(False))
     _, mins = jax.lax.scan(step, init, (lam_seq, start_seq, fresh_seq))
     best = jnp.argmin(jnp.where(jnp.isfinite(mins.value[:S]), mins.value[:S], jnp.inf))
     return jax.tree.map(lambda x: jnp.concatenate([x[best][None], x[S:]]), mins)
@@ -617,6 +640,8 @@ def solve(problem: Problem, cfg: FitConfig) -> Solution:
     else:
         index = jnp.asarray(0)
     chosen = jax.tree.map(lambda x: x[index], mins)
+    under = undersmoothed_index(lams, index)
+    theta_under = mins.theta[under]
     lin = jax.tree.map(lambda x: x[index], lins)
     theta = chosen.theta
     n = problem.n_data.astype(theta.dtype)
@@ -639,6 +664,9 @@ def solve(problem: Problem, cfg: FitConfig) -> Solution:
         dwell_time=t_r,
         edge_converged=ok | (problem.inv_s == 0),
         log_k_var=grad_log_k @ cov @ grad_log_k,
+        theta_under=theta_under,
+        lam_under=lams[under],
+        log_k_under=spectrum(theta_under, problem, cfg)[2],
         **dict(zip(("log_w", "c", "log_k", "log_tau"), spectrum(theta, problem, cfg))),
         E_inf=jnp.exp(theta[-1]) if cfg.rheology else problem.E_inf,
         rheology_residuals=(rheology_residuals(theta, problem, cfg) if cfg.rheology else theta[:0]),

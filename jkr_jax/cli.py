@@ -37,6 +37,7 @@ from ._commands import (
 )
 from ._commands_rheometer import master_command, rheology_command
 from ._commands_theories import compare
+from ._fit import MODES_PER_DECADE
 from ._misc import show
 
 
@@ -155,7 +156,7 @@ def build_parser() -> argparse.ArgumentParser:
     common.add_argument("--force", action="store_true", help="overwrite existing output files")
     common.add_argument("--quiet", action="store_true", help="no progress bars")
 
-    def fit_knobs(p):
+    def fit_knobs(p, modes_per_decade):
         p.add_argument(
             "--lam",
             default="auto",
@@ -164,8 +165,8 @@ def build_parser() -> argparse.ArgumentParser:
         p.add_argument(
             "--modes-per-decade",
             type=_positive_float,
-            default=3.0,
-            help="retardation-time grid density (default 3)",
+            default=modes_per_decade,
+            help=f"retardation-time grid density (default {modes_per_decade:g})",
         )
 
     p = sub.add_parser(
@@ -177,7 +178,7 @@ def build_parser() -> argparse.ArgumentParser:
         "fit_creep.csv and three PNG plots to --out.",
     )
     p.add_argument("--out", default="jkr-jax-demo", help="output folder (default ./jkr-jax-demo)")
-    fit_knobs(p)
+    fit_knobs(p, MODES_PER_DECADE)
     p.set_defaults(func=demo)
 
     p = sub.add_parser(
@@ -245,7 +246,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     rheometer_arguments(p)
     zone_argument(p)
-    fit_knobs(p)
+    fit_knobs(p, MODES_PER_DECADE)
     p.set_defaults(func=fit_command)
 
     p = sub.add_parser(
@@ -264,7 +265,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--card", metavar="FILE", help="also write the relaxation series: .inp, .mac or .csv"
     )
     rheometer_arguments(p)
-    fit_knobs(p)
+    fit_knobs(p, 3.0)
     p.set_defaults(func=rheology_command)
 
     p = sub.add_parser(

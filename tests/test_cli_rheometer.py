@@ -135,7 +135,8 @@ def test_fit_shifts_adhesion_data_measured_at_several_temperatures(tmp_path, cap
     )  # fmt: skip
     for name in ("b.json", "c.json"):  # the law and a table of it shift alike
         saved = io.load_fit(tmp_path / name)
-        assert saved.w == pytest.approx(demo.w, rel=1e-6)
-        assert saved.k == pytest.approx(demo.k, rel=1e-5)
+        # the same fit to within the optimiser's tolerance (gtol = 1e-3 standard deviations)
+        assert saved.w == pytest.approx(demo.w, abs=0.01 * demo.w_sd)
+        assert saved.k == pytest.approx(demo.k, abs=0.01 * demo.k_sd)
     assert main([*base, "--shift", "wlf:1,2", "--out", str(tmp_path / "d.json")]) == 2
     assert "wlf:C1,C2,T_ref" in capsys.readouterr().err

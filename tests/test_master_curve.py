@@ -105,8 +105,9 @@ def test_adhesion_data_at_several_temperatures_shift_onto_one_curve():
     direct = jj.fit(V_ref, G, contact, **options)
     np.testing.assert_allclose(shifted.V, V_ref, rtol=1e-12)
     np.testing.assert_allclose(shifted.log_aT, log_a)
-    np.testing.assert_allclose(shifted.w, direct.w, rtol=1e-6)
-    np.testing.assert_allclose(shifted.k, direct.k, rtol=1e-5)
+    # the same fit to within the optimiser's tolerance (gtol = 1e-3 standard deviations)
+    np.testing.assert_allclose(shifted.w, direct.w, rtol=0, atol=0.01 * direct.w_sd)
+    np.testing.assert_allclose(shifted.k, direct.k, rtol=0, atol=0.01 * direct.k_sd)
     with pytest.raises(ValueError, match="needs both temperature and shift"):
         jj.fit(V, G, contact, temperature=T, **options)
     with pytest.raises(ValueError, match=r"\('wlf', C1, C2, T_ref\) needs 3 numbers"):

@@ -116,7 +116,8 @@ def test_adhesion_data_constrain_the_window_the_rheometer_misses():
     with pytest.warns(jj.IdentifiabilityWarning):
         alone = jj.fit_rheology(omega, S, L)
     with pytest.warns(jj.IdentifiabilityWarning, match="k is not identified"):  # no plateau
-        joint = jj.fit(V, G, "receding", eps_inf=EPS, rheology=(omega, S, L))
+        # on fit_rheology's grid (3 per decade): the comparison is of the data, not the grid
+        joint = jj.fit(V, G, "receding", eps_inf=EPS, rheology=(omega, S, L), modes_per_decade=3)
     low = np.logspace(-2, 0, 5)  # where the rheometer has no data
     truth = np.asarray(jj.storage_modulus(TRUTH, jnp.asarray(low)))
     error_joint = np.max(np.abs(np.asarray(jj.storage_modulus(joint.model, low)) / truth - 1))

@@ -29,6 +29,7 @@ from .._fit import (
     _log_band,
     _rule_and_lams,
     _value_and_jacobian,
+    bias_of,
     check_optimiser_knobs,
     creep_band,
     scan_table,
@@ -46,11 +47,12 @@ def _log_moduli_and_jacobian(theta, problem, cfg, log_omega):
 
 
 @eqx.filter_jit
-def _log_modulus_and_k_gradients(theta, problem, cfg):
-    def f(th):
-        return jnp.stack([inv.log_modulus(th, problem, cfg), inv.spectrum(th, problem, cfg)[2]])
+def _log_modulus_and_k(theta, problem, cfg):
+    return jnp.stack([inv.log_modulus(theta, problem, cfg), inv.spectrum(theta, problem, cfg)[2]])
 
-    return _value_and_jacobian(f, theta)
+
+def _log_modulus_and_k_gradients(theta, problem, cfg):
+    return _value_and_jacobian(lambda th: _log_modulus_and_k(th, problem, cfg), theta)
 
 
 # A plateau counts as reached within the data when the fitted loss tangent at that end
@@ -160,8 +162,13 @@ class RheologyFit:
         self.k = math.exp(float(s.log_k))
         self.E_inf = E_star / self._factor
         self.E_0 = self.E_inf / self.k
-        _, jac = _log_modulus_and_k_gradients(s.theta, problem, cfg)
+        value, jac = _log_modulus_and_k_gradients(s.theta, problem, cfg)
         var = np.einsum("ij,jk,ik->i", np.asarray(jac), self.covariance, np.asarray(jac))
+        # the smoothing bias in quadrature, as in the bands (`docs/theory.md` §14)
+        self._theta_under = np.asarray(s.theta_under)
+        self.lam_under = float(s.lam_under)
+        under = _log_modulus_and_k(s.theta_under, problem, cfg)
+        var = var + np.square(np.asarray(under) - np.asarray(value))
         self.E_inf_sd = self.E_inf * math.sqrt(max(float(var[0]), 0.0))
         self.k_sd = self.k * math.sqrt(max(float(var[1]), 0.0))
         self.lam, self.lam_rule = float(s.lam), cfg.rule
@@ -202,31 +209,37 @@ class RheologyFit:
             )
         self.warnings = tuple(notes)
 
-    def _moduli(self, omega, level, column):
+    def _moduli(self, omega, level, column, simultaneous=False):
         omega = np.asarray(omega, np.float64)
         check_positive("omega", omega)
         flat = omega.reshape(-1)
         cfg = dataclasses.replace(self._cfg, callback=None)
         with x64():
-            value, jac = _log_moduli_and_jacobian(
-                self._solution.theta, self._problem, cfg, jnp.log(jnp.asarray(flat))
+            f = lambda th: _log_moduli_and_jacobian(  # noqa: E731
+                th, self._problem, cfg, jnp.log(jnp.asarray(flat))
             )
-        band = _log_band(
-            np.asarray(value)[:, column], np.asarray(jac)[:, column], self.covariance, level
-        )
+            value, jac = f(self._solution.theta)
+            bias = bias_of(f, self._solution.theta, self._theta_under)
+        value, jac = np.asarray(value)[:, column], np.asarray(jac)[:, column]
+        bias = None if bias is None else bias[:, column]
+        band = _log_band(value, jac, self.covariance, level, bias, simultaneous)
         return Band(*(x.reshape(omega.shape) for x in band))
 
-    def storage_modulus(self, omega, level: float = 0.95) -> Band:
-        """Fitted storage modulus ``M′(ω)`` (data's kind and units) with its band."""
-        return self._moduli(omega, level, 0)
+    def storage_modulus(self, omega, level: float = 0.95, simultaneous: bool = False) -> Band:
+        """Fitted storage modulus ``M′(ω)`` (data's kind and units) with its band
+        (bias-aware, pointwise or ``simultaneous``, as `FitResult.creep`)."""
+        return self._moduli(omega, level, 0, simultaneous)
 
-    def loss_modulus(self, omega, level: float = 0.95) -> Band:
+    def loss_modulus(self, omega, level: float = 0.95, simultaneous: bool = False) -> Band:
         """Fitted loss modulus ``M″(ω)`` with its band."""
-        return self._moduli(omega, level, 1)
+        return self._moduli(omega, level, 1, simultaneous)
 
-    def creep(self, t, level: float = 0.95) -> Band:
-        """Recovered normalised creep function ``ψ(t)`` with its band (capped at 1)."""
-        return creep_band(self._solution.theta, self._problem, self._cfg, self.covariance, t, level)
+    def creep(self, t, level: float = 0.95, simultaneous: bool = False) -> Band:
+        """Recovered normalised creep function ``ψ(t)`` with its band (capped at 1;
+        bias-aware, pointwise or ``simultaneous``, as `FitResult.creep`)."""
+        s = self._solution
+        args = (s.theta, self._problem, self._cfg, self.covariance, t, level)
+        return creep_band(*args, s.theta_under, simultaneous)
 
     def __repr__(self):
         return (

@@ -1,0 +1,182 @@
+"""Are the fit's bands honest?  Coverage of the truth across noise realisations.
+
+    python benchmarks/uncertainty.py            # 50 realisations of each truth (~10 min)
+    python benchmarks/uncertainty.py --quick    # 8 realisations (smoke test)
+    python benchmarks/uncertainty.py --only 3-mode --realisations 20
+    python benchmarks/uncertainty.py --modes-per-decade 3   # the fit's grid density
+
+Each truth is sampled at 30 receding + 30 growing velocities over
+``V = 3e-11 … 1e-2 m/s`` (``eps_inf = 5e-10 m``) with 3 % Gaussian noise on G and
+σ given, then fitted with `jkr_jax.fit`'s defaults.  For every realisation and
+every band (``laplace``: the plain Laplace band at the chosen λ, what `fit` gave
+before issue 16; ``bias-aware``: the default since, which adds the estimated
+smoothing bias, `docs/theory.md` §14), on 60 log-spaced times inside the fit's
+``dwell_window``:
+
+* ``pointwise``: fraction of the times whose 95 % band covers the truth's ψ (mean,
+  smallest and largest over realisations);
+* ``all_points``: whether the pointwise band covers the truth at every time;
+  ``simultaneous``: the same for the simultaneous 95 % band (``creep(t,
+  simultaneous=True)``), which should hold in 95 % of realisations;
+* ``w_cover``, ``k_cover``: whether the 95 % intervals of w and k (in ln w, ln k, from
+  ``w_sd``/``k_sd``) contain the truth;
+* ``width``: median of ``ln(upper/lower)`` of the pointwise band (relative width);
+* ``psi_err``: largest relative error of the fitted ψ in the window (median);
+* ``fit_s``: median seconds per fit.
+
+Truths: ``three-element`` (one mode, both plateaus probed), ``3-mode`` (the
+case of issue 16), ``log-normal`` (a broad continuous spectrum, 3 decades wide)
+and ``no-fast-plateau`` (modes faster than the shortest dwell time: k is not
+fixed by the data).
+
+Writes ``benchmarks/results/uncertainty.csv`` and ``uncertainty.md``.
+"""
+
+import argparse
+import os
+import statistics
+import sys
+import time
+import warnings
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+sys.path.insert(0, os.path.dirname(__file__))
+from _common import machine_description, print_row, write_results  # noqa: E402
+
+import jkr_jax as jj  # noqa: E402
+from jkr_jax import _fit  # noqa: E402
+
+RESULTS = os.path.join(os.path.dirname(__file__), "results")
+EPS_INF, W, NOISE, LEVEL = 5e-10, 0.05, 0.03, 0.95
+V = np.logspace(np.log10(3e-11), -2, 30)
+TRUTHS = {
+    "three-element": lambda: jj.ThreeElement(k=0.05, T=1e-3),
+    "3-mode": lambda: jj.Prony(
+        c=jnp.asarray([0.45, 0.35, 0.19]), tau=jnp.asarray([1e-4, 1e-2, 1.0])
+    ),
+    "log-normal": lambda: jj.LogNormalSpectrum(
+        c=jnp.asarray([0.9]), tau=jnp.asarray([1e-3]), sigma=jnp.asarray([3.0])
+    ),
+    "no-fast-plateau": lambda: jj.Prony(
+        c=jnp.asarray([0.5, 0.3, 0.15]), tau=jnp.asarray([3e-10, 1e-7, 1e-4])
+    ),
+}
+KINDS = ("laplace", "bias-aware")
+
+
+def clean_data(truth):
+    """Noise-free ``(V, G, contact)`` of a truth: 30 receding + 30 growing points."""
+    with _fit.x64():
+        g = [np.asarray(jj.g_eff(truth, jnp.asarray(V), eps_inf=EPS_INF, contact=c))
+             for c in ("receding", "growing")]  # fmt: skip
+    contact = np.array(["receding"] * V.size + ["growing"] * V.size)
+    return np.concatenate([V, V]), W * np.concatenate(g), contact
+
+
+def band_of(result, t, kind):
+    """The 95 % band of ψ(t): the fit's (``bias-aware``, the default) or the plain
+    Laplace band at the chosen λ that `fit` gave before issue 16 (``laplace``)."""
+    if kind == "laplace":
+        s = result._solution
+        return _fit.creep_band(s.theta, result._problem, result._cfg, result.covariance, t, LEVEL)
+    return result.creep(t, level=LEVEL)
+
+
+def intervals(result, kind):
+    """95 % intervals ``(w_lo, w_hi, k_lo, k_hi)``, in ln w and ln k."""
+    z = _fit._z(LEVEL)
+    if kind == "laplace":
+        s = result._solution
+        sw, sk = np.sqrt(result.covariance[0, 0]), np.sqrt(float(s.log_k_var))
+    else:
+        sw, sk = result.w_sd / result.w, result.k_sd / result.k
+    w, k = result.w, result.k
+    return w * np.exp(-z * sw), w * np.exp(z * sw), k * np.exp(-z * sk), k * np.exp(z * sk)
+
+
+def measure(result, truth, kind):
+    t = np.logspace(*np.log10(result.dwell_window), 60)
+    with _fit.x64():
+        psi = np.asarray(truth.normalised(jnp.asarray(t)))
+    band = band_of(result, t, kind)
+    inside = (band.lower <= psi) & (psi <= band.upper)
+    w_lo, w_hi, k_lo, k_hi = intervals(result, kind)
+    simultaneous = float("nan")
+    if kind != "laplace":
+        sim = result.creep(t, level=LEVEL, simultaneous=True)
+        simultaneous = float(np.all((sim.lower <= psi) & (psi <= sim.upper)))
+    return dict(
+        pointwise=float(inside.mean()),
+        all_points=float(inside.all()),
+        simultaneous=simultaneous,
+        w_cover=float(w_lo <= W <= w_hi),
+        k_cover=float(k_lo <= float(truth.k) <= k_hi),
+        width=float(np.median(np.log(band.upper / band.lower))),
+        psi_err=float(np.max(np.abs(band.value / psi - 1.0))),
+    )
+
+
+def study(name, realisations, seed=0, **fit_kw):
+    truth = TRUTHS[name]()
+    V_all, G0, contact = clean_data(truth)
+    rng = np.random.default_rng(seed)
+    per_kind = {kind: [] for kind in KINDS}
+    seconds = []
+    for _ in range(realisations):
+        G = G0 * (1.0 + NOISE * rng.standard_normal(G0.size))
+        t0 = time.perf_counter()
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            result = jj.fit(V_all, G, contact, sigma=NOISE * G0, eps_inf=EPS_INF, **fit_kw)
+        seconds.append(time.perf_counter() - t0)
+        for kind in KINDS:
+            per_kind[kind].append(measure(result, truth, kind))
+    rows = []
+    for kind, ms in per_kind.items():
+        pw = [m["pointwise"] for m in ms]
+        grid = fit_kw.get("modes_per_decade", _fit.MODES_PER_DECADE)
+        row = dict(section="coverage", truth=name, band=kind, per_decade=grid)
+        row["realisations"] = realisations
+        row |= dict(pointwise=statistics.mean(pw), pointwise_min=min(pw), pointwise_max=max(pw))
+        for key in ("all_points", "simultaneous", "w_cover", "k_cover"):
+            row[key] = statistics.mean(m[key] for m in ms)
+        row["width"] = statistics.median(m["width"] for m in ms)
+        row["psi_err"] = statistics.median(m["psi_err"] for m in ms)
+        row["fit_s"] = statistics.median(seconds[1:] or seconds)
+        rows.append(row)
+        print_row(row)
+    return rows
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="8 realisations per truth")
+    parser.add_argument("--realisations", type=int, default=None)
+    parser.add_argument("--only", default=None, help="comma-separated truths")
+    parser.add_argument("--modes-per-decade", type=float, default=None, help="fit's grid")
+    parser.add_argument("--out", default=RESULTS, help="results folder")
+    args = parser.parse_args(argv)
+    n = args.realisations or (8 if args.quick else 50)
+    names = list(TRUTHS) if args.only is None else args.only.split(",")
+    unknown = sorted(set(names) - set(TRUTHS))
+    if unknown:
+        parser.error(f"unknown truth(s) {unknown}; choose from {sorted(TRUTHS)}")
+    rows = []
+    for name in names:
+        kw = {} if args.modes_per_decade is None else {"modes_per_decade": args.modes_per_decade}
+        rows += study(name, n, **kw)
+    note = (
+        f"{machine_description()} {n} realisations per truth, 3 % noise, σ given, "
+        f"{LEVEL:.0%} bands; pointwise: mean fraction of 60 times in the dwell window covered."
+    )
+    write_results(rows, args.out, note, "uncertainty", "Coverage of the fit's bands",
+                  merge=True, key=("section", "truth", "band", "per_decade"))  # fmt: skip
+    return rows
+
+
+if __name__ == "__main__":
+    jax.config.update("jax_enable_x64", True)
+    main()

@@ -1,0 +1,96 @@
+"""The fit's bands: the smoothing-bias term, simultaneous bands, and coverage of the truth.
+
+The coverage test repeats a seeded experiment the plain Laplace band fails (a material
+whose fastest modes lie outside the probed window: the smoothness prior biases the
+curve near the window's fast end) and checks that the default band holds the truth at
+about its nominal rate.  ``benchmarks/uncertainty.py`` is the full study.
+"""
+
+import statistics
+import warnings
+
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import jkr_jax as jj
+from jkr_jax import _fit
+from jkr_jax import _inverse as inv
+
+EPS_INF, W, NOISE = 5e-10, 0.05, 0.03
+V = np.logspace(np.log10(3e-11), -2, 30)
+TRUTH = jj.Prony(c=jnp.asarray([0.5, 0.3, 0.15]), tau=jnp.asarray([3e-10, 1e-7, 1e-4]))
+
+
+@pytest.fixture(scope="module")
+def clean():
+    g = [np.asarray(jj.g_eff(TRUTH, jnp.asarray(V), eps_inf=EPS_INF, contact=c))
+         for c in ("receding", "growing")]  # fmt: skip
+    contact = np.array(["receding"] * V.size + ["growing"] * V.size)
+    return np.concatenate([V, V]), W * np.concatenate(g), contact
+
+
+def _fit_noisy(clean, rng, **kw):
+    V_all, G0, contact = clean
+    G = G0 * (1.0 + NOISE * rng.standard_normal(G0.size))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", jj.IdentifiabilityWarning)  # k is not fixed here
+        return jj.fit(V_all, G, contact, sigma=NOISE * G0, eps_inf=EPS_INF, **kw)
+
+
+def _plain_band(result, t):
+    """The Laplace band at the chosen λ alone (no bias term)."""
+    s = result._solution
+    return _fit.creep_band(s.theta, result._problem, result._cfg, result.covariance, t, 0.95)
+
+
+def test_sup_multiplier_matches_independent_and_identical_points():
+    from statistics import NormalDist
+
+    T, level = 20, 0.95
+    c = _fit.sup_multiplier(np.eye(T), np.eye(T), level)
+    exact = NormalDist().inv_cdf(0.5 * (1.0 + level ** (1.0 / T)))  # max of T independent |N|
+    assert c == pytest.approx(exact, rel=0.03)
+    assert c == _fit.sup_multiplier(np.eye(T), np.eye(T), level)  # seeded: the same band
+    one = _fit.sup_multiplier(np.ones((T, 1)), np.eye(1), level)  # one curve moving as one
+    assert one == pytest.approx(NormalDist().inv_cdf(0.975), rel=0.03)
+    assert one >= NormalDist().inv_cdf(0.975)  # never narrower than the pointwise band
+    # points the parameters do not move (ψ = 1 beyond every mode) are left out
+    jac = np.vstack([np.eye(T), np.zeros((5, T))])
+    assert _fit.sup_multiplier(jac, np.eye(T), level) == pytest.approx(c)
+
+
+def test_bands_carry_the_smoothing_bias_and_simultaneous_bands_contain_pointwise(clean):
+    result = _fit_noisy(clean, np.random.default_rng(0))
+    assert result.lam_under <= result.lam / inv.UNDERSMOOTH * (1 + 1e-9)
+    t = np.logspace(*np.log10(result.dwell_window), 40)
+    band, plain = result.creep(t), _plain_band(result, t)
+    assert np.all(band.lower <= plain.lower * (1 + 1e-12))
+    assert np.all(band.upper >= plain.upper * (1 - 1e-12))
+    assert np.all(band.upper <= 1.0)
+    # the bias term matters here: somewhere the band is much wider than the plain one
+    assert np.max(np.log(band.upper / band.lower) / np.log(plain.upper / plain.lower)) > 1.5
+    sim = result.creep(t, simultaneous=True)
+    assert np.all(sim.lower <= band.lower) and np.all(sim.upper >= band.upper)
+    assert np.all(sim.value == band.value)
+    g, g_sim = result.g_eff(V, "receding"), result.g_eff(V, "receding", simultaneous=True)
+    assert np.all(g_sim.lower < g.lower) and np.all(g_sim.upper > g.upper)
+    # a fixed λ has no scan to compare: its band is the plain Laplace one
+    fixed = _fit_noisy(clean, np.random.default_rng(0), lam=result.lam)
+    assert fixed.lam_under == fixed.lam
+    np.testing.assert_allclose(fixed.creep(t).lower, _plain_band(fixed, t).lower, rtol=1e-12)
+
+
+def test_bands_cover_the_truth_in_repeated_experiments(clean):
+    """20 seeded realisations: the default 95 % band covers the truth at 85-100 % of the
+    window's times on average, where the plain Laplace band of the same fits does not."""
+    rng = np.random.default_rng(2026)
+    default, plain = [], []
+    for _ in range(20):
+        result = _fit_noisy(clean, rng)
+        t = np.logspace(*np.log10(result.dwell_window), 60)
+        psi = np.asarray(TRUTH.normalised(jnp.asarray(t)))
+        for band, out in ((result.creep(t), default), (_plain_band(result, t), plain)):
+            out.append(np.mean((band.lower <= psi) & (psi <= band.upper)))
+    assert 0.85 <= statistics.mean(default) <= 1.0
+    assert statistics.mean(plain) < statistics.mean(default) - 0.05
