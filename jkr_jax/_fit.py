@@ -182,7 +182,8 @@ class FitResult:
     ----------
     w, k
         Fitted intrinsic adhesion energy (units of G) and modulus ratio
-        ``E_inf*/E_0*``; ``w_sd``, ``k_sd`` their standard deviations (Laplace).
+        ``E_inf*/E_0*``; ``w_sd``, ``k_sd`` their standard deviations (Laplace, with
+        the estimated smoothing bias in quadrature in ln w and ln k, as the bands).
     model
         The fitted `Prony` spectrum (``E_inf`` as given, else 1): so
         ``phi(model, t) / phi(model, inf)`` is the recovered ψ(t).
@@ -192,9 +193,11 @@ class FitResult:
         Parameter vector ``(ln w, z_1…z_M[, u_1…u_M])`` and its covariance.
     eps_inf
         Cohesive-zone size at the relaxed modulus used (fitted when σ0 was given).
-    lam, lam_rule, scan
+    lam, lam_rule, scan, lam_under
         Chosen regularisation weight, the rule that chose it, and the scan: a dict
-        of arrays ``lam, rss, penalty, dof, gcv, log_evidence`` (one per λ).
+        of arrays ``lam, rss, penalty, dof, gcv, log_evidence`` (one per λ);
+        ``lam_under`` the undersmoothed λ (≤ λ/100 where the grid reaches it; = λ
+        when λ was fixed) whose fit estimates the smoothing bias of the bands.
     residuals
         ``(ln G_model − ln G)/s`` per point (s the relative uncertainty; 1 if none).
     chi2, dof, reduced_chi2

@@ -49,7 +49,9 @@ Uncertainty
     Gauss–Newton/Laplace: ``Cov θ = s² (JᵀJ + λ ΔᵀΔ)⁻¹`` at the optimum (J the
     Jacobian of the residuals, by JAX); ``s² = 1`` with given σ, else the residual
     variance ``RSS/(N − γ)`` with γ the effective number of parameters.  Bands on
-    ψ(t) and G(V) follow by the delta method in log space (so they stay positive).
+    ψ(t) and G(V) follow by the delta method in log space (so they stay positive),
+    with the smoothing bias estimated from the minimum at an undersmoothed λ
+    (`UNDERSMOOTH`, ``Solution.theta_under``; ``docs/theory.md`` §14).
 """
 
 import dataclasses

@@ -125,11 +125,13 @@ class RheologyFit:
         what FE codes take (`jkr_jax.io.write_prony`).
     E_inf, E_inf_sd, E_0, k, k_sd
         Relaxed and instantaneous modulus (the data's kind), ``k = E∞/E0`` and the
-        standard deviations (Laplace).
+        standard deviations (Laplace, with the smoothing bias in quadrature, as
+        `FitResult`).
     tau, theta, covariance
         The retardation-time grid, the parameter vector and its covariance.
-    lam, lam_rule, scan
-        Chosen smoothness weight, its rule and the scan (as `FitResult`).
+    lam, lam_rule, scan, lam_under
+        Chosen smoothness weight, its rule, the scan and the undersmoothed λ (as
+        `FitResult`).
     residuals
         ``(ln M_model − ln M)/s`` of the storage (column 0) and loss (column 1) moduli.
     chi2, dof, reduced_chi2, noise, relative_noise
