@@ -94,3 +94,22 @@ def test_bands_cover_the_truth_in_repeated_experiments(clean):
             out.append(np.mean((band.lower <= psi) & (psi <= band.upper)))
     assert 0.85 <= statistics.mean(default) <= 1.0
     assert statistics.mean(plain) < statistics.mean(default) - 0.05
+
+
+def test_coverage_benchmark_runs_and_writes_its_table(tmp_path):
+    import csv
+    import os
+    import sys
+
+    here = os.path.dirname(__file__)
+    sys.path.insert(0, os.path.join(here, "..", "benchmarks"))
+    import uncertainty
+
+    uncertainty.main(["--only", "log-normal", "--realisations", "2", "--out", str(tmp_path)])
+    with open(tmp_path / "uncertainty.csv") as handle:
+        rows = list(csv.DictReader(handle))
+    assert [r["band"] for r in rows] == ["laplace", "bias-aware"]
+    for r in rows:
+        assert 0.0 <= float(r["pointwise"]) <= 1.0 and float(r["width"]) > 0
+    assert float(rows[1]["width"]) >= float(rows[0]["width"])  # the bias term only widens
+    assert (tmp_path / "uncertainty.md").read_text().startswith("# Coverage of the fit's bands")
