@@ -120,13 +120,15 @@ def scan_table(problem, solution) -> dict:
     }
 
 
-def bias_of(f, theta, theta_under):
-    """Estimated smoothing bias of ``f(θ)``: ``f(θ_under) − f(θ)``, the change from the
-    chosen λ to the undersmoothed one (`_inverse.UNDERSMOOTH`); None when they coincide
-    (λ fixed, or the grid's smallest λ chosen)."""
+def bias_of(f, theta, theta_under, value):
+    """Estimated smoothing bias of ``value = f(θ)``: ``f(θ_under) − f(θ)``, the change
+    from the chosen λ to the undersmoothed one (`_inverse.UNDERSMOOTH`); None when they
+    coincide (λ fixed, or the grid's smallest λ chosen)."""
     if np.array_equal(np.asarray(theta), np.asarray(theta_under)):
         return None
-    return np.asarray(f(theta_under)[0]) - np.asarray(f(theta)[0])
+    # f returns (value, Jacobian): the band's own compiled program, so the second point
+    # costs one more call and no compilation
+    return np.asarray(f(theta_under)[0]) - np.asarray(value)
 
 
 def creep_band(
@@ -140,7 +142,7 @@ def creep_band(
     with x64():
         f = lambda th: _log_psi_and_jacobian(th, problem, cfg, t)  # noqa: E731
         value, jac = f(theta)
-        bias = None if theta_under is None else bias_of(f, theta, theta_under)
+        bias = None if theta_under is None else bias_of(f, theta, theta_under, value)
     band = _log_band(np.asarray(value), np.asarray(jac), covariance, level, bias, simultaneous)
     return band._replace(upper=np.minimum(band.upper, 1.0))
 
@@ -344,7 +346,7 @@ class FitResult:
         with x64():
             f = lambda th: _log_g_and_jacobian(th, self._problem, cfg, *points)  # noqa: E731
             value, jac = f(self._solution.theta)
-            bias = bias_of(f, self._solution.theta, self._theta_under)
+            bias = bias_of(f, self._solution.theta, self._theta_under, value)
         value, jac = np.asarray(value)[:n], np.asarray(jac)[:n]
         bias = None if bias is None else bias[:n]
         return _log_band(value, jac, self.covariance, level, bias, simultaneous)

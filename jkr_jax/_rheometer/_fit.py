@@ -51,6 +51,7 @@ def _log_modulus_and_k(theta, problem, cfg):
     return jnp.stack([inv.log_modulus(theta, problem, cfg), inv.spectrum(theta, problem, cfg)[2]])
 
 
+@eqx.filter_jit
 def _log_modulus_and_k_gradients(theta, problem, cfg):
     return _value_and_jacobian(lambda th: _log_modulus_and_k(th, problem, cfg), theta)
 
@@ -221,7 +222,7 @@ class RheologyFit:
                 th, self._problem, cfg, jnp.log(jnp.asarray(flat))
             )
             value, jac = f(self._solution.theta)
-            bias = bias_of(f, self._solution.theta, self._theta_under)
+            bias = bias_of(f, self._solution.theta, self._theta_under, value)
         value, jac = np.asarray(value)[:, column], np.asarray(jac)[:, column]
         bias = None if bias is None else bias[:, column]
         band = _log_band(value, jac, self.covariance, level, bias, simultaneous)
@@ -241,7 +242,7 @@ class RheologyFit:
         bias-aware, pointwise or ``simultaneous``, as `FitResult.creep`)."""
         s = self._solution
         args = (s.theta, self._problem, self._cfg, self.covariance, t, level)
-        return creep_band(*args, s.theta_under, simultaneous)
+        return creep_band(*args, self._theta_under, simultaneous)
 
     def __repr__(self):
         return (
