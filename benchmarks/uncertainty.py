@@ -135,9 +135,9 @@ def study(name, realisations, seed=0, **fit_kw):
         for kind in KINDS:
             per_kind[kind].append(measure(result, truth, kind))
     rows = []
+    grid = fit_kw.get("modes_per_decade", _fit.MODES_PER_DECADE)
     for kind, ms in per_kind.items():
         pw = [m["pointwise"] for m in ms]
-        grid = fit_kw.get("modes_per_decade", _fit.MODES_PER_DECADE)
         row = dict(section="coverage", truth=name, band=kind, per_decade=grid)
         row["realisations"] = realisations
         row |= dict(pointwise=statistics.mean(pw), pointwise_min=min(pw), pointwise_max=max(pw))
@@ -164,9 +164,9 @@ def main(argv=None):
     unknown = sorted(set(names) - set(TRUTHS))
     if unknown:
         parser.error(f"unknown truth(s) {unknown}; choose from {sorted(TRUTHS)}")
+    kw = {} if args.modes_per_decade is None else {"modes_per_decade": args.modes_per_decade}
     rows = []
     for name in names:
-        kw = {} if args.modes_per_decade is None else {"modes_per_decade": args.modes_per_decade}
         rows += study(name, n, **kw)
     note = (
         f"{machine_description()} {n} realisations per truth, 3 % noise, σ given, "

@@ -6,7 +6,9 @@ curve near the window's fast end) and checks that the default band holds the tru
 about its nominal rate.  ``benchmarks/uncertainty.py`` is the full study.
 """
 
+import os
 import statistics
+import sys
 import warnings
 
 import jax.numpy as jnp
@@ -17,17 +19,16 @@ import jkr_jax as jj
 from jkr_jax import _fit
 from jkr_jax import _inverse as inv
 
-EPS_INF, W, NOISE = 5e-10, 0.05, 0.03
-V = np.logspace(np.log10(3e-11), -2, 30)
-TRUTH = jj.Prony(c=jnp.asarray([0.5, 0.3, 0.15]), tau=jnp.asarray([3e-10, 1e-7, 1e-4]))
+sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", "benchmarks"))
+import uncertainty  # noqa: E402  (the study's data and bands; its smoke test is below)
+
+V, EPS_INF, NOISE = uncertainty.V, uncertainty.EPS_INF, uncertainty.NOISE
+TRUTH = uncertainty.TRUTHS["no-fast-plateau"]()
 
 
 @pytest.fixture(scope="module")
 def clean():
-    g = [np.asarray(jj.g_eff(TRUTH, jnp.asarray(V), eps_inf=EPS_INF, contact=c))
-         for c in ("receding", "growing")]  # fmt: skip
-    contact = np.array(["receding"] * V.size + ["growing"] * V.size)
-    return np.concatenate([V, V]), W * np.concatenate(g), contact
+    return uncertainty.clean_data(TRUTH)
 
 
 def _fit_noisy(clean, rng, **kw):
@@ -40,8 +41,7 @@ def _fit_noisy(clean, rng, **kw):
 
 def _plain_band(result, t):
     """The Laplace band at the chosen λ alone (no bias term)."""
-    s = result._solution
-    return _fit.creep_band(s.theta, result._problem, result._cfg, result.covariance, t, 0.95)
+    return uncertainty.band_of(result, t, "laplace")
 
 
 def test_sup_multiplier_matches_independent_and_identical_points():
@@ -98,12 +98,6 @@ def test_bands_cover_the_truth_in_repeated_experiments(clean):
 
 def test_coverage_benchmark_runs_and_writes_its_table(tmp_path):
     import csv
-    import os
-    import sys
-
-    here = os.path.dirname(__file__)
-    sys.path.insert(0, os.path.join(here, "..", "benchmarks"))
-    import uncertainty
 
     uncertainty.main(["--only", "log-normal", "--realisations", "2", "--out", str(tmp_path)])
     with open(tmp_path / "uncertainty.csv") as handle:
