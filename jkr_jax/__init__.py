@@ -61,6 +61,7 @@ from ._rheometer import (
     storage_modulus,
     wlf_shift,
 )
+from ._sample import Posterior, Sampling
 from ._table import Tabulated, dwell_time_range, tabulate
 from ._zone import AbstractZone, DoubleHertz, Dugdale
 
@@ -68,6 +69,8 @@ __all__ = [
     "Band",
     "FitResult",
     "IdentifiabilityWarning",
+    "Posterior",
+    "Sampling",
     "fit",
     "fit_many",
     "CycleResult",

@@ -162,6 +162,8 @@ def _run_fit(args, data, *, eps_inf, sigma0, E_inf, outputs, truth=None):
             "poisson": 0.5 if args.poisson is None else args.poisson,
         }
     stages = ["fit: lambda scan, L-BFGS, Laplace covariance", "fit: bands", "fit: files and plots"]
+    if getattr(args, "uncertainty", "laplace") == "sample":
+        stages[0] += ", NUTS posterior draws"
     in_summary = set()
     from jkr_jax import _fit
 
@@ -173,8 +175,17 @@ def _run_fit(args, data, *, eps_inf, sigma0, E_inf, outputs, truth=None):
             file=sys.stderr,
         )
     with _stages(args, stages) as next_stage, _notes(in_summary):
+        uncertainty = getattr(args, "uncertainty", "laplace")
+        if uncertainty == "sample":
+            uncertainty = jj.Sampling(seed=args.seed)
         result = jj.fit(
-            V, G, contact, lam=args.lam, modes_per_decade=args.modes_per_decade, **kwargs
+            V,
+            G,
+            contact,
+            lam=args.lam,
+            modes_per_decade=args.modes_per_decade,
+            uncertainty=uncertainty,
+            **kwargs,
         )
         in_summary.update(result.warnings)
         next_stage()
@@ -187,7 +198,10 @@ def _run_fit(args, data, *, eps_inf, sigma0, E_inf, outputs, truth=None):
             "lam": args.lam,
             "modes_per_decade": args.modes_per_decade,
             "zone": zone,
+            "uncertainty": getattr(args, "uncertainty", "laplace"),
         }
+        if settings["uncertainty"] == "sample":
+            settings["seed"] = args.seed
         saved = io.save_fit(result, outputs["json"], force=args.force, t=t, settings=settings)
         grid = np.geomspace(V.min() / 3, V.max() * 3, plot.CURVE_POINTS)
         curves = {"velocity": grid}
@@ -277,6 +291,14 @@ def _summary(result, saved, truth):
         "identified: "
         + ", ".join(f"{p} {'yes' if ok else 'NO'}" for p, ok in result.identified.items()),
     ]
+    if result.samples is not None:
+        post = result.samples
+        chains, draws = post.w.shape
+        lines.append(
+            f"posterior: NUTS, {chains} chains x {draws} draws ({post.seconds:.0f} s); "
+            f"R-hat {post.rhat:.3g}, effective draws {post.ess:.0f} (smallest), "
+            f"{post.divergences} divergences; bands and sd from the draws"
+        )
     c, c_sd, tau = np.asarray(saved["c"]), np.asarray(saved["c_sd"]), result.tau
     big = c >= 0.01 * c.max()
     rows = [

@@ -23,6 +23,7 @@ from . import _inverse as inv
 from ._creep import Prony
 from ._inverse import IdentifiabilityWarning
 from ._misc import check_positive, show
+from ._sample import sample_posterior, sampling_setting
 from ._zone import DOUBLE_HERTZ, AbstractZone, check_zone
 
 DEFAULT_LAM_GRID = tuple(float(x) for x in np.logspace(4.0, -6.0, 21))
@@ -95,6 +96,48 @@ def _log_band(log_value, jac, cov, level, bias=None, simultaneous=False):
     return Band(np.exp(log_value), np.exp(log_value - z * sd), np.exp(log_value + z * sd))
 
 
+def sample_band(log_value, log_draws, level, simultaneous=False) -> Band:
+    """Band of ``exp(f)`` from posterior draws of f (draws, points): the draws'
+    quantiles (pointwise), or ``exp(m ± c s)`` with m, s the draws' median and standard
+    deviation and c the ``level`` quantile of their largest standardised deviation
+    (``simultaneous``; widened where needed to hold the pointwise band).  The value is
+    the fit's curve ``exp(log_value)``."""
+    _z(level)  # checks the level
+    lower, upper = np.quantile(log_draws, [0.5 - 0.5 * level, 0.5 + 0.5 * level], axis=0)
+    if simultaneous:
+        m = np.median(log_draws, axis=0)
+        sd = np.std(log_draws, axis=0)
+        keep = sd > 1e-12 * max(float(sd.max(initial=0.0)), 1e-300)
+        c = 0.0
+        if keep.any():
+            deviation = np.max(np.abs(log_draws[:, keep] - m[keep]) / sd[keep], axis=1)
+            c = float(np.quantile(deviation, level))
+        # a skewed marginal can put a pointwise quantile outside m ± c sd: the band for
+        # the whole curve must hold each point's band too
+        lower, upper = np.minimum(lower, m - c * sd), np.maximum(upper, m + c * sd)
+    return Band(np.exp(log_value), np.exp(lower), np.exp(upper))
+
+
+BAND_DRAWS = 1000  # posterior draws a sampled band is computed from (evenly thinned)
+
+
+def _thinned(theta_draws):
+    step = max(1, -(-theta_draws.shape[0] // BAND_DRAWS))
+    return jnp.asarray(theta_draws[::step])
+
+
+@eqx.filter_jit
+def _log_psi_draws(thetas, problem, cfg, t):
+    f = lambda th: jnp.log(inv.model_of(th, problem, cfg).normalised(t))  # noqa: E731
+    return jax.lax.map(f, thetas, batch_size=64)
+
+
+@eqx.filter_jit
+def _log_g_draws(thetas, problem, cfg, log_V, growing):
+    f = lambda th: inv.edge(th, problem, cfg, log_V, growing)[0]  # noqa: E731
+    return jax.lax.map(f, thetas, batch_size=16)
+
+
 def _value_and_jacobian(f, theta):
     return f(theta), jax.jacfwd(f)(theta)
 
@@ -132,16 +175,22 @@ def bias_of(f, theta, theta_under, value):
 
 
 def creep_band(
-    theta, problem, cfg, covariance, t, level, theta_under=None, simultaneous=False
+    theta, problem, cfg, covariance, t, level, theta_under=None, simultaneous=False, draws=None
 ) -> Band:
     """ψ(t) of a fitted θ with its delta-method band in ln ψ, the upper edge capped at 1;
-    with ``theta_under`` the band also carries the smoothing bias (`bias_of`)."""
+    with ``theta_under`` the band also carries the smoothing bias (`bias_of`); with
+    posterior ``draws`` of θ (n, P) it is theirs (`sample_band`)."""
     t = np.asarray(t, dtype=np.float64)
     check_positive("t", t, allow_zero=True)
     cfg = dataclasses.replace(cfg, callback=None)
     with x64():
         f = lambda th: _log_psi_and_jacobian(th, problem, cfg, t)  # noqa: E731
         value, jac = f(theta)
+        if draws is not None:
+            flat = np.asarray(_log_psi_draws(_thinned(draws), problem, cfg, t.reshape(-1)))
+            band = sample_band(np.asarray(value).reshape(-1), flat, level, simultaneous)
+            band = Band(*(x.reshape(t.shape) for x in band))
+            return band._replace(upper=np.minimum(band.upper, 1.0))
         bias = None if theta_under is None else bias_of(f, theta, theta_under, value)
     band = _log_band(np.asarray(value), np.asarray(jac), covariance, level, bias, simultaneous)
     return band._replace(upper=np.minimum(band.upper, 1.0))
@@ -292,7 +341,16 @@ class FitResult:
         self.rounds = int(s.minimum.rounds)
         self.newton_step = float(s.minimum.linear.newton_step)
         self.converged = bool(s.minimum.converged) and edge_ok
+        self.samples = None  # a `Posterior` with uncertainty="sample"
         self.identified, self.warnings = self._diagnose()
+
+    def _attach(self, posterior):
+        """Posterior draws: bands, w_sd and k_sd come from them from now on."""
+        self.samples = posterior
+        self.w_sd = float(np.std(posterior.w))
+        self.k_sd = float(np.std(posterior.k))
+        self.identified, notes = self._diagnose()
+        self.warnings = notes + posterior.warnings()
 
     # ---------------------------------------------------------------- diagnostics
     def _diagnose(self):
@@ -346,6 +404,10 @@ class FitResult:
         with x64():
             f = lambda th: _log_g_and_jacobian(th, self._problem, cfg, *points)  # noqa: E731
             value, jac = f(self._solution.theta)
+            if self.samples is not None:
+                thetas = _thinned(self.samples.flat_theta)
+                draws = np.asarray(_log_g_draws(thetas, self._problem, cfg, *points))[:, :n]
+                return sample_band(np.asarray(value)[:n], draws, level, simultaneous)
             bias = bias_of(f, self._solution.theta, self._theta_under, value)
         value, jac = np.asarray(value)[:n], np.asarray(jac)[:n]
         bias = None if bias is None else bias[:n]
@@ -392,6 +454,7 @@ class FitResult:
             level,
             self._theta_under,
             simultaneous,
+            None if self.samples is None else self.samples.flat_theta,
         )
 
     def weights(self) -> tuple[np.ndarray, np.ndarray]:
@@ -727,7 +790,8 @@ def rescaled(prepared: Prepared, problem: inv.Problem):
 
 def _issue(result):
     for note in result.warnings:
-        category = RuntimeWarning if note.startswith("the optimiser") else IdentifiabilityWarning
+        runtime = note.startswith(("the optimiser", "the posterior sampler")) or "NUTS" in note
+        category = RuntimeWarning if runtime else IdentifiabilityWarning
         warnings.warn(note, category, stacklevel=3)
 
 
@@ -767,6 +831,7 @@ def fit(
     zone: AbstractZone | str = DOUBLE_HERTZ,
     temperature: Float[ArrayLike, " N"] | float | None = None,
     shift=None,
+    uncertainty="laplace",
 ) -> FitResult:
     """Fit w and a retardation spectrum to effective-adhesion data.
 
@@ -882,6 +947,7 @@ def fit(
     """
     options = {k: v for k, v in locals().items() if k not in ("V", "G", "contact")}
     temperature, shift = options.pop("temperature"), options.pop("shift")
+    sampling = sampling_setting(options.pop("uncertainty"))
     from ._rheometer._shift import MasterCurve, shift_function
 
     if isinstance(rheology, MasterCurve):
@@ -899,6 +965,8 @@ def fit(
     with x64():
         problem, solution = solve_scaled(inv.solve_jit, *prepared[:2])
         result = FitResult(solution, problem, *prepared[1:3], rescaled(prepared, problem))
+        if sampling is not None:
+            result._attach(sample_posterior(solution, problem, prepared.cfg, sampling))
     result.log_aT = log_aT
     _issue(result)
     return result
@@ -906,9 +974,11 @@ def fit(
 
 def fit_defaults() -> dict:
     """The keyword-only options of `fit` with their defaults (for `prepare` callers):
-    all but ``temperature`` and ``shift``, which `fit` applies to V before `prepare`."""
+    all but ``temperature`` and ``shift``, which `fit` applies to V before `prepare`,
+    and ``uncertainty``, which runs after the solve."""
     return {
         name: p.default
         for name, p in inspect.signature(fit).parameters.items()
-        if p.kind is inspect.Parameter.KEYWORD_ONLY and name not in ("temperature", "shift")
+        if p.kind is inspect.Parameter.KEYWORD_ONLY
+        and name not in ("temperature", "shift", "uncertainty")
     }

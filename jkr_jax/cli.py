@@ -168,6 +168,15 @@ def build_parser() -> argparse.ArgumentParser:
             default=modes_per_decade,
             help=f"retardation-time grid density (default {modes_per_decade:g})",
         )
+        p.add_argument(
+            "--uncertainty",
+            choices=["laplace", "sample"],
+            default="laplace",
+            help="bands from the Laplace approximation with the smoothing bias (default) "
+            "or from NUTS posterior draws with lambda sampled (slower; R-hat and ESS "
+            "are printed)",
+        )
+        p.add_argument("--seed", type=int, default=0, help="seed of the posterior sampler (0)")
 
     p = sub.add_parser(
         "demo",

@@ -645,6 +645,7 @@ def fit_to_dict(result, *, t=None, settings: Mapping | None = None) -> dict:
         "lam": result.lam,
         "lam_rule": result.lam_rule,
         "iterations": result.iterations,
+        "posterior": None if getattr(result, "samples", None) is None else result.samples.summary(),
         "psi": {
             "t": np.asarray(t, dtype=float).tolist(),
             "value": band.value.tolist(),

@@ -1,0 +1,191 @@
+"""The posterior sampler (`jkr_jax._sample`): exactness on a Gaussian toy, diagnostics
+that fire on a multimodal target, reproducibility; and `fit(..., uncertainty="sample")`.
+"""
+
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import jkr_jax as jj
+from jkr_jax import _sample
+
+# A linear toy problem: y = A x + noise (sd S), prior x ~ N(0, I).  Its posterior is
+# Gaussian with covariance (AᵀA/S² + I)⁻¹ and mean Σ Aᵀy/S².
+A = np.array([[1.0, 0.5, 0.0], [0.3, 1.0, 0.8], [0.0, -0.4, 1.0], [1.0, 1.0, 1.0]])
+Y = np.array([0.7, -0.2, 1.1, 0.4])
+S = 0.5
+COV = np.linalg.inv(A.T @ A / S**2 + np.eye(3))
+MEAN = COV @ A.T @ Y / S**2
+TOY = _sample.Sampling(chains=4, warmup=300, draws=500, seed=3)
+
+
+def linear_gaussian(x, A, y, s):
+    r = (A @ x - y) / s
+    return -0.5 * (r @ r) - 0.5 * (x @ x)
+
+
+def bimodal(x, centre):
+    """Two unit Gaussians at ±centre: 8 sd apart, no chain crosses."""
+    return jnp.logaddexp(-0.5 * jnp.sum((x - centre) ** 2), -0.5 * jnp.sum((x + centre) ** 2))
+
+
+def _toy(sampling=TOY, init=None):
+    init = jnp.zeros((sampling.chains, 3)) if init is None else init
+    args = tuple(jnp.asarray(a) for a in (A, Y, S))
+    return _sample.run_nuts(linear_gaussian, init, sampling, args)
+
+
+@pytest.fixture(scope="module")
+def toy():
+    return _toy()
+
+
+def test_gaussian_toy_mean_and_covariance_within_monte_carlo_error(toy):
+    draws, divergent, step, accept, leapfrog = toy
+    rhat, ess = _sample.diagnostics(draws)
+    assert np.all(rhat < 1.01) and np.all(ess > 500)
+    flat = np.asarray(draws).reshape(-1, 3)
+    sd = np.sqrt(np.diag(COV))
+    # the mean is off by sd/sqrt(ESS) in each coordinate; 4 of those is a 1-in-16000 miss
+    np.testing.assert_array_less(np.abs(flat.mean(0) - MEAN), 4.0 * sd / np.sqrt(ess))
+    # Var of a sample covariance: (Σ_ii Σ_jj + Σ_ij²)/n, n the effective draws
+    cov = np.cov(flat, rowvar=False)
+    tol = 4.0 * np.sqrt((np.outer(sd**2, sd**2) + COV**2) / ess.min())
+    np.testing.assert_array_less(np.abs(cov - COV), tol)
+    assert not np.any(np.asarray(divergent))
+    assert _sample.convergence_warnings(float(rhat.max()), float(ess.min()), 0) == ()
+
+
+def test_the_toy_check_fails_for_a_wrong_posterior(toy):
+    """The tolerances above are tight enough to see a 10 % error in the scale."""
+    flat = np.asarray(toy[0]).reshape(-1, 3)
+    wrong = 1.1 * (flat - MEAN) + MEAN
+    ess = _sample.diagnostics(toy[0])[1]
+    sd = np.sqrt(np.diag(COV))
+    tol = 4.0 * np.sqrt((np.outer(sd**2, sd**2) + COV**2) / ess.min())
+    assert np.any(np.abs(np.cov(wrong, rowvar=False) - COV) > tol)
+
+
+def test_diagnostics_fire_on_a_multimodal_target():
+    sampling = _sample.Sampling(chains=4, warmup=100, draws=200, seed=0)
+    centre = jnp.full(2, 4.0)
+    init = jnp.asarray([[4.0, 4.0], [-4.0, -4.0], [4.0, 4.0], [-4.0, -4.0]])
+    draws = _sample.run_nuts(bimodal, init, sampling, (centre,))[0]
+    rhat, ess = _sample.diagnostics(draws)
+    assert rhat.max() > 2.0  # chains stuck in different modes
+    notes = _sample.convergence_warnings(float(rhat.max()), float(ess.min()), 0)
+    assert len(notes) == 1 and "R-hat" in notes[0]
+    # each chain on its own is fine: the diagnostic sees the disagreement, not bad mixing
+    assert np.all(_sample.diagnostics(draws[:1])[0] < 1.05)
+
+
+def test_same_seed_same_draws_other_seed_other_draws():
+    small = _sample.Sampling(chains=2, warmup=50, draws=30, seed=7)
+    a, b = _toy(small)[0], _toy(small)[0]
+    np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+    c = _toy(_sample.Sampling(chains=2, warmup=50, draws=30, seed=8))[0]
+    assert not np.allclose(np.asarray(a), np.asarray(c))
+
+
+def test_divergences_are_reported():
+    assert "divergent" in _sample.convergence_warnings(1.0, 1e4, 3)[0]
+
+
+@pytest.mark.parametrize(
+    "bad",
+    [
+        {"chains": 1},
+        {"warmup": 5},
+        {"draws": 2.5},
+        {"seed": "one"},
+        {"target_acceptance": 1.0},
+        {"max_tree_depth": 0},
+    ],
+)
+def test_bad_settings_are_named(bad):
+    name = next(iter(bad))
+    with pytest.raises(ValueError, match=name):
+        _sample.Sampling(**bad)
+
+
+def test_unknown_uncertainty_is_named():
+    with pytest.raises(ValueError, match="'bootstrap'"):
+        jj.fit([1e-3, 1e-2], [1.0, 2.0], "receding", eps_inf=1e-9, uncertainty="bootstrap")
+
+
+@pytest.fixture(scope="module")
+def sampled_fit():
+    """A cheap fit (three-element, 24 points) with a short NUTS run on top."""
+    import warnings
+
+    truth = jj.ThreeElement(k=0.05, T=1e-3)
+    V = np.logspace(-9, -3, 12)
+    eps = 5e-10
+    g = [
+        np.asarray(jj.g_eff(truth, jnp.asarray(V), eps_inf=eps, contact=c))
+        for c in ("receding", "growing")
+    ]
+    G = 0.05 * np.concatenate(g) * (1.0 + 0.03 * np.random.default_rng(0).standard_normal(24))
+    contact = ["receding"] * 12 + ["growing"] * 12
+    kw = dict(sigma=0.03 * G, eps_inf=eps, modes_per_decade=2.0)
+    sampling = jj.Sampling(chains=2, warmup=60, draws=40, seed=1)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        plain = jj.fit(np.r_[V, V], G, contact, **kw)
+        sampled = jj.fit(np.r_[V, V], G, contact, uncertainty=sampling, **kw)
+    return plain, sampled
+
+
+def test_fit_with_sampling_exposes_draws_and_takes_bands_from_them(sampled_fit):
+    plain, sampled = sampled_fit
+    post = sampled.samples
+    assert plain.samples is None and isinstance(post, jj.Posterior)
+    P = sampled.theta.size
+    assert post.theta.shape == (2, 40, P) and post.lam.shape == (2, 40)
+    np.testing.assert_array_equal(sampled.theta, plain.theta)  # the fit itself is unchanged
+    # λ is sampled within the scanned range the evidence supports
+    assert np.all(post.lam >= np.min(plain.scan["lam"])) and np.all(
+        post.lam <= np.max(plain.scan["lam"])
+    )
+    assert sampled.w_sd == pytest.approx(np.std(post.w)) and sampled.k_sd == pytest.approx(
+        np.std(post.k)
+    )
+    t = np.geomspace(*sampled.dwell_window, 9)
+    band = sampled.creep(t)
+    log_draws = np.asarray(
+        jj._fit._log_psi_draws(
+            jnp.asarray(post.flat_theta), sampled._problem, sampled._cfg, jnp.asarray(t)
+        )
+    )
+    lower, upper = np.exp(np.quantile(log_draws, [0.025, 0.975], axis=0))
+    np.testing.assert_allclose(band.lower, lower, rtol=1e-12)
+    np.testing.assert_allclose(band.upper, np.minimum(upper, 1.0), rtol=1e-12)
+    np.testing.assert_allclose(band.value, plain.creep(t).value)  # the fit's curve
+    wide = sampled.creep(t, simultaneous=True)
+    assert np.all(wide.lower <= band.lower + 1e-12) and np.all(wide.upper >= band.upper - 1e-12)
+    g = sampled.g_eff(np.geomspace(1e-9, 1e-3, 5), "growing")
+    assert np.all(g.lower < g.value) and np.all(g.value < g.upper)
+
+
+def test_sampled_result_files_carry_the_diagnostics(sampled_fit, tmp_path):
+    import json
+
+    from jkr_jax import io
+
+    saved = io.save_fit(sampled_fit[1], tmp_path / "r.json")
+    post = json.loads((tmp_path / "r.json").read_text())["posterior"]
+    assert post["chains"] == 2 and post["draws"] == 40 and post["seed"] == 1
+    assert post == json.loads(json.dumps(saved["posterior"]))
+    assert io.fit_to_dict(sampled_fit[0])["posterior"] is None
+
+
+def test_command_line_takes_uncertainty_and_seed():
+    from jkr_jax import cli
+
+    args = cli.build_parser().parse_args(
+        ["fit", "d.csv", "--out", "r.json", "--uncertainty", "sample", "--seed", "3"]
+    )
+    assert args.uncertainty == "sample" and args.seed == 3
+    assert cli.build_parser().parse_args(["demo"]).uncertainty == "laplace"
+    with pytest.raises(SystemExit):
+        cli.build_parser().parse_args(["demo", "--uncertainty", "bootstrap"])
