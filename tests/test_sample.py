@@ -189,3 +189,19 @@ def test_command_line_takes_uncertainty_and_seed():
     assert cli.build_parser().parse_args(["demo"]).uncertainty == "laplace"
     with pytest.raises(SystemExit):
         cli.build_parser().parse_args(["demo", "--uncertainty", "bootstrap"])
+
+
+def test_quick_sampling_benchmark_writes_cost_and_coverage(tmp_path):
+    import os
+    import sys
+
+    sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", "benchmarks"))
+    import sampling
+
+    rows = sampling.main(["--quick", "--out", str(tmp_path)])
+    assert (tmp_path / "sampling.csv").exists() and (tmp_path / "sampling.md").exists()
+    cost = [r for r in rows if r["section"] == "cost"]
+    assert len(cost) == 1 and cost[0]["s_per_1000"] > 0 and cost[0]["ess_min"] > 0
+    cover = {r["band"]: r for r in rows if r["section"] == "coverage"}
+    assert set(cover) == {"bias-aware", "sample"}
+    assert all(0.0 <= r["pointwise"] <= 1.0 for r in cover.values())
