@@ -277,6 +277,10 @@ class FitResult:
     log_aT
         With ``temperature``/``shift``: ``log10 a_T`` of each point (``V`` is then
         the reduced velocity ``V a_T``), else None.
+    samples
+        With ``uncertainty="sample"``: the `Posterior` draws (θ, w, k, λ per chain and
+        draw, R-hat, effective draws, divergences); the bands, ``w_sd`` and ``k_sd``
+        then come from them.  None with the Laplace bands.
     converged, iterations, rounds, newton_step
         Optimiser diagnostics at the chosen λ: converged (which also requires every
         dwell-time solve at the data to have converged), L-BFGS iterations and
@@ -933,6 +937,13 @@ def fit(
         `MasterCurve`, its law is the default.  The uncertainty of a_T is not
         propagated.
         ``rheology`` may also be a `MasterCurve`: its master curve at T_ref.
+    uncertainty
+        ``"laplace"`` (default): the Laplace covariance with the smoothing bias
+        (``docs/theory.md`` §14), a second's work.  ``"sample"`` or a `Sampling`:
+        NUTS draws from the fit's posterior with λ sampled as a hyperparameter (and,
+        without σ, the noise level integrated out), after the fit; minutes on 2 cores (``benchmarks/
+        sampling.py``).  Poor R-hat, few effective draws or divergences are warned
+        about (RuntimeWarning).
 
     Returns
     -------
