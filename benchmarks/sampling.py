@@ -35,7 +35,7 @@ import numpy as np
 
 sys.path.insert(0, os.path.dirname(__file__))
 from _common import machine_description, print_row, write_results  # noqa: E402
-from uncertainty import EPS_INF, NOISE, TRUTHS, clean_data, measure  # noqa: E402
+from uncertainty import EPS_INF, NOISE, TRUTHS, clean_data, measure, summary_of  # noqa: E402
 
 import jkr_jax as jj  # noqa: E402
 from jkr_jax import _fit  # noqa: E402
@@ -98,12 +98,8 @@ def coverage(name, realisations, sampling, seed=0):
         divergences.append(post.divergences)
     rows = []
     for kind, ms in per_kind.items():
-        pw = [m["pointwise"] for m in ms]
         row = dict(section="coverage", truth=name, band=kind, realisations=realisations)
-        row |= dict(pointwise=statistics.mean(pw), pointwise_min=min(pw), pointwise_max=max(pw))
-        for key in ("simultaneous", "w_cover", "k_cover"):
-            row[key] = statistics.mean(m[key] for m in ms)
-        row["width"] = statistics.median(m["width"] for m in ms)
+        row |= summary_of(ms)
         if kind == "sample":
             row |= dict(sample_s=statistics.median(seconds), rhat_max=max(rhats))
             row["divergences"] = sum(divergences)

@@ -119,6 +119,17 @@ def measure(result, truth, kind):
     )
 
 
+def summary_of(ms):
+    """Mean (and range of the pointwise) coverage over realisations, median width."""
+    pw = [m["pointwise"] for m in ms]
+    row = dict(pointwise=statistics.mean(pw), pointwise_min=min(pw), pointwise_max=max(pw))
+    for key in ("all_points", "simultaneous", "w_cover", "k_cover"):
+        row[key] = statistics.mean(m[key] for m in ms)
+    row["width"] = statistics.median(m["width"] for m in ms)
+    row["psi_err"] = statistics.median(m["psi_err"] for m in ms)
+    return row
+
+
 def study(name, realisations, seed=0, **fit_kw):
     truth = TRUTHS[name]()
     V_all, G0, contact = clean_data(truth)
@@ -137,14 +148,9 @@ def study(name, realisations, seed=0, **fit_kw):
     rows = []
     grid = fit_kw.get("modes_per_decade", _fit.MODES_PER_DECADE)
     for kind, ms in per_kind.items():
-        pw = [m["pointwise"] for m in ms]
         row = dict(section="coverage", truth=name, band=kind, per_decade=grid)
         row["realisations"] = realisations
-        row |= dict(pointwise=statistics.mean(pw), pointwise_min=min(pw), pointwise_max=max(pw))
-        for key in ("all_points", "simultaneous", "w_cover", "k_cover"):
-            row[key] = statistics.mean(m[key] for m in ms)
-        row["width"] = statistics.median(m["width"] for m in ms)
-        row["psi_err"] = statistics.median(m["psi_err"] for m in ms)
+        row |= summary_of(ms)
         row["fit_s"] = statistics.median(seconds[1:] or seconds)
         rows.append(row)
         print_row(row)
