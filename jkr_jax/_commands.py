@@ -162,7 +162,8 @@ def _run_fit(args, data, *, eps_inf, sigma0, E_inf, outputs, truth=None):
             "poisson": 0.5 if args.poisson is None else args.poisson,
         }
     stages = ["fit: lambda scan, L-BFGS, Laplace covariance", "fit: bands", "fit: files and plots"]
-    if getattr(args, "uncertainty", "laplace") == "sample":
+    sampled = getattr(args, "uncertainty", "laplace") == "sample"
+    if sampled:
         stages[0] += ", NUTS posterior draws"
     in_summary = set()
     from jkr_jax import _fit
@@ -175,16 +176,13 @@ def _run_fit(args, data, *, eps_inf, sigma0, E_inf, outputs, truth=None):
             file=sys.stderr,
         )
     with _stages(args, stages) as next_stage, _notes(in_summary):
-        uncertainty = getattr(args, "uncertainty", "laplace")
-        if uncertainty == "sample":
-            uncertainty = jj.Sampling(seed=args.seed)
         result = jj.fit(
             V,
             G,
             contact,
             lam=args.lam,
             modes_per_decade=args.modes_per_decade,
-            uncertainty=uncertainty,
+            uncertainty=jj.Sampling(seed=args.seed) if sampled else "laplace",
             **kwargs,
         )
         in_summary.update(result.warnings)
@@ -198,9 +196,9 @@ def _run_fit(args, data, *, eps_inf, sigma0, E_inf, outputs, truth=None):
             "lam": args.lam,
             "modes_per_decade": args.modes_per_decade,
             "zone": zone,
-            "uncertainty": getattr(args, "uncertainty", "laplace"),
+            "uncertainty": "sample" if sampled else "laplace",
         }
-        if settings["uncertainty"] == "sample":
+        if sampled:
             settings["seed"] = args.seed
         saved = io.save_fit(result, outputs["json"], force=args.force, t=t, settings=settings)
         grid = np.geomspace(V.min() / 3, V.max() * 3, plot.CURVE_POINTS)
