@@ -167,6 +167,49 @@ def test_fit_with_sampling_exposes_draws_and_takes_bands_from_them(sampled_fit):
     assert np.all(g.lower < g.value) and np.all(g.value < g.upper)
 
 
+def test_the_chart_keeps_the_evidence_of_lambda_and_is_smooth_across_nodes(sampled_fit):
+    """At ξ = 0 the chart's density, less the Jacobian of λ's logistic map, is the
+    scan's Laplace evidence at every scanned λ (the held directions' volume counted with
+    their coupling to the sampled ones), and its gradient in ζ does not jump at a node."""
+    import dataclasses
+
+    import jax
+
+    fit = sampled_fit[0]
+    sol, problem = fit._solution, fit._problem
+    cfg = dataclasses.replace(fit._cfg, callback=None)
+    with jj._fit.x64():
+        lams = _sample.lam_range(np.asarray(problem.lams), sol.scan.log_evidence)
+        target = _sample.target_of(problem, cfg, fit.theta.size, lams)
+        chart = _sample.chart_of(sol, problem, cfg, target, True, 1.5)
+        assert 0 < float(np.sum(chart.keep)) < fit.theta.size  # some directions held
+        D = fit.theta.size + 1
+        a, b = np.asarray(target.log_lam_range)
+
+        def zeta(log_lam):
+            u = (log_lam - a) / (b - a)
+            return (np.log(u / (1 - u)) - float(chart.eta0)) / float(chart.sd_eta)
+
+        def at_centre(z):
+            log_jac = _sample._log_lam(chart.eta0 + chart.sd_eta * z, target)[1]
+            y = jnp.zeros(D).at[-1].set(z)
+            return _sample._charted(y, chart, target, cfg, True) - log_jac
+
+        nodes = np.asarray(chart.centre.log_lams)[1:-1]  # the ends map to ζ = ±∞
+        assert nodes.size >= 2
+        density = np.array([float(at_centre(zeta(x))) for x in nodes])
+        ev = np.asarray(sol.scan.log_evidence)
+        evidence = np.array(
+            [ev[np.argmin(abs(np.log(np.asarray(problem.lams)) - x))] for x in nodes]
+        )
+        np.testing.assert_allclose(density - density[0], evidence - evidence[0], atol=0.05)
+        slope = jax.grad(at_centre)
+        for x in nodes:
+            z = zeta(x)
+            below, above = float(slope(z - 1e-7)), float(slope(z + 1e-7))
+            assert abs(above - below) < 1e-3 * max(1.0, abs(above))
+
+
 def test_sampled_result_files_carry_the_diagnostics(sampled_fit, tmp_path):
     import json
 
