@@ -3,6 +3,7 @@
     python benchmarks/sampling.py              # cost on both grids + 10 coverage realisations
     python benchmarks/sampling.py --quick      # cost on one grid, 2 realisations (smoke test)
     python benchmarks/sampling.py --realisations 20 --only 3-mode,no-fast-plateau
+    python benchmarks/sampling.py --sections coverage   # keeps the cost rows
 
 ``cost``: the 3-mode material of issue 16 (60 points, 3 % noise, σ given; the data
 of ``benchmarks/uncertainty.py``), fitted on the fit's default grid (4 modes per
@@ -14,8 +15,10 @@ every coordinate), effective draws of ln w, ln k and ln λ and the smallest over
 coordinate (``ess_min``), divergences, and the seconds per 1 000 effective draws of
 the slowest of ln w, ln k, ln λ (``s_per_1000``; target of issue 16: ≤ 30 s).
 
-``coverage``: for each realisation the fit's default band (bias-aware Laplace) and the
-band from the posterior draws of the same fit, measured as in
+``coverage``: for each realisation the fit's default band (bias-aware Laplace), the
+band from the posterior draws of the same fit (``sample``: the draws' quantiles with
+the smoothing bias in quadrature, what `fit(..., uncertainty="sample")` gives) and
+the draws' quantiles alone (``sample-plain``), measured as in
 ``benchmarks/uncertainty.py`` (pointwise coverage of the truth's ψ over 60 times in
 the dwell window, the simultaneous band, w and k intervals, width).
 
@@ -84,7 +87,7 @@ def cost(per_decade, sampling):
 
 def coverage(name, realisations, sampling, seed=0):
     rng = np.random.default_rng(seed)
-    per_kind = {"bias-aware": [], "sample": []}
+    per_kind = {"bias-aware": [], "sample": [], "sample-plain": []}
     seconds, rhats, divergences = [], [], []
     truth = TRUTHS[name]()
     for _ in range(realisations):
@@ -93,6 +96,7 @@ def coverage(name, realisations, sampling, seed=0):
         post, s = _sample(result, sampling)
         result._attach(post)  # the bands and w_sd, k_sd now come from the draws
         per_kind["sample"].append(measure(result, truth, "bias-aware"))
+        per_kind["sample-plain"].append(measure(result, truth, "sample-plain"))
         seconds.append(s)
         rhats.append(post.rhat)
         divergences.append(post.divergences)
@@ -100,7 +104,7 @@ def coverage(name, realisations, sampling, seed=0):
     for kind, ms in per_kind.items():
         row = dict(section="coverage", truth=name, band=kind, realisations=realisations)
         row |= summary_of(ms)
-        if kind == "sample":
+        if kind != "bias-aware":
             row |= dict(sample_s=statistics.median(seconds), rhat_max=max(rhats))
             row["divergences"] = sum(divergences)
         rows.append(row)
@@ -114,7 +118,15 @@ def main(argv=None):
     parser.add_argument("--realisations", type=int, default=None)
     parser.add_argument("--only", default="3-mode", help="comma-separated truths (coverage)")
     parser.add_argument("--out", default=RESULTS, help="results folder")
+    parser.add_argument(
+        "--sections",
+        default="cost,coverage",
+        help="comma-separated: cost, coverage (the results file keeps the other section's rows)",
+    )
     args = parser.parse_args(argv)
+    sections = set(args.sections.split(","))
+    if not sections <= {"cost", "coverage"}:
+        parser.error(f"unknown section(s) {sorted(sections - {'cost', 'coverage'})}")
     names = args.only.split(",")
     unknown = sorted(set(names) - set(TRUTHS))
     if unknown:
@@ -123,9 +135,10 @@ def main(argv=None):
     sampling = jj.Sampling()
     quick = jj.Sampling(chains=2, warmup=30, draws=20)
     rows = []
-    for per_decade in (_fit.MODES_PER_DECADE,) if args.quick else (_fit.MODES_PER_DECADE, 3.0):
+    grids = (_fit.MODES_PER_DECADE,) if args.quick else (_fit.MODES_PER_DECADE, 3.0)
+    for per_decade in grids if "cost" in sections else ():
         rows += cost(per_decade, quick if args.quick else sampling)
-    for name in names:
+    for name in names if "coverage" in sections else ():
         rows += coverage(name, n, quick if args.quick else sampling)
     note = (
         f"{machine_description()} Sampling: {'quick smoke settings' if args.quick else sampling}; "

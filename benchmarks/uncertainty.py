@@ -79,9 +79,14 @@ def clean_data(truth):
 def band_of(result, t, kind):
     """The 95 % band of ψ(t): the fit's (``bias-aware``, the default) or the plain
     Laplace band at the chosen λ that `fit` gave before issue 16 (``laplace``)."""
+    s = result._solution
     if kind == "laplace":
-        s = result._solution
         return _fit.creep_band(s.theta, result._problem, result._cfg, result.covariance, t, LEVEL)
+    if kind == "sample-plain":  # the posterior draws' quantiles alone, without the bias
+        draws = result.samples.flat_theta
+        return _fit.creep_band(
+            s.theta, result._problem, result._cfg, result.covariance, t, LEVEL, draws=draws
+        )
     return result.creep(t, level=LEVEL)
 
 
@@ -91,6 +96,8 @@ def intervals(result, kind):
     if kind == "laplace":
         s = result._solution
         sw, sk = np.sqrt(result.covariance[0, 0]), np.sqrt(float(s.log_k_var))
+    elif kind == "sample-plain":
+        sw, sk = np.std(result.samples.w) / result.w, np.std(result.samples.k) / result.k
     else:
         sw, sk = result.w_sd / result.w, result.k_sd / result.k
     w, k = result.w, result.k
@@ -105,7 +112,7 @@ def measure(result, truth, kind):
     inside = (band.lower <= psi) & (psi <= band.upper)
     w_lo, w_hi, k_lo, k_hi = intervals(result, kind)
     simultaneous = float("nan")
-    if kind != "laplace":
+    if kind not in ("laplace", "sample-plain"):
         sim = result.creep(t, level=LEVEL, simultaneous=True)
         simultaneous = float(np.all((sim.lower <= psi) & (psi <= sim.upper)))
     return dict(

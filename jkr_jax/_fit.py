@@ -96,16 +96,20 @@ def _log_band(log_value, jac, cov, level, bias=None, simultaneous=False):
     return Band(np.exp(log_value), np.exp(log_value - z * sd), np.exp(log_value + z * sd))
 
 
-def sample_band(log_value, log_draws, level, simultaneous=False) -> Band:
+def sample_band(log_value, log_draws, level, simultaneous=False, bias=None) -> Band:
     """Band of ``exp(f)`` from posterior draws of f (draws, points): the draws'
     quantiles (pointwise), or ``exp(m ± c s)`` with m, s the draws' median and standard
     deviation and c the ``level`` quantile of their largest standardised deviation
-    (``simultaneous``; widened where needed to hold the pointwise band).  The value is
-    the fit's curve ``exp(log_value)``."""
-    _z(level)  # checks the level
+    (``simultaneous``; widened where needed to hold the pointwise band).  With the
+    estimated smoothing ``bias`` b of f (`bias_of`), each edge's distance from m
+    becomes ``sqrt(d² + (c b)²)`` (c = z pointwise), as the Laplace band's
+    ``c sqrt(σ² + b²)``: the posterior holds the spread of the regularised estimate,
+    not its bias.  The value is the fit's curve ``exp(log_value)``."""
+    z = _z(level)  # checks the level
     lower, upper = np.quantile(log_draws, [0.5 - 0.5 * level, 0.5 + 0.5 * level], axis=0)
+    m = np.median(log_draws, axis=0)
+    c = z
     if simultaneous:
-        m = np.median(log_draws, axis=0)
         sd = np.std(log_draws, axis=0)
         keep = sd > 1e-12 * max(float(sd.max(initial=0.0)), 1e-300)
         c = 0.0
@@ -115,6 +119,11 @@ def sample_band(log_value, log_draws, level, simultaneous=False) -> Band:
         # a skewed marginal can put a pointwise quantile outside m ± c sd: the band for
         # the whole curve must hold each point's band too
         lower, upper = np.minimum(lower, m - c * sd), np.maximum(upper, m + c * sd)
+        c = max(c, z)
+    if bias is not None:
+        b = c * np.asarray(bias)
+        lower = m - np.sqrt(np.square(m - lower) + np.square(b))
+        upper = m + np.sqrt(np.square(upper - m) + np.square(b))
     return Band(np.exp(log_value), np.exp(lower), np.exp(upper))
 
 
@@ -186,12 +195,13 @@ def creep_band(
     with x64():
         f = lambda th: _log_psi_and_jacobian(th, problem, cfg, t)  # noqa: E731
         value, jac = f(theta)
+        bias = None if theta_under is None else bias_of(f, theta, theta_under, value)
         if draws is not None:
             flat = np.asarray(_log_psi_draws(_thinned(draws), problem, cfg, t.reshape(-1)))
-            band = sample_band(np.asarray(value).reshape(-1), flat, level, simultaneous)
+            bias = None if bias is None else np.asarray(bias).reshape(-1)
+            band = sample_band(np.asarray(value).reshape(-1), flat, level, simultaneous, bias)
             band = Band(*(x.reshape(t.shape) for x in band))
             return band._replace(upper=np.minimum(band.upper, 1.0))
-        bias = None if theta_under is None else bias_of(f, theta, theta_under, value)
     band = _log_band(np.asarray(value), np.asarray(jac), covariance, level, bias, simultaneous)
     return band._replace(upper=np.minimum(band.upper, 1.0))
 
@@ -351,8 +361,12 @@ class FitResult:
     def _attach(self, posterior):
         """Posterior draws: bands, w_sd and k_sd come from them from now on."""
         self.samples = posterior
-        self.w_sd = float(np.std(posterior.w))
-        self.k_sd = float(np.std(posterior.k))
+        # the draws' spread with the smoothing bias in quadrature, as the bands
+        s = self._solution
+        bias_w = float(self._theta_under[0] - float(s.theta[0]))
+        bias_k = float(s.log_k_under - s.log_k)
+        self.w_sd = float(np.hypot(np.std(posterior.w), self.w * bias_w))
+        self.k_sd = float(np.hypot(np.std(posterior.k), self.k * bias_k))
         self.identified, notes = self._diagnose()
         self.warnings = notes + posterior.warnings()
 
@@ -408,13 +422,13 @@ class FitResult:
         with x64():
             f = lambda th: _log_g_and_jacobian(th, self._problem, cfg, *points)  # noqa: E731
             value, jac = f(self._solution.theta)
+            bias = bias_of(f, self._solution.theta, self._theta_under, value)
+            bias = None if bias is None else bias[:n]
             if self.samples is not None:
                 thetas = _thinned(self.samples.flat_theta)
                 draws = np.asarray(_log_g_draws(thetas, self._problem, cfg, *points))[:, :n]
-                return sample_band(np.asarray(value)[:n], draws, level, simultaneous)
-            bias = bias_of(f, self._solution.theta, self._theta_under, value)
+                return sample_band(np.asarray(value)[:n], draws, level, simultaneous, bias)
         value, jac = np.asarray(value)[:n], np.asarray(jac)[:n]
-        bias = None if bias is None else bias[:n]
         return _log_band(value, jac, self.covariance, level, bias, simultaneous)
 
     def g_eff(self, V, contact="receding", level: float = 0.95, simultaneous: bool = False) -> Band:

@@ -147,19 +147,31 @@ def test_fit_with_sampling_exposes_draws_and_takes_bands_from_them(sampled_fit):
     assert np.all(post.lam >= np.min(plain.scan["lam"])) and np.all(
         post.lam <= np.max(plain.scan["lam"])
     )
-    assert sampled.w_sd == pytest.approx(np.std(post.w)) and sampled.k_sd == pytest.approx(
-        np.std(post.k)
-    )
+    # the draws' spread, with the smoothing bias (the change to the undersmoothed fit)
+    # in quadrature as in the Laplace band
+    under = sampled._theta_under
+    assert not np.array_equal(under, sampled.theta)  # λ was chosen: there is a bias
+    bias_w = sampled.w * (under[0] - sampled.theta[0])
+    assert sampled.w_sd == pytest.approx(np.hypot(np.std(post.w), bias_w))
+    assert sampled.k_sd >= np.std(post.k)
     t = np.geomspace(*sampled.dwell_window, 9)
     band = sampled.creep(t)
-    log_draws = np.asarray(
-        jj._fit._log_psi_draws(
-            jnp.asarray(post.flat_theta), sampled._problem, sampled._cfg, jnp.asarray(t)
+
+    def log_psi(thetas):
+        return np.asarray(
+            jj._fit._log_psi_draws(
+                jnp.asarray(thetas), sampled._problem, sampled._cfg, jnp.asarray(t)
+            )
         )
-    )
-    lower, upper = np.exp(np.quantile(log_draws, [0.025, 0.975], axis=0))
-    np.testing.assert_allclose(band.lower, lower, rtol=1e-12)
-    np.testing.assert_allclose(band.upper, np.minimum(upper, 1.0), rtol=1e-12)
+
+    log_draws = log_psi(post.flat_theta)
+    bias = 1.959963984540054 * (log_psi(under[None])[0] - log_psi(sampled.theta[None])[0])
+    m = np.median(log_draws, axis=0)
+    lower, upper = np.quantile(log_draws, [0.025, 0.975], axis=0)
+    lower, upper = m - np.hypot(m - lower, bias), m + np.hypot(upper - m, bias)
+    np.testing.assert_allclose(band.lower, np.exp(lower), rtol=1e-9)
+    np.testing.assert_allclose(band.upper, np.minimum(np.exp(upper), 1.0), rtol=1e-9)
+    assert np.any(np.abs(bias) > 0.1 * (upper - lower))  # the bias widens it somewhere
     np.testing.assert_allclose(band.value, plain.creep(t).value)  # the fit's curve
     wide = sampled.creep(t, simultaneous=True)
     assert np.all(wide.lower <= band.lower + 1e-12) and np.all(wide.upper >= band.upper - 1e-12)
