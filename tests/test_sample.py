@@ -258,5 +258,10 @@ def test_quick_sampling_benchmark_writes_cost_and_coverage(tmp_path):
     cost = [r for r in rows if r["section"] == "cost"]
     assert len(cost) == 1 and cost[0]["s_per_1000"] > 0 and cost[0]["ess_min"] > 0
     cover = {r["band"]: r for r in rows if r["section"] == "coverage"}
-    assert set(cover) == {"bias-aware", "sample"}
+    assert set(cover) == {"bias-aware", "sample", "sample-plain"}
     assert all(0.0 <= r["pointwise"] <= 1.0 for r in cover.values())
+    # the bias term only widens the draws' band
+    assert cover["sample"]["width"] >= cover["sample-plain"]["width"]
+    # --sections coverage keeps the cost rows already in the results file
+    sampling.main(["--quick", "--out", str(tmp_path), "--sections", "coverage"])
+    assert "## cost" in (tmp_path / "sampling.md").read_text()
