@@ -47,7 +47,9 @@ class Sampling:
         Gaussian draw in the `Chart`; at least 2 for R̂ (default 4).
     warmup, draws
         Adaptation steps and kept draws per chain (default 300 and 300: 1200 draws;
-        ``benchmarks/sampling.py`` measures their effective number and cost).
+        ``benchmarks/sampling.py`` measures their effective number and cost).  With
+        λ sampled on spectra of ~50 modes they are often not enough (λ below the
+        fit's opens rougher spectra the chains cross rarely): read the R̂ warning.
     seed
         Seed of the run: the same seed gives the same draws.
     target_acceptance
