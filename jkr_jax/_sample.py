@@ -413,27 +413,29 @@ class Chart(eqx.Module):
     ``ln λ = a + (b − a) sigmoid(η₀ + s_η ζ)`` covers the supported range of λ.  At
     that λ, with E the eigenvectors of the fit's covariance, split into the directions
     v the data and the smoothness prior fix (Laplace sd below ``Sampling.subspace_sd``)
-    and the rest w, ``θ = θ̂(λ) + E (v − K(λ) v)`` with ``v = L(λ)^{-T} ξ``:
+    and the rest w, ``θ = θ̂(λ) + E v`` with ``v = L(λ)^{-T} ξ``:
 
     - θ̂(λ) the scan's minima, interpolated in ln λ;
-    - ``L Lᵀ = S(λ)``, the marginal precision of v (`held_parts`), so that in
+    - ``L Lᵀ = C(λ)``, the Gauss–Newton precision on v (`chart_parts`), so that in
       ``(ξ, ζ)`` the posterior is close to a unit Gaussian at every λ (without the
       λ-dependent scale a hierarchical prior is a funnel, small λ letting the spectrum
       spread, whose neck forces tiny steps);
-    - ``−K v`` the held directions' conditional mode given v, and their volume
-      ``−h(λ) = −½ ln det H_ww`` added to the density (the Gaussian approximation of
-      their integral).
+    - w held at θ̂(λ), their volume ``g(λ) = ½ ln det C − ½ ln det H`` added to the
+      density (the Gaussian approximation of their integral, coupling to v included):
+      at ξ = 0 the density is then the Laplace evidence of λ.
 
-    S, K and h come from JᵀJ on a fine grid of ln λ along θ̂(λ) (`SUBNODES` per cell of
+    C and g come from JᵀJ on a fine grid of ln λ along θ̂(λ) (`SUBNODES` per cell of
     the scan) and, like θ̂, are cubic Hermite paths between nodes: the density is C¹
     (a kink's jump in the gradient forces tiny steps).  For each λ the map is affine
     and bijective onto the sampled directions, and its log-Jacobian ``−ln det L``
     enters the density.
 
-    Holding w at θ̂(λ) without the ``−K v`` would sample v under its conditional
-    precision ``H_vv`` instead of S, and ``ln det H_vv + ln det H_ww ≥ ln det H``
-    (Fischer's inequality): λ away from the fit's, where v and w couple, would lose
-    mass it has (measured: λ's posterior 4–5 nats too low one node from the best).
+    The held block's own ``−½ ln det H_ww`` in place of g would drop the coupling:
+    ``det C · det H_ww ≥ det H`` (Fischer's inequality), so λ away from the fit's,
+    where v and w couple, would lose mass it has (measured: 4–8 nats one scan step
+    from the best).  Carrying w along its linearised conditional mode ``−H_ww⁻¹ H_wv v``
+    instead is exact for a Gaussian, but the directions only the ridge fixes make that
+    map huge (measured: the density fell 21–31 nats 0.3 from the centre).
     """
 
     centre: Path  # θ̂(λ) through the scan's minima in the range
