@@ -432,7 +432,7 @@ class Chart(eqx.Module):
 
     The held block's own ``−½ ln det H_ww`` in place of g would drop the coupling:
     ``det C · det H_ww ≥ det H`` (Fischer's inequality), so λ away from the fit's,
-    where v and w couple, would lose mass it has (measured: 4–8 nats one scan step
+    where v and w couple, would lose mass it has (measured: 3–8 nats one scan step
     from the best).  Carrying w along its linearised conditional mode ``−H_ww⁻¹ H_wv v``
     instead is exact for a Gaussian, but the directions only the ridge fixes make that
     map huge (measured: the density fell 21–31 nats 0.3 from the centre).
