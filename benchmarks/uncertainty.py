@@ -97,7 +97,8 @@ def intervals(result, kind):
         s = result._solution
         sw, sk = np.sqrt(result.covariance[0, 0]), np.sqrt(float(s.log_k_var))
     elif kind == "sample-plain":
-        sw, sk = np.std(result.samples.w) / result.w, np.std(result.samples.k) / result.k
+        post = result.samples
+        sw, sk = np.std(post.flat(post.w)) / result.w, np.std(post.flat(post.k)) / result.k
     else:
         sw, sk = result.w_sd / result.w, result.k_sd / result.k
     w, k = result.w, result.k

@@ -365,8 +365,8 @@ class FitResult:
         s = self._solution
         bias_w = float(self._theta_under[0] - float(s.theta[0]))
         bias_k = float(s.log_k_under - s.log_k)
-        self.w_sd = float(np.hypot(np.std(posterior.w), self.w * bias_w))
-        self.k_sd = float(np.hypot(np.std(posterior.k), self.k * bias_k))
+        self.w_sd = float(np.hypot(np.std(posterior.flat(posterior.w)), self.w * bias_w))
+        self.k_sd = float(np.hypot(np.std(posterior.flat(posterior.k)), self.k * bias_k))
         self.identified, notes = self._diagnose()
         self.warnings = notes + posterior.warnings()
 

@@ -1,4 +1,4 @@
-"""Posterior sampling of the fit: NUTS (blackjax) over θ, with λ as a hyperparameter.
+"""Posterior sampling of the fit: NUTS (blackjax) over θ, λ integrated over its marginal.
 
 `fit(..., uncertainty="sample")` runs this after the Laplace fit.  The target is the
 posterior of the fit's own model (`jkr_jax._inverse`): Gaussian data in ln G with
@@ -10,18 +10,25 @@ the smoothness prior scaled by it, as the evidence does:
 ``p(θ, λ) ∝ det Q^{1/2} (RSS + θᵀQθ)^{-(n+m)/2}`` (m the size of the spectrum block).
 ``docs/theory.md`` §14.
 
-The chains run in the coordinates of a `Chart`: at each λ the scan's minimum θ̂(λ)
-plus the Cholesky-whitened Gauss–Newton directions the data and the prior fix, where
-the posterior is close to a unit Gaussian for every λ (no funnel); Stan's window
-adaptation then tunes a diagonal mass matrix and the step size.  Chains are vmapped,
-each from a unit-Gaussian draw in those coordinates, and the whole run is one
+λ is not a coordinate of the chains (as in INLA, its posterior is one-dimensional
+and smooth): pairs of chains sit at the mid-quantiles of λ's Laplace marginal
+(`marginal`, `lam_nodes`), and each samples θ | λ exactly with NUTS, so the draws,
+every node weighing the same, integrate over λ.  Sampled jointly, λ mixed a hundred
+times more slowly than θ (below the fit's λ the spectra roughen, and the chains
+crossed between λ rarely; ``docs/theory.md`` §14 has the numbers).
+
+A chain runs in the coordinates of its `Chain`: the scan's minimum θ̂(λ) plus the
+eigendirections of the Gauss–Newton Hessian at λ that the data and the prior fix,
+scaled to unit variance, where the conditional posterior is close to a unit
+Gaussian; Stan's window adaptation then tunes a diagonal mass matrix and the step
+size.  Chains are vmapped, each from a unit-Gaussian draw, and the whole run is one
 compiled program, the same for every dataset of one size bucket and grid.
-Diagnostics: split-R̂ and the effective sample size per coordinate
-(`blackjax.diagnostics`), divergences, leapfrog steps per draw.
+Diagnostics: split-R̂ within the chains of one λ and the effective sample size of
+the mixture per coordinate (`blackjax.diagnostics`), divergences, leapfrog steps
+per draw.
 """
 
 import dataclasses
-import math
 
 import equinox as eqx
 import jax
@@ -43,13 +50,14 @@ class Sampling:
     ----------
     chains
         Independent NUTS chains, run side by side (vmapped: on 2 CPU cores a
-        gradient of four costs about 2.5 times one), each started from a unit-
-        Gaussian draw in the `Chart`; at least 2 for R̂ (default 4).
+        gradient of eight costs about 1.5 times four), each started from a unit-
+        Gaussian draw in its `Chain`; at least 2 for R̂ (default 8).  With λ chosen
+        by the fit, pairs of chains share one λ: ``chains // 2`` values of λ, at
+        the mid-quantiles of its marginal posterior (an odd count puts three chains
+        at the last).
     warmup, draws
-        Adaptation steps and kept draws per chain (default 300 and 300: 1200 draws;
-        ``benchmarks/sampling.py`` measures their effective number and cost).  With
-        λ sampled on spectra of ~50 modes they are often not enough (λ below the
-        fit's opens rougher spectra the chains cross rarely): read the R̂ warning.
+        Adaptation steps and kept draws per chain (default 300 and 300: 2400 draws;
+        ``benchmarks/sampling.py`` measures their effective number and cost).
     seed
         Seed of the run: the same seed gives the same draws.
     target_acceptance
@@ -58,16 +66,17 @@ class Sampling:
         Largest number of trajectory doublings per NUTS step (2^depth leapfrog
         steps; default 6).
     subspace_sd
-        Directions of θ whose Laplace standard deviation exceeds this (in units of
-        z, the log mode weights) are not sampled: they stay at the fit's minimum for
-        the sampled λ, their volume counted in the Gaussian approximation.  They are
+        Directions of θ whose Laplace standard deviation at a chain's λ exceeds
+        this (in units of z, the log mode weights) are not sampled: they stay at the
+        scan's minimum for that λ (their volume counted in λ's Laplace marginal).
+        They are
         spectrum directions the data barely see, where the posterior is one-sided
         and steep-walled (a weight can vanish, not dominate); sampling them costs
         several times more for bands that change little inside the dwell window
         (default 1.5; ``benchmarks/sampling.py``).
     """
 
-    chains: int = 4
+    chains: int = 8
     warmup: int = 300
     draws: int = 300
     seed: int = 0
@@ -106,14 +115,17 @@ def sampling_setting(uncertainty) -> Sampling | None:
 # ------------------------------------------------------------------ the sampler
 
 
-def run_nuts(log_fn, init, sampling: Sampling, args=()):
-    """NUTS chains on ``log_fn(x, *args)`` from ``init`` (chains, D), one compiled program.
+def run_nuts(log_fn, init, sampling: Sampling, args=(), per_chain=()):
+    """NUTS chains on ``log_fn(x, *per_chain[i], *args)`` from ``init`` (chains, D), one
+    compiled program.
 
     ``log_fn`` is a module-level function (its identity keys the compiled program)
     and ``args`` a pytree of its arrays and settings, so a new dataset reuses the
-    program.  Returns ``(draws (chains, n, D), divergent (chains, n), step_size
-    (chains,), mean acceptance (chains,), mean leapfrog steps per draw (chains,))``.
-    Generic: the fit's posterior and the tests' toy targets use the same code.
+    program; ``per_chain`` a tuple of pytrees with one row per chain (each chain's own
+    target: the fit's chains sit at different λ).  Returns ``(draws (chains, n, D),
+    divergent (chains, n), step_size (chains,), mean acceptance (chains,), mean
+    leapfrog steps per draw (chains,))``.  Generic: the fit's posterior and the tests'
+    toy targets use the same code.
     """
     keys = jax.random.split(jax.random.PRNGKey(sampling.seed), init.shape[0])
     # only what shapes the program is static: a new seed (or subspace) reuses it
@@ -121,19 +133,19 @@ def run_nuts(log_fn, init, sampling: Sampling, args=()):
     # blackjax's adaptation schedule mixes bools and ints: under a caller's strict dtype
     # promotion (this project's tests) it must be traced with JAX's standard rules
     with jax.numpy_dtype_promotion("standard"):
-        return _chains(log_fn, args, init, keys, knobs)
+        return _chains(log_fn, args, tuple(per_chain), init, keys, knobs)
 
 
 @eqx.filter_jit
-def _chains(log_fn, args, init, keys, knobs):
+def _chains(log_fn, args, per_chain, init, keys, knobs):
     import blackjax
 
     warmup_steps, draws, target_acceptance, depth = knobs
 
-    def logdensity(x):
-        return log_fn(x, *args)
+    def one(key, x0, own):
+        def logdensity(x):
+            return log_fn(x, *own, *args)
 
-    def one(key, x0):
         k_warm, k_draw = jax.random.split(key)
         warmup = blackjax.window_adaptation(
             blackjax.nuts,
@@ -156,7 +168,7 @@ def _chains(log_fn, args, init, keys, knobs):
         )
         return xs, divergent, parameters["step_size"], jnp.mean(accept), jnp.mean(steps)
 
-    return jax.vmap(one)(keys, init)
+    return jax.vmap(one)(keys, init, per_chain)
 
 
 def diagnostics(draws) -> tuple[np.ndarray, np.ndarray]:
@@ -187,19 +199,17 @@ def diagnostics(draws) -> tuple[np.ndarray, np.ndarray]:
 
 
 class Target(eqx.Module):
-    """What the fit's log posterior needs besides θ: the problem, λ's range and the
+    """What the fit's log posterior needs besides θ and λ: the problem and the
     eigenvalues of ΔᵀΔ on the spectrum block (for ``ln det Q(λ)``)."""
 
     problem: inv.Problem
-    log_lam_range: jax.Array  # (2,): ln λ uniform between these (equal: λ fixed)
     eig: jax.Array  # eigenvalues of (ΔᵀΔ)[block, block]
     m: jax.Array  # size of the spectrum block (the prior's rank)
 
 
 # ln λ's prior is uniform over the scanned λ whose evidence lies within this many nats
 # of the best: outside, the posterior of λ (∝ evidence) holds less than e^-10 of the
-# mass, and leaving out the smallest λ spares the chains the narrow neck of the
-# funnel that a hierarchical prior scale makes (small λ: very wide spectrum directions).
+# mass.
 LAM_SUPPORT = 10.0
 
 
@@ -213,41 +223,42 @@ def lam_range(lams, log_evidence) -> np.ndarray:
     return np.array([lams[keep].min(), lams[keep].max()])
 
 
-def target_of(problem: inv.Problem, cfg: inv.FitConfig, P: int, lams) -> Target:
-    lams = np.asarray(lams)
+def target_of(problem: inv.Problem, cfg: inv.FitConfig, P: int) -> Target:
     L = inv._smoothness_matrix(problem.log_tau.shape[0], P)
     block = inv._spectrum_block(P, cfg)
     eig = np.linalg.eigvalsh((L.T @ L)[block, block])
     eig = np.maximum(eig, 0.0)
-    with np.errstate(divide="ignore"):  # λ = 0 fixed: ln λ = -inf, λ = 0
-        rng = np.log([lams.min(), lams.max()])
     f64 = lambda x: jnp.asarray(x, jnp.float64)  # noqa: E731
-    return Target(problem, f64(rng), f64(eig), f64(eig.size))
+    return Target(problem, f64(eig), f64(eig.size))
 
 
-def _log_lam(eta, target: Target):
-    """``ln λ`` of the unconstrained η (a logistic map onto the scanned range) and the
-    log-Jacobian of the map."""
-    a, b = target.log_lam_range[0], target.log_lam_range[1]
-    log_jac = jnp.log(b - a) + jax.nn.log_sigmoid(eta) + jax.nn.log_sigmoid(-eta)
-    return a + (b - a) * jax.nn.sigmoid(eta), log_jac
+def _misfit(theta, log_lam, target: Target, cfg: inv.FitConfig):
+    """``(RSS + θᵀQ(λ)θ, Q(λ))`` at θ."""
+    r = inv.residuals(theta, target.problem, cfg)
+    _, Q = inv.prior_precision(jnp.exp(log_lam), target.problem, theta.shape[0], theta.dtype, cfg)
+    return r @ r + target.problem.rss_within + theta @ (Q @ theta), Q
 
 
 def log_posterior(theta, log_lam, target: Target, cfg: inv.FitConfig):
     """``ln p(θ, ln λ | data)`` up to a constant (ln λ's prior uniform on its range)."""
-    problem = target.problem
-    lam = jnp.exp(log_lam)
-    r = inv.residuals(theta, problem, cfg)
-    rss = r @ r + problem.rss_within
-    _, Q = inv.prior_precision(lam, problem, theta.shape[0], theta.dtype, cfg)
-    quad = theta @ (Q @ theta)
-    log_det = jnp.sum(jnp.log(lam * target.eig + problem.ridge))
+    total = _misfit(theta, log_lam, target, cfg)[0]
+    log_det = jnp.sum(jnp.log(jnp.exp(log_lam) * target.eig + target.problem.ridge))
     if cfg.known_noise:
-        fit_term = -0.5 * (rss + quad)
+        fit_term = -0.5 * total
     else:
-        fit_term = -0.5 * (problem.n_data + target.m) * jnp.log(rss + quad)
+        fit_term = -0.5 * (target.problem.n_data + target.m) * jnp.log(total)
     value = fit_term + 0.5 * log_det
     return jnp.where(jnp.isfinite(value), value, -jnp.inf)
+
+
+def hessian(theta, log_lam, target: Target, cfg: inv.FitConfig):
+    """Gauss–Newton Hessian of ``−ln p(θ | λ, data)`` at θ: ``(JᵀJ + Q(λ))/s²``, with
+    s² = 1 for a known σ and the noise level the marginal's curvature implies,
+    ``(RSS + θᵀQθ)/(n + m)``, without."""
+    total, Q = _misfit(theta, log_lam, target, cfg)
+    jtj = inv.normal_equations(theta, target.problem, cfg).jtj
+    noise = 1.0 if cfg.known_noise else total / (target.problem.n_data + target.m)
+    return (jtj + Q) / noise
 
 
 def convergence_warnings(rhat: float, ess: float, divergences: int) -> tuple[str, ...]:
@@ -277,12 +288,16 @@ class Posterior:
     theta
         Parameter vectors, shape (chains, draws, P), as `FitResult.theta`.
     w, k, lam
-        Adhesion energy, modulus ratio and smoothness weight per draw (chains, draws);
-        ``lam`` is the fixed λ everywhere when λ was fixed.
+        Adhesion energy, modulus ratio and smoothness weight per draw (chains, draws).
+        Each chain runs at one λ: with λ chosen, pairs of chains at the
+        mid-quantiles of λ's marginal posterior (``lam_nodes``), otherwise the fixed
+        λ everywhere.
+    lam_nodes
+        The distinct λ of the chains; ``node_of`` the node of each chain.
     rhat, ess
-        Largest split-R̂ and smallest effective sample size over the coordinates,
-        and per quantity in ``rhat_of``/``ess_of`` (``"ln w"``, ``"ln k"``,
-        ``"ln lam"``).
+        Largest split-R̂ (within the chains of one λ) and smallest effective sample
+        size (of the λ-stratified mixture) over the coordinates, and per quantity in
+        ``rhat_of``/``ess_of`` (``"ln w"``, ``"ln k"``).
     divergences
         Divergent transitions after warmup (all chains).
     step_size, acceptance, leapfrog
@@ -294,17 +309,34 @@ class Posterior:
         The `Sampling` used.
     """
 
-    def __init__(self, theta, lam, w, k, rhat_all, ess_all, rhat_of, ess_of, info, sampling):
+    def __init__(
+        self, theta, lam, w, k, rhat_all, ess_all, rhat_of, ess_of, info, sampling, node_of
+    ):
         self.theta, self.lam, self.w, self.k = theta, lam, w, k
         self.rhat, self.ess = float(np.max(rhat_all)), float(np.min(ess_all))
         self.rhat_of, self.ess_of = rhat_of, ess_of
         self.divergences, self.step_size, self.acceptance, self.leapfrog, self.seconds = info
         self.settings = sampling
+        self.node_of = np.asarray(node_of)
+        self.lam_nodes = np.array([lam[self.node_of == j][0, 0] for j in np.unique(node_of)])
+
+    def flat(self, x) -> np.ndarray:
+        """Draws ``x`` (chains, draws, ...) as one sample of the posterior, (m, ...):
+        every λ node weighs the same, so a node with three chains (an odd count) gives
+        each chain's draws two thirds of the weight (evenly thinned)."""
+        x = np.asarray(x)
+        counts = np.bincount(self.node_of)[self.node_of]
+        if np.all(counts == counts[0]):
+            return x.reshape(-1, *x.shape[2:])
+        n = x.shape[1]
+        keep = np.rint(n * counts.min() / counts).astype(int)
+        picks = [x[i, np.linspace(0, n - 1, m).round().astype(int)] for i, m in enumerate(keep)]
+        return np.concatenate(picks)
 
     @property
     def flat_theta(self) -> np.ndarray:
-        """All draws of θ, chains concatenated: shape (chains·draws, P)."""
-        return self.theta.reshape(-1, self.theta.shape[-1])
+        """All draws of θ as one sample of the posterior (`flat`): shape (m, P)."""
+        return self.flat(self.theta)
 
     def warnings(self) -> tuple[str, ...]:
         return convergence_warnings(self.rhat, self.ess, self.divergences)
@@ -313,11 +345,12 @@ class Posterior:
         """JSON-able diagnostics of the run (for result files)."""
         c, n = self.w.shape
         return {
-            "sampler": "NUTS (blackjax), window adaptation",
+            "sampler": "NUTS (blackjax), window adaptation; lambda at quantiles of its marginal",
             "chains": c,
             "draws": n,
             "warmup": self.settings.warmup,
             "seed": self.settings.seed,
+            "lam_nodes": self.lam_nodes.tolist(),
             "rhat": self.rhat,
             "ess": self.ess,
             "rhat_of": dict(self.rhat_of),
@@ -335,10 +368,6 @@ class Posterior:
             f"Posterior(chains={c}, draws={n}, rhat={self.rhat:.3g}, ess={self.ess:.0f}, "
             f"divergences={self.divergences})"
         )
-
-
-def _half_log_det(chol):
-    return jnp.sum(jnp.log(jnp.diag(chol)))
 
 
 def _cell(x, log_lam):
@@ -360,160 +389,121 @@ def _hermite(values, slopes, x, log_lam):
     return h00 * p0 + h10 * m0 + h01 * p1 + h11 * m1
 
 
-def _slopes(values, x):
-    """Finite-difference slopes of ``values`` at the nodes x (zero for one node)."""
-    values = np.asarray(values)
-    return np.gradient(values, x, axis=0) if len(x) > 1 else np.zeros_like(values)
-
-
 class Path(eqx.Module):
-    """A C¹ path in ln λ through values at nodes (cubic Hermite, slopes precomputed)."""
+    """θ̂(λ): a C¹ path in ln λ through the scan's minima (cubic Hermite, finite-
+    difference slopes)."""
 
     log_lams: jax.Array  # (n,) increasing
-    values: jax.Array | tuple  # (n, ...) each
-    slopes: jax.Array | tuple
+    values: jax.Array  # (n, P)
+    slopes: jax.Array
 
     def __call__(self, log_lam):
-        return jax.tree.map(
-            lambda v, s: _hermite(v, s, self.log_lams, log_lam), self.values, self.slopes
-        )
+        return _hermite(self.values, self.slopes, self.log_lams, log_lam)
 
 
-def _path(values, log_lams) -> Path:
-    """`Path` through ``values`` (an array or a tuple of arrays) at the nodes."""
-    f64 = lambda x: jax.tree.map(lambda a: jnp.asarray(a, jnp.float64), x)  # noqa: E731
-    slopes = jax.tree.map(lambda v: _slopes(v, np.asarray(log_lams)), values)
-    return Path(f64(log_lams), f64(values), f64(slopes))
+def path_of(solution, problem, lams) -> Path:
+    """`Path` through the scan's minima at the scanned λ within ``[min, max](lams)``
+    (the fit's θ alone when λ was fixed)."""
+    scanned = np.asarray(problem.lams)
+    inside = np.isfinite(np.asarray(solution.scan.log_evidence))
+    inside &= (scanned >= lams.min() * (1 - 1e-9)) & (scanned <= lams.max() * (1 + 1e-9))
+    if inside.sum() < 2:
+        values = np.asarray(solution.theta, np.float64)[None]
+        with np.errstate(divide="ignore"):  # λ = 0 fixed: ln λ = -inf
+            x = np.log([float(solution.lam)])
+    else:
+        order = np.argsort(scanned[inside])
+        values = np.asarray(solution.scan_theta, np.float64)[inside][order]
+        x = np.log(scanned[inside][order])
+    slopes = np.gradient(values, x, axis=0) if len(x) > 1 else np.zeros_like(values)
+    f64 = lambda a: jnp.asarray(a, jnp.float64)  # noqa: E731
+    return Path(f64(x), f64(values), f64(slopes))
 
 
-# JᵀJ is taken at this many points per cell of the scan (on θ̂(λ) between its minima):
-# the held directions' conditional mode and volume come from JᵀJ, which changes by
-# orders of magnitude from one scanned λ to the next where a mode switches on; an
-# interpolation across a whole cell put λ's density 1–1.5 nats too low between nodes.
-SUBNODES = 8
+# λ's marginal is evaluated at this many points per cell of the scan, for its
+# quantiles: it is smooth in ln λ (θ̂(λ) is C¹), with cells half a decade wide.
+PER_CELL = 8
 
 
-def chart_parts(jtj, lam, curvature, ridge, noise, keep):
-    """``(C, g)`` of the Gauss–Newton precision ``H = (JᵀJ + λ ΔᵀΔ + μD)/s²`` (in the
-    eigenbasis of the fit's covariance) at one λ: C its block on the sampled directions
-    (``keep``), padded to P × P with an identity (every dataset on one grid then gives
-    the sampler the same shapes: one compiled program), and ``g = ½ ln det C − ½ ln
-    det H``, the volume the held directions add in the Gaussian approximation, their
-    coupling to the sampled ones included.  Host float64."""
-    v = keep > 0
-    H = (jtj + lam * curvature + ridge) / noise
-    C = np.eye(keep.size)
-    C[np.ix_(v, v)] = H[np.ix_(v, v)]
-    return C, 0.5 * (np.linalg.slogdet(C)[1] - np.linalg.slogdet(H)[1])
+def marginal(log_lam, path: Path, target: Target, cfg):
+    """λ's log marginal posterior in ln λ (up to a constant), Laplace-approximated at the
+    scan's path: ``ln p(θ̂(λ), λ | data) − ½ ln det H(λ)`` (`hessian`)."""
+    theta = path(log_lam)
+    log_det = jnp.linalg.slogdet(hessian(theta, log_lam, target, cfg))[1]
+    return log_posterior(theta, log_lam, target, cfg) - 0.5 * log_det
 
 
-class Chart(eqx.Module):
-    """The map from the sampler's coordinates ``(ξ, ζ)`` to ``(θ, ln λ)``.
+def lam_nodes(log_lams, log_marginal, n) -> np.ndarray:
+    """The n mid-quantiles ``(j + ½)/n`` of λ's marginal (``log_marginal`` on the grid
+    ``log_lams``, trapezoidal), in ln λ: the chains' λ, a quadrature of the integral
+    over λ with equal weights."""
+    x, m = np.asarray(log_lams, np.float64), np.asarray(log_marginal, np.float64)
+    if x.size == 1 or not np.isfinite(m).any():
+        return np.full(n, x[np.argmax(np.where(np.isfinite(m), m, -np.inf))])
+    p = np.exp(np.where(np.isfinite(m), m - np.max(m[np.isfinite(m)]), -np.inf))
+    cdf = np.r_[0.0, np.cumsum(0.5 * (p[1:] + p[:-1]) * np.diff(x))]
+    return np.interp((np.arange(n) + 0.5) / n, cdf / cdf[-1], x)
 
-    ``ln λ = a + (b − a) sigmoid(η₀ + s_η ζ)`` covers the supported range of λ.  At
-    that λ, with E the eigenvectors of the fit's covariance, split into the directions
-    v the data and the smoothness prior fix (Laplace sd below ``Sampling.subspace_sd``)
-    and the rest w, ``θ = θ̂(λ) + E v`` with ``v = L(λ)^{-T} ξ``:
 
-    - θ̂(λ) the scan's minima, interpolated in ln λ;
-    - ``L Lᵀ = C(λ)``, the Gauss–Newton precision on v (`chart_parts`), so that in
-      ``(ξ, ζ)`` the posterior is close to a unit Gaussian at every λ (without the
-      λ-dependent scale a hierarchical prior is a funnel, small λ letting the spectrum
-      spread, whose neck forces tiny steps);
-    - w held at θ̂(λ), their volume ``g(λ) = ½ ln det C − ½ ln det H`` added to the
-      density (the Gaussian approximation of their integral, coupling to v included):
-      at ξ = 0 the density is then the Laplace evidence of λ.
+class Chain(eqx.Module):
+    """One chain's map from its coordinates ξ to θ, at its λ.
 
-    C and g come from JᵀJ on a fine grid of ln λ along θ̂(λ) (`SUBNODES` per cell of
-    the scan) and, like θ̂, are cubic Hermite paths between nodes: the density is C¹
-    (a kink's jump in the gradient forces tiny steps).  For each λ the map is affine
-    and bijective onto the sampled directions, and its log-Jacobian ``−ln det L``
-    enters the density.
-
-    The held block's own ``−½ ln det H_ww`` in place of g would drop the coupling:
-    ``det C · det H_ww ≥ det H`` (Fischer's inequality), so λ away from the fit's,
-    where v and w couple, would lose mass it has (measured: 3–8 nats one scan step
-    from the best).  Carrying w along its linearised conditional mode ``−H_ww⁻¹ H_wv v``
-    instead is exact for a Gaussian, but the directions only the ridge fixes make that
-    map huge (measured: the density fell 21–31 nats 0.3 from the centre).
+    With ``H = E diag(e) Eᵀ`` the Gauss–Newton Hessian at θ̂(λ) (`hessian`), the
+    directions the data and the prior fix (sd ``e^{-1/2}`` below
+    ``Sampling.subspace_sd``) are sampled, ``θ = θ̂(λ) + E (scale ∘ ξ)`` with scale
+    ``e^{-1/2}`` there, where the conditional posterior is then close to a unit
+    Gaussian; the others (scale 0) stay at θ̂(λ).  They are spectrum directions the
+    data barely see, where the posterior is one-sided and steep-walled (a weight can
+    vanish, not dominate): sampling them would force tiny steps for bands that change
+    little inside the dwell window.  Each λ has its own split, since at small λ more
+    directions loosen.  Stacked, one row per chain.
     """
 
-    centre: Path  # θ̂(λ) through the scan's minima in the range
-    parts: Path  # (C, g) of `chart_parts` on the fine grid
+    centre: jax.Array  # θ̂(λ) (P,)
     vectors: jax.Array  # E (P, P)
-    keep: jax.Array  # (P,) 1 on the sampled directions
-    eta0: jax.Array
-    sd_eta: jax.Array
+    scale: jax.Array  # (P,)
+    log_lam: jax.Array  # ()
 
-    def __call__(self, y, target: "Target", sample_lam: bool):
-        """``(θ, ln λ, log-Jacobian)`` at the sampler's coordinates y = (ξ[, ζ])."""
-        if sample_lam:
-            xi, (log_lam, log_jac) = y[:-1], _log_lam(self.eta0 + self.sd_eta * y[-1], target)
-        else:
-            xi, log_lam, log_jac = y, target.log_lam_range[0], 0.0
-        C, g = self.parts(log_lam)
-        chol = jnp.linalg.cholesky(C)
-        v = self.keep * jax.scipy.linalg.solve_triangular(chol.T, xi, lower=False)
-        # the idle coordinates of ξ (those of held directions) move nothing: a unit
-        # Gaussian keeps them proper
-        idle = 1.0 - self.keep
-        log_jac = log_jac - _half_log_det(chol) - 0.5 * jnp.sum(idle * xi * xi) + g
-        return self.centre(log_lam) + self.vectors @ v, log_lam, log_jac
+    def theta(self, xi):
+        return self.centre + self.vectors @ (self.scale * xi)
 
 
-def _charted(y, chart, target, cfg, sample_lam):
-    """`log_posterior` in the sampler's coordinates (`Chart`)."""
-    theta, log_lam, log_jac = chart(y, target, sample_lam)
-    return log_posterior(theta, log_lam, target, cfg) + log_jac
+def chains_at(log_lams, path: Path, target: Target, cfg, subspace_sd) -> Chain:
+    """The `Chain` of each ln λ in ``log_lams``, stacked (host eigendecomposition)."""
+    centres = np.asarray(_centres(jnp.asarray(log_lams), path))
+    H = np.asarray(_hessians(jnp.asarray(centres), jnp.asarray(log_lams), target, cfg))
+    e, E = np.linalg.eigh(0.5 * (H + np.swapaxes(H, 1, 2)))
+    e = np.maximum(e, 1e-300)
+    scale = np.where(e > subspace_sd**-2, e**-0.5, 0.0)
+    f64 = lambda a: jnp.asarray(a, jnp.float64)  # noqa: E731
+    return Chain(f64(centres), f64(E), f64(scale), f64(log_lams))
 
 
-def chart_of(solution, problem, cfg, target: Target, sample_lam: bool, subspace_sd) -> Chart:
-    """The `Chart` around a fit: its Gauss–Newton Hessian split into JᵀJ and the prior."""
-    theta_hat = np.asarray(solution.theta, np.float64)
-    P = theta_hat.size
-    lams = np.asarray(problem.lams)
-    inside = np.isfinite(np.asarray(solution.scan.log_evidence))
-    if sample_lam:
-        low, high = np.exp(np.asarray(target.log_lam_range))
-        inside &= (lams >= low * (1 - 1e-9)) & (lams <= high * (1 + 1e-9))
-        order = np.argsort(lams[inside])
-        centres = np.asarray(solution.scan_theta)[inside][order]
-        log_lams = np.log(lams[inside][order])
-    else:
-        centres, log_lams = theta_hat[None], np.log([max(float(solution.lam), 1e-300)])
-    lam_hat = float(solution.lam)
-    noise = float(solution.noise)
-    L, Q = (np.asarray(x) for x in inv.prior_precision(lam_hat, problem, P, jnp.float64, cfg))
-    cov = np.asarray(solution.covariance)
-    values, vectors = np.linalg.eigh(0.5 * (cov + cov.T))
-    # directions the data and the prior fix only loosely are far from Gaussian (one-
-    # sided: a mode can vanish, not dominate; quartic walls) and would force tiny steps
-    keep = (values < subspace_sd**2).astype(np.float64)
-    centre = _path(centres, log_lams)
-    # the fine grid: SUBNODES points per cell of the scan, on θ̂(λ); JᵀJ at each (at
-    # every λ's own minimum, not only the fit's: the chart stays a good fit of the
-    # posterior at the range's ends, where the spectrum has moved from θ̂)
-    fine = np.interp(
-        np.arange((len(log_lams) - 1) * SUBNODES + 1) / SUBNODES, np.arange(len(log_lams)), log_lams
-    )
-    points = jax.vmap(centre)(jnp.asarray(fine))
-    rotate = lambda M: vectors.T @ M @ vectors  # noqa: E731
-    jtjs = rotate(np.asarray(_jtj_at(points, problem, cfg)))
-    curvature, ridge = rotate(L.T @ L), rotate(Q - lam_hat * (L.T @ L))
-    parts = [chart_parts(j, math.exp(x), curvature, ridge, noise, keep) for j, x in zip(jtjs, fine)]
-    parts = _path(tuple(np.stack(p) for p in zip(*parts)), fine)
-    eta0 = sd_eta = 0.0
-    if sample_lam:
-        a, b = np.asarray(target.log_lam_range)
-        u = np.clip((math.log(lam_hat) - a) / (b - a), 0.02, 0.98)
-        eta0 = math.log(u / (1.0 - u))
-        sd_eta = 2.0 / ((b - a) * u * (1.0 - u))  # ~2 in ln λ: a few grid steps
-    f64 = lambda x: jnp.asarray(x, jnp.float64)  # noqa: E731
-    return Chart(centre, parts, f64(vectors), f64(keep), f64(eta0), f64(sd_eta))
+def conditional(xi, chain: Chain, target: Target, cfg):
+    """``ln p(θ | λ, data)`` in a chain's coordinates ξ (`Chain`), up to a constant."""
+    # the idle coordinates of ξ (held directions) move nothing: a unit Gaussian keeps
+    # them proper
+    idle = jnp.where(chain.scale > 0, 0.0, 1.0)
+    value = log_posterior(chain.theta(xi), chain.log_lam, target, cfg)
+    return value - 0.5 * jnp.sum(idle * xi * xi)
+
+
+def chain_nodes(chains: int, sample_lam: bool) -> np.ndarray:
+    """The λ node of each chain: pairs of chains share one (the last node takes three
+    when ``chains`` is odd); all chains share the one λ when it is fixed."""
+    if not sample_lam:
+        return np.zeros(chains, int)
+    return np.minimum(np.arange(chains) // 2, max(chains // 2, 1) - 1)
 
 
 def sample_posterior(solution, problem, cfg, sampling: Sampling) -> Posterior:
-    """NUTS draws of θ (and λ when it was chosen) around a fit's solution."""
+    """NUTS draws of θ around a fit's solution, λ integrated over its marginal.
+
+    When λ was chosen, pairs of chains sit at the mid-quantiles of λ's Laplace
+    marginal (`lam_nodes`), so the draws, each node weighing the same, are a quadrature
+    of ``∫ p(θ | λ, data) p(λ | data) dλ``; NUTS samples each θ | λ exactly in the
+    kept directions (`Chain`).  Two chains at one λ give R̂ within the pair.
+    """
     import time
 
     from ._fit import x64
@@ -522,27 +512,34 @@ def sample_posterior(solution, problem, cfg, sampling: Sampling) -> Posterior:
     cfg = dataclasses.replace(cfg, callback=None)
     P = np.asarray(solution.theta).size
     sample_lam = cfg.rule != "fixed"
+    node_of = chain_nodes(sampling.chains, sample_lam)
     with x64():
         lams = np.asarray(problem.lams)
         if sample_lam:
             lams = lam_range(lams, solution.scan.log_evidence)
-        target = target_of(problem, cfg, P, lams)
-        chart = chart_of(solution, problem, cfg, target, sample_lam, sampling.subspace_sd)
-        D = P + int(sample_lam)
+        target = target_of(problem, cfg, P)
+        path = path_of(solution, problem, lams)
+        x = np.asarray(path.log_lams)
+        if x.size > 1:
+            fine = np.interp(
+                np.arange((x.size - 1) * PER_CELL + 1) / PER_CELL, np.arange(x.size), x
+            )
+            density = _marginals(jnp.asarray(fine), path, target, cfg)
+            nodes = lam_nodes(fine, density, node_of.max() + 1)
+        else:
+            nodes = x
+        chain = chains_at(nodes[node_of], path, target, cfg, sampling.subspace_sd)
         rng = np.random.default_rng(sampling.seed)
-        init = jnp.asarray(rng.standard_normal((sampling.chains, D)))
-        args = (chart, target, cfg, sample_lam)
-        ys, divergent, step_size, accept, steps = run_nuts(_charted, init, sampling, args)
-        theta, log_lam, log_k = _mapped(ys.reshape(-1, D), chart, target, problem, cfg, sample_lam)
-    shape = ys.shape[:2]
-    theta = np.asarray(theta).reshape(*shape, P)
-    lam = np.exp(np.asarray(log_lam)).reshape(shape)
-    log_k = np.asarray(log_k).reshape(shape)
-    rhat_all, ess_all = diagnostics(ys)
+        init = jnp.asarray(rng.standard_normal((sampling.chains, P)))
+        xs, divergent, step_size, accept, steps = run_nuts(
+            conditional, init, sampling, (target, cfg), (chain,)
+        )
+        theta, log_k = _mapped(xs, chain, problem, cfg)
+    theta, log_k = np.asarray(theta), np.asarray(log_k)
+    lam = np.broadcast_to(np.exp(nodes[node_of])[:, None], log_k.shape).copy()
+    rhat_all, ess_all = node_diagnostics(xs, node_of)
     named = {"ln w": theta[..., 0], "ln k": log_k}
-    if sample_lam:
-        named["ln lam"] = np.log(lam)
-    rhat_q, ess_q = diagnostics(np.stack(list(named.values()), axis=-1))
+    rhat_q, ess_q = node_diagnostics(np.stack(list(named.values()), axis=-1), node_of)
     info = (
         int(np.sum(np.asarray(divergent))),
         np.asarray(step_size),
@@ -561,20 +558,43 @@ def sample_posterior(solution, problem, cfg, sampling: Sampling) -> Posterior:
         dict(zip(named, ess_q.tolist())),
         info,
         sampling,
+        node_of,
     )
 
 
-@eqx.filter_jit
-def _jtj_at(thetas, problem, cfg):
-    return jax.lax.map(lambda th: inv.normal_equations(th, problem, cfg).jtj, thetas)
+def node_diagnostics(draws, node_of) -> tuple[np.ndarray, np.ndarray]:
+    """`diagnostics` of chains grouped by λ node: R̂ the largest within any node, the
+    ESS of the equally weighted mixture of nodes, ``1/Σ_j (1/N)²/ESS_j`` (stratified:
+    the variance of its mean)."""
+    groups = [diagnostics(np.asarray(draws)[node_of == j]) for j in np.unique(node_of)]
+    rhat = np.max([r for r, _ in groups], axis=0)
+    n = len(groups)
+    ess = 1.0 / np.sum([1.0 / (n * n * e) for _, e in groups], axis=0)
+    return rhat, ess
 
 
 @eqx.filter_jit
-def _mapped(ys, chart, target, problem, cfg, sample_lam):
-    """θ, ln λ and ln k of each draw."""
+def _marginals(log_lams, path, target, cfg):
+    return jax.lax.map(lambda x: marginal(x, path, target, cfg), log_lams)
 
-    def one(y):
-        theta, log_lam, _ = chart(y, target, sample_lam)
-        return theta, log_lam, inv.spectrum(theta, problem, cfg)[2]
 
-    return jax.vmap(one)(ys)
+@eqx.filter_jit
+def _centres(log_lams, path):
+    return jax.vmap(path)(log_lams)
+
+
+@eqx.filter_jit
+def _hessians(thetas, log_lams, target, cfg):
+    return jax.lax.map(lambda a: hessian(a[0], a[1], target, cfg), (thetas, log_lams))
+
+
+@eqx.filter_jit
+def _mapped(xs, chain, problem, cfg):
+    """θ and ln k of each draw ``xs`` (chains, draws, P) of the chains."""
+
+    def one(xi, c):
+        theta = c.theta(xi)
+        return theta, inv.spectrum(theta, problem, cfg)[2]
+
+    per_draw = jax.vmap(one, in_axes=(0, None))
+    return jax.vmap(per_draw)(xs, chain)

@@ -79,6 +79,49 @@ def test_diagnostics_fire_on_a_multimodal_target():
     assert np.all(_sample.diagnostics(draws[:1])[0] < 1.05)
 
 
+def shifted_gaussian(x, mean):
+    return -0.5 * jnp.sum((x - mean) ** 2)
+
+
+def test_chains_with_their_own_targets_and_diagnostics_per_node():
+    """``per_chain`` gives each chain its own target (the fit's chains sit at different
+    λ); R̂ is then taken within the chains of one node, the ESS of the mixture of the
+    nodes is stratified."""
+    sampling = _sample.Sampling(chains=4, warmup=100, draws=300, seed=2)
+    means = jnp.asarray([[-5.0, 0.0], [-5.0, 0.0], [5.0, 1.0], [5.0, 1.0]])
+    draws = np.asarray(
+        _sample.run_nuts(shifted_gaussian, jnp.zeros((4, 2)), sampling, (), (means,))[0]
+    )
+    np.testing.assert_allclose(draws.mean(axis=1), means, atol=0.35)  # 300 draws, sd 1
+    assert _sample.diagnostics(draws)[0].max() > 2.0  # pooled, the two targets disagree
+    node_of = np.array([0, 0, 1, 1])
+    rhat, ess = _sample.node_diagnostics(draws, node_of)
+    assert rhat.max() < 1.05
+    per_node = [_sample.diagnostics(draws[node_of == j])[1] for j in (0, 1)]
+    np.testing.assert_allclose(ess, 4.0 / (1.0 / per_node[0] + 1.0 / per_node[1]))
+
+
+def test_chain_nodes_pair_chains_and_keep_nodes_equal_in_the_mixture():
+    np.testing.assert_array_equal(_sample.chain_nodes(8, True), [0, 0, 1, 1, 2, 2, 3, 3])
+    np.testing.assert_array_equal(_sample.chain_nodes(5, True), [0, 0, 1, 1, 1])
+    np.testing.assert_array_equal(_sample.chain_nodes(2, True), [0, 0])
+    np.testing.assert_array_equal(_sample.chain_nodes(4, False), [0, 0, 0, 0])
+
+
+def test_lam_nodes_are_the_mid_quantiles_of_the_marginal():
+    """On a Gaussian log marginal the nodes are Φ⁻¹((j + ½)/n); shifted and scaled
+    with it; a single node at a one-point grid."""
+    from scipy.stats import norm
+
+    x = np.linspace(-9.0, 9.0, 721)
+    for n in (1, 2, 4, 7):
+        exact = norm.ppf((np.arange(n) + 0.5) / n)
+        np.testing.assert_allclose(_sample.lam_nodes(x, -0.5 * x**2, n), exact, atol=2e-3)
+        shifted = _sample.lam_nodes(3 + 2 * x, -0.5 * x**2 + 40.0, n)
+        np.testing.assert_allclose(shifted, 3 + 2 * exact, atol=4e-3)
+    assert _sample.lam_nodes(np.array([1.5]), np.array([0.0]), 3).tolist() == [1.5] * 3
+
+
 def test_same_seed_same_draws_other_seed_other_draws():
     small = _sample.Sampling(chains=2, warmup=50, draws=30, seed=7)
     a, b = _toy(small)[0], _toy(small)[0]
@@ -128,7 +171,7 @@ def sampled_fit():
     G = 0.05 * np.concatenate(g) * (1.0 + 0.03 * np.random.default_rng(0).standard_normal(24))
     contact = ["receding"] * 12 + ["growing"] * 12
     kw = dict(sigma=0.03 * G, eps_inf=eps, modes_per_decade=2.0)
-    sampling = jj.Sampling(chains=2, warmup=60, draws=40, seed=1)
+    sampling = jj.Sampling(chains=5, warmup=60, draws=40, seed=1)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         plain = jj.fit(np.r_[V, V], G, contact, **kw)
@@ -141,19 +184,24 @@ def test_fit_with_sampling_exposes_draws_and_takes_bands_from_them(sampled_fit):
     post = sampled.samples
     assert plain.samples is None and isinstance(post, jj.Posterior)
     P = sampled.theta.size
-    assert post.theta.shape == (2, 40, P) and post.lam.shape == (2, 40)
+    assert post.theta.shape == (5, 40, P) and post.lam.shape == (5, 40)
     np.testing.assert_array_equal(sampled.theta, plain.theta)  # the fit itself is unchanged
-    # λ is sampled within the scanned range the evidence supports
-    assert np.all(post.lam >= np.min(plain.scan["lam"])) and np.all(
-        post.lam <= np.max(plain.scan["lam"])
-    )
+    # two λ nodes within the scanned range the evidence supports: chains 0, 1 at the
+    # first, 2-4 at the second; each chain at one λ
+    assert post.node_of.tolist() == [0, 0, 1, 1, 1]
+    low, high = post.lam_nodes
+    assert np.min(plain.scan["lam"]) <= low < high <= np.max(plain.scan["lam"])
+    at_node = np.where(post.node_of == 0, low, high)
+    np.testing.assert_array_equal(post.lam, np.repeat(at_node[:, None], 40, axis=1))
+    # in the mixture each node weighs the same: the three chains give 27 draws each
+    assert post.flat_theta.shape == (2 * 40 + 3 * 27, P)
     # the draws' spread, with the smoothing bias (the change to the undersmoothed fit)
     # in quadrature as in the Laplace band
     under = sampled._theta_under
     assert not np.array_equal(under, sampled.theta)  # λ was chosen: there is a bias
     bias_w = sampled.w * (under[0] - sampled.theta[0])
-    assert sampled.w_sd == pytest.approx(np.hypot(np.std(post.w), bias_w))
-    assert sampled.k_sd >= np.std(post.k)
+    assert sampled.w_sd == pytest.approx(np.hypot(np.std(post.flat(post.w)), bias_w))
+    assert sampled.k_sd >= np.std(post.flat(post.k))
     t = np.geomspace(*sampled.dwell_window, 9)
     band = sampled.creep(t)
 
@@ -179,10 +227,10 @@ def test_fit_with_sampling_exposes_draws_and_takes_bands_from_them(sampled_fit):
     assert np.all(g.lower < g.value) and np.all(g.value < g.upper)
 
 
-def test_the_chart_keeps_the_evidence_of_lambda_and_is_smooth_across_nodes(sampled_fit):
-    """At ξ = 0 the chart's density, less the Jacobian of λ's logistic map, is the
-    scan's Laplace evidence at every scanned λ (the held directions' volume counted with
-    their coupling to the sampled ones), and its gradient in ζ does not jump at a node."""
+def test_the_lambda_marginal_is_the_scan_evidence_and_smooth_across_nodes(sampled_fit):
+    """λ's Laplace marginal along the scan's path of minima equals the scan's evidence
+    at every scanned λ (up to a constant), and its slope in ln λ does not jump at a
+    node (the path is C¹): its quantiles then move smoothly with the data."""
     import dataclasses
 
     import jax
@@ -192,33 +240,22 @@ def test_the_chart_keeps_the_evidence_of_lambda_and_is_smooth_across_nodes(sampl
     cfg = dataclasses.replace(fit._cfg, callback=None)
     with jj._fit.x64():
         lams = _sample.lam_range(np.asarray(problem.lams), sol.scan.log_evidence)
-        target = _sample.target_of(problem, cfg, fit.theta.size, lams)
-        chart = _sample.chart_of(sol, problem, cfg, target, True, 1.5)
-        assert 0 < float(np.sum(chart.keep)) < fit.theta.size  # some directions held
-        D = fit.theta.size + 1
-        a, b = np.asarray(target.log_lam_range)
+        target = _sample.target_of(problem, cfg, fit.theta.size)
+        path = _sample.path_of(sol, problem, lams)
+        nodes = np.asarray(path.log_lams)
+        assert nodes.size >= 3
 
-        def zeta(log_lam):
-            u = (log_lam - a) / (b - a)
-            return (np.log(u / (1 - u)) - float(chart.eta0)) / float(chart.sd_eta)
+        def density(x):
+            return _sample.marginal(x, path, target, cfg)
 
-        def at_centre(z):
-            log_jac = _sample._log_lam(chart.eta0 + chart.sd_eta * z, target)[1]
-            y = jnp.zeros(D).at[-1].set(z)
-            return _sample._charted(y, chart, target, cfg, True) - log_jac
-
-        nodes = np.asarray(chart.centre.log_lams)[1:-1]  # the ends map to ζ = ±∞
-        assert nodes.size >= 2
-        density = np.array([float(at_centre(zeta(x))) for x in nodes])
+        values = np.array([float(density(x)) for x in nodes])
         ev = np.asarray(sol.scan.log_evidence)
-        evidence = np.array(
-            [ev[np.argmin(abs(np.log(np.asarray(problem.lams)) - x))] for x in nodes]
-        )
-        np.testing.assert_allclose(density - density[0], evidence - evidence[0], atol=0.05)
-        slope = jax.grad(at_centre)
-        for x in nodes:
-            z = zeta(x)
-            below, above = float(slope(z - 1e-7)), float(slope(z + 1e-7))
+        scanned = np.log(np.asarray(problem.lams))
+        evidence = np.array([ev[np.argmin(abs(scanned - x))] for x in nodes])
+        np.testing.assert_allclose(values - values[0], evidence - evidence[0], atol=0.05)
+        slope = jax.grad(density)
+        for x in nodes[1:-1]:
+            below, above = float(slope(x - 1e-7)), float(slope(x + 1e-7))
             assert abs(above - below) < 1e-3 * max(1.0, abs(above))
 
 
@@ -229,7 +266,8 @@ def test_sampled_result_files_carry_the_diagnostics(sampled_fit, tmp_path):
 
     saved = io.save_fit(sampled_fit[1], tmp_path / "r.json")
     post = json.loads((tmp_path / "r.json").read_text())["posterior"]
-    assert post["chains"] == 2 and post["draws"] == 40 and post["seed"] == 1
+    assert post["chains"] == 5 and post["draws"] == 40 and post["seed"] == 1
+    assert len(post["lam_nodes"]) == 2
     assert post == json.loads(json.dumps(saved["posterior"]))
     assert io.fit_to_dict(sampled_fit[0])["posterior"] is None
 
