@@ -293,7 +293,9 @@ def _summary(result, saved, truth):
         post = result.samples
         chains, draws = post.w.shape
         lines.append(
-            f"posterior: NUTS, {chains} chains x {draws} draws ({post.seconds:.0f} s); "
+            f"posterior: NUTS, {chains} chains x {draws} draws at lambda "
+            + ", ".join(f"{x:.3g}" for x in post.lam_nodes)
+            + f" ({post.seconds:.0f} s); "
             f"R-hat {post.rhat:.3g}, effective draws {post.ess:.0f} (smallest), "
             f"{post.divergences} divergences; bands and sd from the draws"
         )

@@ -290,7 +290,8 @@ class FitResult:
     samples
         With ``uncertainty="sample"``: the `Posterior` draws (θ, w, k, λ per chain and
         draw, R-hat, effective draws, divergences); the bands, ``w_sd`` and ``k_sd``
-        then come from them.  None with the Laplace bands.
+        then come from them (`Posterior.flat`: every λ node weighs the same).  None
+        with the Laplace bands.
     converged, iterations, rounds, newton_step
         Optimiser diagnostics at the chosen λ: converged (which also requires every
         dwell-time solve at the data to have converged), L-BFGS iterations and
@@ -954,10 +955,11 @@ def fit(
     uncertainty
         ``"laplace"`` (default): the Laplace covariance with the smoothing bias
         (``docs/theory.md`` §14), a second's work.  ``"sample"`` or a `Sampling`:
-        NUTS draws from the fit's posterior with λ sampled as a hyperparameter (and,
-        without σ, the noise level integrated out), after the fit; minutes on 2 cores (``benchmarks/
-        sampling.py``).  Poor R-hat, few effective draws or divergences are warned
-        about (RuntimeWarning).
+        NUTS draws from the fit's posterior, λ integrated over its marginal posterior
+        (pairs of chains at its quantiles) and, without σ, the noise level integrated
+        out, after the fit; a minute or two on 2 cores (``benchmarks/sampling.py``).
+        Poor R-hat, few effective draws or divergences are warned about
+        (RuntimeWarning).
 
     Returns
     -------

@@ -173,8 +173,8 @@ def build_parser() -> argparse.ArgumentParser:
             choices=["laplace", "sample"],
             default="laplace",
             help="bands from the Laplace approximation with the smoothing bias (default) "
-            "or from NUTS posterior draws with lambda sampled (slower; R-hat and ESS "
-            "are printed)",
+            "or from NUTS posterior draws, lambda integrated over its posterior (slower; "
+            "R-hat and ESS are printed)",
         )
         p.add_argument("--seed", type=int, default=0, help="seed of the posterior sampler (0)")
 
