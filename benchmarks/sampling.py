@@ -5,15 +5,15 @@
     python benchmarks/sampling.py --realisations 20 --only 3-mode,no-fast-plateau
     python benchmarks/sampling.py --sections coverage   # keeps the cost rows
 
-``cost``: the 3-mode material of issue 16 (60 points, 3 % noise, σ given; the data
-of ``benchmarks/uncertainty.py``), fitted on the fit's default grid (4 modes per
-decade, 45 modes) and on 3 per decade (34 modes), then sampled with the default
-`Sampling` (4 chains × 300 warmup + 300 draws, NUTS).  Reported: the Laplace fit
-after compiling (``fit_s``), the sampler's first call (``first_s``, compiling
+``cost``: the 3-mode material of issue 16 (60 points, 3 % noise, σ given; the data of
+``benchmarks/uncertainty.py``), fitted on the fit's default grid (4 modes per decade,
+48 modes) and on 3 per decade (36 modes), then sampled with the default `Sampling` (8
+chains × 300 warmup + 300 draws, NUTS, pairs of chains at 4 λ). Reported: the Laplace
+fit after compiling (``fit_s``), the sampler's first call (``first_s``, compiling
 included) and a second call with another seed (``sample_s``), R-hat (largest over
-every coordinate), effective draws of ln w, ln k and ln λ and the smallest over every
+every coordinate), effective draws of ln w and ln k and the smallest over every
 coordinate (``ess_min``), divergences, and the seconds per 1 000 effective draws of
-the slowest of ln w, ln k, ln λ (``s_per_1000``; target of issue 16: ≤ 30 s).
+the slower of ln w and ln k (``s_per_1000``; target of issue 16: ≤ 30 s).
 
 ``coverage``: for each realisation the fit's default band (bias-aware Laplace), the
 band from the posterior draws of the same fit (``sample``: the draws' quantiles with
