@@ -69,11 +69,12 @@ class Sampling:
         Directions of θ whose Laplace standard deviation at a chain's λ exceeds
         this (in units of z, the log mode weights) are not sampled: they stay at the
         scan's minimum for that λ (their volume counted in λ's Laplace marginal).
-        They are
-        spectrum directions the data barely see, where the posterior is one-sided
-        and steep-walled (a weight can vanish, not dominate); sampling them costs
-        several times more for bands that change little inside the dwell window
-        (default 1.5; ``benchmarks/sampling.py``).
+        They are spectrum directions the data barely see, where the posterior is
+        one-sided and steep-walled (a weight can vanish, not dominate): sampling
+        more of them costs effective draws (at 3: ESS of ln w 1 200–1 600 against
+        1 900–2 700 in the same time on the 3-mode case) and widened the band by 8 %
+        only; their missing spread is why the sampled band is narrower than the
+        Laplace one on sharp spectra (default 1.5; ``docs/theory.md`` §14).
     """
 
     chains: int = 8
@@ -454,9 +455,11 @@ class Chain(eqx.Module):
     ``e^{-1/2}`` there, where the conditional posterior is then close to a unit
     Gaussian; the others (scale 0) stay at θ̂(λ).  They are spectrum directions the
     data barely see, where the posterior is one-sided and steep-walled (a weight can
-    vanish, not dominate): sampling them would force tiny steps for bands that change
-    little inside the dwell window.  Each λ has its own split, since at small λ more
-    directions loosen.  Stacked, one row per chain.
+    vanish, not dominate): sampled, they force tiny steps (with nearly all sampled the
+    chains did not mix), held, their spread is missing from the draws, which on sharp
+    spectra makes the sampled band narrower than the Laplace one (``docs/theory.md``
+    §14).  Each λ has its own split, since at small λ more directions loosen.
+    Stacked, one row per chain.
     """
 
     centre: jax.Array  # θ̂(λ) (P,)
