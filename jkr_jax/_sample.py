@@ -233,16 +233,16 @@ def target_of(problem: inv.Problem, cfg: inv.FitConfig, P: int) -> Target:
     return Target(problem, f64(eig), f64(eig.size))
 
 
-def _misfit(theta, log_lam, target: Target, cfg: inv.FitConfig):
-    """``(RSS + θᵀQ(λ)θ, Q(λ))`` at θ."""
-    r = inv.residuals(theta, target.problem, cfg)
+def _misfit(rss, theta, log_lam, target: Target, cfg: inv.FitConfig):
+    """``(RSS + θᵀQ(λ)θ, Q(λ))`` at θ, from the residuals' ``rss = rᵀr``."""
     _, Q = inv.prior_precision(jnp.exp(log_lam), target.problem, theta.shape[0], theta.dtype, cfg)
-    return r @ r + target.problem.rss_within + theta @ (Q @ theta), Q
+    return rss + target.problem.rss_within + theta @ (Q @ theta), Q
 
 
 def log_posterior(theta, log_lam, target: Target, cfg: inv.FitConfig):
     """``ln p(θ, ln λ | data)`` up to a constant (ln λ's prior uniform on its range)."""
-    total = _misfit(theta, log_lam, target, cfg)[0]
+    r = inv.residuals(theta, target.problem, cfg)
+    total = _misfit(r @ r, theta, log_lam, target, cfg)[0]
     log_det = jnp.sum(jnp.log(jnp.exp(log_lam) * target.eig + target.problem.ridge))
     if cfg.known_noise:
         fit_term = -0.5 * total
@@ -256,10 +256,10 @@ def hessian(theta, log_lam, target: Target, cfg: inv.FitConfig):
     """Gauss–Newton Hessian of ``−ln p(θ | λ, data)`` at θ: ``(JᵀJ + Q(λ))/s²``, with
     s² = 1 for a known σ and the noise level the marginal's curvature implies,
     ``(RSS + θᵀQθ)/(n + m)``, without."""
-    total, Q = _misfit(theta, log_lam, target, cfg)
-    jtj = inv.normal_equations(theta, target.problem, cfg).jtj
+    ne = inv.normal_equations(theta, target.problem, cfg)  # its rss: no second pass
+    total, Q = _misfit(ne.rss, theta, log_lam, target, cfg)
     noise = 1.0 if cfg.known_noise else total / (target.problem.n_data + target.m)
-    return (jtj + Q) / noise
+    return (ne.jtj + Q) / noise
 
 
 def convergence_warnings(rhat: float, ess: float, divergences: int) -> tuple[str, ...]:
