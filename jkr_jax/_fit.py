@@ -905,13 +905,13 @@ def fit(
         Converged when the Newton step is below ``gtol`` standard deviations of every
         parameter (``max |C⁻¹∇f| <= gtol`` with ``C Cᵀ`` the Gauss–Newton Hessian).
         Each of at most ``max_rounds`` rounds refactors that Hessian and runs
-        ``optax.lbfgs`` with ``memory`` pairs in the whitened parameters until their
+        L-BFGS with ``memory`` pairs in the whitened parameters until their
         gradient is below ``gtol``, f changes by less than ``ftol (1 + f)`` for
         ``patience`` iterations in a row, or ``max_iter`` iterations.  ``memory=None``
         (default) keeps as many pairs as there are parameters: for a few dozen
         parameters that costs nothing per iteration, and on the 40-point data of
-        ``benchmarks/compile.py`` the λ scan takes 1282 iterations instead of the
-        2244 of 10 pairs.
+        ``benchmarks/compile.py`` the λ scan took 1282 iterations instead of the
+        2244 of 10 pairs (measured with optax's zoom line search).
     bins_per_decade
         Large datasets are fitted through weighted bin means: the points of each
         contact are grouped in bins of ``1/bins_per_decade`` decades of V and each

@@ -40,10 +40,11 @@ Large datasets
     weighted bin means (`bin_points`, ``docs/theory.md`` §10).
 
 Optimiser
-    ``optax.lbfgs`` (zoom line search) inside ``lax.while_loop``s, preconditioned
-    by the Gauss–Newton Hessian (see `minimise`), jit-compiled end to end; several
-    starts at the first λ.  It stops when the Newton step is below ``gtol``
-    standard deviations in every direction (``max |C⁻¹∇f| ≤ gtol``, ``H = CCᵀ``).
+    L-BFGS (optax's direction, a strong-Wolfe line search of our own: `_linesearch`)
+    inside ``lax.while_loop``s, preconditioned by the Gauss–Newton Hessian (see
+    `minimise`), jit-compiled end to end; several starts at the first λ.  It stops
+    when the Newton step is below ``gtol`` standard deviations in every direction
+    (``max |C⁻¹∇f| ≤ gtol``, ``H = CCᵀ``).
 
 Uncertainty
     Gauss–Newton/Laplace: ``Cov θ = s² (JᵀJ + λ ΔᵀΔ)⁻¹`` at the optimum (J the
@@ -67,6 +68,7 @@ from jaxtyping import Array, Float
 
 from ._adhesion import edge_mixed
 from ._creep import Prony
+from ._linesearch import wolfe_step
 from ._misc import check_positive
 from ._zone import DOUBLE_HERTZ, AbstractZone
 
@@ -428,42 +430,38 @@ class Minimum(eqx.Module):
 
 
 def _lbfgs(fun, xi0, value0, grad0, limit, problem: Problem, cfg: FitConfig):
-    """optax L-BFGS (zoom line search) from ``xi0`` for at most ``limit`` iterations.
+    """L-BFGS from ``xi0`` for at most ``limit`` iterations: optax's direction
+    (`optax.scale_by_lbfgs`) and a strong-Wolfe line search (`wolfe_step`).
 
     ``value0, grad0``: ``fun`` and its gradient at ``xi0``, known from the round's
-    linearisation.  Every later value and gradient is the line search's, kept in the
-    state, so ``fun`` is evaluated only inside the line search: one copy of the
-    objective's gradient fewer in the compiled program than with optax's
-    ``value_and_grad_from_state``, whose fallback branch is compiled although it
-    would only run at the start (measured: XLA time of one minimisation 7.3-8.1 ->
-    5.8 s, of the whole fit 9.6-10.5 -> 8.7-9.6 s on 2 loaded cores).
+    linearisation.  Every later value and gradient is the line search's, carried to
+    the next iteration, so the objective's gradient appears once in the compiled
+    program.  (``optax.lbfgs``'s zoom line search holds it twice, one copy in each
+    branch of its ``lax.cond`` between widening and zooming.  Measured on the
+    bundled demo's fit, cache off, 2 cores: XLA time of one minimisation 5.3 -> 4.0 s,
+    of the whole fit 6.0 -> 5.5 s; the fit itself 1.3 -> 1.1 s.)
     """
-    opt = optax.lbfgs(memory_size=cfg.memory)
-    tree_get = optax.tree_utils.tree_get
+    direction_of = optax.scale_by_lbfgs(memory_size=cfg.memory)
+    value_and_grad = jax.value_and_grad(fun)
 
     def cond(carry):
-        _, state, it, stall = carry
-        gnorm = jnp.max(jnp.abs(tree_get(state, "grad")))
-        going = (gnorm > 0.1 * problem.gtol) & (
-            stall < problem.patience
-        )  # margin for the outer test
-        return (it < limit) & ((it == 0) | going)
+        _, _, _, grad, it, stall = carry
+        going = (jnp.max(jnp.abs(grad)) > 0.1 * problem.gtol) & (stall < problem.patience)
+        return (it < limit) & ((it == 0) | going)  # 0.1 gtol: margin for the outer test
 
     def body(carry):
-        xi, state, it, stall = carry
-        value, grad = tree_get(state, "value"), tree_get(state, "grad")
-        updates, state = opt.update(grad, state, xi, value=value, grad=grad, value_fn=fun)
-        xi = optax.apply_updates(xi, updates)
-        new = tree_get(state, "value")  # f at the new point
+        xi, state, value, grad, it, stall = carry
+        scaled, state = direction_of.update(grad, state, xi)
+        step, direction, new, grad = wolfe_step(value_and_grad, xi, -scaled, value, grad)
+        xi = xi + step * direction
         small = jnp.abs(new - value) <= problem.ftol * (1.0 + jnp.abs(new))
         stall = jnp.where(small, stall + 1, 0)
         if cfg.callback is not None:
-            jax.debug.callback(cfg.callback, it, new, jnp.max(jnp.abs(tree_get(state, "grad"))))
-        return xi, state, it + 1, stall
+            jax.debug.callback(cfg.callback, it, new, jnp.max(jnp.abs(grad)))
+        return xi, state, new, grad, it + 1, stall
 
-    state = optax.tree_utils.tree_set(opt.init(xi0), value=value0, grad=grad0)
-    init = (xi0, state, jnp.asarray(0), jnp.asarray(0))
-    xi, _, it, _ = jax.lax.while_loop(cond, body, init)
+    init = (xi0, direction_of.init(xi0), value0, grad0, jnp.asarray(0), jnp.asarray(0))
+    xi, _, _, _, it, _ = jax.lax.while_loop(cond, body, init)
     return xi, it
 
 
