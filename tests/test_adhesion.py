@@ -519,3 +519,42 @@ def test_a_new_length_or_time_value_reuses_the_compiled_program(call, name):
     assert traced <= 1 and len(seen) == traced  # at most the first call compiles
     assert not np.allclose(first, second[0])  # and the value is the new one
     assert np.allclose(call(model, 0.37), first, rtol=0, atol=0)
+
+
+def test_lane_buckets_bound_the_padding():
+    from jkr_jax._adhesion import lane_bucket
+
+    sizes = np.unique(np.geomspace(1, 3e6, 400).astype(int))
+    buckets = np.array([lane_bucket(int(n)) for n in sizes])
+    assert np.all(buckets >= sizes) and np.all(np.diff(buckets) >= 0)
+    assert np.all(buckets[sizes > 64] <= 1.25 * sizes[sizes > 64])
+    assert np.all(buckets[sizes <= 64] <= np.maximum(2 * sizes[sizes <= 64], 8))
+    assert lane_bucket(100) == lane_bucket(110) == 112 and lane_bucket(1 << 20) == 1 << 20
+
+
+def test_eager_calls_of_nearby_sizes_share_one_compilation_and_match_the_unpadded(caplog):
+    """An eager call is padded to a lane bucket: a second size in the same bucket
+    compiles nothing, and the values (of every shape) are those of the solve at the
+    exact shape, bit for bit."""
+    import logging
+
+    from jkr_jax import _adhesion
+
+    model = jj.Prony(c=jnp.asarray([0.3, 0.4, 0.25]), tau=jnp.asarray([1e-5, 1e-2, 10.0]))
+    first = jj.edge_response(model, np.logspace(-9, 2, 100), eps_inf=1e-6, contact="growing")
+    V = np.logspace(-9, 2, 110).reshape(2, 55)
+    with jax.log_compiles(), caplog.at_level(logging.WARNING):
+        again = jj.edge_response(model, V, eps_inf=1e-6, contact="growing")
+    assert not [r for r in caplog.records if "_edge_core" in r.getMessage()]
+    assert first.g_eff.shape == (100,) and again.g_eff.shape == (2, 55)
+    cfg = _adhesion.SolverConfig("closing", _adhesion.DEFAULT_QUADRATURE, 16, None)
+    exact = _adhesion._edge_core(cfg, "growing", model, jnp.asarray(V), jnp.asarray(1e-6), True)
+    for field in ("dwell_time", "zone_size", "coupling", "g_eff", "converged", "valid"):
+        np.testing.assert_array_equal(getattr(again, field), getattr(exact, field))
+        assert getattr(again, field).dtype == getattr(exact, field).dtype
+    # broadcasting of V against an array length, and a float32 model with Python
+    # scalars, keep their shapes and dtypes
+    g = jj.g_eff(model, np.logspace(-9, 2, 12).reshape(3, 4), eps_inf=np.full((2, 1, 1), 1e-6))
+    assert g.shape == (2, 3, 4)
+    m32 = jj.ThreeElement(k=jnp.float32(0.1), T=jnp.float32(1.0))
+    assert jj.g_eff(m32, np.logspace(-3, 3, 7, dtype=np.float32), eps0=1.0).dtype == jnp.float32

@@ -291,15 +291,17 @@ def test_quick_sampling_benchmark_writes_cost_and_coverage(tmp_path):
     sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", "benchmarks"))
     import sampling
 
-    rows = sampling.main(["--quick", "--out", str(tmp_path)])
+    # one section at a time (each run once): the second keeps the first's rows
+    rows = sampling.main(["--quick", "--out", str(tmp_path), "--sections", "cost"])
     assert (tmp_path / "sampling.csv").exists() and (tmp_path / "sampling.md").exists()
     cost = [r for r in rows if r["section"] == "cost"]
     assert len(cost) == 1 and cost[0]["s_per_1000"] > 0 and cost[0]["ess_min"] > 0
+    rows = sampling.main(["--quick", "--out", str(tmp_path), "--sections", "coverage"])
     cover = {r["band"]: r for r in rows if r["section"] == "coverage"}
     assert set(cover) == {"bias-aware", "sample", "sample-plain"}
     assert all(0.0 <= r["pointwise"] <= 1.0 for r in cover.values())
     # the bias term only widens the draws' band
     assert cover["sample"]["width"] >= cover["sample-plain"]["width"]
-    # --sections coverage keeps the cost rows already in the results file
-    sampling.main(["--quick", "--out", str(tmp_path), "--sections", "coverage"])
-    assert "## cost" in (tmp_path / "sampling.md").read_text()
+    # --sections coverage kept the cost rows already in the results file
+    text = (tmp_path / "sampling.md").read_text()
+    assert "## cost" in text and "## coverage" in text
