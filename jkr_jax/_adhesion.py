@@ -12,10 +12,7 @@ adhesion:
   (Eq_Cohesive_Zone_Size_Normalized_Viscoelastic), and V = ε/t_r.
 """
 
-import math
-
 import equinox as eqx
-import jax
 import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, ArrayLike, Bool, Float
@@ -30,8 +27,10 @@ from ._misc import (
     check_representable,
     common_float_dtype,
     is_concrete,
+    padded_lanes,
     show,
     traced,
+    unpadded,
 )
 from ._quadrature import TimeQuadrature
 from ._zone import DOUBLE_HERTZ, AbstractZone, check_zone
@@ -254,37 +253,6 @@ def edge_mixed(model, V, eps_inf, growing, presolve=None, zone=DOUBLE_HERTZ) -> 
     return _edge_core(cfg, "mixed", model, V, traced(eps_inf), True, growing)
 
 
-def lane_bucket(n: int) -> int:
-    """Lanes an eager call of n velocities is padded to: the next power of two up to
-    64 (at least 8), beyond that the next multiple of an eighth of the next power of
-    two (padding at most a quarter of n), so that calls of nearby sizes share one compiled
-    solve (a compilation costs about a second; a padded lane, microseconds)."""
-    top = 1 << (max(n, 1) - 1).bit_length()
-    if top <= 64:
-        return max(top, 8)
-    step = top // 8
-    return -(-n // step) * step
-
-
-def _padded_lanes(V, length):
-    """``(V, length, n, shape)`` with the array inputs flattened and padded to
-    `lane_bucket` lanes (copies of the first lane); scalars pass through untouched
-    (their weak typing decides the dtype), n is None when nothing is padded."""
-    arrays = [np.ndim(x) > 0 for x in (V, length)]
-    if not any(arrays):
-        return V, length, None, None
-    shape = np.broadcast_shapes(*(np.shape(x) for x, a in zip((V, length), arrays) if a))
-    n = math.prod(shape)
-    if n == 0:
-        return V, length, None, None
-
-    def pad(x):
-        flat = np.broadcast_to(np.asarray(x), shape).reshape(-1)
-        return np.concatenate([flat, np.full(lane_bucket(n) - n, flat[0], flat.dtype)])
-
-    return (pad(V) if arrays[0] else V), (pad(length) if arrays[1] else length), n, shape
-
-
 def _respond(
     model, V, eps0, eps_inf, crack, contact, quadrature, max_steps, rtol, p=1.0, zone=DOUBLE_HERTZ
 ):
@@ -294,12 +262,11 @@ def _respond(
         return _edge_core(cfg, contact, model, *traced(V, length), relaxed)
     # an eager call: pad to a lane bucket (one compilation serves nearby sizes), with
     # the float32 pre-solve chosen by the real number of lanes as without padding
-    V, length, n, shape = _padded_lanes(V, length)
+    (V, length), n, shape = padded_lanes(V, length)
     if n is None:
         return _edge_core(cfg, contact, model, *traced(V, length), relaxed)
     cfg = cfg._replace(presolve=n >= PRESOLVE_FROM if cfg.presolve is None else cfg.presolve)
-    response = _edge_core(cfg, contact, model, *traced(V, length), relaxed)
-    return jax.tree.map(lambda x: jnp.asarray(np.asarray(x)[:n].reshape(shape)), response)
+    return unpadded(_edge_core(cfg, contact, model, *traced(V, length), relaxed), n, shape)
 
 
 _COMMON_DOC = """

@@ -22,7 +22,16 @@ from jaxtyping import Array, ArrayLike, Float
 
 from ._creep import AbstractCreep, AbstractExponentialCreep, _safe_log
 from ._kernels import complement_kernel, crack_complements, log_float_max, log_x_max
-from ._misc import cast_floats, check_positive, common_float_dtype, show, traced
+from ._misc import (
+    cast_floats,
+    check_positive,
+    common_float_dtype,
+    is_concrete,
+    padded_lanes,
+    show,
+    traced,
+    unpadded,
+)
 from ._quadrature import TimeQuadrature
 from ._table import Tabulated, tabulated_functional
 from ._zone import DOUBLE_HERTZ, AbstractZone, check_zone
@@ -179,7 +188,12 @@ def normalised_with_two_slopes(
 
 def _evaluate(kind, model, t, quadrature, zone=DOUBLE_HERTZ):
     check_positive("t", t, allow_zero=True, allow_inf=True)
-    return _evaluate_core(kind, model, traced(t), quadrature, check_zone(zone))
+    zone = check_zone(zone)
+    if not is_concrete(model, t):  # under a transformation: shapes are the user's
+        return _evaluate_core(kind, model, traced(t), quadrature, zone)
+    (t,), n, shape = padded_lanes(t)  # eager: nearby sizes share one compilation
+    value = _evaluate_core(kind, model, traced(t), quadrature, zone)
+    return value if n is None else unpadded(value, n, shape)
 
 
 @eqx.filter_jit

@@ -1,6 +1,7 @@
 """Small helpers shared by the modules: dtypes, concreteness, input checks."""
 
 import contextlib
+import math
 
 import jax
 import jax.numpy as jnp
@@ -47,6 +48,44 @@ def common_float_dtype(*trees):
     if best is None:
         return default_float()
     return jax.dtypes.canonicalize_dtype(best)
+
+
+def lane_bucket(n: int) -> int:
+    """Lanes an eager call of n velocities is padded to: the next power of two up to
+    64 (at least 8), beyond that the next multiple of an eighth of the next power of
+    two (padding at most a quarter of n), so that calls of nearby sizes share one compiled
+    solve (a compilation costs about a second; a padded lane, microseconds)."""
+    top = 1 << (max(n, 1) - 1).bit_length()
+    if top <= 64:
+        return max(top, 8)
+    step = top // 8
+    return -(-n // step) * step
+
+
+def padded_lanes(*xs):
+    """``(xs, n, shape)``: the array inputs of an eager elementwise call broadcast,
+    flattened and padded to `lane_bucket` lanes (copies of the first lane); scalars
+    pass through untouched (their weak typing decides the dtype).  ``n`` is None
+    (and ``xs`` unchanged) when there is nothing to pad."""
+    arrays = [np.ndim(x) > 0 for x in xs]
+    if not any(arrays):
+        return xs, None, None
+    shape = np.broadcast_shapes(*(np.shape(x) for x, a in zip(xs, arrays) if a))
+    n = math.prod(shape)
+    if n == 0:
+        return xs, None, None
+
+    def pad(x):
+        flat = np.broadcast_to(np.asarray(x), shape).reshape(-1)
+        return np.concatenate([flat, np.full(lane_bucket(n) - n, flat[0], flat.dtype)])
+
+    return tuple(pad(x) if a else x for x, a in zip(xs, arrays)), n, shape
+
+
+def unpadded(tree, n, shape):
+    """The first n lanes of every leaf of ``tree``, in ``shape`` (on the host: slicing
+    on the device would compile a program per size)."""
+    return jax.tree.map(lambda x: jnp.asarray(np.asarray(x)[:n].reshape(shape)), tree)
 
 
 def traced(*values):

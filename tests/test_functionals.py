@@ -203,3 +203,22 @@ def test_negative_or_nan_time_is_rejected():
 def test_unknown_functional_kind():
     with pytest.raises(ValueError, match="functional"):
         normalised_functional(jj.ThreeElement(0.1, 1.0), jnp.zeros(()), "sideways")
+
+
+def test_eager_functionals_pad_to_lane_buckets_and_keep_shape_dtype_and_values():
+    """Eager φ, φ0, φ1 are padded like the edge solve (`_misc.lane_bucket`): the
+    values are those of the exact shape, bit for bit, and so are shape and dtype."""
+    from jkr_jax import _functionals
+
+    model = jj.PowerLaw(0.01, 1.0, 0.5)
+    t = np.concatenate([[0.0, np.inf], np.logspace(-6, 6, 98)]).reshape(10, 10)
+    for kind, f in (("creep", jj.phi), ("coupling", jj.phi0), ("opening", jj.phi1_opening)):
+        exact = _functionals._evaluate_core(
+            kind, model, jnp.asarray(t), jj.TimeQuadrature(), jj.DoubleHertz()
+        )
+        value = f(model, t)
+        assert value.shape == (10, 10) and value.dtype == exact.dtype
+        np.testing.assert_array_equal(value, exact)
+    m32 = jj.ThreeElement(k=jnp.float32(0.1), T=jnp.float32(1.0))
+    assert jj.phi(m32, np.logspace(-3, 3, 5, dtype=np.float32)).dtype == jnp.float32
+    assert jj.phi(m32, 2.0).dtype == jnp.float32  # a Python scalar stays weak
