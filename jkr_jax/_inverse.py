@@ -438,8 +438,10 @@ def _lbfgs(fun, xi0, value0, grad0, limit, problem: Problem, cfg: FitConfig):
     the next iteration, so the objective's gradient appears once in the compiled
     program.  (``optax.lbfgs``'s zoom line search holds it twice, one copy in each
     branch of its ``lax.cond`` between widening and zooming.  Measured on the
-    bundled demo's fit, cache off, 2 cores: XLA time of one minimisation 5.3 -> 4.0 s,
-    of the whole fit 6.0 -> 5.5 s; the fit itself 1.3 -> 1.1 s.)
+    bundled demo's fit, cache off, 2 cores, alternating runs: lowered program of
+    one minimisation 7 807 -> 7 402 lines, its XLA time 5.7–6.4 -> 5.1–5.5 s; the
+    whole fit's 10 239 -> 9 835 lines, its XLA time within the machine's noise
+    (6.3–7.5 s either way); the fit itself 1.3 -> 1.1 s.)
     """
     direction_of = optax.scale_by_lbfgs(memory_size=cfg.memory)
     value_and_grad = jax.value_and_grad(fun)
