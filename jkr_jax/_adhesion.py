@@ -258,15 +258,13 @@ def _respond(
 ):
     V, length, relaxed = _validate(model, V, eps0, eps_inf, max_steps, rtol)
     cfg = SolverConfig(crack, quadrature, max_steps, rtol, p, zone=check_zone(zone))
-    if not is_concrete(model, V, length):  # under a transformation: shapes are the user's
-        return _edge_core(cfg, contact, model, *traced(V, length), relaxed)
-    # an eager call: pad to a lane bucket (one compilation serves nearby sizes), with
-    # the float32 pre-solve chosen by the real number of lanes as without padding
-    (V, length), n, shape = padded_lanes(V, length)
-    if n is None:
-        return _edge_core(cfg, contact, model, *traced(V, length), relaxed)
-    cfg = cfg._replace(presolve=n >= PRESOLVE_FROM if cfg.presolve is None else cfg.presolve)
-    return unpadded(_edge_core(cfg, contact, model, *traced(V, length), relaxed), n, shape)
+    n = None  # under a transformation the shapes are the user's
+    if is_concrete(model, V, length):  # eager: pad to a lane bucket (one compilation
+        (V, length), n, shape = padded_lanes(V, length)  # serves nearby sizes)
+    if n is not None:  # the float32 pre-solve chosen by the real number of lanes
+        cfg = cfg._replace(presolve=n >= PRESOLVE_FROM)
+    response = _edge_core(cfg, contact, model, *traced(V, length), relaxed)
+    return response if n is None else unpadded(response, n, shape)
 
 
 _COMMON_DOC = """

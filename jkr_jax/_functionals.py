@@ -188,11 +188,10 @@ def normalised_with_two_slopes(
 
 def _evaluate(kind, model, t, quadrature, zone=DOUBLE_HERTZ):
     check_positive("t", t, allow_zero=True, allow_inf=True)
-    zone = check_zone(zone)
-    if not is_concrete(model, t):  # under a transformation: shapes are the user's
-        return _evaluate_core(kind, model, traced(t), quadrature, zone)
-    (t,), n, shape = padded_lanes(t)  # eager: nearby sizes share one compilation
-    value = _evaluate_core(kind, model, traced(t), quadrature, zone)
+    n = None  # under a transformation the shapes are the user's
+    if is_concrete(model, t):  # eager: nearby sizes share one compilation
+        (t,), n, shape = padded_lanes(t)
+    value = _evaluate_core(kind, model, traced(t), quadrature, check_zone(zone))
     return value if n is None else unpadded(value, n, shape)
 
 
