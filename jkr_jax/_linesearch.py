@@ -75,9 +75,10 @@ def wolfe_step(value_and_grad, x, direction, value, grad, max_steps=MAX_STEPS):
         flat = jnp.abs(d) <= -CURVATURE * slope0
         done = ~too_high & flat
         # the new interval [lo, hi]: lo keeps the lowest point with sufficient decrease
+        # (the accepted one once both conditions hold: the search ends there)
+        new_lo = ~too_high
         up_slope = d * (s["hi_t"] - s["lo_t"]) >= 0
-        swap = ~too_high & ~flat & jnp.where(s["bracketed"], up_slope, d >= 0)
-        new_lo = ~too_high & ~flat
+        swap = new_lo & ~flat & jnp.where(s["bracketed"], up_slope, d >= 0)
         hi_t = jnp.where(too_high, t, jnp.where(swap, s["lo_t"], s["hi_t"]))
         hi_f = jnp.where(too_high, f, jnp.where(swap, s["lo_f"], s["hi_f"]))
         hi_d = jnp.where(too_high, d, jnp.where(swap, s["lo_d"], s["hi_d"]))
@@ -93,12 +94,9 @@ def wolfe_step(value_and_grad, x, direction, value, grad, max_steps=MAX_STEPS):
             "bracketed": bracketed,
             "count": s["count"] + 1,
             "done": done,
-            "t": t,
-            "f": f,
-            "g": g,
         }
         zoom = _cubic(out["lo_t"], out["lo_f"], out["lo_d"], hi_t, hi_f, hi_d)
-        out["t"] = jnp.where(done, t, jnp.where(bracketed, zoom, _EXPAND * t))
+        out["t"] = jnp.where(bracketed, zoom, _EXPAND * t)
         return out
 
     init = {
@@ -113,12 +111,7 @@ def wolfe_step(value_and_grad, x, direction, value, grad, max_steps=MAX_STEPS):
         "count": jnp.asarray(0),
         "done": jnp.asarray(False),
         "t": jnp.ones((), dtype),
-        "f": value,
-        "g": grad,
     }
     s = jax.lax.while_loop(cond, body, init)
-    # met both conditions: the last evaluation; else the best decrease found
-    step = jnp.where(s["done"], s["t"], s["lo_t"])
-    f = jnp.where(s["done"], s["f"], s["lo_f"])
-    g = jnp.where(s["done"], s["g"], s["lo_g"])
-    return step, direction, f, g
+    # the accepted step, else the best decrease found (0 when none)
+    return s["lo_t"], direction, s["lo_f"], s["lo_g"]
