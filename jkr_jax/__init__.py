@@ -4,6 +4,8 @@ Implements Barthel & Frétigny, J. Phys. D 42 (2009) as jit-compiled, vmappable,
 differentiable JAX functions.  See the README for conventions.
 """
 
+import importlib
+
 from ._adhesion import (
     EdgeResponse,
     coupling,
@@ -35,7 +37,6 @@ from ._creep import (
     Prony,
     ThreeElement,
 )
-from ._cycle import CycleResult, CycleTrace, jkr_cycle
 from ._fit import Band, FitResult, fit
 from ._functionals import phi, phi0, phi1_closing, phi1_opening
 from ._inverse import IdentifiabilityWarning
@@ -142,3 +143,19 @@ __all__ = [
     "DoubleHertz",
     "Dugdale",
 ]
+
+# Imported on first use (PEP 562): the JKR cycle needs diffrax and optimistix, which
+# cost every `import jkr_jax` (and every command line run) about half a second.
+_LAZY = {"CycleResult": "._cycle", "CycleTrace": "._cycle", "jkr_cycle": "._cycle"}
+
+
+def __getattr__(name):
+    if name in _LAZY:
+        value = getattr(importlib.import_module(_LAZY[name], __name__), name)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def __dir__():
+    return sorted({*globals(), *_LAZY})

@@ -192,7 +192,12 @@ def _segment(
             root_finder=optx.Bisection(rtol=1e-12, atol=1e-13 * span, flip=True),
             direction=False,
         )
-    return dfx.diffeqsolve(
+    # The samples (and ``at``) are read off the dense output, not saved with
+    # ``SubSaveAt(ts=...)``: diffrax checks traced save times with `equinox.error_if`,
+    # a host callback, and JAX never writes a program with host callbacks to its
+    # persistent compilation cache (every process would recompile the segment).  The
+    # values are the same: diffrax saves at ``ts`` from the same step interpolant.
+    sol = dfx.diffeqsolve(
         dfx.ODETerm(lambda t, y, args: rate(y, t)),
         dfx.Tsit5(),
         t0=t0,
@@ -200,15 +205,27 @@ def _segment(
         dt0=None,
         y0=y0,
         saveat=dfx.SaveAt(
-            subs=[dfx.SubSaveAt(ts=jnp.clip(ts, t0, t1)), dfx.SubSaveAt(t1=True)]
-            + ([dfx.SubSaveAt(steps=True)] if events else [])
-            + ([dfx.SubSaveAt(ts=jnp.reshape(at, (1,)))] if at is not None else [])
+            subs=[dfx.SubSaveAt(t1=True)] + ([dfx.SubSaveAt(steps=True)] if events else []),
+            dense=True,
         ),
         stepsize_controller=dfx.PIDController(rtol=rtol, atol=atol, jump_ts=scene.knots_t),
         event=event,
         max_steps=max_steps,
         throw=False,
         **({} if adjoint is None else {"adjoint": adjoint}),
+    )
+    # where the solve ended (t1, or the event): later samples are not the solution
+    t_end = sol.ts[0][0]
+    read = jax.vmap(lambda t: sol.evaluate(jnp.clip(t, t0, t_end)))
+    saved_ts, saved = [jnp.clip(ts, t0, t1)], [read(ts)]
+    extra_ts, extra = (
+        ([jnp.reshape(at, (1,))], [read(jnp.reshape(at, (1,)))]) if at is not None else ([], [])
+    )
+    return dataclasses.replace(
+        sol,
+        ts=saved_ts + list(sol.ts) + extra_ts,
+        ys=saved + list(sol.ys) + extra,
+        interpolation=None,
     )
 
 
@@ -326,7 +343,7 @@ def _tail_start(scene, t_steps, y_steps, target, size):
 
 
 def _tail(scene, y_x, t_x, target, rtol, atol, max_steps):
-    """(t, ln a) where r reaches ``target``, from (t_x, y_x): ODE in r (regular)."""
+    """(t, ln a, solved) where r reaches ``target``, from (t_x, y_x): ODE in r (regular)."""
 
     def field(r, state, args):
         t, y = state
@@ -346,8 +363,9 @@ def _tail(scene, y_x, t_x, target, rtol, atol, max_steps):
         stepsize_controller=dfx.PIDController(rtol=rtol, atol=atol),
         max_steps=max_steps,
         adjoint=dfx.ForwardMode(),  # only the replay integrates tails (forward mode)
+        throw=False,  # a raising check is a host callback: the replay would not be cached
     )
-    return sol.ys[0, 0], sol.ys[0, 1]
+    return sol.ys[0, 0], sol.ys[0, 1], sol.result == dfx.RESULTS.successful
 
 
 def _fold_point(scene, y, t, target):
@@ -466,7 +484,15 @@ class CycleResult:
 
         with x64():
             numbers, key = _replay_numbers(self), _replay_key(self)
-        return _differentiable_replay(model, numbers, key)
+        trace = _differentiable_replay(model, numbers, key)
+        radius = trace.radius
+        if not isinstance(radius, jax.core.Tracer) and not np.any(np.isfinite(radius)):
+            raise RuntimeError(
+                "the replay's integration failed for this model (a segment or its tail "
+                f"needed more than max_steps = {self._solver[2]} steps, or stopped): the "
+                "model is too far from the simulated one; run jkr_cycle for it instead"
+            )
+        return trace
 
 
 def _check_history(times, values):
@@ -1021,6 +1047,7 @@ def _replay(model, numbers: _ReplayNumbers, key: tuple):
     y = jnp.zeros_like(ts)
     t_s = y_s = None
     separation, separated, seen = jnp.asarray(jnp.nan), True, False
+    ok = jnp.asarray(True)  # every integration of the replay succeeded
     for i, (mode, start, end, which, then, has_tail) in enumerate(plan):
         rate = scene.slow_rate if mode == SLOW else scene.branch_rate
         t0, t1, y_start = n.t0[i], n.t1[i], n.y0[i]
@@ -1039,6 +1066,7 @@ def _replay(model, numbers: _ReplayNumbers, key: tuple):
             scene, mode, t0, y0, t1, ts, rtol, atol, max_steps, events=False, at=t_x,
             adjoint=dfx.ForwardMode(),
         )  # fmt: skip
+        ok = ok & (sol.result == dfx.RESULTS.successful)
         y_saved, y_last = sol.ys[:2]
         span = (ts >= t0) & (ts <= t1)
         if mode != SLOW:
@@ -1048,7 +1076,8 @@ def _replay(model, numbers: _ReplayNumbers, key: tuple):
         y1 = y_last[0]
         if tail:
             target = scene.r_grow if which == 0 else scene.r_recede
-            t_e, y_e = _tail(scene, sol.ys[2][0], t_x, target, rtol, atol, max_steps)
+            t_e, y_e, solved = _tail(scene, sol.ys[2][0], t_x, target, rtol, atol, max_steps)
+            ok = ok & solved
         elif end == "event":
             condition = functools.partial(_events(scene, mode)[which], args=None)
             c = condition(t1, y1)
@@ -1075,4 +1104,8 @@ def _replay(model, numbers: _ReplayNumbers, key: tuple):
         pull_off = separation
     else:
         pull_off = jnp.asarray(jnp.nan)
-    return CycleTrace(radius, force, pull_off, separation)
+    # A failed integration (``throw=False``: no host callback, so the program can be
+    # cached) makes every output NaN, and its derivatives too (a product, not a
+    # `where`); `CycleResult.replay` turns that into an error outside transformations.
+    poison = jnp.where(ok, 1.0, jnp.nan)
+    return jax.tree.map(lambda x: x * poison, CycleTrace(radius, force, pull_off, separation))

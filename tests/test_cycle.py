@@ -202,6 +202,54 @@ def test_replay_reproduces_the_simulation(approach_cycles):
     assert float(trace.pull_off_force) == pytest.approx(res.pull_off_force, rel=1e-7)
 
 
+_CALLBACKS = ("pure_callback", "io_callback", "debug_callback", "callback[")
+
+
+def _host_callbacks(closed_jaxpr) -> int:
+    text = str(closed_jaxpr)
+    return sum(text.count(name) for name in _CALLBACKS)
+
+
+def test_the_cycle_programs_have_no_host_callbacks_so_the_compilation_cache_keeps_them(
+    monkeypatch,
+):
+    # JAX never writes a program with a host callback to its persistent compilation
+    # cache, so each process would compile it again (diffrax's checks of traced save
+    # times and a raising `throw=True` are such callbacks: 12 in a segment once).
+    import equinox as eqx
+
+    from jkr_jax import _cycle
+
+    segment, seen = _cycle._segment, []
+
+    def spy(*args, **kwargs):  # the jaxpr of each kind of segment the simulation runs
+        seen.append(eqx.filter_make_jaxpr(lambda *a: segment(*a, **kwargs))(*args)[0])
+        return segment(*args, **kwargs)
+
+    monkeypatch.setattr(_cycle, "_segment", spy)
+    model = jj.ThreeElement(**MATERIAL)
+    res = cycle(model, APPROACH, "displacement")
+    monkeypatch.undo()
+    assert len(seen) >= 1 and all("while" in str(j) for j in seen)
+    assert [_host_callbacks(j) for j in seen] == [0] * len(seen)
+    replayed = jax.make_jaxpr(jax.grad(lambda m: res.replay(m).pull_off_force))(model)
+    assert "while" in str(replayed)  # the replay's integrations are in the program
+    assert _host_callbacks(replayed) == 0
+
+
+def test_a_replay_whose_integration_fails_is_an_error_not_nan():
+    # replay's integrations cannot raise from inside the compiled program (a host
+    # callback); a failure makes the outputs (and their derivatives) NaN, which the
+    # eager replay reports
+    res = cycle(jj.ThreeElement(**MATERIAL), APPROACH, "displacement", max_steps=300)
+    assert np.isfinite(float(res.replay(jj.ThreeElement(**MATERIAL)).pull_off_force))
+    far = jj.ThreeElement(k=0.1, T=1e-4, E_inf=E)  # 1e4 times faster: far more steps
+    with pytest.raises(RuntimeError, match="replay's integration failed"):
+        res.replay(far)
+    grad = jax.grad(lambda m: res.replay(m).pull_off_force)(far)
+    assert np.isnan(float(grad.k))
+
+
 @pytest.mark.parametrize(
     "kwargs, match",
     [

@@ -23,7 +23,6 @@ import warnings
 import jax
 import jax.numpy as jnp
 import numpy as np
-import optimistix as optx
 
 from .. import _inverse as inv
 from .._fit import x64
@@ -320,6 +319,8 @@ def fit_master_curve(
     s0 = shift_params0.copy()
     if shift == "wlf":
         s0[1] = 1.0  # C2 in units of its start (a well-scaled parameter)
+    import optimistix as optx  # here, not at import: it costs `import jkr_jax` 0.3 s
+
     with x64():
         params0 = jnp.asarray(np.r_[start.theta, s0])
         solver = optx.LevenbergMarquardt(rtol=tolerance, atol=tolerance)
