@@ -9,6 +9,7 @@ from __future__ import annotations
 import contextlib
 import math
 import os
+import re
 import sys
 import threading
 import warnings
@@ -24,7 +25,54 @@ class UserError(ValueError):
 
 
 # ---------------------------------------------------------------------- helpers
+# XLA's classic CPU emitters compile this library's programs 30-45 % faster than the
+# fusion emitters XLA uses by default, with the same results and run times (measured
+# on 2 cores: cold `jkr-jax demo` 15.7 -> 11.3-11.8 s, the demo's fit 0.61-0.66 s
+# either way; `benchmarks/results/compile.md`).  The command line is a process of its
+# own, so it uses them; the library leaves XLA's settings to its users.  XLA aborts
+# the process on a flag it does not know, so the flag is given only to jaxlib releases
+# known to have it (0.6 introduced it; 0.10 is the newest checked).
+FAST_CPU_COMPILE = "--xla_cpu_use_fusion_emitters=false"
+FAST_CPU_COMPILE_JAXLIB = ((0, 6), (0, 10))  # first and last (major, minor) checked
+
+
+def compile_flags(flags: str, jaxlib_version: str, setting: str) -> str | None:
+    """``XLA_FLAGS`` for a command's process, or None to leave them as they are: the
+    fast-compiling CPU emitters added unless ``setting`` (``$JKR_JAX_XLA``) is
+    ``default``, the user's flags already choose the emitters, or this jaxlib is not
+    known to have the flag."""
+    if setting.strip().lower() == "default" or "xla_cpu_use_fusion_emitters" in flags:
+        return None
+    match = re.match(r"(\d+)\.(\d+)", jaxlib_version)
+    first, last = FAST_CPU_COMPILE_JAXLIB
+    if match is None or not first <= (int(match[1]), int(match[2])) <= last:
+        return None
+    return f"{flags} {FAST_CPU_COMPILE}".strip()
+
+
+def _fast_compile():
+    """Give this process the fast-compiling CPU emitters (`compile_flags`) if JAX has
+    not started its backends yet (XLA reads its flags then; later they are ignored)."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    from jax._src import xla_bridge
+
+    initialised = getattr(xla_bridge, "backends_are_initialized", lambda: True)
+    if initialised():
+        return
+    try:
+        jaxlib = version("jaxlib")
+    except PackageNotFoundError:
+        return
+    flags = compile_flags(
+        os.environ.get("XLA_FLAGS", ""), jaxlib, os.environ.get("JKR_JAX_XLA", "")
+    )
+    if flags is not None:
+        os.environ["XLA_FLAGS"] = flags
+
+
 def _setup_jax():
+    _fast_compile()
     import jax
 
     jax.config.update("jax_enable_x64", True)

@@ -12,6 +12,7 @@ from files import assert_png, columns
 
 import jkr_jax as jj
 from jkr_jax import data, io
+from jkr_jax._commands import compile_flags
 from jkr_jax.cli import build_parser, main
 
 FIT_FILES = ["fit.json", "fit_adhesion.csv", "fit_creep.csv"] + [
@@ -204,3 +205,36 @@ def test_bad_numbers_on_the_command_line_are_argparse_errors(capsys):
         main(["sweep", "--k", "rubber"])
     assert exit_info.value.code == 2
     assert "not a number" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(
+    "flags, jaxlib, setting, expected",
+    [
+        ("", "0.10.2", "", "--xla_cpu_use_fusion_emitters=false"),
+        ("--xla_dump_to=x", "0.6.0", "", "--xla_dump_to=x --xla_cpu_use_fusion_emitters=false"),
+        ("", "0.5.3", "", None),  # jaxlib 0.5 has no such flag: XLA would abort
+        ("", "0.11.0", "", None),  # not checked yet
+        ("", "1.0.0", "", None),
+        ("", "0.10.2", "default", None),  # the user keeps XLA's defaults
+        ("--xla_cpu_use_fusion_emitters=true", "0.10.2", "", None),  # the user's choice
+        ("", "not a version", "", None),
+    ],
+)
+def test_the_command_line_compiles_with_the_classic_cpu_emitters_where_jaxlib_has_them(
+    flags, jaxlib, setting, expected
+):
+    assert compile_flags(flags, jaxlib, setting) == expected
+
+
+def test_the_emitter_flag_is_set_only_before_jax_starts_its_backends(monkeypatch):
+    from jax._src import xla_bridge
+
+    from jkr_jax import _commands
+
+    for started, flags in ((True, None), (False, "--xla_cpu_use_fusion_emitters=false")):
+        monkeypatch.delenv("XLA_FLAGS", raising=False)
+        monkeypatch.delenv("JKR_JAX_XLA", raising=False)
+        monkeypatch.setattr(xla_bridge, "backends_are_initialized", lambda s=started: s)
+        monkeypatch.setattr("importlib.metadata.version", lambda name: "0.10.2")
+        _commands._fast_compile()
+        assert os.environ.get("XLA_FLAGS") == flags
