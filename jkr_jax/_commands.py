@@ -285,7 +285,7 @@ def _write_fit_files(args, result, saved, curves, data, outputs, truth):
     plot.fit_adhesion(
         result, V, G, contact, sigma, curves=curves, path=outputs["adhesion_png"], force=args.force
     )
-    truth_psi = None if truth is None else np.asarray(truth.model.normalised(np.asarray(psi["t"])))
+    truth_psi = None if truth is None else truth.psi(psi["t"])
     plot.creep_band(
         np.asarray(psi["t"]),
         np.asarray(psi["value"]),
@@ -310,7 +310,7 @@ def _summary(result, saved, truth):
 
     w_true = k_true = ""
     if truth is not None:
-        w_true, k_true = f"  (true {truth.w:g})", f"  (true {float(truth.model.k):.4g})"
+        w_true, k_true = f"  (true {truth.w:g})", f"  (true {truth.k:.4g})"
     lines = [
         f"w       = {result.w:.5g} ± {result.w_sd:.2g} J/m²{w_true}",
         f"k       = {result.k:.4g} ± {result.k_sd:.2g}{k_true}",
@@ -359,6 +359,7 @@ def _summary(result, saved, truth):
     inside = np.flatnonzero((t >= result.dwell_window[0]) & (t <= result.dwell_window[1]))
     pick = inside[:: max(1, inside.size // 6)]
     header = ["t (s)", "psi", "95 % band"] + (["true"] if truth is not None else [])
+    true_psi = None if truth is None else truth.psi(t)
     rows = []
     for i in pick:
         row = [
@@ -367,7 +368,7 @@ def _summary(result, saved, truth):
             f"[{psi['lower'][i]:.4f}, {psi['upper'][i]:.4f}]",
         ]
         if truth is not None:
-            row.append(f"{float(truth.model.normalised(t[i])):.4f}")
+            row.append(f"{true_psi[i]:.4f}")
         rows.append(row)
     lines += ["", "creep function psi(t) = phi(t)/phi(inf) over the probed dwell times:"]
     lines.append(_table(rows, header))
@@ -377,7 +378,7 @@ def _summary(result, saved, truth):
 
 
 def demo(args) -> int:
-    _setup_jax()
+    jax = _setup_jax()
     import numpy as np
 
     import jkr_jax as jj
@@ -389,9 +390,14 @@ def demo(args) -> int:
     args.data = str(source)
     print(f"jkr-jax demo: fitting the bundled dataset {DEMO_DATA}")
     print(f"  ({data.DATASETS[DEMO_DATA]}; eps_inf = 1e-6 m, E_inf = 1e6 Pa)\n")
+    c, tau = np.asarray(data.TRUTH["c"]), np.asarray(data.TRUTH["tau"])
+    # the material made inside one compiled call (its parameters traced): built eagerly,
+    # its checks and ψ would each compile a dozen one-operation programs first
+    truth_psi = jax.jit(lambda c, tau, t: jj.Prony(c=c, tau=tau).normalised(t))
     truth = SimpleNamespace(
         w=data.TRUTH["w"],
-        model=jj.Prony(c=np.asarray(data.TRUTH["c"]), tau=np.asarray(data.TRUTH["tau"])),
+        k=float(1.0 - c.sum()),
+        psi=lambda t: np.asarray(truth_psi(c, tau, np.asarray(t, np.float64))),
     )
     with files:
         _run_fit(

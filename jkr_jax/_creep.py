@@ -26,10 +26,10 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, ArrayLike, Float
 
-from ._misc import check_constraints
+from ._misc import as_array, check_constraints
 from ._quadrature import composite, normal_rule
 
-_asarray = jnp.asarray
+_asarray = as_array
 
 
 class AbstractCreep(eqx.Module):

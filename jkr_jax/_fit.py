@@ -22,7 +22,7 @@ from jaxtyping import ArrayLike, Float
 from . import _inverse as inv
 from ._creep import Prony
 from ._inverse import IdentifiabilityWarning
-from ._misc import check_positive, show
+from ._misc import as_array, check_positive, show
 from ._sample import sample_posterior, sampling_setting
 from ._zone import DOUBLE_HERTZ, AbstractZone, check_zone
 
@@ -147,6 +147,14 @@ def _log_g_draws(thetas, problem, cfg, log_V, growing):
     return jax.lax.map(f, thetas, batch_size=16)
 
 
+@jax.jit
+def fitted_prony(c, log_tau, E_inf) -> Prony:
+    """The fitted `Prony` of a solution, made in one compiled call: its weights and times
+    are valid by construction, and its checks run eagerly would each compile a
+    one-operation program first."""
+    return Prony(c=c, tau=jnp.exp(log_tau), E_inf=E_inf)
+
+
 def _value_and_jacobian(f, theta):
     return f(theta), jax.jacfwd(f)(theta)
 
@@ -167,8 +175,9 @@ def _log_psi_and_jacobian(theta, problem, cfg, t):
 def scan_table(problem, solution) -> dict:
     """The λ scan of a solution: ``lam, rss, penalty, dof, gcv, log_evidence`` arrays."""
     fields = ("rss", "penalty", "dof", "gcv", "log_evidence")
-    return {"lam": np.asarray(problem.lams)} | {
-        f: np.asarray(getattr(solution.scan, f)) for f in fields
+    n = inv.scanned_lams(problem)  # the rest only pad the grid to its bucket
+    return {"lam": np.asarray(problem.lams)[:n]} | {
+        f: np.asarray(getattr(solution.scan, f))[:n] for f in fields
     }
 
 
@@ -222,7 +231,7 @@ def _bucketed(log_V, growing):
     pad = inv.size_bucket(log_V.size) - log_V.size
     log_V = np.concatenate([log_V, np.full(pad, log_V[0])])
     growing = np.concatenate([growing, np.full(pad, growing[0])])
-    return jnp.asarray(log_V), jnp.asarray(growing)
+    return as_array(log_V), as_array(growing)
 
 
 def _edge_at_points(theta, problem, cfg, log_V, growing):
@@ -314,7 +323,7 @@ class FitResult:
         self.w = math.exp(log_w)
         self.k = math.exp(float(s.log_k))
         self.tau = np.exp(np.asarray(s.log_tau))
-        self.model = Prony(c=s.c, tau=jnp.exp(s.log_tau), E_inf=s.E_inf)
+        self.model = fitted_prony(s.c, s.log_tau, s.E_inf)
         self.E_inf = float(s.E_inf)
         self.rheology_residuals = (
             np.asarray(s.rheology_residuals).reshape(-1, 2) if cfg.rheology else None
@@ -329,7 +338,7 @@ class FitResult:
         log_eps = float(problem.log_length) + (log_w if cfg.length == "sigma0" else 0.0)
         self.eps_inf = math.exp(log_eps)
         self.lam = float(s.lam)
-        self.lam_rule = cfg.rule
+        self.lam_rule = inv.rule_of(problem)
         self.scan = scan_table(problem, s)
         weight = np.asarray(problem.inv_s) > 0
         if points is None:  # the rows are the points
@@ -344,7 +353,7 @@ class FitResult:
             self.residuals = (self._log_model - log_G) * inv_s
             edge_ok = bool(np.all(ok))
         self.chi2 = float(np.sum(self.residuals**2))
-        self.dof = float(s.scan.dof[s.index])
+        self.dof = float(np.asarray(s.scan.dof)[int(s.index)])  # host: no compiled slice
         n = self.residuals.size
         self.reduced_chi2 = self.chi2 / max(n - self.dof, 1.0)
         self.noise = float(s.noise)
@@ -755,7 +764,6 @@ def prepare(
         growing=bool(growing.any()),
         length=length,
         free_tau=bool(free_tau),
-        rule=rule,
         known_noise=known_noise,
         memory=memory,
         callback=callback,
@@ -770,30 +778,34 @@ def prepare(
     if bins_per_decade > 0:
         points = rows[:3]
         *rows, within, lines = inv.bin_points(*rows, float(bins_per_decade))
+    # built on the host and moved to the device in one transfer: JAX operations on the
+    # inputs would each compile a small program first (about 25 of them, 0.7 s in a cold
+    # process, 0.2 s with a warm cache)
+    f64 = lambda x: np.asarray(x, dtype=np.float64)  # noqa: E731
+    problem = inv.Problem(
+        log_V=f64(rows[0]),
+        log_G=f64(rows[1]),
+        inv_s=f64(rows[2]),
+        growing=np.asarray(rows[3], dtype=bool),
+        log_tau=f64(np.log(grid)),
+        log_length=f64(log_length),
+        E_inf=f64(E),
+        starts=f64(starts),
+        **inv.lam_fields(rule, lams),
+        ridge=f64(ridge),
+        gtol=f64(gtol),
+        ftol=f64(ftol),
+        max_iter=np.int32(max_iter),
+        patience=np.int32(patience),
+        max_rounds=np.int32(max_rounds),
+        n_data=f64(n_points - lines),
+        rss_within=f64(within),
+        **({} if dma is None else dma["fields"]),
+    )
+    # padded to a size bucket: a dataset of a nearby size reuses the compiled fit
+    problem = inv.pad_points(problem, inv.size_bucket(problem.log_V.shape[0]))
     with x64():
-        f64 = lambda x: jnp.asarray(x, dtype=jnp.float64)  # noqa: E731
-        problem = inv.Problem(
-            log_V=f64(rows[0]),
-            log_G=f64(rows[1]),
-            inv_s=f64(rows[2]),
-            growing=jnp.asarray(rows[3]),
-            log_tau=f64(np.log(grid)),
-            log_length=f64(log_length),
-            E_inf=f64(E),
-            starts=f64(starts),
-            lams=f64(lams),
-            ridge=f64(ridge),
-            gtol=f64(gtol),
-            ftol=f64(ftol),
-            max_iter=jnp.asarray(max_iter, jnp.int32),
-            patience=jnp.asarray(patience, jnp.int32),
-            max_rounds=jnp.asarray(max_rounds, jnp.int32),
-            n_data=f64(n_points - lines),
-            rss_within=f64(within),
-            **({} if dma is None else dma["fields"]),
-        )
-        # padded to a size bucket: a dataset of a nearby size reuses the compiled fit
-        problem = inv.pad_points(problem, inv.size_bucket(problem.log_V.shape[0]))
+        problem = jax.device_put(problem)
     return Prepared(problem, cfg, (V, G, growing), points)
 
 

@@ -83,15 +83,14 @@ class FitConfig(eqx.Module):
     """Static settings of the fit (hashable: one compilation per configuration).
 
     Only what changes the program's structure is here; the numbers a user tunes
-    (tolerances, iteration limits, λ, the material's scales) are arrays of the
-    `Problem`, so changing them reuses the compiled fit.
+    (tolerances, iteration limits, λ and how it is chosen, the material's scales) are
+    arrays of the `Problem`, so changing them reuses the compiled fit.
     """
 
     receding: bool
     growing: bool
     length: str  # "eps_inf" (known) or "sigma0" (eps_inf = w x a known factor)
     free_tau: bool
-    rule: str  # "evidence", "gcv" or "fixed"
     known_noise: bool
     memory: int  # L-BFGS pairs (a shape: static)
     callback: Callable | None = None  # progress: callback(iteration, objective, grad_norm)
@@ -111,7 +110,9 @@ class Problem(eqx.Module):
     log_length: Float[Array, ""]  # ln eps_inf, or ln(E_inf/(2 c sigma0^2)) (zone's c)
     E_inf: Float[Array, ""]
     starts: Float[Array, "S P"]
-    lams: Float[Array, " L"]
+    lams: Float[Array, " L"]  # descending; padded to `lam_bucket` with copies of the last
+    n_lams: Array  # int: how many of ``lams`` are scanned (the rest are never fitted)
+    rule: Array  # int: how λ is chosen, an index into `RULES`
     ridge: Float[Array, ""]  # μ: weak prior pulling z (and u) to 0
     gtol: Float[Array, ""]  # stopping: Newton step in standard deviations
     ftol: Float[Array, ""]  # stopping: relative change of f (with patience)
@@ -125,6 +126,41 @@ class Problem(eqx.Module):
     log_M: Float[Array, "R 2"] | None = None
     inv_s_M: Float[Array, "R 2"] | None = None
     log_factor: Float[Array, ""] | None = None
+
+
+# How λ is chosen: the largest log evidence, the smallest GCV, or the one λ given.  The
+# rule and the scanned grid are data of the `Problem` (its λ padded to a bucket), so a
+# fit with a fixed λ, with GCV or on another grid reuses the compiled default fit:
+# before, each of them compiled the solve again (6.4-6.7 s on 2 cores).
+RULES = ("evidence", "gcv", "fixed")
+LAM_BUCKET = 21  # the length of `_fit.DEFAULT_LAM_GRID`
+
+
+def lam_bucket(n: int) -> int:
+    """Scan length for ``n`` λ: the default grid's 21 up to 21, else the next power of two."""
+    return LAM_BUCKET if n <= LAM_BUCKET else 1 << (n - 1).bit_length()
+
+
+def lam_fields(rule: str, lams) -> dict:
+    """The λ fields of a `Problem` (NumPy): ``lams`` (descending) padded with copies of
+    the last to `lam_bucket`, how many were given (``n_lams``) and the ``rule``'s code."""
+    lams = np.asarray(lams, np.float64).reshape(-1)
+    pad = np.full(lam_bucket(lams.size) - lams.size, lams[-1])
+    return {
+        "lams": np.concatenate([lams, pad]),
+        "n_lams": np.int32(lams.size),
+        "rule": np.int32(RULES.index(rule)),
+    }
+
+
+def rule_of(problem: Problem) -> str:
+    """The name of the problem's λ rule (of the first specimen of a batch)."""
+    return RULES[int(np.asarray(problem.rule).reshape(-1)[0])]
+
+
+def scanned_lams(problem: Problem) -> int:
+    """How many of the problem's ``lams`` the scan fits (the rest pad it to a bucket)."""
+    return int(np.asarray(problem.n_lams).reshape(-1)[0])
 
 
 # --------------------------------------------------------------------------- model
@@ -289,13 +325,15 @@ def chunk_size(n: int) -> int:
 
 
 def pad_points(problem: Problem, n: int) -> Problem:
-    """The point arrays padded to n with zero-weight copies of the first point."""
+    """The point arrays padded to n with zero-weight copies of the first point (NumPy
+    arrays stay NumPy: a problem built on the host is padded there)."""
     extra = n - problem.log_V.shape[0]
     if extra == 0:
         return problem
+    xp = np if isinstance(problem.log_V, np.ndarray) else jnp
 
     def pad(x, fill):
-        return jnp.concatenate([x, jnp.full((extra,), fill, x.dtype)])
+        return xp.concatenate([x, xp.full((extra,), fill, x.dtype)])
 
     return dataclasses.replace(
         problem,
@@ -552,19 +590,20 @@ UNDERSMOOTH = 100.0
 _UNDER = (1.0 + 1e-9) / UNDERSMOOTH  # a grid point at λ/UNDERSMOOTH to rounding counts
 
 
-def undersmoothed_index(lams, index):
-    """Index of the first scanned λ ≤ ``lams[index]/UNDERSMOOTH`` (the last one if the
-    grid ends before; ``index`` itself with a fixed λ)."""
-    later = (jnp.arange(lams.shape[0]) > index) & (lams <= lams[index] * _UNDER)
-    return jnp.where(jnp.any(later), jnp.argmax(later), lams.shape[0] - 1)
+def undersmoothed_index(lams, index, n_lams):
+    """Index of the first scanned λ ≤ ``lams[index]/UNDERSMOOTH`` among the first
+    ``n_lams`` (the last of them if the grid ends before; ``index`` itself with a
+    fixed λ)."""
+    at = jnp.arange(lams.shape[0])
+    later = (at > index) & (at < n_lams) & (lams <= lams[index] * _UNDER)
+    return jnp.where(jnp.any(later), jnp.argmax(later), n_lams - 1)
 
 
-def _score(linear: Linearised, problem: Problem, cfg: FitConfig):
-    """What the λ rule maximises (NaN-safe): log evidence or ``-n/2 ln GCV``."""
-    if cfg.rule == "gcv":
-        value = -0.5 * problem.n_data * jnp.log(linear.gcv)
-    else:
-        value = linear.log_evidence
+def _score(linear: Linearised, problem: Problem):
+    """What the λ rule maximises (NaN-safe): ``-n/2 ln GCV`` for GCV, else the log
+    evidence (a fixed λ scans nothing past it)."""
+    gcv = -0.5 * problem.n_data * jnp.log(linear.gcv)
+    value = jnp.where(problem.rule == RULES.index("gcv"), gcv, linear.log_evidence)
     return jnp.where(jnp.isfinite(value), value, -jnp.inf)
 
 
@@ -596,19 +635,21 @@ def _path(problem: Problem, cfg: FitConfig) -> Minimum:
     lam_seq = jnp.concatenate([jnp.full(S, lams[0]), lams[1:]])
     start_seq = jnp.concatenate([starts, jnp.zeros((lams.shape[0] - 1, P), starts.dtype)])
     fresh_seq = jnp.arange(lam_seq.shape[0]) < S
+    # entry S - 1 + j fits λ_j: the grid's padding (j >= n_lams) is never fitted
+    pad_seq = jnp.arange(lam_seq.shape[0]) - (S - 1) >= problem.n_lams
 
     def step(carry, x):
         best_theta, best_value, previous, top, last, falls, top_lam, last_lam, stopped = carry
-        lam, start, fresh = x
+        lam, start, fresh, padding = x
         past = (falls >= 2) & (last < top - SCAN_DROP) & (last_lam <= top_lam * _UNDER)
-        stopped = stopped | (~fresh & past)
+        stopped = stopped | (~fresh & (past | padding))
         theta0 = jnp.where(fresh, start, best_theta)
         m = jax.lax.cond(
             stopped, lambda: _skipped(previous), lambda: minimise(lam, theta0, problem, cfg)
         )
         value = jnp.where(jnp.isfinite(m.value), m.value, jnp.inf)
         take = ~fresh | (value < best_value)
-        score = _score(m.linear, problem, cfg)
+        score = _score(m.linear, problem)
         raised = jnp.where(fresh, take, score > top)
         top_lam = jnp.where(raised, lam, top_lam)
         top = jnp.where(fresh, jnp.where(take, score, top), jnp.maximum(top, score))
@@ -625,7 +666,7 @@ def _path(problem: Problem, cfg: FitConfig) -> Minimum:
     minus_inf = jnp.asarray(-jnp.inf, starts.dtype)
     init = (starts[0], jnp.asarray(jnp.inf, starts.dtype), template, minus_inf, minus_inf, 0)
     init += (lams[0], lams[0], jnp.asarray(False))
-    _, mins = jax.lax.scan(step, init, (lam_seq, start_seq, fresh_seq))
+    _, mins = jax.lax.scan(step, init, (lam_seq, start_seq, fresh_seq, pad_seq))
     best = jnp.argmin(jnp.where(jnp.isfinite(mins.value[:S]), mins.value[:S], jnp.inf))
     return jax.tree.map(lambda x: jnp.concatenate([x[best][None], x[S:]]), mins)
 
@@ -635,14 +676,16 @@ def solve(problem: Problem, cfg: FitConfig) -> Solution:
     lams = problem.lams
     mins = _path(problem, cfg)
     lins = mins.linear
-    if cfg.rule == "gcv":
-        index = jnp.argmin(jnp.where(jnp.isfinite(lins.gcv), lins.gcv, jnp.inf))
-    elif cfg.rule == "evidence":
-        index = jnp.argmax(jnp.where(jnp.isfinite(lins.log_evidence), lins.log_evidence, -jnp.inf))
-    else:
-        index = jnp.asarray(0)
+    # the scan's padding and the λ it skipped have GCV +inf and evidence -inf
+    by_gcv = jnp.argmin(jnp.where(jnp.isfinite(lins.gcv), lins.gcv, jnp.inf))
+    by_evidence = jnp.argmax(
+        jnp.where(jnp.isfinite(lins.log_evidence), lins.log_evidence, -jnp.inf)
+    )
+    rule = problem.rule
+    index = jnp.where(rule == RULES.index("gcv"), by_gcv, by_evidence)
+    index = jnp.where(rule == RULES.index("fixed"), 0, index)
     chosen = jax.tree.map(lambda x: x[index], mins)
-    under = undersmoothed_index(lams, index)
+    under = undersmoothed_index(lams, index, problem.n_lams)
     theta_under = mins.theta[under]
     lin = jax.tree.map(lambda x: x[index], lins)
     theta = chosen.theta

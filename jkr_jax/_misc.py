@@ -8,6 +8,15 @@ import jax.numpy as jnp
 import numpy as np
 
 
+def as_array(x):
+    """``jnp.asarray(x)``, moving NumPy input with ``jax.device_put``: the same dtype,
+    without the small copy program ``jnp.asarray`` compiles per shape for it (each such
+    program costs a cold process 20-70 ms of compiling)."""
+    if isinstance(x, (np.ndarray, np.generic)):
+        return jax.device_put(x)
+    return jnp.asarray(x)
+
+
 def show(value) -> str:
     """``repr`` of a user's value for an error message: NumPy/JAX scalars shown as the
     plain Python value (``-0.05``, ``'sliding'``), not ``np.float64(-0.05)``."""

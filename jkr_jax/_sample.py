@@ -514,7 +514,7 @@ def sample_posterior(solution, problem, cfg, sampling: Sampling) -> Posterior:
     start = time.perf_counter()
     cfg = dataclasses.replace(cfg, callback=None)
     P = np.asarray(solution.theta).size
-    sample_lam = cfg.rule != "fixed"
+    sample_lam = inv.rule_of(problem) != "fixed"
     node_of = chain_nodes(sampling.chains, sample_lam)
     with x64():
         lams = np.asarray(problem.lams)

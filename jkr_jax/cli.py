@@ -15,9 +15,9 @@ library never changes JAX's configuration) and keeps JAX's compilation cache in
 ``~/.cache/jkr_jax`` (or ``$JKR_JAX_CACHE``; ``JKR_JAX_CACHE=off`` disables it) so a second
 run skips most compilation; on CPU it compiles with XLA's classic emitters, which build the
 library's programs 30-45 % faster than XLA's default ones (``JKR_JAX_XLA=default`` keeps
-XLA's defaults; see `jkr_jax._commands.compile_flags`).  User mistakes print one line ``jkr-jax CMD: error: ...`` and
-exit with status 2; outputs are written atomically and never replace a file unless
-``--force``.
+XLA's defaults; see `jkr_jax._commands.compile_flags`).  User mistakes print one line
+``jkr-jax CMD: error: ...`` and exit with status 2; outputs are written atomically and
+never replace a file unless ``--force``.
 """
 
 from __future__ import annotations

@@ -95,6 +95,41 @@ def test_three_mode_prony_over_eight_decades_gives_back_the_creep_function():
     assert r.lam == r.scan["lam"][np.argmax(r.scan["log_evidence"])]
 
 
+def test_a_fixed_lam_gcv_or_another_grid_reuses_the_compiled_fit(monkeypatch):
+    """λ's rule and grid are data of the compiled fit (its grid padded to a bucket):
+    switching from the default scan to a fixed λ, to GCV or to another grid of at most
+    21 λ does not trace the fit again, and each rule still does what it says."""
+    V, G, contact, sigma = synthetic(PRONY3, np.logspace(-7, 1, 20), seed=1)
+    kw = {"sigma": sigma, "eps_inf": EPS_INF, "n_modes": MODES}
+    traces = []
+    path = inv._path  # called once per trace of the solve
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", jj.IdentifiabilityWarning)
+        auto = jj.fit(V, G, contact, **kw)
+        monkeypatch.setattr(inv, "_path", lambda *a: traces.append(1) or path(*a))
+        fixed = jj.fit(V, G, contact, lam=auto.lam, **kw)
+        gcv = jj.fit(V, G, contact, lam="gcv", **kw)
+        grid = np.logspace(3.0, -4.0, 15)
+        other = jj.fit(V, G, contact, lam_grid=grid, **kw)
+    assert traces == []
+    assert auto.lam_rule == "evidence" and auto.scan["lam"].size == 21
+    # fixed: the same minimum as the scan's at that λ, reached from the starts
+    assert fixed.lam_rule == "fixed" and fixed.lam == auto.lam and fixed.converged
+    assert {k: v.size for k, v in fixed.scan.items()} == dict.fromkeys(auto.scan, 1)
+    assert fixed.lam_under == fixed.lam  # no undersmoothed fit: no bias term
+    assert abs(fixed.w - auto.w) < 0.05 * auto.w_sd
+    np.testing.assert_allclose(fixed.creep(window(auto)).value, auto.creep(window(auto)).value,
+                               rtol=1e-3)  # fmt: skip
+    # GCV: the scanned λ of least GCV
+    fitted = np.isfinite(gcv.scan["gcv"])
+    assert gcv.lam_rule == "gcv" and gcv.scan["lam"].size == 21 and fitted.sum() >= 3
+    assert gcv.lam == gcv.scan["lam"][np.argmin(np.where(fitted, gcv.scan["gcv"], np.inf))]
+    # another grid: its own 15 λ, none of the padding
+    np.testing.assert_array_equal(other.scan["lam"], grid)
+    assert other.lam in grid
+    assert other.lam == grid[np.argmax(other.scan["log_evidence"])]
+
+
 def test_a_deliberately_bad_start_still_converges_to_the_same_answer():
     good = fit_mixed(THREE, np.logspace(-8, 2, 20), seed=0)
     bad = fit_mixed(THREE, np.logspace(-8, 2, 20), seed=0, w_init=10 * W, k_init=0.9)

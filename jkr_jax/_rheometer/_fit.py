@@ -15,12 +15,12 @@ import dataclasses
 import math
 
 import equinox as eqx
+import jax
 import jax.numpy as jnp
 import numpy as np
 from jaxtyping import ArrayLike, Float
 
 from .. import _inverse as inv
-from .._creep import Prony
 from .._fit import (
     DEFAULT_LAM_GRID,
     NOISE_GUESS,
@@ -32,6 +32,7 @@ from .._fit import (
     bias_of,
     check_optimiser_knobs,
     creep_band,
+    fitted_prony,
     scan_table,
     solve_scaled,
     x64,
@@ -158,7 +159,7 @@ class RheologyFit:
         self.covariance = np.asarray(s.covariance)
         self.tau = np.exp(np.asarray(s.log_tau))
         E_star = float(s.E_inf)
-        self.model = Prony(c=s.c, tau=jnp.exp(s.log_tau), E_inf=s.E_inf)
+        self.model = fitted_prony(s.c, s.log_tau, s.E_inf)
         self.relaxation = creep_to_relaxation(
             self.model, modulus=self.modulus, poisson=self.poisson
         )
@@ -174,7 +175,7 @@ class RheologyFit:
         var = var + np.square(np.asarray(under) - np.asarray(value))
         self.E_inf_sd = self.E_inf * math.sqrt(max(float(var[0]), 0.0))
         self.k_sd = self.k * math.sqrt(max(float(var[1]), 0.0))
-        self.lam, self.lam_rule = float(s.lam), cfg.rule
+        self.lam, self.lam_rule = float(s.lam), inv.rule_of(problem)
         self.scan = scan_table(problem, s)
         self.residuals = np.asarray(s.rheology_residuals).reshape(-1, 2)
         self.chi2 = float(np.sum(self.residuals**2))
@@ -253,9 +254,10 @@ class RheologyFit:
 
 
 def rheology_problem_fields(omega, storage, loss, inv_s, inv_s_loss, factor, weight=1.0):
-    """The rheometer arrays of an `inv.Problem` (float64), weighted by ``weight``."""
+    """The rheometer arrays of an `inv.Problem` (NumPy float64, moved to the device with
+    the rest of the problem), weighted by ``weight``."""
     root = math.sqrt(weight)
-    f64 = lambda x: jnp.asarray(x, dtype=jnp.float64)  # noqa: E731
+    f64 = lambda x: np.asarray(x, dtype=np.float64)  # noqa: E731
     return {
         "log_omega": f64(np.log(omega)),
         "log_M": f64(np.stack([np.log(storage), np.log(loss)], axis=-1)),
@@ -342,7 +344,6 @@ def fit_rheology(
         growing=False,
         length="eps_inf",
         free_tau=bool(free_tau),
-        rule=rule,
         known_noise=known,
         memory=0,
         callback=callback,
@@ -362,29 +363,30 @@ def fit_rheology(
         ]
     )
     starts[:, -1] = math.log(E_star)
+    f64 = lambda x: np.asarray(x, dtype=np.float64)  # noqa: E731
+    pad = inv.size_bucket(1)
+    problem = inv.Problem(  # on the host, then one transfer (as `fit`'s `prepare`)
+        log_V=f64(np.zeros(pad)),
+        log_G=f64(np.zeros(pad)),
+        inv_s=f64(np.zeros(pad)),
+        growing=np.zeros(pad, bool),
+        log_tau=f64(np.log(grid)),
+        log_length=f64(0.0),
+        E_inf=f64(E_star),
+        starts=f64(starts),
+        **inv.lam_fields(rule, lams),
+        ridge=f64(ridge),
+        gtol=f64(gtol),
+        ftol=f64(ftol),
+        max_iter=np.int32(max_iter),
+        patience=np.int32(patience),
+        max_rounds=np.int32(max_rounds),
+        n_data=f64(2 * omega.size),
+        rss_within=f64(0.0),
+        **rheology_problem_fields(omega, storage, loss, inv_s, inv_s_loss, factor),
+    )
     with x64():
-        f64 = lambda x: jnp.asarray(x, dtype=jnp.float64)  # noqa: E731
-        pad = inv.size_bucket(1)
-        problem = inv.Problem(
-            log_V=f64(np.zeros(pad)),
-            log_G=f64(np.zeros(pad)),
-            inv_s=f64(np.zeros(pad)),
-            growing=jnp.zeros(pad, bool),
-            log_tau=f64(np.log(grid)),
-            log_length=f64(0.0),
-            E_inf=f64(E_star),
-            starts=f64(starts),
-            lams=f64(lams),
-            ridge=f64(ridge),
-            gtol=f64(gtol),
-            ftol=f64(ftol),
-            max_iter=jnp.asarray(max_iter, jnp.int32),
-            patience=jnp.asarray(patience, jnp.int32),
-            max_rounds=jnp.asarray(max_rounds, jnp.int32),
-            n_data=f64(2 * omega.size),
-            rss_within=f64(0.0),
-            **rheology_problem_fields(omega, storage, loss, inv_s, inv_s_loss, factor),
-        )
+        problem = jax.device_put(problem)
         problem, solution = solve_scaled(inv.solve_jit, problem, cfg)
         result = RheologyFit(solution, problem, cfg, (omega, storage, loss, modulus, poisson))
     _issue(result)

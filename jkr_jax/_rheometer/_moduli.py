@@ -30,7 +30,14 @@ import numpy as np
 from jaxtyping import Array, ArrayLike, Complex, Float
 
 from .._creep import AbstractCreep, AbstractExponentialCreep
-from .._misc import check_constraints, check_positive, common_float_dtype, is_concrete, show
+from .._misc import (
+    as_array,
+    check_constraints,
+    check_positive,
+    common_float_dtype,
+    is_concrete,
+    show,
+)
 from .._quadrature import FourierQuadrature
 
 MODULI = ("E", "G", "reduced")
@@ -118,9 +125,9 @@ class RelaxationProny(eqx.Module):
     turns the series into the creep `Prony` the contact theory uses.
     """
 
-    E_inf: Array = eqx.field(converter=jnp.asarray)
-    E: Array = eqx.field(converter=jnp.asarray)
-    rho: Array = eqx.field(converter=jnp.asarray)
+    E_inf: Array = eqx.field(converter=as_array)
+    E: Array = eqx.field(converter=as_array)
+    rho: Array = eqx.field(converter=as_array)
     modulus: str = eqx.field(static=True, default="E")
     poisson: float = eqx.field(static=True, default=0.5)
 
