@@ -50,7 +50,7 @@ import optimistix as optx
 from ._adhesion import validate_model_and_length
 from ._creep import AbstractCreep
 from ._kinetics import GROWING, RECEDING, REST, edge_kinetics
-from ._misc import check_finite, check_positive, show
+from ._misc import as_array, check_finite, check_positive, show
 from ._zone import DOUBLE_HERTZ, AbstractZone, check_zone
 
 CONTROLS = ("displacement", "load")
@@ -269,7 +269,7 @@ def _point(scene: _Scene, y, t):
 
 def _at(scene, y, t) -> dict:
     """`_point` as host floats (condition arrays as NumPy)."""
-    out = _point(scene, jnp.asarray(y, jnp.float64), jnp.asarray(t, jnp.float64))
+    out = _point(scene, as_array(y, np.float64), as_array(t, np.float64))
     conditions = {m: np.asarray(c) for m, c in out.pop("conditions").items()}
     return {name: float(v) for name, v in out.items()} | {"conditions": conditions}
 
@@ -300,7 +300,7 @@ def _stable_root(scene, t, target, y_from, outward):
     """
     offsets = np.linspace(0.0, 20.0, 8001)
     grid = y_from + offsets if outward else y_from - offsets
-    r, _, _ = _ratio_and_slopes(scene, jnp.asarray(grid), jnp.full_like(grid, t))
+    r, _, _ = _ratio_and_slopes(scene, as_array(grid), as_array(np.full_like(grid, t)))
     h = np.asarray(r) - target
     cross = (h[:-1] < 0) & (h[1:] >= 0) if outward else (h[:-1] > 0) & (h[1:] <= 0)
     hits = np.nonzero(cross)[0]
@@ -567,7 +567,8 @@ def _in_float64(model):
     def cast(x):
         floating = isinstance(x, jax.Array | np.ndarray | float | np.floating)
         if floating and jnp.issubdtype(jnp.result_type(x), jnp.inexact):
-            return jnp.asarray(x, jnp.float64)
+            concrete = not isinstance(x, jax.core.Tracer)  # host values: no compiled cast
+            return as_array(np.asarray(x) if concrete else x, np.float64)
         return x
 
     return jax.tree.map(cast, model)
@@ -689,7 +690,7 @@ def _targets(scene):
 
 
 def _simulate(scene, setting, n_save, rtol, atol, max_steps):
-    tolerances = (jnp.asarray(rtol), jnp.asarray(atol))
+    tolerances = (as_array(rtol), as_array(atol))
     times, values = np.asarray(setting.times), np.asarray(setting.values)
     ts = np.linspace(times[0], times[-1], n_save)
     t_end = float(times[-1])
@@ -768,8 +769,8 @@ def _simulate(scene, setting, n_save, rtol, atol, max_steps):
             if start == "continue":  # slow from the contact on: solved on the branch
                 start = "root"  # (replay: the contact radius is a root of r = r_grow)
             continue
-        at = (jnp.asarray(t), jnp.asarray(y), jnp.asarray(t_end))  # traced: no recompiles
-        sol = _segment(scene, mode, *at, jnp.asarray(ts), *tolerances, max_steps)
+        at = (as_array(t), as_array(y), as_array(t_end))  # traced: no recompiles
+        sol = _segment(scene, mode, *at, as_array(ts), *tolerances, max_steps)
         if sol.result == dfx.RESULTS.max_steps_reached:
             raise RuntimeError(
                 f"a {mode} segment from t = {show(t)} needed more than max_steps = {max_steps} "
@@ -782,7 +783,7 @@ def _simulate(scene, setting, n_save, rtol, atol, max_steps):
             )
         steps += int(sol.stats["num_accepted_steps"])
         (_, t_last, t_steps), (y_saved, y_last, y_steps) = sol.ts, sol.ys
-        t_stop, y_stop = float(t_last[0]), float(y_last[0])
+        t_stop, y_stop = float(np.asarray(t_last)[0]), float(np.asarray(y_last)[0])
         span = (ts >= t) & (ts <= t_stop)
         y_samples[span] = np.asarray(y_saved)[span]
         mode_samples[span] = mode

@@ -8,13 +8,16 @@ import jax.numpy as jnp
 import numpy as np
 
 
-def as_array(x):
-    """``jnp.asarray(x)``, moving NumPy input with ``jax.device_put``: the same dtype,
-    without the small copy program ``jnp.asarray`` compiles per shape for it (each such
-    program costs a cold process 20-70 ms of compiling)."""
-    if isinstance(x, (np.ndarray, np.generic)):
+def as_array(x, dtype=None):
+    """``jnp.asarray(x, dtype)``, moving NumPy and Python scalar input with
+    ``jax.device_put``: the same dtype and weak type, without the small copy program
+    ``jnp.asarray`` compiles per shape for it (each such program costs a cold process
+    20-70 ms of compiling)."""
+    if dtype is not None and isinstance(x, (np.ndarray, np.generic, float, int)):
+        x = np.asarray(x, dtype)
+    if isinstance(x, (np.ndarray, np.generic, float, int, bool)):
         return jax.device_put(x)
-    return jnp.asarray(x)
+    return jnp.asarray(x, dtype)
 
 
 def show(value) -> str:
