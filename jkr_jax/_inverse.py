@@ -153,6 +153,20 @@ def lam_fields(rule: str, lams) -> dict:
     }
 
 
+def setting_fields(rule, lams, ridge, gtol, ftol, max_iter, patience, max_rounds) -> dict:
+    """The λ and optimiser fields of a `Problem`, as NumPy values (a problem is built on
+    the host and moved to the device in one transfer)."""
+    return {
+        **lam_fields(rule, lams),
+        "ridge": np.float64(ridge),
+        "gtol": np.float64(gtol),
+        "ftol": np.float64(ftol),
+        "max_iter": np.int32(max_iter),
+        "patience": np.int32(patience),
+        "max_rounds": np.int32(max_rounds),
+    }
+
+
 def rule_of(problem: Problem) -> str:
     """The name of the problem's λ rule (of the first specimen of a batch)."""
     return RULES[int(np.asarray(problem.rule).reshape(-1)[0])]
