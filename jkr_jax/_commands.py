@@ -27,11 +27,12 @@ class UserError(ValueError):
 # ---------------------------------------------------------------------- helpers
 # XLA's classic CPU emitters compile this library's programs 30-45 % faster than the
 # fusion emitters XLA uses by default, with the same results and run times (measured
-# on 2 cores: cold `jkr-jax demo` 15.7 -> 11.3-11.8 s, the demo's fit 0.61-0.66 s
-# either way; `benchmarks/results/compile.md`).  The command line is a process of its
-# own, so it uses them; the library leaves XLA's settings to its users.  XLA aborts
-# the process on a flag it does not know, so the flag is given only to jaxlib releases
-# known to have it (0.6 introduced it; 0.10 is the newest checked).
+# on 2 cores, 2026-12-18, alternating runs: cold `jkr-jax demo` 14.2-14.3 -> 11.5-11.9
+# s, the demo's fit 0.61-0.66 s either way; the tests use them too, `tests/conftest.py`).
+# The command line is a process of its own, so it uses them; the library leaves XLA's
+# settings to its users.  XLA aborts the process on a flag it does not know, so the flag
+# is given only to jaxlib releases known to have it (0.6 introduced it; 0.10 is the
+# newest checked).
 FAST_CPU_COMPILE = "--xla_cpu_use_fusion_emitters=false"
 FAST_CPU_COMPILE_JAXLIB = ((0, 6), (0, 10))  # first and last (major, minor) checked
 

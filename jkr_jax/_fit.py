@@ -779,8 +779,8 @@ def prepare(
         points = rows[:3]
         *rows, within, lines = inv.bin_points(*rows, float(bins_per_decade))
     # built on the host and moved to the device in one transfer: JAX operations on the
-    # inputs would each compile a small program first (about 25 of them, 0.7 s in a cold
-    # process, 0.2 s with a warm cache)
+    # inputs would each compile a one-operation program first (a dozen for the bundled
+    # demo's data; 20-70 ms each in a cold process)
     f64 = lambda x: np.asarray(x, dtype=np.float64)  # noqa: E731
     problem = inv.Problem(
         log_V=f64(rows[0]),
