@@ -295,6 +295,14 @@ def _spectrum_block(P, cfg: FitConfig) -> slice:
     return slice(1, P - 1 if cfg.rheology else P)
 
 
+def smoothness_eigenvalues(M, P, cfg: FitConfig) -> np.ndarray:
+    """Eigenvalues of ``ΔᵀΔ`` on the spectrum block (host, float64): the prior's
+    ``ln det Q(λ) = Σ ln(λ e + μ)`` over them, exactly, for every λ."""
+    L = _smoothness_matrix(M, P)
+    block = _spectrum_block(P, cfg)
+    return np.maximum(np.linalg.eigvalsh((L.T @ L)[block, block]), 0.0)
+
+
 def prior_precision(lam, problem: Problem, P, dtype, cfg: FitConfig):
     """``λ ΔᵀΔ + μ D`` (D = 1 on the z and u blocks, 0 on ln w and ln E∞*), shape (P, P).
 
@@ -448,10 +456,17 @@ def linearise(theta, lam, problem: Problem, cfg: FitConfig, normal: Normal | Non
     gcv = n * rss / jnp.maximum(n - dof, 1.0) ** 2
     # linearised evidence: Gaussian likelihood and prior; the prior on ln w is flat
     # (its constant drops out).  Unknown noise: σ² marginalised (Jeffreys prior).
-    logdet_H = 2.0 * jnp.sum(jnp.log(jnp.diag(chol)))
-    block = _spectrum_block(theta.shape[0], cfg)
-    Qs = Q[block, block]  # the flat priors (ln w, ln E∞*) drop out
-    logdet_Q = 2.0 * jnp.sum(jnp.log(jnp.diag(jnp.linalg.cholesky(_regularised(Qs)))))
+    # both log-determinants exact: the ridge that keeps `chol` invertible is about μ
+    # in the directions the data leave to the prior, and in ln det H it shifted the
+    # evidence by up to 0.3 nats at small λ (48 modes), where λ's marginal
+    # (`_sample.marginal`) has none
+    exact = jnp.linalg.cholesky(JtJ + Q)
+    logdet_H = 2.0 * jnp.sum(jnp.log(jnp.diag(exact)))
+    regularised = 2.0 * jnp.sum(jnp.log(jnp.diag(chol)))  # H not positive in floating point
+    logdet_H = jnp.where(jnp.isfinite(logdet_H), logdet_H, regularised)
+    # the flat priors (ln w, ln E∞*) drop out
+    eig = jnp.asarray(smoothness_eigenvalues(problem.log_tau.shape[0], theta.shape[0], cfg))
+    logdet_Q = jnp.sum(jnp.log(lam * eig.astype(theta.dtype) + problem.ridge))
     fit_term = -0.5 * total if cfg.known_noise else -0.5 * n * jnp.log(total)
     log_evidence = fit_term - 0.5 * logdet_H + 0.5 * logdet_Q
     grad = ne.jtr + Q @ theta

@@ -225,10 +225,7 @@ def lam_range(lams, log_evidence) -> np.ndarray:
 
 
 def target_of(problem: inv.Problem, cfg: inv.FitConfig, P: int) -> Target:
-    L = inv._smoothness_matrix(problem.log_tau.shape[0], P)
-    block = inv._spectrum_block(P, cfg)
-    eig = np.linalg.eigvalsh((L.T @ L)[block, block])
-    eig = np.maximum(eig, 0.0)
+    eig = inv.smoothness_eigenvalues(problem.log_tau.shape[0], P, cfg)
     f64 = lambda x: jnp.asarray(x, jnp.float64)  # noqa: E731
     return Target(problem, f64(eig), f64(eig.size))
 
