@@ -45,6 +45,9 @@ from jkr_jax import _fit  # noqa: E402
 from jkr_jax._sample import sample_posterior  # noqa: E402
 
 RESULTS = os.path.join(os.path.dirname(__file__), "results")
+# --quick's sampler (a smoke test, short and shallow): five chains, so two λ nodes,
+# one of three chains; tests/test_sample.py samples with it too and shares its program
+QUICK = jj.Sampling(chains=5, warmup=20, draws=12, max_tree_depth=4)
 
 
 def _noisy_fit(truth_name, rng, **fit_kw):
@@ -133,13 +136,12 @@ def main(argv=None):
         parser.error(f"unknown truth(s) {unknown}; choose from {sorted(TRUTHS)}")
     n = args.realisations or (2 if args.quick else 10)
     sampling = jj.Sampling()
-    quick = jj.Sampling(chains=2, warmup=30, draws=20)
     rows = []
     grids = (_fit.MODES_PER_DECADE,) if args.quick else (_fit.MODES_PER_DECADE, 3.0)
     for per_decade in grids if "cost" in sections else ():
-        rows += cost(per_decade, quick if args.quick else sampling)
+        rows += cost(per_decade, QUICK if args.quick else sampling)
     for name in names if "coverage" in sections else ():
-        rows += coverage(name, n, quick if args.quick else sampling)
+        rows += coverage(name, n, QUICK if args.quick else sampling)
     note = (
         f"{machine_description()} Sampling: {'quick smoke settings' if args.quick else sampling}; "
         f"coverage: {n} realisations, 3 % noise, σ given, 95 % bands."

@@ -2,12 +2,18 @@
 that fire on a multimodal target, reproducibility; and `fit(..., uncertainty="sample")`.
 """
 
+import dataclasses
+import os
+import sys
+
 import jax.numpy as jnp
 import numpy as np
 import pytest
 
 import jkr_jax as jj
 from jkr_jax import _sample
+
+sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", "benchmarks"))
 
 # A linear toy problem: y = A x + noise (sd S), prior x ~ N(0, I).  Its posterior is
 # Gaussian with covariance (AᵀA/S² + I)⁻¹ and mean Σ Aᵀy/S².
@@ -158,24 +164,23 @@ def test_unknown_uncertainty_is_named():
 
 @pytest.fixture(scope="module")
 def sampled_fit():
-    """A cheap fit (three-element, 24 points) with a short NUTS run on top."""
+    """A fit of the three-element material of ``benchmarks/uncertainty.py`` (its 60
+    points and mode grid) with a short NUTS run on top: the settings of
+    ``benchmarks/sampling.py --quick``, whose test below then reuses these compiled
+    programs (the fit's solve and the sampler's)."""
     import warnings
 
-    truth = jj.ThreeElement(k=0.05, T=1e-3)
-    V = np.logspace(-9, -3, 12)
-    eps = 5e-10
-    g = [
-        np.asarray(jj.g_eff(truth, jnp.asarray(V), eps_inf=eps, contact=c))
-        for c in ("receding", "growing")
-    ]
-    G = 0.05 * np.concatenate(g) * (1.0 + 0.03 * np.random.default_rng(0).standard_normal(24))
-    contact = ["receding"] * 12 + ["growing"] * 12
-    kw = dict(sigma=0.03 * G, eps_inf=eps, modes_per_decade=2.0)
-    sampling = jj.Sampling(chains=5, warmup=60, draws=40, seed=1)
+    from sampling import QUICK
+    from uncertainty import EPS_INF, NOISE, TRUTHS, clean_data
+
+    V, G0, contact = clean_data(TRUTHS["three-element"]())
+    G = G0 * (1.0 + NOISE * np.random.default_rng(0).standard_normal(G0.size))
+    kw = dict(sigma=NOISE * G0, eps_inf=EPS_INF)
+    sampling = dataclasses.replace(QUICK, seed=1)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        plain = jj.fit(np.r_[V, V], G, contact, **kw)
-        sampled = jj.fit(np.r_[V, V], G, contact, uncertainty=sampling, **kw)
+        plain = jj.fit(V, G, contact, **kw)
+        sampled = jj.fit(V, G, contact, uncertainty=sampling, **kw)
     return plain, sampled
 
 
@@ -183,8 +188,8 @@ def test_fit_with_sampling_exposes_draws_and_takes_bands_from_them(sampled_fit):
     plain, sampled = sampled_fit
     post = sampled.samples
     assert plain.samples is None and isinstance(post, jj.Posterior)
-    P = sampled.theta.size
-    assert post.theta.shape == (5, 40, P) and post.lam.shape == (5, 40)
+    P, n = sampled.theta.size, sampled.samples.settings.draws
+    assert post.theta.shape == (5, n, P) and post.lam.shape == (5, n)
     np.testing.assert_array_equal(sampled.theta, plain.theta)  # the fit itself is unchanged
     # two λ nodes within the scanned range the evidence supports: chains 0, 1 at the
     # first, 2-4 at the second; each chain at one λ
@@ -192,9 +197,9 @@ def test_fit_with_sampling_exposes_draws_and_takes_bands_from_them(sampled_fit):
     low, high = post.lam_nodes
     assert np.min(plain.scan["lam"]) <= low < high <= np.max(plain.scan["lam"])
     at_node = np.where(post.node_of == 0, low, high)
-    np.testing.assert_array_equal(post.lam, np.repeat(at_node[:, None], 40, axis=1))
-    # in the mixture each node weighs the same: the three chains give 27 draws each
-    assert post.flat_theta.shape == (2 * 40 + 3 * 27, P)
+    np.testing.assert_array_equal(post.lam, np.repeat(at_node[:, None], n, axis=1))
+    # in the mixture each node weighs the same: the three chains give 2/3 of theirs each
+    assert n == 12 and post.flat_theta.shape == (2 * 12 + 3 * 8, P)
     # the draws' spread, with the smoothing bias (the change to the undersmoothed fit)
     # in quadrature as in the Laplace band
     under = sampled._theta_under
@@ -231,8 +236,6 @@ def test_the_lambda_marginal_is_the_scan_evidence_and_smooth_across_nodes(sample
     """λ's Laplace marginal along the scan's path of minima equals the scan's evidence
     at every scanned λ (up to a constant), and its slope in ln λ does not jump at a
     node (the path is C¹): its quantiles then move smoothly with the data."""
-    import dataclasses
-
     import jax
 
     fit = sampled_fit[0]
@@ -245,17 +248,18 @@ def test_the_lambda_marginal_is_the_scan_evidence_and_smooth_across_nodes(sample
         nodes = np.asarray(path.log_lams)
         assert nodes.size >= 3
 
-        def density(x):
-            return _sample.marginal(x, path, target, cfg)
-
-        values = np.array([float(density(x)) for x in nodes])
+        # one compiled program for the values and slopes (eagerly, each call ran the
+        # Hessian's forward model op by op: 28 s of a 30 s test)
+        value_and_slope = jax.jit(
+            jax.value_and_grad(lambda x: _sample.marginal(x, path, target, cfg))
+        )
+        values = np.array([float(value_and_slope(x)[0]) for x in nodes])
         ev = np.asarray(sol.scan.log_evidence)
         scanned = np.log(np.asarray(problem.lams))
         evidence = np.array([ev[np.argmin(abs(scanned - x))] for x in nodes])
         np.testing.assert_allclose(values - values[0], evidence - evidence[0], atol=0.05)
-        slope = jax.grad(density)
         for x in nodes[1:-1]:
-            below, above = float(slope(x - 1e-7)), float(slope(x + 1e-7))
+            below, above = (float(value_and_slope(x + d)[1]) for d in (-1e-7, 1e-7))
             assert abs(above - below) < 1e-3 * max(1.0, abs(above))
 
 
@@ -266,7 +270,7 @@ def test_sampled_result_files_carry_the_diagnostics(sampled_fit, tmp_path):
 
     saved = io.save_fit(sampled_fit[1], tmp_path / "r.json")
     post = json.loads((tmp_path / "r.json").read_text())["posterior"]
-    assert post["chains"] == 5 and post["draws"] == 40 and post["seed"] == 1
+    assert post["chains"] == 5 and post["draws"] == 12 and post["seed"] == 1
     assert len(post["lam_nodes"]) == 2
     assert post == json.loads(json.dumps(saved["posterior"]))
     assert io.fit_to_dict(sampled_fit[0])["posterior"] is None
@@ -285,10 +289,6 @@ def test_command_line_takes_uncertainty_and_seed():
 
 
 def test_quick_sampling_benchmark_writes_cost_and_coverage(tmp_path):
-    import os
-    import sys
-
-    sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", "benchmarks"))
     import sampling
 
     # one section at a time (each run once): the second keeps the first's rows
