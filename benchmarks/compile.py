@@ -187,6 +187,9 @@ def child(spec):
 def _env(mode, cache):
     env = dict(os.environ)
     env.pop("JAX_COMPILATION_CACHE_DIR", None)
+    # a user's Python keeps bytecode caches (this machine's sessions set this variable:
+    # compiling jkr_jax's sources again costs each process about 0.4 s)
+    env.pop("PYTHONDONTWRITEBYTECODE", None)
     if mode == "off":
         env["JKR_JAX_CACHE"] = "off"
     else:
