@@ -196,7 +196,22 @@ def _creep_compliance_normalised(model: AbstractCreep, log_omega, quadrature):
         storage = model.k + jnp.sum(c * real, axis=-1)
         loss = jnp.sum(c * imag, axis=-1)
         return storage, loss
-    return jax.vmap(lambda lw: _fourier_compliance(model, lw, quadrature))(log_omega.ravel())
+    return _fourier_compliances(model, log_omega.ravel(), quadrature)
+
+
+# The quadratures of laws without modes are compiled: eagerly, a vmap over them ran
+# op by op, each of a few hundred operations compiled on its own (a first 4-time
+# relaxation modulus took 18 s, now under 3 s, compiling included).
+@eqx.filter_jit
+def _fourier_compliances(model: AbstractCreep, log_omega, quadrature: FourierQuadrature):
+    """`_fourier_compliance` at each ln ω of a 1-D array."""
+    return jax.vmap(lambda lw: _fourier_compliance(model, lw, quadrature))(log_omega)
+
+
+@eqx.filter_jit
+def _fourier_relaxations(model: AbstractCreep, log_t, quadrature: FourierQuadrature):
+    """`_fourier_relaxation` at each ln t of a 1-D array."""
+    return jax.vmap(lambda lt: _fourier_relaxation(model, lt, quadrature))(log_t)
 
 
 def _fourier_compliance(model: AbstractCreep, log_omega, quadrature: FourierQuadrature):
@@ -391,7 +406,7 @@ def relaxation_modulus(
             check_positive("t", t)
         dtype = common_float_dtype(model, t)
         log_t = jnp.log(jnp.asarray(t, dtype))
-        values = jax.vmap(lambda lt: _fourier_relaxation(model, lt, quadrature))(log_t.ravel())
+        values = _fourier_relaxations(model, log_t.ravel(), quadrature)
         scale = model.E_inf / reduced_factor(modulus, poisson)
         return scale * values.reshape(log_t.shape)
     if isinstance(model, AbstractCreep):
