@@ -179,8 +179,6 @@ def diagnostics(draws) -> tuple[np.ndarray, np.ndarray]:
     drifts); the ESS is over all chains.  A coordinate that does not move at all
     gets R̂ = 1 and ESS = the number of draws (nothing to mix).
     """
-    from blackjax.diagnostics import effective_sample_size, potential_scale_reduction
-
     draws = np.asarray(draws, dtype=np.float64)
     c, n, d = draws.shape
     half = n // 2
@@ -188,12 +186,20 @@ def diagnostics(draws) -> tuple[np.ndarray, np.ndarray]:
     still = np.ptp(draws.reshape(-1, d), axis=0) <= 1e-12 * np.maximum(
         np.abs(draws.reshape(-1, d)).max(axis=0), 1e-300
     )
-    with np.errstate(invalid="ignore", divide="ignore"):
-        rhat = np.asarray(potential_scale_reduction(jnp.asarray(split)))
-        ess = np.asarray(effective_sample_size(jnp.asarray(draws)))
+    rhat, ess = (np.asarray(x) for x in _rhat_and_ess(jnp.asarray(split), jnp.asarray(draws)))
     rhat = np.where(still, 1.0, rhat)
     ess = np.where(still, float(c * n), ess)
     return rhat, ess
+
+
+@jax.jit
+def _rhat_and_ess(split, draws):
+    """blackjax's R̂ of ``split`` and ESS of ``draws``, compiled: run eagerly, their
+    few dozen operations compiled one by one for each shape of draws (a sampled fit
+    has four), seconds of a short run."""
+    from blackjax.diagnostics import effective_sample_size, potential_scale_reduction
+
+    return potential_scale_reduction(split), effective_sample_size(draws)
 
 
 # -------------------------------------------------------------- the fit's target
