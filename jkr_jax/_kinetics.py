@@ -152,6 +152,14 @@ def edge_kinetics(
     dtype = common_float_dtype(model, a, d, w, length)
     model, a, d, w, length = cast_floats((model, a, d, w, length), dtype)
     a, d = jnp.broadcast_arrays(a, d)
+    return _kinetics(model, a, d, w, length, relaxed, zone, quadrature)
+
+
+# one compiled program: eagerly, the regimes and the solve's set-up ran op by op (each
+# operation compiled on its own for every new shape: 400 of them in one gradient test)
+@eqx.filter_jit
+def _kinetics(model, a, d, w, length, relaxed: bool, zone, quadrature) -> EdgeKinetics:
+    dtype = a.dtype
     k = model.k
     E = model.E_inf
     eps_inf_value = length if relaxed else length * k
