@@ -20,6 +20,7 @@ import dataclasses
 import math
 import warnings
 
+import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -210,6 +211,15 @@ def _regress_wlf(dT, log_a):
     return 8.86, max(101.6, float(-dT.min()) + 10.0)
 
 
+@eqx.filter_jit
+def _linearised(residuals, log_a_of, params):
+    """Jacobian and residuals of the shift fit, and the shifts with their Jacobian, at
+    its solution: one compiled program (eagerly, ``jacfwd`` of the moduli ran op by op,
+    about 9 s of compiling one-operation programs per master curve)."""
+    r_of = lambda p: residuals(p, None)  # noqa: E731
+    return jax.jacfwd(r_of)(params), r_of(params), log_a_of(params), jax.jacfwd(log_a_of)(params)
+
+
 def fit_master_curve(
     temperature,
     omega=None,
@@ -328,8 +338,7 @@ def fit_master_curve(
         params = solution.value
         converged = bool(solution.result == optx.RESULTS.successful)
         steps = int(solution.stats["num_steps"])
-        J = np.asarray(jax.jacfwd(lambda p: residuals(p, None))(params))
-        r = np.asarray(residuals(params, None))
+        J, r, log_a, jac_a = (np.asarray(x) for x in _linearised(residuals, log_a_of, params))
         n_data = 2 * omega.size
         H = J.T @ J + 1e-12 * np.max(np.diag(J.T @ J)) * np.eye(J.shape[1])
         cov_unit = np.linalg.inv(H)
@@ -337,8 +346,6 @@ def fit_master_curve(
         dof = float(np.trace(J_data.T @ J_data @ cov_unit))
         noise = float(np.sum(r[:n_data] ** 2) / max(n_data - dof, 1.0))
         cov = noise * cov_unit
-        log_a = np.asarray(log_a_of(params))
-        jac_a = np.asarray(jax.jacfwd(log_a_of)(params))
         log_a_sd = np.sqrt(np.maximum(np.einsum("ij,jk,ik->i", jac_a, cov, jac_a), 0.0))
     s = np.asarray(params[P:])
     s_sd = np.sqrt(np.maximum(np.diag(cov)[P:], 0.0))
