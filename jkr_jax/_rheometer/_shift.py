@@ -211,12 +211,57 @@ def _regress_wlf(dT, log_a):
     return 8.86, max(101.6, float(-dT.min()) + 10.0)
 
 
+class _ShiftFit(eqx.Module):
+    """The joint refinement's data (arrays) and structure (static): the residuals are
+    module-level functions of it, so a second master curve of the same shapes reuses
+    the compiled Levenberg–Marquardt solve and linearisation."""
+
+    problem: inv.Problem
+    log_omega: jax.Array
+    group: jax.Array
+    log_M: jax.Array
+    inv_s: jax.Array
+    dT: jax.Array  # T − T_ref
+    inv_T: jax.Array  # 1/T − 1/T_ref in kelvin
+    free: jax.Array  # indices of the free temperatures
+    scale: jax.Array  # C2's start (WLF)
+    lam: jax.Array
+    L: jax.Array
+    P: int = eqx.field(static=True)
+    shift: str = eqx.field(static=True)
+    cfg: inv.FitConfig = eqx.field(static=True)
+
+
+def _log_a(params, fit: _ShiftFit):
+    s = params[fit.P :]
+    if fit.shift == "wlf":
+        return -s[0] * fit.dT / (s[1] * fit.scale + fit.dT)
+    if fit.shift == "arrhenius":
+        return s[0] / (R_GAS * math.log(10.0)) * fit.inv_T
+    return jnp.zeros(fit.dT.shape[0], params.dtype).at[fit.free].set(s)
+
+
+def _residuals(params, fit: _ShiftFit):
+    theta = params[: fit.P]
+    shifted = fit.log_omega + math.log(10.0) * _log_a(params, fit)[fit.group]
+    model = inv.log_moduli(theta, fit.problem, fit.cfg, shifted)
+    data = ((model - fit.log_M) * fit.inv_s).reshape(-1)
+    block = inv._spectrum_block(fit.P, fit.cfg)
+    prior = [
+        jnp.sqrt(fit.lam) * (fit.L @ theta),
+        jnp.sqrt(fit.problem.ridge) * theta[block],
+        theta[:1],
+    ]
+    return jnp.concatenate([data, *prior])
+
+
 @eqx.filter_jit
-def _linearised(residuals, log_a_of, params):
+def _linearised(params, fit: _ShiftFit):
     """Jacobian and residuals of the shift fit, and the shifts with their Jacobian, at
     its solution: one compiled program (eagerly, ``jacfwd`` of the moduli ran op by op,
     about 9 s of compiling one-operation programs per master curve)."""
-    r_of = lambda p: residuals(p, None)  # noqa: E731
+    r_of = lambda p: _residuals(p, fit)  # noqa: E731
+    log_a_of = lambda p: _log_a(p, fit)  # noqa: E731
     return jax.jacfwd(r_of)(params), r_of(params), log_a_of(params), jax.jacfwd(log_a_of)(params)
 
 
@@ -297,48 +342,40 @@ def fit_master_curve(
             modes_per_decade=modes_per_decade,
         )  # fmt: skip
     problem, cfg = start._problem, start._cfg
-    lam = float(start.lam)
     P = start.theta.size
-    L = jnp.asarray(inv._smoothness_matrix(problem.log_tau.shape[0], P))
-    block = inv._spectrum_block(P, cfg)
     scale = float(shift_params0[1]) if shift == "wlf" else 1.0
-
-    def log_a_of(params):
-        s = params[P:]
-        if shift == "wlf":
-            return -s[0] * dT / (s[1] * scale + dT)
-        if shift == "arrhenius":
-            return s[0] / (R_GAS * math.log(10.0)) * (1 / (temps + KELVIN) - 1 / (T_ref + KELVIN))
-        full = jnp.zeros(temps.size, params.dtype)
-        return full.at[np.flatnonzero(temps != T_ref)].set(s)
-
-    log_M = jnp.asarray(log_m)
-    inv_s = problem.inv_s_M
-    log_omega = jnp.log(jnp.asarray(omega))
-    group_j = jnp.asarray(group)
-    ridge = float(problem.ridge)
-
-    def residuals(params, _):
-        theta = params[:P]
-        shifted = log_omega + math.log(10.0) * log_a_of(params)[group_j]
-        model = inv.log_moduli(theta, problem, cfg, shifted)
-        data = ((model - log_M) * inv_s).reshape(-1)
-        prior = [math.sqrt(lam) * (L @ theta), math.sqrt(ridge) * theta[block], theta[:1]]
-        return jnp.concatenate([data, *prior])
-
     s0 = shift_params0.copy()
     if shift == "wlf":
         s0[1] = 1.0  # C2 in units of its start (a well-scaled parameter)
     import optimistix as optx  # here, not at import: it costs `import jkr_jax` 0.3 s
 
     with x64():
-        params0 = jnp.asarray(np.r_[start.theta, s0])
+        f64 = lambda x: jnp.asarray(x, jnp.float64)  # noqa: E731
+        fit = _ShiftFit(
+            problem=problem,
+            log_omega=f64(np.log(omega)),
+            group=jnp.asarray(group),
+            log_M=f64(log_m),
+            inv_s=problem.inv_s_M,
+            dT=f64(dT),
+            inv_T=f64(1 / (temps + KELVIN) - 1 / (T_ref + KELVIN)),
+            free=jnp.asarray(np.flatnonzero(temps != T_ref)),
+            scale=f64(scale),
+            lam=f64(start.lam),
+            L=f64(inv._smoothness_matrix(problem.log_tau.shape[0], P)),
+            P=P,
+            shift=shift,
+            cfg=dataclasses.replace(cfg, callback=None),  # static: no per-call progress bar
+        )
+        params0 = f64(np.r_[start.theta, s0])
         solver = optx.LevenbergMarquardt(rtol=tolerance, atol=tolerance)
-        solution = optx.least_squares(residuals, solver, params0, max_steps=max_steps, throw=False)
+        solution = optx.least_squares(
+            _residuals, solver, params0, args=fit, max_steps=max_steps, throw=False
+        )
         params = solution.value
         converged = bool(solution.result == optx.RESULTS.successful)
         steps = int(solution.stats["num_steps"])
-        J, r, log_a, jac_a = (np.asarray(x) for x in _linearised(residuals, log_a_of, params))
+        J, r, log_a, jac_a = (np.asarray(x) for x in _linearised(params, fit))
         n_data = 2 * omega.size
         H = J.T @ J + 1e-12 * np.max(np.diag(J.T @ J)) * np.eye(J.shape[1])
         cov_unit = np.linalg.inv(H)
