@@ -220,13 +220,11 @@ class _ShiftFit(eqx.Module):
     log_omega: jax.Array
     group: jax.Array
     log_M: jax.Array
-    inv_s: jax.Array
     dT: jax.Array  # T − T_ref
     inv_T: jax.Array  # 1/T − 1/T_ref in kelvin
     free: jax.Array  # indices of the free temperatures
     scale: jax.Array  # C2's start (WLF)
     lam: jax.Array
-    L: jax.Array
     P: int = eqx.field(static=True)
     shift: str = eqx.field(static=True)
     cfg: inv.FitConfig = eqx.field(static=True)
@@ -245,10 +243,11 @@ def _residuals(params, fit: _ShiftFit):
     theta = params[: fit.P]
     shifted = fit.log_omega + math.log(10.0) * _log_a(params, fit)[fit.group]
     model = inv.log_moduli(theta, fit.problem, fit.cfg, shifted)
-    data = ((model - fit.log_M) * fit.inv_s).reshape(-1)
+    data = ((model - fit.log_M) * fit.problem.inv_s_M).reshape(-1)
+    L = jnp.asarray(inv._smoothness_matrix(fit.problem.log_tau.shape[0], fit.P), theta.dtype)
     block = inv._spectrum_block(fit.P, fit.cfg)
     prior = [
-        jnp.sqrt(fit.lam) * (fit.L @ theta),
+        jnp.sqrt(fit.lam) * (L @ theta),
         jnp.sqrt(fit.problem.ridge) * theta[block],
         theta[:1],
     ]
@@ -356,13 +355,11 @@ def fit_master_curve(
             log_omega=f64(np.log(omega)),
             group=jnp.asarray(group),
             log_M=f64(log_m),
-            inv_s=problem.inv_s_M,
             dT=f64(dT),
             inv_T=f64(1 / (temps + KELVIN) - 1 / (T_ref + KELVIN)),
             free=jnp.asarray(np.flatnonzero(temps != T_ref)),
             scale=f64(scale),
             lam=f64(start.lam),
-            L=f64(inv._smoothness_matrix(problem.log_tau.shape[0], P)),
             P=P,
             shift=shift,
             cfg=dataclasses.replace(cfg, callback=None),  # static: no per-call progress bar
