@@ -445,7 +445,8 @@ def linearise(theta, lam, problem: Problem, cfg: FitConfig, normal: Normal | Non
     ne = normal_equations(theta, problem, cfg) if normal is None else normal
     L, Q = prior_precision(lam, problem, theta.shape[0], theta.dtype, cfg)
     JtJ = ne.jtj
-    H = _regularised(JtJ + Q)
+    posterior_precision = JtJ + Q
+    H = _regularised(posterior_precision)
     chol = jnp.linalg.cholesky(H)
     dof = jnp.trace(jax.scipy.linalg.cho_solve((chol, True), JtJ))
     n = problem.n_data.astype(theta.dtype)
@@ -460,7 +461,7 @@ def linearise(theta, lam, problem: Problem, cfg: FitConfig, normal: Normal | Non
     # in the directions the data leave to the prior, and in ln det H it shifted the
     # evidence by up to 0.3 nats at small λ (48 modes), where λ's marginal
     # (`_sample.marginal`) has none
-    exact = jnp.linalg.cholesky(JtJ + Q)
+    exact = jnp.linalg.cholesky(posterior_precision)
     logdet_H = 2.0 * jnp.sum(jnp.log(jnp.diag(exact)))
     regularised = 2.0 * jnp.sum(jnp.log(jnp.diag(chol)))  # H not positive in floating point
     logdet_H = jnp.where(jnp.isfinite(logdet_H), logdet_H, regularised)
