@@ -377,10 +377,20 @@ def map_chunks(f, *arrays):
     return jax.lax.map(lambda c: f(*c), chunks)
 
 
-def _over_chunks(f, problem: Problem):
-    """``Σ_chunks f(log_V, log_G, inv_s, growing)`` over chunks of the points."""
-    points = (problem.log_V, problem.log_G, problem.inv_s, problem.growing)
-    return jax.tree.map(lambda x: jnp.sum(x, axis=0), map_chunks(f, *points))
+class AtData(eqx.Module):
+    """The model at the adhesion points, per point (placeholders without adhesion data)."""
+
+    log_model: Array  # ln G_model
+    dwell_time: Array
+    converged: Array  # the dwell-time solve's flag
+
+
+def _no_data(log_V, dtype, shape=None) -> AtData:
+    """`AtData` placeholders: of the points' shape, or of ``shape`` (``()``: an entry
+    of a stacked scan that keeps no per-point values)."""
+    shape = log_V.shape if shape is None else shape
+    zeros = jnp.zeros(shape, dtype)
+    return AtData(zeros, zeros, jnp.ones(shape, bool))
 
 
 class Normal(eqx.Module):
@@ -389,31 +399,41 @@ class Normal(eqx.Module):
     jtj: Array  # JᵀJ (P, P)
     jtr: Array  # Jᵀr (P,)
     rss: Array  # rᵀr
+    at_data: AtData  # the model at θ, from the same pass (its primal)
 
 
 def normal_equations(theta, problem: Problem, cfg: FitConfig) -> Normal:
     """``JᵀJ``, ``Jᵀr`` and ``rᵀr`` of the residuals, accumulated chunk by chunk
-    (forward-mode Jacobian of each chunk): the full N × P Jacobian is never held."""
+    (forward-mode Jacobian of each chunk): the full N × P Jacobian is never held.
+    The model at the points comes with them (the Jacobian pass computes it anyway)."""
 
     def chunk(log_V, log_G, inv_s, growing):
         def r_of(th):
-            log_g, _, _ = edge(th, problem, cfg, log_V, growing)
+            log_g, t_r, ok = edge(th, problem, cfg, log_V, growing)
             r = _weighted_residuals(log_g, log_G, inv_s)
-            return r, r
+            return r, (r, AtData(log_g, t_r, ok))
 
-        J, r = jax.jacfwd(r_of, has_aux=True)(theta)
-        return Normal(J.T @ J, J.T @ r, r @ r)
+        J, (r, at_data) = jax.jacfwd(r_of, has_aux=True)(theta)
+        return (J.T @ J, J.T @ r, r @ r), at_data
 
     P = theta.shape[0]
     zero = jnp.zeros((), theta.dtype)
-    total = Normal(jnp.zeros((P, P), theta.dtype), jnp.zeros(P, theta.dtype), zero)
+    total = Normal(
+        jnp.zeros((P, P), theta.dtype),
+        jnp.zeros(P, theta.dtype),
+        zero,
+        _no_data(problem.log_V, theta.dtype),
+    )
     if cfg.adhesion:
-        total = _over_chunks(chunk, problem)
+        points = (problem.log_V, problem.log_G, problem.inv_s, problem.growing)
+        sums, at_data = map_chunks(chunk, *points)
+        jtj, jtr, rss = (jnp.sum(x, axis=0) for x in sums)
+        total = Normal(jtj, jtr, rss, jax.tree.map(lambda x: x.reshape(-1), at_data))
     if cfg.rheology:
         J, r = jax.jacfwd(
             lambda th: (lambda r: (r, r))(rheology_residuals(th, problem, cfg)), has_aux=True
         )(theta)
-        total = Normal(total.jtj + J.T @ J, total.jtr + J.T @ r, total.rss + r @ r)
+        total = Normal(total.jtj + J.T @ J, total.jtr + J.T @ r, total.rss + r @ r, total.at_data)
     return total
 
 
@@ -429,6 +449,7 @@ class Linearised(eqx.Module):
     newton_step: Array  # max |C⁻¹ ∇f|, H = C Cᵀ: the Newton step in standard deviations
     value: Array  # the objective f = ½|r|² + ½ θᵀQθ
     grad: Array  # ∇f = Jᵀr + Qθ
+    at_data: AtData  # the model at the points (scalar placeholders in a stacked scan)
 
 
 PRECONDITIONER_RIDGE = 1e-6
@@ -477,15 +498,16 @@ def linearise(theta, lam, problem: Problem, cfg: FitConfig, normal: Normal | Non
     step = jax.scipy.linalg.solve_triangular(chol_pre, grad, lower=True)
     value = 0.5 * (ne.rss + theta @ (Q @ theta))  # `objective` from the same residuals
     newton_step = jnp.max(jnp.abs(step))
-    return Linearised(rss, penalty, dof, gcv, log_evidence, H, newton_step, value, grad)
+    return Linearised(rss, penalty, dof, gcv, log_evidence, H, newton_step, value, grad, ne.at_data)
 
 
-def _blank_linearised(P, dtype) -> Linearised:
+def _blank_linearised(P, dtype, log_V) -> Linearised:
     """A placeholder of `linearise`'s structure (identity Hessian), built without
     tracing it: tracing only for shapes would double the fit's trace time."""
     zero = jnp.zeros((), dtype)
     eye, zeros = jnp.eye(P, dtype=dtype), jnp.zeros(P, dtype)
-    return Linearised(zero, zero, zero, zero, zero, eye, zero, zero, zeros)
+    at_data = _no_data(log_V, dtype)
+    return Linearised(zero, zero, zero, zero, zero, eye, zero, zero, zeros, at_data)
 
 
 class Minimum(eqx.Module):
@@ -572,7 +594,7 @@ def minimise(lam, theta0, problem: Problem, cfg: FitConfig) -> Minimum:
         lin = linearise(theta, lam, problem, cfg)
         return theta, lin, rounds + 1, total + it, lin.newton_step <= problem.gtol
 
-    lin0 = _blank_linearised(theta0.shape[0], theta0.dtype)
+    lin0 = _blank_linearised(theta0.shape[0], theta0.dtype, problem.log_V)
     init = (theta0, lin0, jnp.asarray(0), jnp.asarray(0), jnp.asarray(False))
     theta, lin, rounds, total, done = jax.lax.while_loop(cond, body, init)
     value = 0.5 * (lin.rss + lam * lin.penalty)
@@ -637,6 +659,14 @@ def _score(linear: Linearised, problem: Problem):
     return jnp.where(jnp.isfinite(value), value, -jnp.inf)
 
 
+def _choice_key(linear: Linearised, rule):
+    """What the choice of λ maximises, first maximum taken: ``−GCV`` for GCV, else the
+    log evidence; ``-inf`` where not finite (the scan's padding and skipped λ)."""
+    gcv = jnp.where(jnp.isfinite(linear.gcv), -linear.gcv, -jnp.inf)
+    evidence = jnp.where(jnp.isfinite(linear.log_evidence), linear.log_evidence, -jnp.inf)
+    return jnp.where(rule == RULES.index("gcv"), gcv, evidence)
+
+
 def _skipped(m: Minimum) -> Minimum:
     """The entry of a λ the scan did not fit: never chosen (scores -inf/+inf)."""
     linear = eqx.tree_at(
@@ -648,8 +678,9 @@ def _skipped(m: Minimum) -> Minimum:
     return Minimum(m.theta, m.value, zero, jnp.zeros_like(m.rounds), m.converged, linear)
 
 
-def _path(problem: Problem, cfg: FitConfig) -> Minimum:
-    """Minima along the descending λ scan, one per λ.
+def _path(problem: Problem, cfg: FitConfig) -> tuple[Minimum, AtData]:
+    """Minima along the descending λ scan, one per λ, and the model at the points at
+    the minimum `solve` chooses.
 
     One ``lax.scan`` runs the starts at the first λ (keeping the best) and then
     each further λ warm-started from the previous minimum, so the optimiser is
@@ -659,6 +690,13 @@ def _path(problem: Problem, cfg: FitConfig) -> Minimum:
     score is past its peak (`SCAN_DROP`) and the scan has reached the undersmoothed
     λ ≤ λ_best/`UNDERSMOOTH` that the bands need, the smaller λ are skipped: small λ
     are the slowest to fit, and the scan's tail costs most of the time.
+
+    The model at the points of the chosen minimum is carried along (the entry the
+    rule's first maximum picks, `_choice_key`), not stacked per λ, and not computed
+    again afterwards: each linearisation has it from its Jacobian pass, and a second
+    evaluation compiled the dwell-time solve once more (the bundled demo's fit,
+    alternating runs on 2 cores: its program 9 791 -> 8 405 lines, XLA's compile
+    4.5–4.6 -> 3.9–4.1 s; a fit of rheometer data alone now holds no solve at all).
     """
     starts, lams = problem.starts, problem.lams
     S, P = starts.shape
@@ -668,9 +706,13 @@ def _path(problem: Problem, cfg: FitConfig) -> Minimum:
     # entry S - 1 + j fits λ_j: the grid's padding (j >= n_lams) is never fitted
     pad_seq = jnp.arange(lam_seq.shape[0]) - (S - 1) >= problem.n_lams
 
+    first_seq = jnp.arange(lam_seq.shape[0]) == 0
+    fixed = problem.rule == RULES.index("fixed")
+
     def step(carry, x):
-        best_theta, best_value, previous, top, last, falls, top_lam, last_lam, stopped = carry
-        lam, start, fresh, padding = x
+        best_theta, best_value, previous, top, last, falls, top_lam, last_lam, stopped = carry[:9]
+        chosen_key, chosen_data = carry[9:]
+        lam, start, fresh, padding, first = x
         past = (falls >= 2) & (last < top - SCAN_DROP) & (last_lam <= top_lam * _UNDER)
         stopped = stopped | (~fresh & (past | padding))
         theta0 = jnp.where(fresh, start, best_theta)
@@ -685,35 +727,41 @@ def _path(problem: Problem, cfg: FitConfig) -> Minimum:
         top = jnp.where(fresh, jnp.where(take, score, top), jnp.maximum(top, score))
         falls = jnp.where(fresh, 0, jnp.where(score < last, falls + 1, 0))
         last = jnp.where(fresh & ~take, last, score)
+        # the entry `solve` chooses: the best start (the first of the lowest values),
+        # then any λ whose key beats every earlier one's
+        key = _choice_key(m.linear, problem.rule)
+        chosen = jnp.where(fresh, first | take, ~fixed & (key > chosen_key))
+        chosen_key = jnp.where(chosen, key, chosen_key)
+        chosen_data = jax.tree.map(
+            lambda new, old: jnp.where(chosen, new, old), m.linear.at_data, chosen_data
+        )
         best_theta = jnp.where(take, m.theta, best_theta)
         best_value = jnp.where(take, value, best_value)
         carry = (best_theta, best_value, m, top, last, falls, top_lam, lam, stopped)
-        return carry, m
+        stacked = eqx.tree_at(lambda m: m.linear.at_data, m, _no_data(None, value.dtype, ()))
+        return carry + (chosen_key, chosen_data), stacked
 
     zero = jnp.zeros((), starts.dtype)
-    blank = _blank_linearised(P, starts.dtype)
+    blank = _blank_linearised(P, starts.dtype, problem.log_V)
     template = Minimum(starts[0], zero, jnp.asarray(0), jnp.asarray(0), jnp.asarray(False), blank)
     minus_inf = jnp.asarray(-jnp.inf, starts.dtype)
     init = (starts[0], jnp.asarray(jnp.inf, starts.dtype), template, minus_inf, minus_inf, 0)
-    init += (lams[0], lams[0], jnp.asarray(False))
-    _, mins = jax.lax.scan(step, init, (lam_seq, start_seq, fresh_seq, pad_seq))
+    init += (lams[0], lams[0], jnp.asarray(False), minus_inf, blank.at_data)
+    xs = (lam_seq, start_seq, fresh_seq, pad_seq, first_seq)
+    carry, mins = jax.lax.scan(step, init, xs)
     best = jnp.argmin(jnp.where(jnp.isfinite(mins.value[:S]), mins.value[:S], jnp.inf))
-    return jax.tree.map(lambda x: jnp.concatenate([x[best][None], x[S:]]), mins)
+    mins = jax.tree.map(lambda x: jnp.concatenate([x[best][None], x[S:]]), mins)
+    return mins, carry[-1]
 
 
 def solve(problem: Problem, cfg: FitConfig) -> Solution:
     """Multi-start, λ scan, choice of λ, Laplace covariance and diagnostics."""
     lams = problem.lams
-    mins = _path(problem, cfg)
+    mins, at_data = _path(problem, cfg)
     lins = mins.linear
     # the scan's padding and the λ it skipped have GCV +inf and evidence -inf
-    by_gcv = jnp.argmin(jnp.where(jnp.isfinite(lins.gcv), lins.gcv, jnp.inf))
-    by_evidence = jnp.argmax(
-        jnp.where(jnp.isfinite(lins.log_evidence), lins.log_evidence, -jnp.inf)
-    )
-    rule = problem.rule
-    index = jnp.where(rule == RULES.index("gcv"), by_gcv, by_evidence)
-    index = jnp.where(rule == RULES.index("fixed"), 0, index)
+    index = jnp.argmax(_choice_key(lins, problem.rule))
+    index = jnp.where(problem.rule == RULES.index("fixed"), 0, index)
     chosen = jax.tree.map(lambda x: x[index], mins)
     under = undersmoothed_index(lams, index, problem.n_lams)
     theta_under = mins.theta[under]
@@ -723,7 +771,7 @@ def solve(problem: Problem, cfg: FitConfig) -> Solution:
     noise = jnp.asarray(1.0 if cfg.known_noise else lin.rss / jnp.maximum(n - lin.dof, 1.0))
     cov = noise * jnp.linalg.inv(lin.hessian)  # already carries the whisper of ridge
     cov = 0.5 * (cov + cov.T)
-    log_g, t_r, ok = edge(theta, problem, cfg, problem.log_V, problem.growing)
+    log_g, t_r, ok = at_data.log_model, at_data.dwell_time, at_data.converged
     grad_log_k = jax.grad(lambda th: spectrum(th, problem, cfg)[2])(theta)
     return Solution(
         theta=theta,

@@ -128,6 +128,11 @@ def test_a_fixed_lam_gcv_or_another_grid_reuses_the_compiled_fit(monkeypatch):
     np.testing.assert_array_equal(other.scan["lam"], grid)
     assert other.lam in grid
     assert other.lam == grid[np.argmax(other.scan["log_evidence"])]
+    # the fitted curve at the data (the fit's residuals) is the model at the chosen θ,
+    # whichever rule chose it
+    for r in (auto, fixed, gcv, other):
+        at_data = np.log(r.g_eff(r.V, np.where(r.growing, "growing", "receding")).value)
+        np.testing.assert_allclose(at_data, np.log(r.G) + NOISE * r.residuals, rtol=0, atol=1e-9)
 
 
 def test_a_deliberately_bad_start_still_converges_to_the_same_answer():
