@@ -240,10 +240,11 @@ def test_the_cycle_programs_have_no_host_callbacks_so_the_compilation_cache_keep
 def test_a_replay_whose_integration_fails_is_an_error_not_nan():
     # replay's integrations cannot raise from inside the compiled program (a host
     # callback); a failure makes the outputs (and their derivatives) NaN, which the
-    # eager replay reports
-    res = cycle(jj.ThreeElement(**MATERIAL), APPROACH, "displacement", max_steps=300)
+    # eager replay reports.  (The cycle and its gradient are those of the load-control
+    # gradient test: compiled once for both.)
+    res = cycle(jj.ThreeElement(**MATERIAL), LOADING, "load")
     assert np.isfinite(float(res.replay(jj.ThreeElement(**MATERIAL)).pull_off_force))
-    far = jj.ThreeElement(k=0.1, T=1e-4, E_inf=E)  # 1e4 times faster: far more steps
+    far = jj.ThreeElement(k=0.1, T=1e-4, E_inf=E)  # 1e4 times faster: over max_steps
     with pytest.raises(RuntimeError, match="replay's integration failed"):
         res.replay(far)
     grad = jax.grad(lambda m: res.replay(m).pull_off_force)(far)
