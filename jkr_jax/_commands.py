@@ -78,13 +78,18 @@ def _setup_jax():
 
     jax.config.update("jax_enable_x64", True)
     cache = os.environ.get("JKR_JAX_CACHE", os.path.join("~", ".cache", "jkr_jax"))
-    if cache.lower() != "off" and not os.environ.get("JAX_COMPILATION_CACHE_DIR"):
+    if cache.lower() != "off":
         cache = os.path.expanduser(cache)
         with contextlib.suppress(OSError):
             os.makedirs(cache, exist_ok=True)
             if os.access(cache, os.W_OK):
-                jax.config.update("jax_compilation_cache_dir", cache)
-                jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
+                if not os.environ.get("JAX_COMPILATION_CACHE_DIR"):  # else the user's
+                    jax.config.update("jax_compilation_cache_dir", cache)
+                    jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
+                # and the fit's compiled programs themselves: a warm run skips tracing
+                from jkr_jax import _programs
+
+                _programs.keep_in(os.path.join(cache, "programs"))
     return jax
 
 

@@ -23,6 +23,7 @@ from . import _inverse as inv
 from ._creep import Prony
 from ._inverse import IdentifiabilityWarning
 from ._misc import as_array, check_positive, show
+from ._programs import stored
 from ._sample import sample_posterior, sampling_setting
 from ._zone import DOUBLE_HERTZ, AbstractZone, check_zone
 
@@ -160,12 +161,12 @@ def _value_and_jacobian(f, theta):
 
 
 # Compiled once per data shape (and cacheable on disk: no host callback inside).
-@eqx.filter_jit
+@stored("log_g_and_jacobian", lambda: (0, 0))
 def _log_g_and_jacobian(theta, problem, cfg, log_V, growing):
     return _value_and_jacobian(lambda th: inv.edge(th, problem, cfg, log_V, growing)[0], theta)
 
 
-@eqx.filter_jit
+@stored("log_psi_and_jacobian", lambda: (0, 0))
 def _log_psi_and_jacobian(theta, problem, cfg, t):
     return _value_and_jacobian(
         lambda th: jnp.log(inv.model_of(th, problem, cfg).normalised(t)), theta
@@ -215,7 +216,7 @@ def creep_band(
     return band._replace(upper=np.minimum(band.upper, 1.0))
 
 
-@eqx.filter_jit
+@stored("weights_and_jacobian", lambda: (0, 0))
 def _weights_and_jacobian(theta, problem, cfg):
     return _value_and_jacobian(lambda th: inv.model_of(th, problem, cfg).c, theta)
 

@@ -70,6 +70,7 @@ from ._adhesion import edge_mixed
 from ._creep import Prony
 from ._linesearch import wolfe_step
 from ._misc import check_positive
+from ._programs import skeleton, stored
 from ._zone import DOUBLE_HERTZ, AbstractZone
 
 _LABELS = {"receding": False, "growing": True}
@@ -796,7 +797,9 @@ def solve(problem: Problem, cfg: FitConfig) -> Solution:
     )
 
 
-solve_jit = eqx.filter_jit(solve)
+# `eqx.filter_jit`, its compiled programs kept across processes where the command line
+# keeps them (`_programs`)
+solve_jit = stored("solve", lambda: skeleton(Solution))(solve)
 
 
 # ------------------------------------------------------------------ host-side input
