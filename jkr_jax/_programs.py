@@ -33,7 +33,6 @@ import os
 import pathlib
 import platform
 import re
-import tempfile
 import typing
 
 import equinox as eqx
@@ -125,19 +124,6 @@ def skeleton(cls):
     return cls(**{f.name: part(f) for f in dataclasses.fields(cls) if f.init})
 
 
-def _write(path: pathlib.Path, data: bytes) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=".tmp-")
-    try:
-        with os.fdopen(fd, "wb") as f:
-            f.write(data)
-        os.replace(tmp, path)
-    except BaseException:
-        with contextlib.suppress(OSError):
-            os.unlink(tmp)
-        raise
-
-
 def _trees(n_in: int, n_out: int):
     return jax.tree.structure(((0,) * n_in, {})), jax.tree.structure((0,) * n_out)
 
@@ -195,6 +181,8 @@ def _compile(fn, static, treedef, leaves, out_tree, path: pathlib.Path):
     """
     from jax.experimental import serialize_executable
 
+    from . import io
+
     traced = []
 
     def flat(*xs):
@@ -214,7 +202,8 @@ def _compile(fn, static, treedef, leaves, out_tree, path: pathlib.Path):
         with contextlib.suppress(Exception):  # read-only or full folder: run unstored
             blob, _, _ = serialize_executable.serialize(compiled)
             header = json.dumps({"inputs": len(leaves), "outputs": out_tree.num_leaves})
-            _write(path, _MAGIC + header.encode() + b"\n" + blob)
+            path.parent.mkdir(parents=True, exist_ok=True)
+            io.write_atomically(path, _MAGIC + header.encode() + b"\n" + blob, force=True)
     return compiled
 
 
