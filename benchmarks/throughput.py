@@ -77,9 +77,9 @@ def sweep_fn(n, chunk):
     return jax.jit(chunked)
 
 
-def buffer_mb(fn, *args):
-    """Argument + output + temporary buffers of the compiled program (MB)."""
-    m = fn.lower(*args).compile().memory_analysis()
+def buffer_mb(compiled):
+    """Argument + output + temporary buffers of a compiled program (MB)."""
+    m = compiled.memory_analysis()
     if m is None:
         return float("nan")
     total = m.argument_size_in_bytes + m.output_size_in_bytes + m.temp_size_in_bytes
@@ -130,9 +130,14 @@ def throughput(rows, sizes, big_sizes_for, n_scipy):
                 continue
             V = jnp.logspace(-6, 6, n)
             chunk = chunk_size(model)
-            fn = sweep_fn(n, chunk)
+            # compiled ahead of time: its memory analysis and the timed calls share one
+            # compilation (a jitted call and `.lower().compile()` compile separately)
+            t0 = time.perf_counter()
+            fn = sweep_fn(n, chunk).lower(model, V).compile()
+            lowered_s = time.perf_counter() - t0
             repeats = 3 if n >= 1_000_000 else 7
-            compile_s, run_s = timed(fn, model, V, repeats=repeats)
+            first_s, run_s = timed(fn, model, V, repeats=repeats)
+            compile_s = lowered_s + first_s
             g = np.asarray(fn(model, V))
             row = dict(
                 section="throughput",
@@ -141,7 +146,7 @@ def throughput(rows, sizes, big_sizes_for, n_scipy):
                 seconds=run_s,
                 per_point_s=run_s / n,
                 compile_s=compile_s,
-                buffers_MB=buffer_mb(fn, model, V),
+                buffers_MB=buffer_mb(fn),
                 chunk=min(n, chunk),
             )
             if exponential:
@@ -205,6 +210,9 @@ def tabulated(rows, n, n_exact):
     cases = {**models(), "Prony64": jj.Prony(jnp.full((64,), 0.99 / 64), jnp.logspace(-8, 8, 64))}
     V = jnp.logspace(-6, 6, n)
     V_check = jnp.logspace(-6, 6, n_exact)
+    # one jitted sweep of tables for each size: tables of the same size (panels) share
+    # its compilation whatever the material
+    table_fn, check_fn = sweep_fn(n, CHUNK), sweep_fn(n_exact, CHUNK)
     for name, model in cases.items():
         exact_fn = sweep_fn(n_exact, chunk_size(model))
         _, exact_secs = timed(exact_fn, model, V_check, repeats=3)
@@ -219,11 +227,8 @@ def tabulated(rows, n, n_exact):
             table = build_table()
             build = time.perf_counter() - t0
             build_again, _ = median_time(build_table, 3)
-            fn = sweep_fn(n, CHUNK)
-            compile_s, secs = timed(fn, table, V, repeats=3)
-            err = float(
-                np.max(np.abs(np.asarray(sweep_fn(n_exact, CHUNK)(table, V_check)) / exact - 1))
-            )
+            compile_s, secs = timed(table_fn, table, V, repeats=3)
+            err = float(np.max(np.abs(np.asarray(check_fn(table, V_check)) / exact - 1)))
             row = dict(
                 section="table",
                 model=name,
@@ -320,7 +325,7 @@ def main(argv=None):
     print(machine)
     rows = []
     if args.quick:
-        sizes, big, n_scipy = [100, 1_000, 10_000], {}, 3
+        sizes, big, n_scipy = [100, 1_000], {}, 3  # two sizes: a slope, and the plot
     else:
         sizes = [100, 1_000, 10_000, 100_000, 1_000_000, 10_000_000]
         big = {"LogNormal2x192": 1_000_000, "PowerLaw": 1_000_000}  # 1e7 would take minutes
