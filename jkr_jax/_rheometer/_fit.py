@@ -38,11 +38,12 @@ from .._fit import (
     x64,
 )
 from .._misc import check_positive, show
+from .._programs import stored
 from ._interconvert import creep_to_relaxation
 from ._moduli import angular_frequency_host, reduced_factor
 
 
-@eqx.filter_jit
+@stored("log_moduli_and_jacobian", lambda: (0, 0))
 def _log_moduli_and_jacobian(theta, problem, cfg, log_omega):
     return _value_and_jacobian(lambda th: inv.log_moduli(th, problem, cfg, log_omega), theta)
 
@@ -52,7 +53,7 @@ def _log_modulus_and_k(theta, problem, cfg):
     return jnp.stack([inv.log_modulus(theta, problem, cfg), inv.spectrum(theta, problem, cfg)[2]])
 
 
-@eqx.filter_jit
+@stored("log_modulus_and_k_gradients", lambda: (0, 0))
 def _log_modulus_and_k_gradients(theta, problem, cfg):
     return _value_and_jacobian(lambda th: _log_modulus_and_k(th, problem, cfg), theta)
 

@@ -39,6 +39,7 @@ import numpy as np
 from jaxtyping import Array, Float
 
 from .._creep import AbstractCreep, AbstractExponentialCreep, Prony
+from .._programs import stored
 from ._moduli import RelaxationProny, reduced_factor
 
 _LOG2 = float(np.log(2.0))
@@ -135,7 +136,7 @@ def _roots(p, w, c0) -> tuple[Float[Array, " N"], Float[Array, " N"]]:
     return root[order], residue[order]
 
 
-@eqx.filter_jit
+@stored("creep_to_relaxation", lambda: (0, 0, 0))
 def _creep_to_relaxation(model: AbstractExponentialCreep):
     c, log_tau = model.modes()
     k = model.k
