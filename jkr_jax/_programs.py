@@ -14,14 +14,15 @@ package's source.  A process that finds the key loads the executable and runs it
 The store is off unless `keep_in` names a folder; the command line keeps it in
 ``programs/`` of its compilation cache (``~/.cache/jkr_jax``; ``JKR_JAX_CACHE=off``
 turns both off).  Files are written atomically; one that cannot be read is compiled
-again and replaced.  A call the store cannot serve exactly (under a JAX
-transformation, with settings whose ``repr`` is not stable across processes, such as
-a callback, or a program whose executable cannot be serialised) is the plain
-``eqx.filter_jit`` call.  Only programs whose host calls are LAPACK's and BLAS's are
-stored: a loaded executable finds those through jaxlib's LAPACK table, which this
-module fills before loading (JAX fills it while lowering, which a loaded program
-skips).  Like JAX's own cache, the folder must hold only files this package wrote:
-loading an executable runs its code.
+again and replaced; writing one removes those of other versions of the package.  A
+call the store cannot serve exactly (under a JAX transformation, with settings whose
+``repr`` is not stable across processes, such as a callback) is the plain
+``eqx.filter_jit`` call.  Stored are only executables XLA compiled in this process
+(one JAX's persistent cache supplied lacks kernels once serialised again) whose host
+calls are LAPACK's and BLAS's: a loaded executable finds those through jaxlib's LAPACK
+table, which this module fills before loading (JAX fills it while lowering, which a
+loaded program skips).  Like JAX's own cache, the folder must hold only files this
+package wrote: loading an executable runs its code.
 """
 
 import contextlib
@@ -124,6 +125,21 @@ def skeleton(cls):
     return cls(**{f.name: part(f) for f in dataclasses.fields(cls) if f.init})
 
 
+def _version_stamp() -> str:
+    """The package version's part of a file name (its source digest, shortened)."""
+    return hashlib.sha256(source_digest().encode()).hexdigest()[:12]
+
+
+def _prune(place: pathlib.Path) -> None:
+    """Remove the programs of other versions of the package (they are never read:
+    each edit or upgrade would otherwise leave a few MB behind)."""
+    stamp = _version_stamp()
+    for path in place.glob("*.jaxexe"):
+        if path.name.split("-")[1:2] != [stamp]:
+            with contextlib.suppress(OSError):
+                path.unlink()
+
+
 def _trees(n_in: int, n_out: int):
     return jax.tree.structure(((0,) * n_in, {})), jax.tree.structure((0,) * n_out)
 
@@ -204,6 +220,7 @@ def _compile(fn, static, treedef, leaves, out_tree, path: pathlib.Path):
             header = json.dumps({"inputs": len(leaves), "outputs": out_tree.num_leaves})
             path.parent.mkdir(parents=True, exist_ok=True)
             io.write_atomically(path, _MAGIC + header.encode() + b"\n" + blob, force=True)
+            _prune(path.parent)
     return compiled
 
 
@@ -232,7 +249,7 @@ def stored(name: str, out):
             key = program_key(name, static, treedef, leaves)
             compiled = _LOADED.get(key)
             if compiled is None:
-                path = place / f"{name}-{key[:32]}.jaxexe"
+                path = place / f"{name}-{_version_stamp()}-{key[:24]}.jaxexe"
                 compiled = _load(path, len(leaves), out_tree.num_leaves)
                 if compiled is None:
                     compiled = _compile(fn, static, treedef, leaves, out_tree, path)

@@ -63,7 +63,10 @@ def test_a_stored_fit_is_the_plain_fit_and_runs_again_without_tracing(store, mon
     np.testing.assert_array_equal(again.theta, first.theta)
     np.testing.assert_array_equal(again.covariance, first.covariance)
     t = np.logspace(-9, 0, 7)
-    band = first.creep(t)  # compiled and stored ...
+    stale = store / "solve-0123456789ab-0.jaxexe"
+    stale.write_bytes(b"a program of another version of the package")
+    band = first.creep(t)  # compiled and stored (which removes the other version's) ...
+    assert not stale.exists()
     _programs.keep_in(store)
     np.testing.assert_array_equal(again.creep(t).upper, band.upper)  # ... and loaded
     assert {p.name.split("-")[0] for p in store.iterdir()} == {"solve", "log_psi_and_jacobian"}
