@@ -697,7 +697,8 @@ def _path(problem: Problem, cfg: FitConfig) -> tuple[Minimum, AtData]:
     again afterwards: each linearisation has it from its Jacobian pass, and a second
     evaluation compiled the dwell-time solve once more (the bundled demo's fit,
     alternating runs on 2 cores: its program 9 791 -> 8 405 lines, XLA's compile
-    4.5–4.6 -> 3.9–4.1 s; a fit of rheometer data alone now holds no solve at all).
+    4.5–4.6 -> 3.9–4.1 s; a fit of rheometer data alone now compiles no dwell-time
+    solve at all).
     """
     starts, lams = problem.starts, problem.lams
     S, P = starts.shape
