@@ -145,12 +145,18 @@ def _trees(n_in: int, n_out: int):
 
 
 @functools.cache
-def _lapack_ready() -> None:
-    # jaxlib resolves its LAPACK kernels (from scipy) on first lowering of a linear
-    # algebra operation; a loaded executable calls them without that
-    from jax._src.lax import linalg
+def _lapack_ready() -> bool:
+    """Fill jaxlib's LAPACK table (from scipy), which JAX does on first lowering a
+    linear-algebra operation: a loaded executable calls into it without that.  False
+    where this JAX has no such hook: the store is then off (a loaded program would
+    crash)."""
+    try:
+        from jax._src.lax import linalg
 
-    linalg.initialize_lapack()
+        linalg.initialize_lapack()
+    except Exception:
+        return False
+    return True
 
 
 def _load(path: pathlib.Path, n_in: int, n_out: int):
@@ -167,7 +173,6 @@ def _load(path: pathlib.Path, n_in: int, n_out: int):
         header, blob = data[len(_MAGIC) :].split(b"\n", 1)
         if json.loads(header) != {"inputs": n_in, "outputs": n_out}:
             raise ValueError("another program's shape")
-        _lapack_ready()
         return serialize_executable.deserialize_and_load(blob, *_trees(n_in, n_out))
     except Exception:  # truncated or foreign: compile again (and store, if possible)
         with contextlib.suppress(OSError):
@@ -238,7 +243,7 @@ def stored(name: str, out):
         @functools.wraps(fn)
         def call(*args):
             place = folder()
-            if place is None:
+            if place is None or not _lapack_ready():
                 return jitted(*args)
             dynamic, static = eqx.partition(args, eqx.is_array)
             leaves, treedef = jax.tree.flatten(dynamic)

@@ -89,6 +89,14 @@ def test_a_stored_fit_is_the_plain_fit_and_runs_again_without_tracing(store, mon
     assert sorted(store.iterdir()) == before
 
 
+def test_without_jaxlibs_lapack_hook_the_store_is_off(store, monkeypatch):
+    # a loaded program would call LAPACK through a table nothing filled: a crash
+    monkeypatch.setattr(_programs, "_lapack_ready", lambda: False)
+    _programs.keep_in(store)
+    jj.fit(*data(), **KW)
+    assert not store.exists()
+
+
 def test_a_fresh_process_runs_the_stored_programs(store):
     """A fresh process has not lowered any linear algebra, which is where jaxlib
     binds its LAPACK kernels: a loaded program must not depend on that."""
