@@ -42,6 +42,7 @@ from ._functionals import phi, phi0, phi1_closing, phi1_opening
 from ._inverse import IdentifiabilityWarning
 from ._kinetics import GROWING, JUMP_IN, RECEDING, REST, SNAP_OFF, EdgeKinetics, edge_kinetics
 from ._persson import persson_brener
+from ._programs import keep_compiled_programs
 from ._quadrature import FourierQuadrature, TimeQuadrature
 from ._reduce import AdhesionData, ReductionWarning, local_slope, reduce_jkr, reduce_peel
 from ._rheometer import (
@@ -74,6 +75,7 @@ __all__ = [
     "Sampling",
     "fit",
     "fit_many",
+    "keep_compiled_programs",
     "CycleResult",
     "CycleTrace",
     "jkr_cycle",

@@ -89,7 +89,7 @@ def _setup_jax():
                 # and the fit's compiled programs themselves: a warm run skips tracing
                 from jkr_jax import _programs
 
-                _programs.keep_in(os.path.join(cache, "programs"))
+                _programs.keep_compiled_programs(os.path.join(cache, "programs"))
     return jax
 
 

@@ -11,7 +11,7 @@ JAX, jaxlib and of the libraries traced into the program, the x64 and promotion
 settings, ``XLA_FLAGS``, the backend, this machine's CPU and a digest of this
 package's source.  A process that finds the key loads the executable and runs it.
 
-The store is off unless `keep_in` names a folder; the command line keeps it in
+The store is off unless `keep_compiled_programs` names a folder; the command line keeps it in
 ``programs/`` of its compilation cache (``~/.cache/jkr_jax``; ``JKR_JAX_CACHE=off``
 turns both off).  Files are written atomically; one that cannot be read is compiled
 again and replaced; writing one removes those of other versions of the package.  A
@@ -47,8 +47,25 @@ _TRACED = ("jax", "jaxlib", "equinox", "optax", "lineax", "optimistix", "numpy")
 _HOST_CALLS = re.compile(r'custom_call_target="([^"]+)"')
 
 
-def keep_in(folder) -> None:
-    """Keep compiled programs in ``folder`` (created on first write); None: off."""
+def keep_compiled_programs(folder: str | os.PathLike | None) -> None:
+    """Keep the fit's compiled programs in ``folder``, for later processes.
+
+    A new Python process (a restarted notebook kernel, a script run again) then loads
+    the compiled `fit` (its solve, the band Jacobians) and the rheometer fit's programs
+    instead of tracing and compiling them again: with JAX's persistent compilation
+    cache alone it still traces and lowers them, about 1.5–2.5 s of a first fit on 2
+    cores.  The command line keeps them in ``programs/`` of its cache
+    (``~/.cache/jkr_jax``).  Results are those of the plain compiled call; a call under
+    a JAX transformation or with a ``callback`` does not use the folder.
+
+    Parameters
+    ----------
+    folder
+        Created on first write; it must hold only files this package wrote (loading a
+        compiled program runs its code, as with JAX's own cache).  Files of other
+        versions of the package are removed when one is written.  ``None`` switches
+        the store off (the default).
+    """
     _FOLDER[0] = None if folder is None else pathlib.Path(folder)
     _LOADED.clear()
 

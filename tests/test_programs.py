@@ -37,7 +37,7 @@ def store(tmp_path, monkeypatch):
     run's persistent compilation cache (filled by earlier runs)."""
     monkeypatch.setattr(_programs, "source_digest", lambda: f"test {tmp_path}")
     yield tmp_path / "programs"
-    _programs.keep_in(None)
+    _programs.keep_compiled_programs(None)
 
 
 def _counting(monkeypatch):
@@ -50,13 +50,13 @@ def _counting(monkeypatch):
 def test_a_stored_fit_is_the_plain_fit_and_runs_again_without_tracing(store, monkeypatch):
     plain = jj.fit(*data(), **KW)  # no store yet: the plain compiled call
     assert not store.exists()
-    _programs.keep_in(store)
+    jj.keep_compiled_programs(store)
     first = jj.fit(*data(), **KW)
     assert [p.name.split("-")[0] for p in store.iterdir()] == ["solve"]
     np.testing.assert_allclose(first.theta, plain.theta, rtol=1e-12, atol=1e-12)
     assert first.iterations == plain.iterations and first.lam == plain.lam
     # a new process finds the programs: emulated by forgetting the loaded ones
-    _programs.keep_in(store)
+    _programs.keep_compiled_programs(store)
     traces = _counting(monkeypatch)
     again = jj.fit(*data(), **KW)
     assert traces == []
@@ -67,7 +67,7 @@ def test_a_stored_fit_is_the_plain_fit_and_runs_again_without_tracing(store, mon
     stale.write_bytes(b"a program of another version of the package")
     band = first.creep(t)  # compiled and stored (which removes the other version's) ...
     assert not stale.exists()
-    _programs.keep_in(store)
+    _programs.keep_compiled_programs(store)
     np.testing.assert_array_equal(again.creep(t).upper, band.upper)  # ... and loaded
     assert {p.name.split("-")[0] for p in store.iterdir()} == {"solve", "log_psi_and_jacobian"}
     # a file that is not a program (truncated, foreign) is compiled again; the new
@@ -75,7 +75,7 @@ def test_a_stored_fit_is_the_plain_fit_and_runs_again_without_tracing(store, mon
     # again, such an executable lacks kernels: it is run, not stored)
     (solve,) = store.glob("solve-*")
     solve.write_bytes(b"not a program")
-    _programs.keep_in(store)
+    _programs.keep_compiled_programs(store)
     replaced = jj.fit(*data(), **KW)
     assert traces == [1]
     np.testing.assert_array_equal(replaced.theta, first.theta)
@@ -92,7 +92,7 @@ def test_a_stored_fit_is_the_plain_fit_and_runs_again_without_tracing(store, mon
 def test_without_jaxlibs_lapack_hook_the_store_is_off(store, monkeypatch):
     # a loaded program would call LAPACK through a table nothing filled: a crash
     monkeypatch.setattr(_programs, "_lapack_ready", lambda: False)
-    _programs.keep_in(store)
+    _programs.keep_compiled_programs(store)
     jj.fit(*data(), **KW)
     assert not store.exists()
 
@@ -100,7 +100,7 @@ def test_without_jaxlibs_lapack_hook_the_store_is_off(store, monkeypatch):
 def test_a_fresh_process_runs_the_stored_programs(store):
     """A fresh process has not lowered any linear algebra, which is where jaxlib
     binds its LAPACK kernels: a loaded program must not depend on that."""
-    _programs.keep_in(store)
+    _programs.keep_compiled_programs(store)
     first = jj.fit(*data(), **KW)
     script = textwrap.dedent(
         f"""
@@ -114,7 +114,7 @@ def test_a_fresh_process_runs_the_stored_programs(store):
         traces = []
         path = inv._path
         inv._path = lambda *a: traces.append(1) or path(*a)
-        _programs.keep_in({str(store)!r})
+        _programs.keep_compiled_programs({str(store)!r})
         r = jj.fit(*data(), **KW)
         print(json.dumps({{"traces": len(traces), "theta": r.theta.tolist()}}))
         """
