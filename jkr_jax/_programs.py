@@ -53,8 +53,8 @@ def keep_compiled_programs(folder: str | os.PathLike | None) -> None:
     A new Python process (a restarted notebook kernel, a script run again) then loads
     the compiled `fit` (its solve, the band Jacobians) and the rheometer fit's programs
     instead of tracing and compiling them again: with JAX's persistent compilation
-    cache alone it still traces and lowers them, about 1.5–2.5 s of a first fit on 2
-    cores.  The command line keeps them in ``programs/`` of its cache
+    cache alone it still traces and lowers them (2.2–2.7 s for the bundled demo's fit
+    and its bands on 2 cores).  The command line keeps them in ``programs/`` of its cache
     (``~/.cache/jkr_jax``).  Results are those of the plain compiled call; a call under
     a JAX transformation or with a ``callback`` does not use the folder.
 
