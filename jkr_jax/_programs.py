@@ -256,6 +256,7 @@ def stored(name: str, out):
 
     def wrap(fn):
         jitted = eqx.filter_jit(fn)
+        out_structure = functools.cache(lambda: jax.tree.structure(out()))  # fixed per fn
 
         @functools.wraps(fn)
         def call(*args):
@@ -267,7 +268,7 @@ def stored(name: str, out):
             if " at 0x" in repr(static) or any(isinstance(x, jax.core.Tracer) for x in leaves):
                 return jitted(*args)  # a callback or a transformation: not storable
             leaves = [jax.numpy.asarray(x) for x in leaves]
-            out_tree = jax.tree.structure(out())
+            out_tree = out_structure()
             key = program_key(name, static, treedef, leaves)
             compiled = _LOADED.get(key)
             if compiled is None:
@@ -278,7 +279,6 @@ def stored(name: str, out):
                 _LOADED[key] = compiled
             return jax.tree.unflatten(out_tree, compiled(*leaves))
 
-        call.jitted = jitted
         return call
 
     return wrap
