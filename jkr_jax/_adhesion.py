@@ -194,15 +194,19 @@ def _masked(response, field):
 
 
 @eqx.filter_jit
-def _edge_core(cfg: SolverConfig, contact: str, model, V, length, relaxed: bool, growing=None):
+def _edge_core(
+    cfg: SolverConfig, contact: str, model, V, length, relaxed: bool, growing=None, guess=None
+):
     """Solve the dwell-time equation and assemble the edge response (jit-compiled).
 
     ``contact`` ``"mixed"`` (with ``cfg.crack`` ``"mixed"``): growing where the
     boolean array ``growing`` (of V's shape) is set, receding elsewhere, in one solve.
+    ``guess``: dwell times to start the solve from (`solve_log_dwell`'s warm start).
     """
     model, V, eps_inf, valid = _prepare(model, V, length, relaxed)
     log_L = jnp.log(eps_inf) - jnp.log(V)
-    sigma, step = solve_log_dwell(cfg, model, log_L, growing)
+    start = None if guess is None else jnp.log(guess) - log_L
+    sigma, step = solve_log_dwell(cfg, model, log_L, growing, start)
     ok = valid & converged(cfg, sigma, step, log_L)
     # t_r = (eps_inf/V) e^sigma and eps = V t_r = eps_inf e^sigma, without rounding ln L
     scale = jnp.exp(sigma)
@@ -232,25 +236,29 @@ def _edge_core(cfg: SolverConfig, contact: str, model, V, length, relaxed: bool,
     )
 
 
-def edge_mixed(model, V, eps_inf, growing, presolve=None, zone=DOUBLE_HERTZ) -> EdgeResponse:
+def edge_mixed(
+    model, V, eps_inf, growing, presolve=None, zone=DOUBLE_HERTZ, guess=None
+) -> EdgeResponse:
     """`edge_response` of traced inputs, growing where ``growing`` is set and receding
     elsewhere, in one dwell-time solve (default knobs; for the fit).
 
     ``growing`` may also be a Python bool (every point of one contact): zones without
     the fused double-Hertz kernel (`normalised_crack`) then solve that crack alone
-    instead of evaluating both and selecting.
+    instead of evaluating both and selecting.  ``guess``: dwell times of a nearby
+    material, where the solve starts (an optimiser's previous point; see
+    `solve_log_dwell`).
     """
     if isinstance(growing, bool) and zone != DOUBLE_HERTZ:
         crack, contact = ("closing", "growing") if growing else ("opening", "receding")
         cfg = SolverConfig(
             crack, DEFAULT_QUADRATURE, DEFAULT_MAX_STEPS, None, presolve=presolve, zone=zone
         )
-        return _edge_core(cfg, contact, model, V, traced(eps_inf), True)
+        return _edge_core(cfg, contact, model, V, traced(eps_inf), True, None, guess)
     growing = jnp.broadcast_to(jnp.asarray(growing, bool), jnp.shape(V))
     cfg = SolverConfig(
         "mixed", DEFAULT_QUADRATURE, DEFAULT_MAX_STEPS, None, presolve=presolve, zone=zone
     )
-    return _edge_core(cfg, "mixed", model, V, traced(eps_inf), True, growing)
+    return _edge_core(cfg, "mixed", model, V, traced(eps_inf), True, growing, guess)
 
 
 def _respond(

@@ -133,7 +133,34 @@ def _lowest(cfg: SolverConfig) -> float:
     return 0.0
 
 
-def _newton(cfg: SolverConfig, model: AbstractCreep, log_L, growing, start=None, start_error=None):
+def _bracket(cfg: SolverConfig, model: AbstractCreep, log_L):
+    """The bracket ``[lo, hi]`` of σ per lane: ``[0, ln(1/k)]`` (`_lowest` below 0)."""
+    tiny = jnp.finfo(log_L.dtype).tiny
+    lo = jnp.full_like(log_L, _lowest(cfg))
+    hi = jnp.broadcast_to(-jnp.log(jnp.clip(model.k, tiny, 1.0)), log_L.shape)
+    return lo, hi
+
+
+def _false_position(cfg: SolverConfig, model: AbstractCreep, log_L, growing):
+    """The false-position point of f on the bracket (two evaluations of f)."""
+    lo, hi = _bracket(cfg, model, log_L)
+    f_lo = _residual(cfg, model, lo, log_L, growing)
+    f_hi = _residual(cfg, model, hi, log_L, growing)
+    span = f_hi - f_lo
+    ok_span = span > 0
+    start = lo - f_lo * (hi - lo) / jnp.where(ok_span, span, 1.0)
+    return jnp.where(ok_span, jnp.clip(start, lo, hi), lo)
+
+
+def _newton(
+    cfg: SolverConfig,
+    model: AbstractCreep,
+    log_L,
+    growing,
+    start=None,
+    start_error=None,
+    ends_seen=None,
+):
     """Safeguarded Newton iterations; returns ``(σ, error estimate)``.
 
     Starts from ``start`` or else from the false-position point of ``f`` on the
@@ -142,22 +169,25 @@ def _newton(cfg: SolverConfig, model: AbstractCreep, log_L, growing, start=None,
     most half the previous one, is replaced by bisection (as in rtsafe).  Stops when
     every lane's error estimate (``C h²`` after a Newton step of size h, ``h`` after
     a bisection) is within tolerance, or after ``cfg.max_steps`` steps.
+
+    ``ends_seen`` (booleans per lane, for a start that may lie anywhere): where False,
+    the bracket's ends have not been evaluated; the first Newton step is then not
+    held to half the bracket, and a Newton step past an end not yet evaluated goes to
+    that end instead of bisecting.  From a start far from a root that sits near one
+    end, bisection would crawl towards it (one bit per step; the false-position start
+    of a cold solve lands next to such a root instead).
     """
     tiny = jnp.finfo(log_L.dtype).tiny
-    lo = jnp.full_like(log_L, _lowest(cfg))
-    hi = jnp.broadcast_to(-jnp.log(jnp.clip(model.k, tiny, 1.0)), log_L.shape)
+    lo, hi = _bracket(cfg, model, log_L)
     if start is None:
-        f_lo = _residual(cfg, model, lo, log_L, growing)
-        f_hi = _residual(cfg, model, hi, log_L, growing)
-        span = f_hi - f_lo
-        ok_span = span > 0
-        start = lo - f_lo * (hi - lo) / jnp.where(ok_span, span, 1.0)
-        sigma = jnp.where(ok_span, jnp.clip(start, lo, hi), lo)
+        sigma = _false_position(cfg, model, log_L, growing)
     else:
         sigma = jnp.clip(start, lo, hi)
+    track = ends_seen is not None
+    seen = (ends_seen, ends_seen) if track else ()
 
     def body(state):
-        sigma, lo, hi, previous, _, _, i = state
+        sigma, lo, hi, previous, _, _, i, *seen = state
         psi1, slope = _per_crack(
             normalised_with_slope, cfg, model, log_L + sigma, growing, fast=True
         )
@@ -175,19 +205,29 @@ def _newton(cfg: SolverConfig, model: AbstractCreep, log_L, growing, start=None,
         size = jnp.abs(newton - sigma)
         use_newton = inside & ((size <= 0.5 * previous) | (size <= tol))
         new = jnp.where(use_newton, newton, 0.5 * (lo + hi))
+        if track:  # the bracket's ends count as evaluated once f changed sign past them
+            lo_seen, hi_seen = seen[0] | (value < 0), seen[1] | (value > 0)
+            to_lo = ~use_newton & (growth > 0) & (newton < lo) & ~lo_seen
+            to_hi = ~use_newton & (growth > 0) & (newton > hi) & ~hi_seen
+            new = jnp.where(to_lo, lo, jnp.where(to_hi, hi, new))
+            seen = [lo_seen | to_lo, hi_seen | to_hi]
         new = jnp.where(value == 0, sigma, new)
         step = jnp.abs(new - sigma)
         error = jnp.where(use_newton, jnp.minimum(step, _QUADRATIC_CONSTANT * step * step), step)
-        return new, lo, hi, step, error, error <= tol, i + 1
+        return new, lo, hi, step, error, error <= tol, i + 1, *seen
 
     def cond(state):
-        *_, done, i = state
+        done, i = state[5], state[6]
         return (i < cfg.max_steps) & ~jnp.all(done)
 
     error = jnp.full_like(log_L, jnp.inf) if start_error is None else start_error
     done = error <= _tolerance(cfg, sigma, log_L)
-    state = (sigma, lo, hi, hi - lo, error, done, 0)
-    sigma, _, _, _, error, _, _ = jax.lax.while_loop(cond, body, state)
+    # a start that may lie anywhere takes its first Newton step unrestricted: halving
+    # the bracket's width would turn every later step into a bisection for a root at
+    # the far end (each Newton step there spans the rest of the bracket)
+    previous = hi - lo if not track else jnp.where(ends_seen, hi - lo, jnp.inf)
+    state = (sigma, lo, hi, previous, error, done, 0, *seen)
+    sigma, _, _, _, error, *_ = jax.lax.while_loop(cond, body, state)
     return sigma, error
 
 
@@ -215,7 +255,7 @@ def _in_float32(model: AbstractCreep) -> AbstractCreep:
 
 
 @functools.partial(jax.custom_jvp, nondiff_argnums=(0,))
-def solve_log_dwell(cfg: SolverConfig, model: AbstractCreep, log_L, growing=None):
+def solve_log_dwell(cfg: SolverConfig, model: AbstractCreep, log_L, growing=None, start=None):
     """``σ = ln(t_r / L)`` and an estimate of its error (for the flag).
 
     ``growing`` (booleans of ``log_L``'s shape) picks the crack per lane when
@@ -225,9 +265,17 @@ def solve_log_dwell(cfg: SolverConfig, model: AbstractCreep, log_L, growing=None
     float32 (about three times cheaper per step on CPUs), then polished in float64 by
     one Halley step, which triples the number of correct digits, and Newton steps only
     where that was not enough.
+
+    ``start``: a guess of σ per lane (not differentiated), e.g. the root of a nearby
+    material: Newton's iterations start there instead of at the false-position point
+    of the bracket (no pre-solve), which spares the bracket's two evaluations and the
+    first steps; from a far guess the iterations reach the root as from a cold start
+    (a step past a bracket end not yet evaluated goes to that end, `_newton`).  A
+    guess with any non-finite lane is ignored.  The root is the same to the solver's
+    tolerance; only the work differs.
     """
-    model, log_L = jax.lax.stop_gradient((model, log_L))
-    return _batch_friendly_solver(cfg)(model, log_L, growing)
+    model, log_L, start = jax.lax.stop_gradient((model, log_L, start))
+    return _batch_friendly_solver(cfg)(model, log_L, growing, start)
 
 
 def _halley_polish(cfg, model, log_L, growing, sigma):
@@ -255,12 +303,26 @@ def _halley_polish(cfg, model, log_L, growing, sigma):
     return polished, error
 
 
-def _solve(cfg, model, log_L, growing):
+def _cold(cfg, model, log_L, growing):
     if _presolves(cfg, log_L):
         rough, _ = _newton(cfg, _in_float32(model), log_L.astype(jnp.float32), growing)
         sigma, error = _halley_polish(cfg, model, log_L, growing, rough.astype(jnp.float64))
         return _newton(cfg, model, log_L, growing, sigma, error)
     return _newton(cfg, model, log_L, growing)
+
+
+def _solve(cfg, model, log_L, growing, start=None):
+    if start is None:
+        return _cold(cfg, model, log_L, growing)
+    # a warm start needs no bracket evaluations nor pre-solve; a guess with a
+    # non-finite lane (no earlier root there) is replaced by the false-position start,
+    # whose ends are evaluated: one Newton loop either way
+    start = jnp.broadcast_to(start.astype(log_L.dtype), log_L.shape)
+    warm = jnp.all(jnp.isfinite(start))
+    sigma = jax.lax.cond(warm, lambda: start, lambda: _false_position(cfg, model, log_L, growing))
+    return _newton(
+        cfg, model, log_L, growing, sigma, ends_seen=jnp.broadcast_to(~warm, sigma.shape)
+    )
 
 
 @functools.cache
@@ -275,8 +337,8 @@ def _batch_friendly_solver(cfg: SolverConfig):
     solve = jax.custom_batching.custom_vmap(functools.partial(_solve, cfg))
 
     @solve.def_vmap
-    def _rule(axis_size, in_batched, model, log_L, growing):
-        model_batched, log_L_batched, growing_batched = in_batched
+    def _rule(axis_size, in_batched, model, log_L, growing, start):
+        model_batched, log_L_batched, growing_batched, start_batched = in_batched
         if not any(jax.tree.leaves(model_batched)):
 
             def batch(x, batched):
@@ -285,12 +347,14 @@ def _batch_friendly_solver(cfg: SolverConfig):
             log_L = batch(log_L, log_L_batched)
             if growing is not None:
                 growing = batch(growing, growing_batched)
-            return _solve(cfg, model, log_L, growing), (True, True)
+            if start is not None:
+                start = batch(start, start_batched)
+            return _solve(cfg, model, log_L, growing, start), (True, True)
         model_axes = jax.tree.map(lambda b: 0 if b else None, model_batched)
-        out = jax.vmap(
-            functools.partial(_solve, cfg),
-            in_axes=(model_axes, 0 if log_L_batched else None, 0 if growing_batched else None),
-        )(model, log_L, growing)
+        axes = [0 if b else None for b in (log_L_batched, growing_batched, start_batched)]
+        out = jax.vmap(functools.partial(_solve, cfg), in_axes=(model_axes, *axes))(
+            model, log_L, growing, start
+        )
         return out, (True, True)
 
     return solve
@@ -298,9 +362,9 @@ def _batch_friendly_solver(cfg: SolverConfig):
 
 @solve_log_dwell.defjvp
 def _solve_log_dwell_jvp(cfg, primals, tangents):
-    model, log_L, growing = primals
-    d_model, d_log_L, _ = tangents
-    sigma, step = solve_log_dwell(cfg, model, log_L, growing)
+    model, log_L, growing, start = primals
+    d_model, d_log_L, _, _ = tangents
+    sigma, step = solve_log_dwell(cfg, model, log_L, growing, start)
     residual = functools.partial(_residual, cfg)
     _, f_sigma = jax.jvp(
         lambda s: residual(model, s, log_L, growing), (sigma,), (jnp.ones_like(sigma),)

@@ -42,9 +42,11 @@ Large datasets
 Optimiser
     L-BFGS (optax's direction, a strong-Wolfe line search of our own: `_linesearch`)
     inside ``lax.while_loop``s, preconditioned by the Gauss–Newton Hessian (see
-    `minimise`), jit-compiled end to end; several starts at the first λ.  It stops
-    when the Newton step is below ``gtol`` standard deviations in every direction
-    (``max |C⁻¹∇f| ≤ gtol``, ``H = CCᵀ``).
+    `minimise`), jit-compiled end to end; several starts at the first λ.  Every
+    dwell-time solve starts from the dwell times of the previous evaluation (the
+    solver's warm start, `solve_log_dwell`).  It stops when the Newton step is below
+    ``gtol`` standard deviations in every direction (``max |C⁻¹∇f| ≤ gtol``,
+    ``H = CCᵀ``).
 
 Uncertainty
     Gauss–Newton/Laplace: ``Cov θ = s² (JᵀJ + λ ΔᵀΔ)⁻¹`` at the optimum (J the
@@ -222,8 +224,9 @@ def model_of(theta, problem: Problem, cfg: FitConfig) -> Prony:
 PRESOLVE_FROM = 256
 
 
-def edge(theta, problem, cfg, log_V, growing):
-    """``(ln G_model, t_r, converged)`` at velocities ``exp(log_V)``."""
+def edge(theta, problem, cfg, log_V, growing, guess=None):
+    """``(ln G_model, t_r, converged)`` at velocities ``exp(log_V)``; ``guess``: dwell
+    times the solve starts from (those of a nearby θ, `solve_log_dwell`), or None."""
     log_w = theta[0]
     model = model_of(theta, problem, cfg)
     log_eps = problem.log_length
@@ -235,7 +238,7 @@ def edge(theta, problem, cfg, log_V, growing):
     if not (cfg.receding and cfg.growing):
         growing = cfg.growing if cfg.zone != DOUBLE_HERTZ else jnp.full_like(growing, cfg.growing)
     presolve = log_V.shape[0] >= PRESOLVE_FROM
-    r = edge_mixed(model, V, eps, growing, presolve=presolve, zone=cfg.zone)
+    r = edge_mixed(model, V, eps, growing, presolve=presolve, zone=cfg.zone, guess=guess)
     return log_w + jnp.log(r.g_eff), r.dwell_time, r.converged
 
 
@@ -274,13 +277,19 @@ def rheology_residuals(theta, problem: Problem, cfg: FitConfig):
 def residuals(theta, problem: Problem, cfg: FitConfig):
     """Weighted log residuals ``(ln G_model − ln G)/s`` (0 on padded points), then the
     rheometer's (with rheometer data)."""
-    parts = []
+    return residuals_and_dwell(theta, problem, cfg)[0]
+
+
+def residuals_and_dwell(theta, problem: Problem, cfg: FitConfig, guess=None):
+    """`residuals` and the dwell times at the adhesion points (zeros without adhesion
+    data); ``guess``: dwell times to start the solve from (`edge`)."""
+    parts, dwell = [], jnp.zeros(problem.log_V.shape, theta.dtype)
     if cfg.adhesion:
-        log_g, _, _ = edge(theta, problem, cfg, problem.log_V, problem.growing)
+        log_g, dwell, _ = edge(theta, problem, cfg, problem.log_V, problem.growing, guess)
         parts.append(_weighted(log_g, problem))
     if cfg.rheology:
         parts.append(rheology_residuals(theta, problem, cfg))
-    return jnp.concatenate(parts)
+    return jnp.concatenate(parts), dwell
 
 
 def _smoothness_matrix(M, P):
@@ -322,9 +331,15 @@ def prior_precision(lam, problem: Problem, P, dtype, cfg: FitConfig):
 
 def objective(theta, lam, problem: Problem, cfg: FitConfig):
     """``½|r|² + ½ θᵀ Q θ``: data misfit plus the smoothness and ridge priors."""
-    r = residuals(theta, problem, cfg)
+    return objective_and_dwell(theta, lam, problem, cfg)[0]
+
+
+def objective_and_dwell(theta, lam, problem: Problem, cfg: FitConfig, guess=None):
+    """`objective` and the dwell times at the points (`residuals_and_dwell`), which
+    start the next evaluation's solve near its root."""
+    r, dwell = residuals_and_dwell(theta, problem, cfg, guess)
     _, Q = prior_precision(lam, problem, theta.shape[0], theta.dtype, cfg)
-    return 0.5 * jnp.sum(r * r) + 0.5 * theta @ (Q @ theta)
+    return 0.5 * jnp.sum(r * r) + 0.5 * theta @ (Q @ theta), dwell
 
 
 # ----------------------------------------------------------------------- optimiser
@@ -403,14 +418,15 @@ class Normal(eqx.Module):
     at_data: AtData  # the model at θ, from the same pass (its primal)
 
 
-def normal_equations(theta, problem: Problem, cfg: FitConfig) -> Normal:
+def normal_equations(theta, problem: Problem, cfg: FitConfig, guess=None) -> Normal:
     """``JᵀJ``, ``Jᵀr`` and ``rᵀr`` of the residuals, accumulated chunk by chunk
     (forward-mode Jacobian of each chunk): the full N × P Jacobian is never held.
-    The model at the points comes with them (the Jacobian pass computes it anyway)."""
+    The model at the points comes with them (the Jacobian pass computes it anyway).
+    ``guess``: dwell times to start the solve from (`edge`), or None."""
 
-    def chunk(log_V, log_G, inv_s, growing):
+    def chunk(log_V, log_G, inv_s, growing, *guess):
         def r_of(th):
-            log_g, t_r, ok = edge(th, problem, cfg, log_V, growing)
+            log_g, t_r, ok = edge(th, problem, cfg, log_V, growing, *guess)
             r = _weighted_residuals(log_g, log_G, inv_s)
             return r, (r, AtData(log_g, t_r, ok))
 
@@ -427,7 +443,7 @@ def normal_equations(theta, problem: Problem, cfg: FitConfig) -> Normal:
     )
     if cfg.adhesion:
         points = (problem.log_V, problem.log_G, problem.inv_s, problem.growing)
-        sums, at_data = map_chunks(chunk, *points)
+        sums, at_data = map_chunks(chunk, *points, *([] if guess is None else [guess]))
         jtj, jtr, rss = (jnp.sum(x, axis=0) for x in sums)
         total = Normal(jtj, jtr, rss, jax.tree.map(lambda x: x.reshape(-1), at_data))
     if cfg.rheology:
@@ -462,9 +478,12 @@ def _regularised(H, ridge=1e-12):
     return H + ridge * scale * jnp.eye(H.shape[0], dtype=H.dtype)
 
 
-def linearise(theta, lam, problem: Problem, cfg: FitConfig, normal: Normal | None = None):
-    """GN Hessian and the λ-choice scores at θ (from its normal equations)."""
-    ne = normal_equations(theta, problem, cfg) if normal is None else normal
+def linearise(
+    theta, lam, problem: Problem, cfg: FitConfig, normal: Normal | None = None, guess=None
+):
+    """GN Hessian and the λ-choice scores at θ (from its normal equations; ``guess``:
+    dwell times to start their solve from, `edge`)."""
+    ne = normal_equations(theta, problem, cfg, guess) if normal is None else normal
     L, Q = prior_precision(lam, problem, theta.shape[0], theta.dtype, cfg)
     JtJ = ne.jtj
     posterior_precision = JtJ + Q
@@ -520,45 +539,50 @@ class Minimum(eqx.Module):
     linear: Linearised  # at theta
 
 
-def _lbfgs(fun, xi0, value0, grad0, limit, problem: Problem, cfg: FitConfig):
+def _lbfgs(fun, xi0, value0, grad0, dwell0, limit, problem: Problem, cfg: FitConfig):
     """L-BFGS from ``xi0`` for at most ``limit`` iterations: optax's direction
     (`optax.scale_by_lbfgs`) and a strong-Wolfe line search (`wolfe_step`).
 
-    ``value0, grad0``: ``fun`` and its gradient at ``xi0``, known from the round's
-    linearisation.  Every later value and gradient is the line search's, carried to
-    the next iteration, so the objective's gradient appears once in the compiled
-    program.  (``optax.lbfgs``'s zoom line search holds it twice, one copy in each
-    branch of its ``lax.cond`` between widening and zooming.  Measured on the
-    bundled demo's fit, cache off, 2 cores, alternating runs: lowered program of
-    one minimisation 7 807 -> 7 402 lines, its XLA time 5.7–6.4 -> 5.1–5.5 s; the
-    whole fit's 10 239 -> 9 835 lines, its XLA time within the machine's noise
-    (6.3–7.5 s either way); the fit itself 1.3 -> 1.1 s.)
+    ``fun(ξ, guess) -> (f, dwell times)``; ``value0, grad0, dwell0``: its value,
+    gradient and dwell times at ``xi0``, known from the round's linearisation.  Every
+    later value and gradient is the line search's, carried to the next iteration, so
+    the objective's gradient appears once in the compiled program.  (``optax.lbfgs``'s
+    zoom line search holds it twice, one copy in each branch of its ``lax.cond``
+    between widening and zooming.  Measured on the bundled demo's fit, cache off, 2
+    cores, alternating runs: lowered program of one minimisation 7 807 -> 7 402 lines,
+    its XLA time 5.7–6.4 -> 5.1–5.5 s; the whole fit's 10 239 -> 9 835 lines, its XLA
+    time within the machine's noise (6.3–7.5 s either way); the fit itself 1.3 -> 1.1 s.)
+
+    Each search's dwell-time solves start from the dwell times at its base point
+    (`edge`'s warm start): the cold solve's bracket evaluations and first Newton steps
+    were half the cost of an objective's value and gradient.
     """
     direction_of = optax.scale_by_lbfgs(memory_size=cfg.memory)
-    value_and_grad = jax.value_and_grad(fun)
+    value_and_grad = jax.value_and_grad(fun, has_aux=True)
 
     def cond(carry):
-        _, _, _, grad, it, stall = carry
+        _, _, _, grad, _, it, stall = carry
         going = (jnp.max(jnp.abs(grad)) > 0.1 * problem.gtol) & (stall < problem.patience)
         return (it < limit) & ((it == 0) | going)  # 0.1 gtol: margin for the outer test
 
     def body(carry):
-        xi, state, value, grad, it, stall = carry
+        xi, state, value, grad, dwell, it, stall = carry
         scaled, state = direction_of.update(grad, state, xi)
-        step, direction, new, grad = wolfe_step(value_and_grad, xi, -scaled, value, grad)
+        vg = lambda y: value_and_grad(y, dwell)  # noqa: E731
+        step, direction, new, grad, dwell = wolfe_step(vg, xi, -scaled, value, grad, aux=dwell)
         xi = xi + step * direction
         small = jnp.abs(new - value) <= problem.ftol * (1.0 + jnp.abs(new))
         stall = jnp.where(small, stall + 1, 0)
         if cfg.callback is not None:
             jax.debug.callback(cfg.callback, it, new, jnp.max(jnp.abs(grad)))
-        return xi, state, new, grad, it + 1, stall
+        return xi, state, new, grad, dwell, it + 1, stall
 
-    init = (xi0, direction_of.init(xi0), value0, grad0, jnp.asarray(0), jnp.asarray(0))
-    xi, _, _, _, it, _ = jax.lax.while_loop(cond, body, init)
-    return xi, it
+    init = (xi0, direction_of.init(xi0), value0, grad0, dwell0, jnp.asarray(0), jnp.asarray(0))
+    xi, _, _, _, dwell, it, _ = jax.lax.while_loop(cond, body, init)
+    return xi, it, dwell
 
 
-def minimise(lam, theta0, problem: Problem, cfg: FitConfig) -> Minimum:
+def minimise(lam, theta0, problem: Problem, cfg: FitConfig, guess=None) -> Minimum:
     """Minimise the objective at weight λ: Gauss–Newton-preconditioned L-BFGS.
 
     Each round factors the Gauss–Newton Hessian at the current point, ``H = C Cᵀ``,
@@ -568,14 +592,19 @@ def minimise(lam, theta0, problem: Problem, cfg: FitConfig) -> Minimum:
     Converged when the Newton step at the end of a round is below ``gtol``
     standard deviations in every direction (``max |C⁻¹ ∇f| <= gtol``); at most
     ``max_rounds`` rounds of ``max_iter`` iterations each.  Round 0 only
-    linearises at the start.
+    linearises at the start.  ``guess``: dwell times at the points near θ0 (the
+    previous λ's minimum) to start the first solve from, or None (a cold solve);
+    every later solve starts from the previous evaluation's (`edge`).
     """
 
     def fun_at(theta_ref, chol):
         def to_theta(xi):
             return theta_ref + jax.scipy.linalg.solve_triangular(chol.T, xi, lower=False)
 
-        return to_theta, lambda xi: objective(to_theta(xi), lam, problem, cfg)
+        def fun(xi, dwell):
+            return objective_and_dwell(to_theta(xi), lam, problem, cfg, dwell)
+
+        return to_theta, fun
 
     def cond(carry):
         _, _, rounds, _, done = carry
@@ -590,12 +619,17 @@ def minimise(lam, theta0, problem: Problem, cfg: FitConfig) -> Minimum:
         limit = jnp.where(rounds == 0, 0, problem.max_iter)
         # at ξ = 0 (θ): f and ∂f/∂ξ = C⁻¹ ∇f from the linearisation (round 0 runs no step)
         grad0 = jax.scipy.linalg.solve_triangular(chol, lin.grad, lower=True)
-        xi, it = _lbfgs(fun, jnp.zeros_like(theta), lin.value, grad0, limit, problem, cfg)
+        dwell = lin.at_data.dwell_time
+        xi, it, dwell = _lbfgs(
+            fun, jnp.zeros_like(theta), lin.value, grad0, dwell, limit, problem, cfg
+        )
         theta = to_theta(xi)
-        lin = linearise(theta, lam, problem, cfg)
+        lin = linearise(theta, lam, problem, cfg, guess=dwell)
         return theta, lin, rounds + 1, total + it, lin.newton_step <= problem.gtol
 
     lin0 = _blank_linearised(theta0.shape[0], theta0.dtype, problem.log_V)
+    if guess is not None:  # round 0 linearises at θ0 from it (zeros: a cold solve)
+        lin0 = eqx.tree_at(lambda l: l.at_data.dwell_time, lin0, guess)
     init = (theta0, lin0, jnp.asarray(0), jnp.asarray(0), jnp.asarray(False))
     theta, lin, rounds, total, done = jax.lax.while_loop(cond, body, init)
     value = 0.5 * (lin.rss + lam * lin.penalty)
@@ -713,13 +747,18 @@ def _path(problem: Problem, cfg: FitConfig) -> tuple[Minimum, AtData]:
 
     def step(carry, x):
         best_theta, best_value, previous, top, last, falls, top_lam, last_lam, stopped = carry[:9]
-        chosen_key, chosen_data = carry[9:]
+        chosen_key, chosen_data, best_dwell = carry[9:]
         lam, start, fresh, padding, first = x
         past = (falls >= 2) & (last < top - SCAN_DROP) & (last_lam <= top_lam * _UNDER)
         stopped = stopped | (~fresh & (past | padding))
         theta0 = jnp.where(fresh, start, best_theta)
+        # a start solves cold; each further λ from the dwell times of the minimum it
+        # starts from
+        guess = jnp.where(fresh, 0.0, best_dwell)
         m = jax.lax.cond(
-            stopped, lambda: _skipped(previous), lambda: minimise(lam, theta0, problem, cfg)
+            stopped,
+            lambda: _skipped(previous),
+            lambda: minimise(lam, theta0, problem, cfg, guess),
         )
         value = jnp.where(jnp.isfinite(m.value), m.value, jnp.inf)
         take = ~fresh | (value < best_value)
@@ -739,9 +778,10 @@ def _path(problem: Problem, cfg: FitConfig) -> tuple[Minimum, AtData]:
         )
         best_theta = jnp.where(take, m.theta, best_theta)
         best_value = jnp.where(take, value, best_value)
+        best_dwell = jnp.where(take, m.linear.at_data.dwell_time, best_dwell)
         carry = (best_theta, best_value, m, top, last, falls, top_lam, lam, stopped)
         stacked = eqx.tree_at(lambda m: m.linear.at_data, m, _no_data(None, value.dtype, ()))
-        return carry + (chosen_key, chosen_data), stacked
+        return carry + (chosen_key, chosen_data, best_dwell), stacked
 
     zero = jnp.zeros((), starts.dtype)
     blank = _blank_linearised(P, starts.dtype, problem.log_V)
@@ -749,11 +789,12 @@ def _path(problem: Problem, cfg: FitConfig) -> tuple[Minimum, AtData]:
     minus_inf = jnp.asarray(-jnp.inf, starts.dtype)
     init = (starts[0], jnp.asarray(jnp.inf, starts.dtype), template, minus_inf, minus_inf, 0)
     init += (lams[0], lams[0], jnp.asarray(False), minus_inf, blank.at_data)
+    init += (blank.at_data.dwell_time,)
     xs = (lam_seq, start_seq, fresh_seq, pad_seq, first_seq)
     carry, mins = jax.lax.scan(step, init, xs)
     best = jnp.argmin(jnp.where(jnp.isfinite(mins.value[:S]), mins.value[:S], jnp.inf))
     mins = jax.tree.map(lambda x: jnp.concatenate([x[best][None], x[S:]]), mins)
-    return mins, carry[-1]
+    return mins, carry[-2]
 
 
 def solve(problem: Problem, cfg: FitConfig) -> Solution:

@@ -36,27 +36,39 @@ def _cubic(a, fa, da, b, fb, db):
     return jnp.where(usable, jnp.clip(t, lo, hi), 0.5 * (a + b))
 
 
-def wolfe_step(value_and_grad, x, direction, value, grad, max_steps=MAX_STEPS):
+def wolfe_step(value_and_grad, x, direction, value, grad, max_steps=MAX_STEPS, aux=None):
     """A step ``t`` along ``direction`` from ``x`` meeting the strong Wolfe conditions.
 
     Parameters
     ----------
     value_and_grad
-        ``x ↦ (f(x), ∇f(x))``.
+        ``x ↦ (f(x), ∇f(x))``; with ``aux``: ``x ↦ ((f(x), aux(x)), ∇f(x))`` (JAX's
+        ``value_and_grad(..., has_aux=True)``).
     x, direction
         The point and a descent direction (``∇f·direction < 0``; otherwise the
         search goes along ``−∇f``).
     value, grad
         ``f`` and ``∇f`` at ``x``.
+    aux
+        A pytree of the objective's by-products at ``x`` (the fit's dwell times), or
+        None: the search returns them at the point it accepts.
 
     Returns
     -------
     ``(step, direction, value, grad)``: the new point is ``x + step · direction`` (the
     direction searched: the one given, or ``−∇f``); ``value`` and ``grad`` are there.
-    When no step meets both conditions in ``max_steps`` evaluations: the best step
-    with sufficient decrease, or 0 when none has it (the point does not move, and
-    the caller's stall test ends the minimisation).
+    With ``aux``, ``(step, direction, value, grad, aux)``.  When no step meets both
+    conditions in ``max_steps`` evaluations: the best step with sufficient decrease,
+    or 0 when none has it (the point does not move, and the caller's stall test ends
+    the minimisation).
     """
+    if aux is None:
+
+        def with_no_aux(y):
+            f, g = value_and_grad(y)
+            return (f, ()), g
+
+        return wolfe_step(with_no_aux, x, direction, value, grad, max_steps, aux=())[:4]
     slope0 = grad @ direction
     descent = slope0 < 0
     direction = jnp.where(descent, direction, -grad)
@@ -68,7 +80,7 @@ def wolfe_step(value_and_grad, x, direction, value, grad, max_steps=MAX_STEPS):
 
     def body(s):
         t = s["t"]
-        f, g = value_and_grad(x + t * direction)
+        (f, a), g = value_and_grad(x + t * direction)
         d = g @ direction
         finite = jnp.isfinite(f) & jnp.all(jnp.isfinite(g))
         too_high = ~finite | (f > value + DECREASE * t * slope0) | (f >= s["lo_f"])
@@ -88,6 +100,7 @@ def wolfe_step(value_and_grad, x, direction, value, grad, max_steps=MAX_STEPS):
             "lo_f": jnp.where(new_lo, f, s["lo_f"]),
             "lo_d": jnp.where(new_lo, d, s["lo_d"]),
             "lo_g": jnp.where(new_lo, g, s["lo_g"]),
+            "lo_aux": jax.tree.map(lambda n, o: jnp.where(new_lo, n, o), a, s["lo_aux"]),
             "hi_t": hi_t,
             "hi_f": hi_f,
             "hi_d": hi_d,
@@ -104,6 +117,7 @@ def wolfe_step(value_and_grad, x, direction, value, grad, max_steps=MAX_STEPS):
         "lo_f": value,
         "lo_d": slope0,
         "lo_g": grad,
+        "lo_aux": aux,
         "hi_t": jnp.zeros((), dtype),
         "hi_f": value,
         "hi_d": slope0,
@@ -114,4 +128,4 @@ def wolfe_step(value_and_grad, x, direction, value, grad, max_steps=MAX_STEPS):
     }
     s = jax.lax.while_loop(cond, body, init)
     # the accepted step, else the best decrease found (0 when none)
-    return s["lo_t"], direction, s["lo_f"], s["lo_g"]
+    return s["lo_t"], direction, s["lo_f"], s["lo_g"], s["lo_aux"]

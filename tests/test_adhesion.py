@@ -451,6 +451,67 @@ def test_large_batches_presolve_in_float32_to_the_same_roots(name):
     np.testing.assert_array_equal(sigma["small auto"], sigma["small plain"])
 
 
+@pytest.mark.parametrize("name", ["prony", "power_law"])
+def test_a_warm_start_finds_the_same_roots_and_gradients(name):
+    # the fit's solves start from the previous point's dwell times: whatever the
+    # guess (near the root, far, at or outside the bracket), the same root to the
+    # solver's tolerance; a guess with a non-finite lane is the cold solve itself;
+    # derivatives do not depend on the guess; a vmap over materials takes it along
+    from jkr_jax import _dwell
+    from jkr_jax._adhesion import edge_mixed
+    from jkr_jax._functionals import DEFAULT_QUADRATURE
+
+    model_fn, params = GRAD_CASES[name]
+    params = tuple(jnp.asarray(p, jnp.float64) for p in params)
+    model = model_fn(*params)
+    n = 64
+    log_L = jnp.linspace(-30.0, 30.0, n)
+    growing = jnp.arange(n) % 3 == 0
+    cfg = _dwell.SolverConfig("mixed", DEFAULT_QUADRATURE, 16, None, presolve=False)
+    top = -float(jnp.log(model.k))
+
+    @jax.jit
+    def roots(start):
+        sigma, error = _dwell.solve_log_dwell(cfg, model, log_L, growing, start)
+        return sigma, _dwell.converged(cfg, sigma, error, log_L)
+
+    cold, ok = roots(None)
+    assert bool(jnp.all(ok))
+    wiggle = jnp.where(jnp.arange(n) % 2 == 0, 1.0, -1.0)
+    guesses = {f"root {d:+g}": cold + d * wiggle for d in (1e-9, 1e-3, 0.5)}
+    guesses |= {"bracket ends": jnp.where(growing, 0.0, top), "outside": cold + 50.0 * wiggle}
+    anywhere = np.random.default_rng(7).uniform(-1.0, top + 1.0, (3, n))
+    guesses |= {f"anywhere {i}": jnp.asarray(g) for i, g in enumerate(anywhere)}
+    for label, start in guesses.items():
+        sigma, ok = roots(start)
+        assert bool(jnp.all(ok)), label
+        np.testing.assert_allclose(sigma + log_L, cold + log_L, rtol=0, atol=4e-15 * 34)
+        if label == "root +1e-09":  # another path to the root: rounding shows it was taken
+            assert np.any(np.asarray(sigma) != np.asarray(cold))
+    partial = guesses["root +0.001"].at[5].set(jnp.nan)
+    np.testing.assert_array_equal(np.asarray(roots(partial)[0]), np.asarray(cold))
+
+    V = jnp.exp(-log_L)  # eps_inf = 1: L = 1/V
+    t_r = jnp.exp(cold + log_L) * (1.0 + 1e-4 * wiggle)
+
+    def g(params, guess):
+        r = edge_mixed(model_fn(*params), V, jnp.asarray(1.0), growing, False, guess=guess)
+        return r.g_eff
+
+    got, want = (jax.jacrev(g)(params, guess) for guess in (t_r, None))
+    for a, b in zip(jax.tree.leaves(got), jax.tree.leaves(want)):
+        np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-15)
+    if name != "prony":
+        return
+    scales = jnp.asarray([0.5, 0.8, 1.05])  # three materials, each from its own guess
+    batch = jax.vmap(lambda s, tr: g((params[0] * s, *params[1:]), tr))(
+        scales, t_r * scales[:, None]
+    )
+    for i, s in enumerate(scales):
+        one = edge_mixed(model_fn(params[0] * s, *params[1:]), V, 1.0, growing, False)
+        np.testing.assert_allclose(batch[i], one.g_eff, rtol=1e-13)
+
+
 @pytest.mark.parametrize("name", GRAD_CASES)
 def test_mixed_solve_matches_each_contact_values_and_gradients(name):
     # the fit's one solve for both contacts (fused kernels for exponential modes,

@@ -98,3 +98,31 @@ def test_the_search_keeps_the_dtype(dtype):
     d = -jax.grad(rosenbrock)(x)
     (step, direction, f, g), _, _ = _search(rosenbrock, x, d)
     assert step.dtype == f.dtype == g.dtype == direction.dtype == dtype
+
+
+def test_by_products_come_back_from_the_accepted_point():
+    """With ``aux`` the objective's by-products (the fit's dwell times) are those of
+    the point the search accepts (here after bracketing and zooming)."""
+
+    def f_aux(x):
+        return rosenbrock(x), {"at": x, "n": jnp.sum(x**2)}
+
+    x = jnp.asarray([-1.2, 1.0, 0.5, -0.3])
+    (value, aux0), grad = jax.value_and_grad(f_aux, has_aux=True)(x)
+    d = -30.0 * grad / jnp.linalg.norm(grad)  # too long: bracketed, then zoomed
+    vg = jax.value_and_grad(f_aux, has_aux=True)
+    step, direction, f, g, aux = jax.jit(
+        lambda x, d: wolfe_step(vg, x, d, value, grad, 60, aux=aux0)
+    )(x, d)
+    plain = jax.jit(lambda x, d: wolfe_step(jax.value_and_grad(rosenbrock), x, d, value, grad, 60))
+    np.testing.assert_array_equal(np.asarray(plain(x, d)[0]), np.asarray(step))
+    assert 0 < step < 1
+    np.testing.assert_allclose(aux["at"], x + step * direction, rtol=1e-15)
+    np.testing.assert_allclose(aux["n"], jnp.sum((x + step * direction) ** 2), rtol=1e-15)
+    # no acceptable step (at the minimum): the point stays, and so do its by-products
+    bowl = jax.value_and_grad(lambda y: (jnp.sum(y * y), y + 7.0), has_aux=True)
+    origin = jnp.zeros(2)
+    (v0, a0), g0 = bowl(origin)
+    out = wolfe_step(bowl, origin, jnp.asarray([1.0, 0.0]), v0, g0, aux=a0)
+    assert float(out[0]) == 0.0
+    np.testing.assert_array_equal(np.asarray(out[4]), [7.0, 7.0])
