@@ -205,7 +205,7 @@ def _newton(
         size = jnp.abs(newton - sigma)
         use_newton = inside & ((size <= 0.5 * previous) | (size <= tol))
         new = jnp.where(use_newton, newton, 0.5 * (lo + hi))
-        if track:  # the bracket's ends count as evaluated once f changed sign past them
+        if track:  # an end is evaluated once the bracket moved onto f's points or a step went there
             lo_seen, hi_seen = seen[0] | (value < 0), seen[1] | (value > 0)
             to_lo = ~use_newton & (growth > 0) & (newton < lo) & ~lo_seen
             to_hi = ~use_newton & (growth > 0) & (newton > hi) & ~hi_seen
