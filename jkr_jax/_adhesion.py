@@ -217,10 +217,10 @@ def _edge_core(
         psi = _compliance(cfg, model, log_t_r)
         g = 1.0 / psi if contact == "receding" else psi
     elif cfg.crack == "opening":  # Eq_Effective_Adhesion_Receding, phi1op(inf) = 2/E_inf
-        g = 1.0 / _compliance(cfg, model, log_t_r)
+        g = scale if cfg.psi1_at_root else 1.0 / _compliance(cfg, model, log_t_r)
     else:  # Eq_Effective_Adhesion_Growing, phi1cl(inf) = 2/E_inf
         psi0 = normalised_functional(model, log_t_r, "coupling", cfg.quadrature, zone=cfg.zone)
-        psi1 = _compliance(cfg, model, log_t_r, growing)
+        psi1 = 1.0 / scale if cfg.psi1_at_root else _compliance(cfg, model, log_t_r, growing)
         g = psi0 * psi0 / psi1
         coupling = two_over_E * psi0
         if cfg.crack == "mixed":
@@ -250,15 +250,20 @@ def edge_mixed(
     """
     if isinstance(growing, bool) and zone != DOUBLE_HERTZ:
         crack, contact = ("closing", "growing") if growing else ("opening", "receding")
-        cfg = SolverConfig(
-            crack, DEFAULT_QUADRATURE, DEFAULT_MAX_STEPS, None, presolve=presolve, zone=zone
-        )
-        return _edge_core(cfg, contact, model, V, traced(eps_inf), True, None, guess)
-    growing = jnp.broadcast_to(jnp.asarray(growing, bool), jnp.shape(V))
+    else:
+        crack, contact = "mixed", "mixed"
+        growing = jnp.broadcast_to(jnp.asarray(growing, bool), jnp.shape(V))
     cfg = SolverConfig(
-        "mixed", DEFAULT_QUADRATURE, DEFAULT_MAX_STEPS, None, presolve=presolve, zone=zone
+        crack,
+        DEFAULT_QUADRATURE,
+        DEFAULT_MAX_STEPS,
+        None,
+        presolve=presolve,
+        zone=zone,
+        psi1_at_root=True,
     )
-    return _edge_core(cfg, "mixed", model, V, traced(eps_inf), True, growing, guess)
+    growing = None if contact != "mixed" else growing
+    return _edge_core(cfg, contact, model, V, traced(eps_inf), True, growing, guess)
 
 
 def _respond(

@@ -60,6 +60,10 @@ class SolverConfig(NamedTuple):
     # ``vmap`` over velocities counts the whole batch)
     presolve: bool | None = None
     zone: AbstractZone = DOUBLE_HERTZ  # the cohesive zone whose functionals define ψ1
+    # ψ1(t_r) of the edge response from the dwell-time equation itself, t_r ψ1(t_r) = L,
+    # i.e. ψ1 = e^(−σ) at the root, instead of evaluating the functional once more (the
+    # fit's edge: its value and gradient, and its Jacobian, are cheaper without it)
+    psi1_at_root: bool = False
 
 
 # Where ``presolve`` is None, float64 solves of at least this many lanes pre-solve in
