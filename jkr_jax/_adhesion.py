@@ -246,7 +246,8 @@ def edge_mixed(
     the fused double-Hertz kernel (`normalised_crack`) then solve that crack alone
     instead of evaluating both and selecting.  ``guess``: dwell times of a nearby
     material, where the solve starts (an optimiser's previous point; see
-    `solve_log_dwell`).
+    `solve_log_dwell`).  ψ1(t_r) comes from the dwell-time equation at the root,
+    ``e^(−σ)`` (`SolverConfig.psi1_at_root`), not from evaluating the functional again.
     """
     if isinstance(growing, bool) and zone != DOUBLE_HERTZ:
         crack, contact = ("closing", "growing") if growing else ("opening", "receding")
