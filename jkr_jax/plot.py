@@ -11,6 +11,7 @@ from __future__ import annotations
 import io as _bytes_io
 
 import numpy as np
+from matplotlib import ticker
 from matplotlib.figure import Figure
 
 from . import paper
@@ -27,7 +28,46 @@ def save(fig: Figure, path, *, force: bool = False, dpi: int = 120) -> None:
     write_atomically(path, buffer.getvalue(), force=force)
 
 
+_SUPERSCRIPT = str.maketrans("-0123456789", "⁻⁰¹²³⁴⁵⁶⁷⁸⁹")
+
+
+class _UnicodeLogFormatter(ticker.LogFormatterSciNotation):
+    """matplotlib's log-axis labels (which ticks get one, and their values) written
+    as plain text, ``10⁻⁷`` and ``2×10⁻¹``, instead of mathtext: parsing mathtext was
+    a third of the time a figure took to draw (1.1 of 3.2 s for the demo's three
+    figures, profiled)."""
+
+    def __call__(self, x, pos=None):
+        label = super().__call__(x, pos)
+        if not label.startswith("$"):
+            return label
+        text = label.strip("$").removeprefix(r"\mathdefault{").removesuffix("}")
+        text = text.replace(r"\times", "×").replace("-", "−")
+        if "^{" in text:
+            head, _, exponent = text.partition("^{")
+            text = head + exponent.rstrip("}").replace("−", "-").translate(_SUPERSCRIPT)
+        return text
+
+
+# A log axis spanning at least this many decades gets minor ticks at 2 and 5 only:
+# matplotlib's eight per decade were half a figure's drawing time (each tick is two
+# lines and two texts), and that dense they are read as shading.
+DENSE_DECADES = 3.0
+
+
+def _light_log_axes(fig):
+    for ax in fig.axes:
+        for axis, (lo, hi) in ((ax.xaxis, ax.get_xlim()), (ax.yaxis, ax.get_ylim())):
+            if axis.get_scale() != "log":
+                continue
+            axis.set_major_formatter(_UnicodeLogFormatter())
+            axis.set_minor_formatter(_UnicodeLogFormatter(labelOnlyBase=False))
+            if lo > 0 and hi > 0 and abs(np.log10(hi / lo)) >= DENSE_DECADES:
+                axis.set_minor_locator(ticker.LogLocator(subs=(2.0, 5.0)))
+
+
 def _finish(fig, path, force):
+    _light_log_axes(fig)
     fig.tight_layout()
     if path is not None:
         save(fig, path, force=force)
