@@ -440,4 +440,6 @@ def _one_line(error) -> str:
 
 
 if __name__ == "__main__":  # pragma: no cover
-    sys.exit(main())
+    from _jkr_jax_entry import exit_quickly
+
+    exit_quickly(main())
