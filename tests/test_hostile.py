@@ -474,9 +474,11 @@ def test_interrupt_while_the_package_imports_is_one_line(monkeypatch, capsys):
             raise KeyboardInterrupt
 
     monkeypatch.setitem(sys.modules, "jkr_jax.cli", Importing())
+    frozen = []  # the console script's quick exit, not this test process's objects
+    monkeypatch.setattr(_jkr_jax_entry.gc, "freeze", lambda: frozen.append(True))
     with pytest.raises(SystemExit) as exit_:
         _jkr_jax_entry.main()
-    assert exit_.value.code == 130
+    assert exit_.value.code == 130 and frozen == [True]
     assert capsys.readouterr().err == "jkr-jax: interrupted (nothing written)\n"
 
 
