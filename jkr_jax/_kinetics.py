@@ -33,6 +33,7 @@ from ._quadrature import TimeQuadrature
 from ._zone import DOUBLE_HERTZ, AbstractZone, check_zone
 
 REST, GROWING, RECEDING, JUMP_IN, SNAP_OFF = 0, 1, -1, 2, -2
+REST_ULPS = 8  # |ρ − 1| within this many ulp of 1 is rest (`EdgeKinetics.regime`)
 
 
 def _log_g(model, s, growing, quadrature, zone):
@@ -98,7 +99,9 @@ class EdgeKinetics(eqx.Module):
         Signed ``da/dt`` (> 0 growing, < 0 receding, 0 at rest, jump-in or snap-off).
     regime
         ``REST`` (0), ``GROWING`` (1), ``RECEDING`` (−1), ``JUMP_IN`` (2) or
-        ``SNAP_OFF`` (−2).
+        ``SNAP_OFF`` (−2).  ``REST`` where ``ρ`` is 1 to within `REST_ULPS` units in
+        the last place: a penetration set to ``d_eq`` is at rest whatever the
+        rounding of ``d_eq`` on the way.
     g_eff
         ``ρ = (d/d_eq)²``, the G_eff/w the far field demands.
     dwell_time
@@ -166,8 +169,11 @@ def _kinetics(model, a, d, w, length, relaxed: bool, zone, quadrature) -> EdgeKi
     d_eq = jnp.sqrt(2.0 * jnp.pi * a * w / E)
     ratio = d / d_eq
     rho = jnp.where(ratio > 0, ratio * ratio, 0.0)
-    growing = (rho > k) & (rho < 1)
-    receding = (rho > 1) & (rho * k < 1)
+    # equilibrium to rounding: d_eq computed inside this program and by the caller
+    # differ by an ulp or two with the CPU's instruction set and XLA's fusion
+    rest = jnp.abs(rho - 1.0) <= REST_ULPS * jnp.finfo(dtype).eps
+    growing = (rho > k) & (rho < 1) & ~rest
+    receding = (rho > 1) & (rho * k < 1) & ~rest
     moving = growing | receding
     # lanes that do not move are solved as receding with a harmless attainable target
     # (ln(1/√k) lies strictly inside its range), so that values and gradients stay

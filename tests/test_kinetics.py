@@ -46,6 +46,22 @@ def test_regimes_at_and_beyond_the_attainable_range():
     assert np.all(np.isinf(np.asarray(kin.dwell_time)[:5]))
 
 
+def test_equilibrium_is_rest_whatever_the_rounding_of_d_eq(dtype):
+    # d set to d_eq by the caller: the program's own d_eq may differ in the last bits
+    model = jj.ThreeElement(jnp.asarray(0.01, dtype), jnp.asarray(1e-3, dtype), E_inf=E)
+    a = jnp.full((5,), 2e-4, dtype)
+    d_eq = np.sqrt(2 * np.pi * 2e-4 * W / E)
+    eps = float(jnp.finfo(dtype).eps)
+    # ρ = (d/d_eq)² moves twice as far from 1 as d: ±2 ulp of d is ±4 in ρ, within rest
+    factors = np.asarray([1.0, 1 - 2 * eps, 1 + 2 * eps, 1 - 64 * eps, 1 + 64 * eps])
+    kin = jj.edge_kinetics(model, a, jnp.asarray(factors * d_eq, dtype), w=W, eps0=1e-7)
+    rest, moving = kin.regime[:3], kin.regime[3:]
+    np.testing.assert_array_equal(rest, jj.REST)
+    np.testing.assert_array_equal(moving, [jj.GROWING, jj.RECEDING])
+    np.testing.assert_array_equal(np.asarray(kin.velocity)[:3], 0.0)
+    assert np.all(np.isfinite(np.asarray(kin.velocity)))
+
+
 def test_edge_velocity_gradients():
     d = jnp.asarray([0.5, 2.0]) * jnp.sqrt(2 * jnp.pi * 2e-4 * W / E)
 
