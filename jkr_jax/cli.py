@@ -13,9 +13,10 @@
 The command line computes in float64 (it enables JAX's x64 mode for its own process; the
 library never changes JAX's configuration) and keeps JAX's compilation cache in
 ``~/.cache/jkr_jax`` (or ``$JKR_JAX_CACHE``; ``JKR_JAX_CACHE=off`` disables it) so a second
-run skips most compilation; on CPU it compiles with XLA's classic emitters, which build the
-library's programs 30-45 % faster than XLA's default ones (``JKR_JAX_XLA=default`` keeps
-XLA's defaults; see `jkr_jax._commands.compile_flags`).  User mistakes print one line
+run skips most compilation; on CPU it compiles with XLA's classic emitters and LLVM's
+optimisation level 1, which build the library's programs 40-50 % faster than XLA's
+defaults at the same run times (``JKR_JAX_XLA=default`` keeps XLA's defaults; see
+`jkr_jax._commands.compile_flags`).  User mistakes print one line
 ``jkr-jax CMD: error: ...`` and exit with status 2; outputs are written atomically and
 never replace a file unless ``--force``.
 """

@@ -207,16 +207,23 @@ def test_bad_numbers_on_the_command_line_are_argparse_errors(capsys):
     assert "not a number" in capsys.readouterr().err
 
 
+EMITTERS = "--xla_cpu_use_fusion_emitters=false"
+LEVEL = "--xla_backend_optimization_level=1"
+
+
 @pytest.mark.parametrize(
     "flags, jaxlib, setting, expected",
     [
-        ("", "0.10.2", "", "--xla_cpu_use_fusion_emitters=false"),
-        ("--xla_dump_to=x", "0.6.0", "", "--xla_dump_to=x --xla_cpu_use_fusion_emitters=false"),
+        ("", "0.10.2", "", f"{EMITTERS} {LEVEL}"),
+        ("--xla_dump_to=x", "0.6.0", "", f"--xla_dump_to=x {EMITTERS} {LEVEL}"),
         ("", "0.5.3", "", None),  # jaxlib 0.5 has no such flag: XLA would abort
         ("", "0.11.0", "", None),  # not checked yet
         ("", "1.0.0", "", None),
         ("", "0.10.2", "default", None),  # the user keeps XLA's defaults
-        ("--xla_cpu_use_fusion_emitters=true", "0.10.2", "", None),  # the user's choice
+        # the user's choice of either is kept
+        ("--xla_cpu_use_fusion_emitters=true", "0.10.2", "", f"{EMITTERS[:-6]}=true {LEVEL}"),
+        ("--xla_backend_optimization_level=3", "0.10.2", "", f"{LEVEL[:-2]}=3 {EMITTERS}"),
+        (f"{LEVEL[:-2]}=0 {EMITTERS[:-6]}=true", "0.10.2", "", None),
         ("", "not a version", "", None),
     ],
 )
@@ -231,7 +238,7 @@ def test_the_emitter_flag_is_set_only_before_jax_starts_its_backends(monkeypatch
 
     from jkr_jax import _commands
 
-    for started, flags in ((True, None), (False, "--xla_cpu_use_fusion_emitters=false")):
+    for started, flags in ((True, None), (False, f"{EMITTERS} {LEVEL}")):
         monkeypatch.delenv("XLA_FLAGS", raising=False)
         monkeypatch.delenv("JKR_JAX_XLA", raising=False)
         monkeypatch.setattr(xla_bridge, "backends_are_initialized", lambda s=started: s)
