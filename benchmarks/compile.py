@@ -184,9 +184,14 @@ def child(spec):
     print("RESULT " + json.dumps(timings))
 
 
-def _env(mode, cache):
+def _env(mode, cache, cli=False):
+    """The child's environment.  A command gets only ``JKR_JAX_CACHE``, as a user's
+    shell gives it: given ``JAX_COMPILATION_CACHE_DIR`` too, the command line takes that
+    cache as the user's and keeps its threshold, and a warm run compiled the programs
+    under 0.5 s again (warm ``jkr-jax demo`` 5.8 s against 3.9–4.5 s run by hand)."""
     env = dict(os.environ)
     env.pop("JAX_COMPILATION_CACHE_DIR", None)
+    env.pop("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", None)
     # a user's Python keeps bytecode caches (this machine's sessions set this variable:
     # compiling jkr_jax's sources again costs each process about 0.4 s)
     env.pop("PYTHONDONTWRITEBYTECODE", None)
@@ -194,8 +199,9 @@ def _env(mode, cache):
         env["JKR_JAX_CACHE"] = "off"
     else:
         env["JKR_JAX_CACHE"] = cache
-        env["JAX_COMPILATION_CACHE_DIR"] = cache  # for library calls (the CLI sets its own)
-        env["JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS"] = "0.5"
+        if not cli:  # library calls: a user's script that turns JAX's cache on
+            env["JAX_COMPILATION_CACHE_DIR"] = cache
+            env["JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS"] = "0.5"
     return env
 
 
@@ -228,7 +234,8 @@ def _run_cli(args, mode, cache):
     entry = "import sys, _jkr_jax_entry; sys.exit(_jkr_jax_entry.main())"
     cmd = [sys.executable, "-c", entry, *args, "--force", "--quiet"]
     t0 = time.perf_counter()
-    out = subprocess.run(cmd, env=_env(mode, cache), capture_output=True, text=True, cwd=ROOT)
+    env = _env(mode, cache, cli=True)
+    out = subprocess.run(cmd, env=env, capture_output=True, text=True, cwd=ROOT)
     if out.returncode:
         raise RuntimeError(f"jkr-jax {' '.join(args)} failed:\n{out.stderr[-3000:]}")
     return time.perf_counter() - t0
