@@ -42,11 +42,8 @@ class _UnicodeLogFormatter(ticker.LogFormatterSciNotation):
         if not label.startswith("$"):
             return label
         text = label.strip("$").removeprefix(r"\mathdefault{").removesuffix("}")
-        text = text.replace(r"\times", "×").replace("-", "−")
-        if "^{" in text:
-            head, _, exponent = text.partition("^{")
-            text = head + exponent.rstrip("}").replace("−", "-").translate(_SUPERSCRIPT)
-        return text
+        head, _, exponent = text.replace(r"\times", "×").partition("^{")
+        return head + exponent.rstrip("}").translate(_SUPERSCRIPT)
 
 
 # A log axis spanning at least this many decades gets minor ticks at 2 and 5 only:
