@@ -17,13 +17,16 @@ if _CACHE.lower() != "off":
 # few times.  XLA's classic CPU emitters compile the library's programs about 45 %
 # faster than its default fusion emitters, with bit-identical results (G_eff of 1e5
 # velocities for three model families, both contacts), and LLVM's optimisation level
-# 1 takes another 15-20 % off the larger programs at the same run times (the flags
-# and measurements of the command line, `jkr_jax._commands.FAST_CPU_COMPILE`), so the
-# tests use both; users keep XLA's defaults.  An XLA flag this jaxlib does not know
+# 1 takes another 15-20 % off the larger programs at the same run times (the command
+# line's flags and measurements, `jkr_jax._commands.FAST_CPU_COMPILE`), so the tests
+# use the same flags; users keep XLA's defaults.  An XLA flag this jaxlib does not know
 # aborts the process, so the flags are probed once in a child process (the verdict is
 # inherited by the xdist workers and by the processes the tests start).
 # JKR_JAX_TEST_XLA=default skips them.
-_FAST_COMPILE = "--xla_cpu_use_fusion_emitters=false --xla_backend_optimization_level=1"
+# (importing the package starts no XLA backend: the flags still take effect)
+from jkr_jax._commands import FAST_CPU_COMPILE  # noqa: E402
+
+_FAST_COMPILE = " ".join(f"--{name}={value}" for name, value in FAST_CPU_COMPILE)
 if os.environ.get("JKR_JAX_TEST_XLA", "").lower() not in ("default", "known", "unknown"):
     _flags = f"{os.environ.get('XLA_FLAGS', '')} {_FAST_COMPILE}".strip()
     _probe = subprocess.run(

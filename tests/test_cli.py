@@ -221,9 +221,24 @@ LEVEL = "--xla_backend_optimization_level=1"
         ("", "1.0.0", "", None),
         ("", "0.10.2", "default", None),  # the user keeps XLA's defaults
         # the user's choice of either is kept
-        ("--xla_cpu_use_fusion_emitters=true", "0.10.2", "", f"{EMITTERS[:-6]}=true {LEVEL}"),
-        ("--xla_backend_optimization_level=3", "0.10.2", "", f"{LEVEL[:-2]}=3 {EMITTERS}"),
-        (f"{LEVEL[:-2]}=0 {EMITTERS[:-6]}=true", "0.10.2", "", None),
+        (
+            "--xla_cpu_use_fusion_emitters=true",
+            "0.10.2",
+            "",
+            f"--xla_cpu_use_fusion_emitters=true {LEVEL}",
+        ),
+        (
+            "--xla_backend_optimization_level=3",
+            "0.10.2",
+            "",
+            f"--xla_backend_optimization_level=3 {EMITTERS}",
+        ),
+        (
+            "--xla_backend_optimization_level=0 --xla_cpu_use_fusion_emitters=true",
+            "0.10.2",
+            "",
+            None,
+        ),
         ("", "not a version", "", None),
     ],
 )
