@@ -83,10 +83,10 @@ def band_of(result, t, kind):
     if kind == "laplace":
         return _fit.creep_band(s.theta, result._problem, result._cfg, result.covariance, t, LEVEL)
     if kind == "sample-plain":  # the posterior draws' quantiles alone, without the bias
-        draws = result.samples.flat_theta
         return _fit.creep_band(
-            s.theta, result._problem, result._cfg, result.covariance, t, LEVEL, draws=draws
-        )
+            s.theta, result._problem, result._cfg, result.covariance, t, LEVEL,
+            samples=result.samples,
+        )  # fmt: skip
     return result.creep(t, level=LEVEL)
 
 

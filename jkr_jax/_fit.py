@@ -131,9 +131,26 @@ def sample_band(log_value, log_draws, level, simultaneous=False, bias=None) -> B
 BAND_DRAWS = 1000  # posterior draws a sampled band is computed from (evenly thinned)
 
 
-def _thinned(theta_draws):
-    step = max(1, -(-theta_draws.shape[0] // BAND_DRAWS))
-    return jnp.asarray(theta_draws[::step])
+def posterior_curve(samples, values_of, jacobian_at) -> np.ndarray:
+    """Posterior draws of a curve f, shape (draws, points), from a `Posterior`: f at
+    the chains' draws of θ plus the held directions' Laplace part linearised at the
+    chain's θ̂(λ), ``f(θ) + J_f(θ̂(λ)) δ`` (`Posterior.held`).
+
+    ``values_of(thetas)`` gives f of a batch of θ (m, points), ``jacobian_at(θ)`` its
+    Jacobian (points, P), evaluated once per λ node.  Linearised where the chain
+    stands, not at the fit's θ̂: a held direction of sd ~ 100 in z moves modes that are
+    alive at one λ and dead at another (measured on the three-element study, 10 fits:
+    linearised at θ̂ the band was 2–4× the Laplace band's width, at each chain's θ̂(λ)
+    as wide as it, 0.029 against 0.028).
+    """
+    theta, held, chain = samples.thinned(BAND_DRAWS)
+    values = np.array(values_of(jnp.asarray(theta)), dtype=np.float64)
+    node = np.asarray(samples.node_of)[chain]
+    for j in np.unique(node):
+        first = int(np.flatnonzero(np.asarray(samples.node_of) == j)[0])  # chains of a
+        jac = np.asarray(jacobian_at(jnp.asarray(samples.centre[first])))  # node share it
+        values[node == j] += held[node == j] @ jac.T
+    return values
 
 
 @eqx.filter_jit
@@ -194,11 +211,11 @@ def bias_of(f, theta, theta_under, value):
 
 
 def creep_band(
-    theta, problem, cfg, covariance, t, level, theta_under=None, simultaneous=False, draws=None
+    theta, problem, cfg, covariance, t, level, theta_under=None, simultaneous=False, samples=None
 ) -> Band:
     """ψ(t) of a fitted θ with its delta-method band in ln ψ, the upper edge capped at 1;
-    with ``theta_under`` the band also carries the smoothing bias (`bias_of`); with
-    posterior ``draws`` of θ (n, P) it is theirs (`sample_band`)."""
+    with ``theta_under`` the band also carries the smoothing bias (`bias_of`); with a
+    `Posterior` ``samples`` it is their draws' (`posterior_curve`, `sample_band`)."""
     t = np.asarray(t, dtype=np.float64)
     check_positive("t", t, allow_zero=True)
     cfg = dataclasses.replace(cfg, callback=None)
@@ -206,8 +223,13 @@ def creep_band(
         f = lambda th: _log_psi_and_jacobian(th, problem, cfg, t)  # noqa: E731
         value, jac = f(theta)
         bias = None if theta_under is None else bias_of(f, theta, theta_under, value)
-        if draws is not None:
-            flat = np.asarray(_log_psi_draws(_thinned(draws), problem, cfg, t.reshape(-1)))
+        if samples is not None:
+            flat_t = t.reshape(-1)
+            flat = posterior_curve(
+                samples,
+                lambda ths: _log_psi_draws(ths, problem, cfg, flat_t),
+                lambda th: _log_psi_and_jacobian(th, problem, cfg, flat_t)[1],
+            )
             bias = None if bias is None else np.asarray(bias).reshape(-1)
             band = sample_band(np.asarray(value).reshape(-1), flat, level, simultaneous, bias)
             band = Band(*(x.reshape(t.shape) for x in band))
@@ -436,8 +458,11 @@ class FitResult:
             bias = bias_of(f, self._solution.theta, self._theta_under, value)
             bias = None if bias is None else bias[:n]
             if self.samples is not None:
-                thetas = _thinned(self.samples.flat_theta)
-                draws = np.asarray(_log_g_draws(thetas, self._problem, cfg, *points))[:, :n]
+                draws = posterior_curve(
+                    self.samples,
+                    lambda ths: _log_g_draws(ths, self._problem, cfg, *points),
+                    lambda th: f(th)[1],
+                )[:, :n]
                 return sample_band(np.asarray(value)[:n], draws, level, simultaneous, bias)
         value, jac = np.asarray(value)[:n], np.asarray(jac)[:n]
         return _log_band(value, jac, self.covariance, level, bias, simultaneous)
@@ -483,7 +508,7 @@ class FitResult:
             level,
             self._theta_under,
             simultaneous,
-            None if self.samples is None else self.samples.flat_theta,
+            self.samples,
         )
 
     def weights(self) -> tuple[np.ndarray, np.ndarray]:

@@ -290,18 +290,31 @@ class Posterior:
     Attributes
     ----------
     theta
-        Parameter vectors, shape (chains, draws, P), as `FitResult.theta`.
+        The chains' parameter vectors, shape (chains, draws, P), as `FitResult.theta`:
+        NUTS draws in the sampled directions, the held ones (`Sampling.subspace_sd`)
+        at the chain's θ̂(λ).
+    held
+        The held directions' part of each draw, shape (chains, draws, P): θ's
+        displacement ``E_h (e_h^{-1/2} ∘ η)``, η unit-Gaussian, an exact draw of the
+        Laplace approximation at the chain's θ̂(λ) in those directions (independent of
+        the sampled ones there).  Curves take it linearised at ``centre``: a draw of
+        f is ``f(theta) + J_f(centre) held`` (the held directions reach standard
+        deviations of hundreds in z, where f itself is not Gaussian).
+    centre, n_held
+        Each chain's θ̂(λ) (chains, P) and its number of held directions (chains,).
     w, k, lam
-        Adhesion energy, modulus ratio and smoothness weight per draw (chains, draws).
-        Each chain runs at one λ: with λ chosen, pairs of chains at the
-        mid-quantiles of λ's marginal posterior (``lam_nodes``), otherwise the fixed
-        λ everywhere.
+        Adhesion energy, modulus ratio and smoothness weight per draw (chains, draws),
+        the held part included (exact in ln w, linearised in ln k).  Each chain runs
+        at one λ: with λ chosen, pairs of chains at the mid-quantiles of λ's marginal
+        posterior (``lam_nodes``), otherwise the fixed λ everywhere.
     lam_nodes
         The distinct λ of the chains; ``node_of`` the node of each chain.
     rhat, ess
         Largest split-R̂ (within the chains of one λ) and smallest effective sample
-        size (of the λ-stratified mixture) over the coordinates, and per quantity in
-        ``rhat_of``/``ess_of`` (``"ln w"``, ``"ln k"``).
+        size over the chains' sampled coordinates (`coordinate_diagnostics`: a
+        lower bound for the λ-stratified mixture; held coordinates move nothing)
+        and over the quantities in ``rhat_of``/``ess_of`` (``"ln w"``, ``"ln k"``,
+        of the chains' draws without the held part; stratified, `node_diagnostics`).
     divergences
         Divergent transitions after warmup (all chains).
     step_size, acceptance, leapfrog
@@ -314,9 +327,24 @@ class Posterior:
     """
 
     def __init__(
-        self, theta, lam, w, k, rhat_all, ess_all, rhat_of, ess_of, info, sampling, node_of
+        self,
+        theta,
+        held,
+        centre,
+        n_held,
+        lam,
+        w,
+        k,
+        rhat_all,
+        ess_all,
+        rhat_of,
+        ess_of,
+        info,
+        sampling,
+        node_of,
     ):
-        self.theta, self.lam, self.w, self.k = theta, lam, w, k
+        self.theta, self.held, self.centre, self.n_held = theta, held, centre, n_held
+        self.lam, self.w, self.k = lam, w, k
         self.rhat, self.ess = float(np.max(rhat_all)), float(np.min(ess_all))
         self.rhat_of, self.ess_of = rhat_of, ess_of
         self.divergences, self.step_size, self.acceptance, self.leapfrog, self.seconds = info
@@ -342,6 +370,15 @@ class Posterior:
         """All draws of θ as one sample of the posterior (`flat`): shape (m, P)."""
         return self.flat(self.theta)
 
+    def thinned(self, limit: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(theta, held, chain)`` of at most about ``limit`` draws of the flat mixture
+        (`flat`, evenly thinned): what a band is computed from; ``chain`` the chain
+        of each draw (for its ``centre``)."""
+        c, n = self.w.shape
+        chain = self.flat(np.broadcast_to(np.arange(c)[:, None], (c, n)))
+        step = max(1, -(-chain.size // limit))
+        return self.flat_theta[::step], self.flat(self.held)[::step], chain[::step]
+
     def warnings(self) -> tuple[str, ...]:
         return convergence_warnings(self.rhat, self.ess, self.divergences)
 
@@ -355,6 +392,7 @@ class Posterior:
             "warmup": self.settings.warmup,
             "seed": self.settings.seed,
             "lam_nodes": self.lam_nodes.tolist(),
+            "held_directions": np.asarray(self.n_held).tolist(),
             "rhat": self.rhat,
             "ess": self.ess,
             "rhat_of": dict(self.rhat_of),
@@ -459,19 +497,26 @@ class Chain(eqx.Module):
     Gaussian; the others (scale 0) stay at θ̂(λ).  They are spectrum directions the
     data barely see, where the posterior is one-sided and steep-walled (a weight can
     vanish, not dominate): sampled, they force tiny steps (with nearly all sampled the
-    chains did not mix), held, their spread is missing from the draws, which on sharp
-    spectra makes the sampled band narrower than the Laplace one (``docs/theory.md``
-    §14).  Each λ has its own split, since at small λ more directions loosen.
-    Stacked, one row per chain.
+    chains did not mix).  Their spread is put back after sampling as the Laplace
+    approximation at θ̂(λ) has it (``held``, their sd ``e^{-1/2}``; `Posterior.held`).
+    Each λ has its own split, since at small λ more directions loosen.  Stacked, one
+    row per chain.
     """
 
     centre: jax.Array  # θ̂(λ) (P,)
     vectors: jax.Array  # E (P, P)
-    scale: jax.Array  # (P,)
+    scale: jax.Array  # (P,) sd of the sampled directions, 0 for the held ones
+    held: jax.Array  # (P,) Laplace sd of the held directions, 0 for the sampled ones
     log_lam: jax.Array  # ()
 
     def theta(self, xi):
         return self.centre + self.vectors @ (self.scale * xi)
+
+    def held_displacement(self, eta):
+        """θ's Laplace displacement ``E (held ∘ η)`` in the held directions for unit-
+        Gaussian ``η`` (P,): an exact draw of them under the Laplace approximation at
+        θ̂(λ), independent of the sampled directions (H is diagonal in E)."""
+        return self.vectors @ (self.held * eta)
 
 
 def chains_at(log_lams, path: Path, target: Target, cfg, subspace_sd) -> Chain:
@@ -479,10 +524,13 @@ def chains_at(log_lams, path: Path, target: Target, cfg, subspace_sd) -> Chain:
     centres = np.asarray(_centres(jnp.asarray(log_lams), path))
     H = np.asarray(_hessians(jnp.asarray(centres), jnp.asarray(log_lams), target, cfg))
     e, E = np.linalg.eigh(0.5 * (H + np.swapaxes(H, 1, 2)))
-    e = np.maximum(e, 1e-300)
-    scale = np.where(e > subspace_sd**-2, e**-0.5, 0.0)
+    # floored as the Laplace covariance's whisper of ridge (`_inverse._regularised`)
+    e = np.maximum(e, 1e-12 * np.max(np.abs(e), axis=1, keepdims=True) + 1e-300)
+    sampled = e > subspace_sd**-2
+    scale = np.where(sampled, e**-0.5, 0.0)
+    held = np.where(sampled, 0.0, e**-0.5)
     f64 = lambda a: jnp.asarray(a, jnp.float64)  # noqa: E731
-    return Chain(f64(centres), f64(E), f64(scale), f64(log_lams))
+    return Chain(f64(centres), f64(E), f64(scale), f64(held), f64(log_lams))
 
 
 def conditional(xi, chain: Chain, target: Target, cfg):
@@ -541,11 +589,18 @@ def sample_posterior(solution, problem, cfg, sampling: Sampling) -> Posterior:
             conditional, init, sampling, (target, cfg), (chain,)
         )
         theta, log_k = _mapped(xs, chain, problem, cfg)
+        # the held directions' spread: exact Laplace draws at each chain's θ̂(λ)
+        eta = jnp.asarray(rng.standard_normal((sampling.chains, sampling.draws, P)))
+        held, log_k_slope = _held(eta, chain, problem, cfg)
     theta, log_k = np.asarray(theta), np.asarray(log_k)
+    held = np.asarray(held)
     lam = np.broadcast_to(np.exp(nodes[node_of])[:, None], log_k.shape).copy()
-    rhat_all, ess_all = node_diagnostics(xs, node_of)
+    rhat_all, ess_all = coordinate_diagnostics(xs, node_of, np.asarray(chain.scale) > 0)
+    # diagnostics of the chains themselves (the held part is independent draws)
     named = {"ln w": theta[..., 0], "ln k": log_k}
     rhat_q, ess_q = node_diagnostics(np.stack(list(named.values()), axis=-1), node_of)
+    log_w = theta[..., 0] + held[..., 0]  # ln w is a coordinate of θ: exact
+    log_k = log_k + np.einsum("cp,cnp->cn", np.asarray(log_k_slope), held)  # linearised
     info = (
         int(np.sum(np.asarray(divergent))),
         np.asarray(step_size),
@@ -555,8 +610,11 @@ def sample_posterior(solution, problem, cfg, sampling: Sampling) -> Posterior:
     )
     return Posterior(
         theta,
+        held,
+        np.asarray(chain.centre),
+        np.asarray(chain.held > 0).sum(axis=1),
         lam,
-        np.exp(theta[..., 0]),
+        np.exp(log_w),
         np.exp(log_k),
         np.r_[rhat_all, rhat_q],
         np.r_[ess_all, ess_q],
@@ -566,6 +624,28 @@ def sample_posterior(solution, problem, cfg, sampling: Sampling) -> Posterior:
         sampling,
         node_of,
     )
+
+
+def coordinate_diagnostics(xs, node_of, sampled) -> tuple[np.ndarray, np.ndarray]:
+    """``([largest R̂], [ESS bound])`` over the sampled coordinates of the chains'
+    ξ (``sampled`` (chains, P), the same within a node): R̂ within each node, and
+    ``N ×`` the smallest ESS of any node's coordinate, a lower bound on the mixture's
+    ESS of each (``1/Σ_j (1/N)²/ESS_j``).  Coordinates of different nodes are
+    different directions (each λ its own eigenbasis), so they are not pooled across
+    nodes; held coordinates move nothing and are left out (empty arrays when every
+    direction is held)."""
+    xs, node_of = np.asarray(xs), np.asarray(node_of)
+    nodes = np.unique(node_of)
+    rhats, esss = [], []
+    for j in nodes:
+        columns = np.asarray(sampled)[node_of == j][0]
+        if columns.any():
+            r, e = diagnostics(xs[node_of == j][..., columns])
+            rhats.append(r.max())
+            esss.append(e.min())
+    if not rhats:
+        return np.zeros(0), np.zeros(0)
+    return np.array([max(rhats)]), np.array([nodes.size * min(esss)])
 
 
 def node_diagnostics(draws, node_of) -> tuple[np.ndarray, np.ndarray]:
@@ -592,6 +672,15 @@ def _centres(log_lams, path):
 @eqx.filter_jit
 def _hessians(thetas, log_lams, target, cfg):
     return jax.lax.map(lambda a: hessian(a[0], a[1], target, cfg), (thetas, log_lams))
+
+
+@eqx.filter_jit
+def _held(eta, chain, problem, cfg):
+    """The held directions' Laplace displacement of each draw (chains, draws, P) from
+    unit-Gaussian ``eta``, and the gradient of ln k at each chain's θ̂(λ) (chains, P)."""
+    log_k = lambda th: inv.spectrum(th, problem, cfg)[2]  # noqa: E731
+    per_draw = jax.vmap(lambda c, e: c.held_displacement(e), in_axes=(None, 0))
+    return jax.vmap(per_draw)(chain, eta), jax.vmap(jax.grad(log_k))(chain.centre)
 
 
 @eqx.filter_jit

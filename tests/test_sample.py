@@ -107,6 +107,27 @@ def test_chains_with_their_own_targets_and_diagnostics_per_node():
     np.testing.assert_allclose(ess, 4.0 / (1.0 / per_node[0] + 1.0 / per_node[1]))
 
 
+def test_coordinate_diagnostics_skip_held_coordinates_and_do_not_pool_nodes():
+    """The chains' ξ: R̂ within a node over its sampled coordinates only (a held one
+    moves nothing, whatever its ξ does), the ESS bound N × the smallest per node; a
+    node with every direction held adds nothing."""
+    rng = np.random.default_rng(4)
+    xs = rng.standard_normal((6, 40, 3))
+    xs[0, :, 2] += 50.0  # node 0's third coordinate disagrees between its chains ...
+    sampled = np.ones((6, 3), bool)
+    sampled[:2, 2] = False  # ... but it is held there
+    sampled[4:] = False  # node 2 holds everything
+    node_of = np.array([0, 0, 1, 1, 2, 2])
+    rhat, ess = _sample.coordinate_diagnostics(xs, node_of, sampled)
+    per_node = [_sample.diagnostics(xs[:2, :, :2]), _sample.diagnostics(xs[2:4])]
+    assert rhat.tolist() == [max(r.max() for r, _ in per_node)] and rhat[0] < 1.2
+    np.testing.assert_allclose(ess, [3 * min(e.min() for _, e in per_node)])
+    sampled[0, 2] = sampled[1, 2] = True
+    assert _sample.coordinate_diagnostics(xs, node_of, sampled)[0][0] > 2.0
+    none = _sample.coordinate_diagnostics(xs, node_of, np.zeros((6, 3), bool))
+    assert none[0].size == 0 and none[1].size == 0
+
+
 def test_chain_nodes_pair_chains_and_keep_nodes_equal_in_the_mixture():
     np.testing.assert_array_equal(_sample.chain_nodes(8, True), [0, 0, 1, 1, 2, 2, 3, 3])
     np.testing.assert_array_equal(_sample.chain_nodes(5, True), [0, 0, 1, 1, 1])
@@ -162,26 +183,44 @@ def test_unknown_uncertainty_is_named():
         jj.fit([1e-3, 1e-2], [1.0, 2.0], "receding", eps_inf=1e-9, uncertainty="bootstrap")
 
 
-@pytest.fixture(scope="module")
-def sampled_fit():
-    """A fit of the three-element material of ``benchmarks/uncertainty.py`` (its 60
-    points and mode grid) with a short NUTS run on top: the settings of
-    ``benchmarks/sampling.py --quick``, whose test below then reuses these compiled
-    programs (the fit's solve and the sampler's)."""
-    import warnings
-
-    from sampling import QUICK
+def _three_element_data():
+    """``(V, G, contact, fit keywords)``: the three-element material of
+    ``benchmarks/uncertainty.py`` (its 60 points), one noisy realisation."""
     from uncertainty import EPS_INF, NOISE, TRUTHS, clean_data
 
     V, G0, contact = clean_data(TRUTHS["three-element"]())
     G = G0 * (1.0 + NOISE * np.random.default_rng(0).standard_normal(G0.size))
-    kw = dict(sigma=NOISE * G0, eps_inf=EPS_INF)
+    return V, G, contact, dict(sigma=NOISE * G0, eps_inf=EPS_INF)
+
+
+@pytest.fixture(scope="module")
+def sampled_fit():
+    """A fit of `_three_element_data` (the benchmark's mode grid) with a short NUTS run
+    on top: the settings of ``benchmarks/sampling.py --quick``, whose test below then
+    reuses these compiled programs (the fit's solve and the sampler's)."""
+    import warnings
+
+    from sampling import QUICK
+
+    V, G, contact, kw = _three_element_data()
     sampling = dataclasses.replace(QUICK, seed=1)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         plain = jj.fit(V, G, contact, **kw)
         sampled = jj.fit(V, G, contact, uncertainty=sampling, **kw)
     return plain, sampled
+
+
+def _log_psi(fit, thetas, t):
+    return np.asarray(
+        jj._fit._log_psi_draws(jnp.asarray(thetas), fit._problem, fit._cfg, jnp.asarray(t))
+    )
+
+
+def _log_psi_jacobian(fit, theta, t):
+    return np.asarray(
+        jj._fit._log_psi_and_jacobian(jnp.asarray(theta), fit._problem, fit._cfg, t)[1]
+    )
 
 
 def test_fit_with_sampling_exposes_draws_and_takes_bands_from_them(sampled_fit):
@@ -209,27 +248,69 @@ def test_fit_with_sampling_exposes_draws_and_takes_bands_from_them(sampled_fit):
     assert sampled.k_sd >= np.std(post.flat(post.k))
     t = np.geomspace(*sampled.dwell_window, 9)
     band = sampled.creep(t)
-
-    def log_psi(thetas):
-        return np.asarray(
-            jj._fit._log_psi_draws(
-                jnp.asarray(thetas), sampled._problem, sampled._cfg, jnp.asarray(t)
-            )
-        )
-
-    log_draws = log_psi(post.flat_theta)
+    # each draw of ln ψ: at the chain's θ, plus the held directions' Laplace part
+    # linearised at the chain's centre θ̂(λ) (the chains of a node share it)
+    held = np.stack([post.held[c] @ _log_psi_jacobian(sampled, post.centre[c], t).T
+                     for c in range(post.node_of.size)])  # fmt: skip
+    assert np.all(np.std(held, axis=1) > 0)  # every chain holds directions
+    assert post.n_held.shape == (5,) and np.all(post.n_held > 0)
+    np.testing.assert_array_equal(post.centre[0], post.centre[1])  # one node
+    log_draws = _log_psi(sampled, post.flat_theta, t) + post.flat(held)
+    log_psi = lambda th: _log_psi(sampled, th, t)  # noqa: E731
     bias = 1.959963984540054 * (log_psi(under[None])[0] - log_psi(sampled.theta[None])[0])
     m = np.median(log_draws, axis=0)
     lower, upper = np.quantile(log_draws, [0.025, 0.975], axis=0)
+    widened = np.hypot(m - lower, bias) - (m - lower)
     lower, upper = m - np.hypot(m - lower, bias), m + np.hypot(upper - m, bias)
     np.testing.assert_allclose(band.lower, np.exp(lower), rtol=1e-9)
     np.testing.assert_allclose(band.upper, np.minimum(np.exp(upper), 1.0), rtol=1e-9)
-    assert np.any(np.abs(bias) > 0.1 * (upper - lower))  # the bias widens it somewhere
+    assert np.max(widened) > 1e-5  # the bias widens it somewhere, far beyond the rtol
     np.testing.assert_allclose(band.value, plain.creep(t).value)  # the fit's curve
     wide = sampled.creep(t, simultaneous=True)
     assert np.all(wide.lower <= band.lower + 1e-12) and np.all(wide.upper >= band.upper - 1e-12)
     g = sampled.g_eff(np.geomspace(1e-9, 1e-3, 5), "growing")
     assert np.all(g.lower < g.value) and np.all(g.value < g.upper)
+
+
+def test_the_held_directions_carry_the_laplace_spread(sampled_fit):
+    """With every direction held (a tiny ``subspace_sd``) and λ fixed, each draw is the
+    fit's θ̂ plus an exact draw of its Laplace posterior: the draws' spread of ln ψ
+    and ln w is the Laplace band's, to Monte Carlo error.  (Before the held
+    directions were put back, they gave no spread at all: a band of zero width.)
+    Ten seeds of the quick sampler, whose compiled program the fixture made."""
+    import warnings
+
+    from sampling import QUICK
+
+    V, G, contact, kw = _three_element_data()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        fixed = jj.fit(V, G, contact, lam=float(sampled_fit[0].lam), **kw)
+    t = np.geomspace(*fixed.dwell_window, 7)
+    jac = _log_psi_jacobian(fixed, fixed.theta, t)
+    laplace_sd = np.sqrt(np.einsum("ij,jk,ik->i", jac, fixed.covariance, jac))
+    draws, log_w = [], []
+    for seed in range(10):
+        sampling = dataclasses.replace(QUICK, seed=seed, subspace_sd=1e-9)
+        post = _sample.sample_posterior(fixed._solution, fixed._problem, fixed._cfg, sampling)
+        assert np.all(post.n_held == fixed.theta.size)  # nothing sampled
+        np.testing.assert_allclose(
+            post.flat_theta, np.broadcast_to(fixed.theta, post.flat_theta.shape)
+        )
+        curve = jj._fit.posterior_curve(
+            post,
+            lambda ths: _log_psi(fixed, ths, t),
+            lambda th: _log_psi_jacobian(fixed, th, t),
+        )
+        draws.append(curve)
+        log_w.append(np.log(post.flat(post.w)))
+    draws, log_w = np.concatenate(draws), np.concatenate(log_w)
+    assert draws.shape == (600, t.size)
+    # sd of a sample sd of 600 Gaussian draws: 2.9 %; the cut at 12 % is 4 of those
+    np.testing.assert_allclose(np.std(draws, axis=0), laplace_sd, rtol=0.12)
+    np.testing.assert_allclose(np.std(log_w), np.sqrt(fixed.covariance[0, 0]), rtol=0.12)
+    np.testing.assert_allclose(np.mean(draws, axis=0), _log_psi(fixed, fixed.theta[None], t)[0],
+                               atol=4 * laplace_sd.max() / np.sqrt(600))  # fmt: skip
 
 
 def test_the_lambda_marginal_is_the_scan_evidence_and_smooth_across_nodes(sampled_fit):
