@@ -21,11 +21,13 @@ A chain runs in the coordinates of its `Chain`: the scan's minimum θ̂(λ) plus
 eigendirections of the Gauss–Newton Hessian at λ that the data and the prior fix,
 scaled to unit variance, where the conditional posterior is close to a unit
 Gaussian; Stan's window adaptation then tunes a diagonal mass matrix and the step
-size.  Chains are vmapped, each from a unit-Gaussian draw, and the whole run is one
-compiled program, the same for every dataset of one size bucket and grid.
-Diagnostics: split-R̂ within the chains of one λ and the effective sample size of
-the mixture per coordinate (`blackjax.diagnostics`), divergences, leapfrog steps
-per draw.
+size.  The directions the data barely fix are held at θ̂(λ) by the chains and given
+their Laplace spread afterwards (exact Gaussian draws, taken linearised at θ̂(λ) by
+the curves: `Posterior.held`).  Chains are vmapped, each from a unit-Gaussian
+draw, and the whole run is one compiled program, the same for every dataset of one
+size bucket and grid.  Diagnostics: split-R̂ within the chains of one λ and the
+effective sample size of the mixture (`blackjax.diagnostics`) of ln w, ln k and the
+sampled coordinates, divergences, leapfrog steps per draw.
 """
 
 import dataclasses
@@ -67,14 +69,18 @@ class Sampling:
         steps; default 6).
     subspace_sd
         Directions of θ whose Laplace standard deviation at a chain's λ exceeds
-        this (in units of z, the log mode weights) are not sampled: they stay at the
-        scan's minimum for that λ (their volume counted in λ's Laplace marginal).
-        They are spectrum directions the data barely see, where the posterior is
-        one-sided and steep-walled (a weight can vanish, not dominate): sampling
-        more of them costs effective draws (at 3: ESS of ln w 1 200–1 600 against
-        1 900–2 700 in the same time on the 3-mode case) and widened the band by 8 %
-        only; their missing spread is why the sampled band is narrower than the
-        Laplace one on sharp spectra (default 1.5; ``docs/theory.md`` §14).
+        this (in units of z, the log mode weights) are not sampled by NUTS: the
+        chains hold them at the scan's minimum for that λ (their volume counted in
+        λ's Laplace marginal), and each draw then gets an exact draw of their
+        Laplace posterior there, which curves take linearised at that minimum
+        (`Posterior.held`).  They are spectrum directions the data barely see, where
+        the posterior is one-sided and steep-walled (a weight can vanish, not
+        dominate): sampling more of them costs effective draws (at 3: ESS of ln w
+        1 200–1 600 against 1 900–2 700 in the same time on the 3-mode case).
+        Without their spread the sampled band under-covered on sharp spectra (83–86 %
+        of the truth's points); with it, 94–98 % on the four truths of
+        ``benchmarks/sampling.py``, like the default band (default 1.5;
+        ``docs/theory.md`` §14).
     """
 
     chains: int = 8
