@@ -175,6 +175,7 @@ def section(results=RESULTS) -> str:
         )
         lines.append("")
     lines += _uncertainty_lines(results)
+    lines += _sampling_lines(results)
     lines += _rheology_lines(results)
     lines += _theories_lines(results)
     lines += [
@@ -206,18 +207,68 @@ def _uncertainty_lines(results=RESULTS) -> list:
         "|---|---|---|---|---|---|---|---|---|---|",
     ]
 
-    def pct(r, key):
-        value = _f(r, key)
-        return "–" if value != value else f"{100 * value:.0f} %"
-
     for r in rows:
         lines.append(
             f"| {r['truth']} | {r['band']} | {_f(r, 'per_decade'):g} | "
-            f"{100 * _f(r, 'pointwise'):.1f} % | {pct(r, 'pointwise_min')}–"
-            f"{pct(r, 'pointwise_max')} | {pct(r, 'simultaneous')} | {pct(r, 'w_cover')} | "
-            f"{pct(r, 'k_cover')} | {_f(r, 'width'):.3f} | {_f(r, 'psi_err'):.3f} |"
+            f"{100 * _f(r, 'pointwise'):.1f} % | {_pct(r, 'pointwise_min')}–"
+            f"{_pct(r, 'pointwise_max')} | {_pct(r, 'simultaneous')} | {_pct(r, 'w_cover')} | "
+            f"{_pct(r, 'k_cover')} | {_f(r, 'width'):.3f} | {_f(r, 'psi_err'):.3f} |"
         )
     lines.append("")
+    return lines
+
+
+def _pct(r, key):
+    value = _f(r, key)
+    return "–" if value != value else f"{100 * value:.0f} %"
+
+
+def _sampling_lines(results=RESULTS) -> list:
+    """Posterior sampling's cost and the coverage of its bands (`benchmarks/sampling.py`)."""
+    rows = _rows("sampling", results)
+    cost = [r for r in rows if r["section"] == "cost"]
+    cover = [r for r in rows if r["section"] == "coverage"]
+    lines = []
+    if cost:
+        lines += [
+            'Posterior sampling (`fit(..., uncertainty="sample")`, default `Sampling`: 8 '
+            "chains × 300 warmup + 300 draws; the 3-mode study's 60 points; "
+            "`benchmarks/sampling.py`): seconds after compiling, effective draws, the "
+            "largest R-hat, and seconds per 1 000 effective draws of the slower of ln w "
+            "and ln k (target ≤ 30 s).",
+            "",
+            "| modes | fit | first call | sampling | ESS ln w | ESS ln k | R-hat | "
+            "divergences | s per 1 000 |",
+            "|---|---|---|---|---|---|---|---|---|",
+        ]
+        for r in cost:
+            lines.append(
+                f"| {_f(r, 'modes'):.0f} | {_f(r, 'fit_s'):.2f} s | {_f(r, 'first_s'):.0f} s | "
+                f"{_f(r, 'sample_s'):.0f} s | {_f(r, 'ess_ln_w'):.0f} | {_f(r, 'ess_ln_k'):.0f} | "
+                f"{_f(r, 'rhat'):.3f} | {_f(r, 'divergences'):.0f} | "
+                f"{_f(r, 's_per_1000'):.1f} s |"
+            )
+        lines.append("")
+    if cover:
+        lines += [
+            "Coverage of the sampled 95 % bands on the same fits as the default band "
+            f"({cover[0]['realisations']} noise realisations per truth, the truths, data "
+            "and measures of the coverage table above): `sample` is "
+            'what `uncertainty="sample"` gives (the draws, their held directions\' '
+            "Laplace spread included, with the smoothing bias in quadrature), "
+            "`sample-plain` the draws' quantiles alone.",
+            "",
+            "| truth | band | pointwise | range | simultaneous | w | k | width |",
+            "|---|---|---|---|---|---|---|---|",
+        ]
+        for r in cover:
+            lines.append(
+                f"| {r['truth']} | {r['band']} | {100 * _f(r, 'pointwise'):.1f} % | "
+                f"{_pct(r, 'pointwise_min')}–{_pct(r, 'pointwise_max')} | "
+                f"{_pct(r, 'simultaneous')} | {_pct(r, 'w_cover')} | {_pct(r, 'k_cover')} | "
+                f"{_f(r, 'width'):.3f} |"
+            )
+        lines.append("")
     return lines
 
 

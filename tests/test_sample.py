@@ -386,3 +386,10 @@ def test_quick_sampling_benchmark_writes_cost_and_coverage(tmp_path):
     # --sections coverage kept the cost rows already in the results file
     text = (tmp_path / "sampling.md").read_text()
     assert "## cost" in text and "## coverage" in text
+    # the README's Performance section shows both tables, one row per result
+    import report
+
+    readme = report.section(str(tmp_path))
+    assert "Posterior sampling" in readme and "Coverage of the sampled 95 % bands" in readme
+    table = [line for line in readme.splitlines() if line.startswith("| 3-mode | s")]
+    assert len(table) == 2  # sample, sample-plain
