@@ -140,7 +140,7 @@ def posterior_curve(samples, values_of, jacobian_at) -> np.ndarray:
     Jacobian (points, P), evaluated once per λ node.  Linearised where the chain
     stands, not at the fit's θ̂: a held direction of sd ~ 100 in z moves modes that are
     alive at one λ and dead at another (measured on the three-element study, 10 fits:
-    linearised at θ̂ the band was 2–4× the Laplace band's width, at each chain's θ̂(λ)
+    linearised at θ̂ the band was 2–5× the Laplace band's width, at each chain's θ̂(λ)
     as wide as it, 0.029 against 0.028).
     """
     theta, held, chain = samples.thinned(BAND_DRAWS)
@@ -320,9 +320,10 @@ class FitResult:
         With ``temperature``/``shift``: ``log10 a_T`` of each point (``V`` is then
         the reduced velocity ``V a_T``), else None.
     samples
-        With ``uncertainty="sample"``: the `Posterior` draws (θ, w, k, λ per chain and
-        draw, R-hat, effective draws, divergences); the bands, ``w_sd`` and ``k_sd``
-        then come from them (`Posterior.flat`: every λ node weighs the same).  None
+        With ``uncertainty="sample"``: the `Posterior` draws (θ, the held directions'
+        Laplace part, w, k, λ per chain and draw, R-hat, effective draws,
+        divergences); the bands, ``w_sd`` and ``k_sd`` then come from them
+        (`Posterior.flat`: every λ node weighs the same).  None
         with the Laplace bands.
     converged, iterations, rounds, newton_step
         Optimiser diagnostics at the chosen λ: converged (which also requires every
