@@ -317,8 +317,8 @@ class Posterior:
         The distinct λ of the chains; ``node_of`` the node of each chain.
     rhat, ess
         Largest split-R̂ (within the chains of one λ) and smallest effective sample
-        size over the chains' sampled coordinates (`coordinate_diagnostics`: a
-        lower bound for the λ-stratified mixture; held coordinates move nothing)
+        size over the chains' sampled coordinates (`coordinate_diagnostics`: the
+        λ-stratified mixture of each node's slowest; held coordinates move nothing)
         and over the quantities in ``rhat_of``/``ess_of`` (``"ln w"``, ``"ln k"``,
         of the chains' draws without the held part; stratified, `node_diagnostics`).
     divergences
@@ -633,13 +633,13 @@ def sample_posterior(solution, problem, cfg, sampling: Sampling) -> Posterior:
 
 
 def coordinate_diagnostics(xs, node_of, sampled) -> tuple[np.ndarray, np.ndarray]:
-    """``([largest R̂], [ESS bound])`` over the sampled coordinates of the chains'
+    """``([largest R̂], [smallest ESS])`` over the sampled coordinates of the chains'
     ξ (``sampled`` (chains, P), the same within a node): R̂ within each node, and
-    ``N ×`` the smallest ESS of any node's coordinate, a lower bound on the mixture's
-    ESS of each (``1/Σ_j (1/N)²/ESS_j``).  Coordinates of different nodes are
-    different directions (each λ its own eigenbasis), so they are not pooled across
-    nodes; held coordinates move nothing and are left out (empty arrays when every
-    direction is held)."""
+    the ESS of the λ-stratified mixture, ``1/Σ_j (1/N)²/ESS_j``, of each node's
+    slowest coordinate.  Coordinates of different nodes are different directions
+    (each λ its own eigenbasis), so they are not paired index by index across nodes;
+    held coordinates move nothing and are left out (empty arrays when every
+    direction is held; a node holding every direction adds nothing to the sum)."""
     xs, node_of = np.asarray(xs), np.asarray(node_of)
     nodes = np.unique(node_of)
     rhats, esss = [], []
@@ -651,7 +651,10 @@ def coordinate_diagnostics(xs, node_of, sampled) -> tuple[np.ndarray, np.ndarray
             esss.append(e.min())
     if not rhats:
         return np.zeros(0), np.zeros(0)
-    return np.array([max(rhats)]), np.array([nodes.size * min(esss)])
+    n = nodes.size
+    with np.errstate(divide="ignore"):  # an ESS of 0 gives a mixture ESS of 0
+        ess = 1.0 / np.sum([1.0 / (n * n * e) for e in esss])
+    return np.array([max(rhats)]), np.array([ess])
 
 
 def node_diagnostics(draws, node_of) -> tuple[np.ndarray, np.ndarray]:

@@ -109,8 +109,8 @@ def test_chains_with_their_own_targets_and_diagnostics_per_node():
 
 def test_coordinate_diagnostics_skip_held_coordinates_and_do_not_pool_nodes():
     """The chains' ξ: R̂ within a node over its sampled coordinates only (a held one
-    moves nothing, whatever its ξ does), the ESS bound N × the smallest per node; a
-    node with every direction held adds nothing."""
+    moves nothing, whatever its ξ does), the stratified ESS of each node's slowest
+    coordinate; a node with every direction held adds nothing."""
     rng = np.random.default_rng(4)
     xs = rng.standard_normal((6, 40, 3))
     xs[0, :, 2] += 50.0  # node 0's third coordinate disagrees between its chains ...
@@ -121,7 +121,8 @@ def test_coordinate_diagnostics_skip_held_coordinates_and_do_not_pool_nodes():
     rhat, ess = _sample.coordinate_diagnostics(xs, node_of, sampled)
     per_node = [_sample.diagnostics(xs[:2, :, :2]), _sample.diagnostics(xs[2:4])]
     assert rhat.tolist() == [max(r.max() for r, _ in per_node)] and rhat[0] < 1.2
-    np.testing.assert_allclose(ess, [3 * min(e.min() for _, e in per_node)])
+    slowest = np.array([e.min() for _, e in per_node])
+    np.testing.assert_allclose(ess, [1.0 / np.sum(1.0 / (9.0 * slowest))])  # N = 3 nodes
     sampled[0, 2] = sampled[1, 2] = True
     assert _sample.coordinate_diagnostics(xs, node_of, sampled)[0][0] > 2.0
     none = _sample.coordinate_diagnostics(xs, node_of, np.zeros((6, 3), bool))
