@@ -651,10 +651,7 @@ def coordinate_diagnostics(xs, node_of, sampled) -> tuple[np.ndarray, np.ndarray
             esss.append(e.min())
     if not rhats:
         return np.zeros(0), np.zeros(0)
-    n = nodes.size
-    with np.errstate(divide="ignore"):  # an ESS of 0 gives a mixture ESS of 0
-        ess = 1.0 / np.sum([1.0 / (n * n * e) for e in esss])
-    return np.array([max(rhats)]), np.array([ess])
+    return np.array([max(rhats)]), np.array([stratified_ess(esss, nodes.size)])
 
 
 def node_diagnostics(draws, node_of) -> tuple[np.ndarray, np.ndarray]:
@@ -663,9 +660,15 @@ def node_diagnostics(draws, node_of) -> tuple[np.ndarray, np.ndarray]:
     the variance of its mean)."""
     groups = [diagnostics(np.asarray(draws)[node_of == j]) for j in np.unique(node_of)]
     rhat = np.max([r for r, _ in groups], axis=0)
-    n = len(groups)
-    ess = 1.0 / np.sum([1.0 / (n * n * e) for _, e in groups], axis=0)
-    return rhat, ess
+    return rhat, stratified_ess([e for _, e in groups], len(groups))
+
+
+def stratified_ess(per_node, n: int):
+    """ESS of the equally weighted mixture of ``n`` λ nodes from the ESS of each node
+    given (``per_node``, one entry or array per node): ``1/Σ_j (1/n)²/ESS_j``, the
+    variance of its mean; an ESS of 0 gives 0."""
+    with np.errstate(divide="ignore"):
+        return 1.0 / np.sum([1.0 / (n * n * np.asarray(e)) for e in per_node], axis=0)
 
 
 @eqx.filter_jit
