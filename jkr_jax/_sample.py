@@ -646,9 +646,12 @@ def coordinate_diagnostics(xs, node_of, sampled) -> tuple[np.ndarray, np.ndarray
     for j in nodes:
         columns = np.asarray(sampled)[node_of == j][0]
         if columns.any():
-            r, e = diagnostics(xs[node_of == j][..., columns])
-            rhats.append(r.max())
-            esss.append(e.min())
+            # every column, then the sampled ones picked: one compiled program for
+            # all nodes (their numbers of sampled columns differ), the same per-column
+            # values
+            r, e = diagnostics(xs[node_of == j])
+            rhats.append(r[columns].max())
+            esss.append(e[columns].min())
     if not rhats:
         return np.zeros(0), np.zeros(0)
     return np.array([max(rhats)]), np.array([stratified_ess(esss, nodes.size)])
