@@ -75,7 +75,7 @@ def cost(per_decade, sampling):
     result, fit_s = _noisy_fit("3-mode", rng, **kw)
     post, first_s = _sample(result, sampling)
     again, sample_s = _sample(result, dataclasses.replace(sampling, seed=sampling.seed + 1))
-    named = again.ess_of
+    named = {k: again.ess_of[k] for k in ("ln w", "ln k")}  # what a user reads
     slowest = min(named.values())
     row = dict(section="cost", truth="3-mode", per_decade=per_decade, modes=result.tau.size)
     row |= dict(chains=sampling.chains, warmup=sampling.warmup, draws=sampling.draws)

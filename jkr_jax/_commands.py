@@ -360,8 +360,9 @@ def _summary(result, saved, truth):
             f"posterior: NUTS, {chains} chains x {draws} draws at lambda "
             + ", ".join(f"{x:.3g}" for x in post.lam_nodes)
             + f" ({post.seconds:.0f} s); "
-            f"R-hat {post.rhat:.3g}, effective draws {post.ess:.0f} (smallest), "
-            f"{post.divergences} divergences; bands and sd from the draws"
+            "R-hat / effective draws: "
+            + ", ".join(f"{n} {post.rhat_of[n]:.3g} / {post.ess_of[n]:.0f}" for n in post.rhat_of)
+            + f"; {post.divergences} divergences; bands and sd from the draws"
         )
     c, c_sd, tau = np.asarray(saved["c"]), np.asarray(saved["c_sd"]), result.tau
     big = c >= 0.01 * c.max()

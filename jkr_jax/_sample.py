@@ -42,6 +42,8 @@ from ._misc import show
 
 RHAT_LIMIT = 1.01  # Vehtari et al. (2021): chains agree
 ESS_MIN = 400  # effective draws of every coordinate, all chains together
+# the diagnostics' name of the chains' sampled coordinates (`coordinate_diagnostics`)
+DIRECTIONS = ("sampled directions",)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -271,16 +273,23 @@ def hessian(theta, log_lam, target: Target, cfg: inv.FitConfig):
     return (ne.jtj + Q) / noise
 
 
-def convergence_warnings(rhat: float, ess: float, divergences: int) -> tuple[str, ...]:
-    """What a user must hear about a run: R̂ above `RHAT_LIMIT`, an effective sample
-    size below `ESS_MIN`, divergent transitions."""
+def convergence_warnings(rhat_of, ess_of, divergences: int) -> tuple[str, ...]:
+    """What a user must hear about a run: each quantity (a name in ``rhat_of`` and
+    ``ess_of``: the chains' coordinates, ln w, ln k) whose R̂ is above `RHAT_LIMIT` or
+    whose effective sample size is below `ESS_MIN`, named with its values, the others'
+    values beside them (so a user sees whether w and k are affected); divergent
+    transitions."""
     notes = []
-    if not rhat <= RHAT_LIMIT or not ess >= ESS_MIN:
+    poor = [n for n in rhat_of if not (rhat_of[n] <= RHAT_LIMIT and ess_of[n] >= ESS_MIN)]
+    if poor:
+        said = lambda n: f"{n} (R-hat {rhat_of[n]:.3g}, {ess_of[n]:.0f} effective draws)"  # noqa: E731
+        fine = [n for n in rhat_of if n not in poor]
         notes.append(
-            f"the posterior sampler's chains disagree or mix slowly: largest R-hat "
-            f"{rhat:.3g} (want <= {RHAT_LIMIT}), smallest effective sample size "
-            f"{ess:.0f} (want >= {ESS_MIN}); raise Sampling(warmup=..., draws=...) "
-            "or check the fit's identifiability"
+            "the posterior sampler's chains disagree or mix slowly in "
+            + ", ".join(map(said, poor))
+            + f" (want R-hat <= {RHAT_LIMIT} and >= {ESS_MIN} effective draws)"
+            + ("; fine: " + ", ".join(map(said, fine)) if fine else "")
+            + "; raise Sampling(warmup=..., draws=...) or check the fit's identifiability"
         )
     if divergences:
         notes.append(
@@ -315,12 +324,18 @@ class Posterior:
         posterior (``lam_nodes``), otherwise the fixed λ everywhere.
     lam_nodes
         The distinct λ of the chains; ``node_of`` the node of each chain.
+    rhat_of, ess_of
+        Split-R̂ (within the chains of one λ) and effective sample size of each
+        quantity checked, by name: ``"sampled directions"`` the chains' sampled
+        coordinates (`coordinate_diagnostics`: the largest R̂, and the λ-stratified
+        mixture of each node's slowest; held coordinates move nothing; absent when
+        every direction is held), ``"ln w"`` and ``"ln k"`` of the chains' draws
+        without the held part (stratified, `node_diagnostics`).  The warnings name
+        the quantities that fail: with two chains per λ and a few hundred effective
+        draws per node, the largest R̂ of some hundred coordinates lies above 1.01
+        more often than that of w or k (``docs/theory.md`` §14).
     rhat, ess
-        Largest split-R̂ (within the chains of one λ) and smallest effective sample
-        size over the chains' sampled coordinates (`coordinate_diagnostics`: the
-        λ-stratified mixture of each node's slowest; held coordinates move nothing)
-        and over the quantities in ``rhat_of``/``ess_of`` (``"ln w"``, ``"ln k"``,
-        of the chains' draws without the held part; stratified, `node_diagnostics`).
+        The largest R̂ and the smallest ESS of these.
     divergences
         Divergent transitions after warmup (all chains).
     step_size, acceptance, leapfrog
@@ -341,8 +356,6 @@ class Posterior:
         lam,
         w,
         k,
-        rhat_all,
-        ess_all,
         rhat_of,
         ess_of,
         info,
@@ -351,8 +364,8 @@ class Posterior:
     ):
         self.theta, self.held, self.centre, self.n_held = theta, held, centre, n_held
         self.lam, self.w, self.k = lam, w, k
-        self.rhat, self.ess = float(np.max(rhat_all)), float(np.min(ess_all))
         self.rhat_of, self.ess_of = rhat_of, ess_of
+        self.rhat, self.ess = max(rhat_of.values()), min(ess_of.values())
         self.divergences, self.step_size, self.acceptance, self.leapfrog, self.seconds = info
         self.settings = sampling
         self.node_of = np.asarray(node_of)
@@ -386,7 +399,7 @@ class Posterior:
         return self.flat_theta[::step], self.flat(self.held)[::step], chain[::step]
 
     def warnings(self) -> tuple[str, ...]:
-        return convergence_warnings(self.rhat, self.ess, self.divergences)
+        return convergence_warnings(self.rhat_of, self.ess_of, self.divergences)
 
     def summary(self) -> dict:
         """JSON-able diagnostics of the run (for result files)."""
@@ -601,10 +614,12 @@ def sample_posterior(solution, problem, cfg, sampling: Sampling) -> Posterior:
     theta, log_k = np.asarray(theta), np.asarray(log_k)
     held = np.asarray(held)
     lam = np.broadcast_to(np.exp(nodes[node_of])[:, None], log_k.shape).copy()
-    rhat_all, ess_all = coordinate_diagnostics(xs, node_of, np.asarray(chain.scale) > 0)
     # diagnostics of the chains themselves (the held part is independent draws)
+    rhat_d, ess_d = coordinate_diagnostics(xs, node_of, np.asarray(chain.scale) > 0)
     named = {"ln w": theta[..., 0], "ln k": log_k}
     rhat_q, ess_q = node_diagnostics(np.stack(list(named.values()), axis=-1), node_of)
+    rhat_of = dict(zip(DIRECTIONS, rhat_d.tolist())) | dict(zip(named, rhat_q.tolist()))
+    ess_of = dict(zip(DIRECTIONS, ess_d.tolist())) | dict(zip(named, ess_q.tolist()))
     log_w = theta[..., 0] + held[..., 0]  # ln w is a coordinate of θ: exact
     log_k = log_k + np.einsum("cp,cnp->cn", np.asarray(log_k_slope), held)  # linearised
     info = (
@@ -622,10 +637,8 @@ def sample_posterior(solution, problem, cfg, sampling: Sampling) -> Posterior:
         lam,
         np.exp(log_w),
         np.exp(log_k),
-        np.r_[rhat_all, rhat_q],
-        np.r_[ess_all, ess_q],
-        dict(zip(named, rhat_q.tolist())),
-        dict(zip(named, ess_q.tolist())),
+        rhat_of,
+        ess_of,
         info,
         sampling,
         node_of,

@@ -59,7 +59,8 @@ def test_gaussian_toy_mean_and_covariance_within_monte_carlo_error(toy):
     tol = 4.0 * np.sqrt((np.outer(sd**2, sd**2) + COV**2) / ess.min())
     np.testing.assert_array_less(np.abs(cov - COV), tol)
     assert not np.any(np.asarray(divergent))
-    assert _sample.convergence_warnings(float(rhat.max()), float(ess.min()), 0) == ()
+    named = {f"x{i}": (r, e) for i, (r, e) in enumerate(zip(rhat.tolist(), ess.tolist()))}
+    assert _sample.convergence_warnings(*_split(named), 0) == ()
 
 
 def test_the_toy_check_fails_for_a_wrong_posterior(toy):
@@ -79,7 +80,7 @@ def test_diagnostics_fire_on_a_multimodal_target():
     draws = _sample.run_nuts(bimodal, init, sampling, (centre,))[0]
     rhat, ess = _sample.diagnostics(draws)
     assert rhat.max() > 2.0  # chains stuck in different modes
-    notes = _sample.convergence_warnings(float(rhat.max()), float(ess.min()), 0)
+    notes = _sample.convergence_warnings({"x": rhat.max()}, {"x": ess.min()}, 0)
     assert len(notes) == 1 and "R-hat" in notes[0]
     # each chain on its own is fine: the diagnostic sees the disagreement, not bad mixing
     assert np.all(_sample.diagnostics(draws[:1])[0] < 1.05)
@@ -158,8 +159,25 @@ def test_same_seed_same_draws_other_seed_other_draws():
     assert not np.allclose(np.asarray(a), np.asarray(c))
 
 
+def _split(named):
+    """``({name: R̂}, {name: ESS})`` of ``{name: (R̂, ESS)}``."""
+    return {n: r for n, (r, _) in named.items()}, {n: e for n, (_, e) in named.items()}
+
+
 def test_divergences_are_reported():
-    assert "divergent" in _sample.convergence_warnings(1.0, 1e4, 3)[0]
+    assert "divergent" in _sample.convergence_warnings({"ln w": 1.0}, {"ln w": 1e4}, 3)[0]
+
+
+def test_the_warning_names_what_mixes_slowly_and_what_is_fine():
+    named = {"sampled directions": (1.1, 277.0), "ln w": (1.004, 2344.0), "ln k": (1.0, 90.0)}
+    (note,) = _sample.convergence_warnings(*_split(named), 0)
+    slow, fine = note.split("; fine: ")
+    assert "sampled directions (R-hat 1.1, 277 effective draws)" in slow
+    assert "ln k (R-hat 1, 90 effective draws)" in slow  # its ESS alone fails
+    assert fine.startswith("ln w (R-hat 1, 2344 effective draws)")
+    assert "ln w" not in slow
+    assert _sample.convergence_warnings(*_split({"ln w": (1.01, 400.0)}), 0) == ()
+    assert "fine" not in _sample.convergence_warnings(*_split({"ln w": (1.02, 400.0)}), 0)[0]
 
 
 @pytest.mark.parametrize(
