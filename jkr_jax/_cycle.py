@@ -275,10 +275,9 @@ def _at(scene, y, t) -> dict:
 
 
 @eqx.filter_jit
-def _ratio_and_slopes(scene: _Scene, y, t):
-    r = scene.ratio(y, t)
-    r_y, r_t = jnp.vectorize(scene.slopes)(y, t)
-    return r, r_y, r_t
+def _ratios(scene: _Scene, y, t):
+    """``r(a = e^y, t)`` at many points (no slopes: `_stable_root` scans r alone)."""
+    return scene.ratio(y, t)
 
 
 def _project(scene, y, t, target, iterations=8):
@@ -300,7 +299,7 @@ def _stable_root(scene, t, target, y_from, outward):
     """
     offsets = np.linspace(0.0, 20.0, 8001)
     grid = y_from + offsets if outward else y_from - offsets
-    r, _, _ = _ratio_and_slopes(scene, as_array(grid), as_array(np.full_like(grid, t)))
+    r = _ratios(scene, as_array(grid), as_array(np.full_like(grid, t)))
     h = np.asarray(r) - target
     cross = (h[:-1] < 0) & (h[1:] >= 0) if outward else (h[:-1] > 0) & (h[1:] <= 0)
     hits = np.nonzero(cross)[0]
