@@ -4,6 +4,7 @@
     python benchmarks/sampling.py --quick      # cost on one grid, 2 realisations (smoke test)
     python benchmarks/sampling.py --realisations 20 --only 3-mode,no-fast-plateau
     python benchmarks/sampling.py --sections coverage   # keeps the cost rows
+    python benchmarks/sampling.py --sections coverage --seed 1 --out DIR   # 10 other realisations
 
 ``cost``: the 3-mode material of issue 16 (60 points, 3 % noise, σ given; the data of
 ``benchmarks/uncertainty.py``), fitted on the fit's default grid (4 modes per decade,
@@ -122,6 +123,9 @@ def main(argv=None):
     parser.add_argument("--only", default="3-mode", help="comma-separated truths (coverage)")
     parser.add_argument("--out", default=RESULTS, help="results folder")
     parser.add_argument(
+        "--seed", type=int, default=0, help="seed of the coverage's noise (other realisations)"
+    )
+    parser.add_argument(
         "--sections",
         default="cost,coverage",
         help="comma-separated: cost, coverage (the results file keeps the other section's rows)",
@@ -141,10 +145,10 @@ def main(argv=None):
     for per_decade in grids if "cost" in sections else ():
         rows += cost(per_decade, QUICK if args.quick else sampling)
     for name in names if "coverage" in sections else ():
-        rows += coverage(name, n, QUICK if args.quick else sampling)
+        rows += coverage(name, n, QUICK if args.quick else sampling, seed=args.seed)
     note = (
         f"{machine_description()} Sampling: {'quick smoke settings' if args.quick else sampling}; "
-        f"coverage: {n} realisations, 3 % noise, σ given, 95 % bands."
+        f"coverage: {n} realisations (noise seed {args.seed}), 3 % noise, σ given, 95 % bands."
     )
     write_results(rows, args.out, note, "sampling", "Posterior sampling: cost and coverage",
                   merge=True, key=("section", "truth", "per_decade", "band"))  # fmt: skip
