@@ -102,7 +102,8 @@ def intervals(result, kind):
     else:
         sw, sk = result.w_sd / result.w, result.k_sd / result.k
     w, k = result.w, result.k
-    return w * np.exp(-z * sw), w * np.exp(z * sw), k * np.exp(-z * sk), k * np.exp(z * sk)
+    with np.errstate(over="ignore"):  # a k the data leave free: k_sd/k can be 1e6
+        return w * np.exp(-z * sw), w * np.exp(z * sw), k * np.exp(-z * sk), k * np.exp(z * sk)
 
 
 def measure(result, truth, kind):

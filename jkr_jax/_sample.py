@@ -319,7 +319,8 @@ class Posterior:
         Each chain's θ̂(λ) (chains, P) and its number of held directions (chains,).
     w, k, lam
         Adhesion energy, modulus ratio and smoothness weight per draw (chains, draws),
-        the held part included (exact in ln w, linearised in ln k).  Each chain runs
+        the held part included (exact in ln w; linearised in k's log-odds
+        ``ln(1/k − 1)``, `log_odds`, so that k lies between 0 and 1 in every draw).  Each chain runs
         at one λ: with λ chosen, pairs of chains at the mid-quantiles of λ's marginal
         posterior (``lam_nodes``), otherwise the fixed λ everywhere.
     lam_nodes
@@ -607,11 +608,12 @@ def sample_posterior(solution, problem, cfg, sampling: Sampling) -> Posterior:
         xs, divergent, step_size, accept, steps = run_nuts(
             conditional, init, sampling, (target, cfg), (chain,)
         )
-        theta, log_k = _mapped(xs, chain, problem, cfg)
+        theta, odds = _mapped(xs, chain, problem, cfg)
         # the held directions' spread: exact Laplace draws at each chain's θ̂(λ)
         eta = jnp.asarray(rng.standard_normal((sampling.chains, sampling.draws, P)))
-        held, log_k_slope = _held(eta, chain, problem, cfg)
-    theta, log_k = np.asarray(theta), np.asarray(log_k)
+        held, odds_slope = _held(eta, chain, problem, cfg)
+    theta, odds = np.asarray(theta), np.asarray(odds)
+    log_k = -np.logaddexp(0.0, odds)  # the chains' own ln k (exact)
     held = np.asarray(held)
     lam = np.broadcast_to(np.exp(nodes[node_of])[:, None], log_k.shape).copy()
     # diagnostics of the chains themselves (the held part is independent draws)
@@ -621,7 +623,8 @@ def sample_posterior(solution, problem, cfg, sampling: Sampling) -> Posterior:
     rhat_of = dict(zip(DIRECTIONS, rhat_d.tolist())) | dict(zip(named, rhat_q.tolist()))
     ess_of = dict(zip(DIRECTIONS, ess_d.tolist())) | dict(zip(named, ess_q.tolist()))
     log_w = theta[..., 0] + held[..., 0]  # ln w is a coordinate of θ: exact
-    log_k = log_k + np.einsum("cp,cnp->cn", np.asarray(log_k_slope), held)  # linearised
+    # linearised in k's log-odds, not in ln k: k between 0 and 1 in every draw (`log_odds`)
+    log_k = -np.logaddexp(0.0, odds + np.einsum("cp,cnp->cn", np.asarray(odds_slope), held))
     info = (
         int(np.sum(np.asarray(divergent))),
         np.asarray(step_size),
@@ -702,22 +705,34 @@ def _hessians(thetas, log_lams, target, cfg):
     return jax.lax.map(lambda a: hessian(a[0], a[1], target, cfg), (thetas, log_lams))
 
 
+def log_odds(theta, problem, cfg):
+    """``L = ln Σ e^z = ln(1/k − 1)``, k's unbounded coordinate (``ln k = −ln(1 + e^L)``,
+    `_inverse.spectrum`): the held directions' spread is linearised in L, so that every
+    draw keeps k between 0 and 1.  Linearised in ln k, a held direction of hundreds in z along
+    which the fit has put weight into modes faster than the data (k not identified)
+    gave draws of ln k from −500 to +500 (k > 1 in 45 % of them, ``k_sd`` infinite);
+    where k is identified the two agree to first order."""
+    _, z, _ = inv._split(theta, problem.log_tau.shape[0], cfg)
+    return jax.nn.logsumexp(z)
+
+
 @eqx.filter_jit
 def _held(eta, chain, problem, cfg):
     """The held directions' Laplace displacement of each draw (chains, draws, P) from
-    unit-Gaussian ``eta``, and the gradient of ln k at each chain's θ̂(λ) (chains, P)."""
-    log_k = lambda th: inv.spectrum(th, problem, cfg)[2]  # noqa: E731
+    unit-Gaussian ``eta``, and the gradient of `log_odds` at each chain's θ̂(λ)
+    (chains, P)."""
+    odds = lambda th: log_odds(th, problem, cfg)  # noqa: E731
     per_draw = jax.vmap(lambda c, e: c.held_displacement(e), in_axes=(None, 0))
-    return jax.vmap(per_draw)(chain, eta), jax.vmap(jax.grad(log_k))(chain.centre)
+    return jax.vmap(per_draw)(chain, eta), jax.vmap(jax.grad(odds))(chain.centre)
 
 
 @eqx.filter_jit
 def _mapped(xs, chain, problem, cfg):
-    """θ and ln k of each draw ``xs`` (chains, draws, P) of the chains."""
+    """θ and `log_odds` of each draw ``xs`` (chains, draws, P) of the chains."""
 
     def one(xi, c):
         theta = c.theta(xi)
-        return theta, inv.spectrum(theta, problem, cfg)[2]
+        return theta, log_odds(theta, problem, cfg)
 
     per_draw = jax.vmap(one, in_axes=(0, None))
     return jax.vmap(per_draw)(xs, chain)

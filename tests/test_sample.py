@@ -308,7 +308,7 @@ def test_the_held_directions_carry_the_laplace_spread(sampled_fit):
     t = np.geomspace(*fixed.dwell_window, 7)
     jac = _log_psi_jacobian(fixed, fixed.theta, t)
     laplace_sd = np.sqrt(np.einsum("ij,jk,ik->i", jac, fixed.covariance, jac))
-    draws, log_w = [], []
+    draws, log_w, odds = [], [], []
     for seed in range(10):
         sampling = dataclasses.replace(QUICK, seed=seed, subspace_sd=1e-9)
         post = _sample.sample_posterior(fixed._solution, fixed._problem, fixed._cfg, sampling)
@@ -323,13 +323,53 @@ def test_the_held_directions_carry_the_laplace_spread(sampled_fit):
         )
         draws.append(curve)
         log_w.append(np.log(post.flat(post.w)))
-    draws, log_w = np.concatenate(draws), np.concatenate(log_w)
+        k = post.flat(post.k)
+        assert np.all((0 < k) & (k < 1))
+        odds.append(np.log(1.0 / k - 1.0))
+    draws, log_w, odds = np.concatenate(draws), np.concatenate(log_w), np.concatenate(odds)
     assert draws.shape == (600, t.size)
     # sd of a sample sd of 600 Gaussian draws: 2.9 %; the cut at 12 % is 4 of those
     np.testing.assert_allclose(np.std(draws, axis=0), laplace_sd, rtol=0.12)
     np.testing.assert_allclose(np.std(log_w), np.sqrt(fixed.covariance[0, 0]), rtol=0.12)
+    # k's spread is linearised in its log-odds ln(1/k - 1) (`_sample.log_odds`)
+    import jax
+
+    with jj._fit.x64():
+        slope = np.asarray(
+            jax.grad(_sample.log_odds)(jnp.asarray(fixed.theta), fixed._problem, fixed._cfg)
+        )
+    np.testing.assert_allclose(np.std(odds), np.sqrt(slope @ fixed.covariance @ slope), rtol=0.12)
     np.testing.assert_allclose(np.mean(draws, axis=0), _log_psi(fixed, fixed.theta[None], t)[0],
                                atol=4 * laplace_sd.max() / np.sqrt(600))  # fmt: skip
+
+
+def test_k_stays_between_0_and_1_where_the_data_do_not_fix_it(sampled_fit):
+    """The benchmark's fourth truth (modes faster than every dwell time: k free): the
+    fit puts weight into modes beyond the data, and the held directions (hundreds in
+    z) move them.  Linearised in ln k they gave k > 1 in 45 % of the draws and an
+    infinite ``k_sd``; in k's log-odds every draw keeps 0 <= k <= 1 (to rounding) and
+    ``k_sd`` says that k is anywhere in between."""
+    import warnings
+
+    from sampling import QUICK
+    from uncertainty import EPS_INF, NOISE, TRUTHS, clean_data
+
+    truth = TRUTHS["no-fast-plateau"]()
+    V, G0, contact = clean_data(truth)
+    G = G0 * (1.0 + NOISE * np.random.default_rng(0).standard_normal(G0.size))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        fit = jj.fit(V, G, contact, sigma=NOISE * G0, eps_inf=EPS_INF)
+    assert not fit.identified["k"]
+    post = _sample.sample_posterior(
+        fit._solution, fit._problem, fit._cfg, dataclasses.replace(QUICK, subspace_sd=1e-9)
+    )
+    fit._attach(post)
+    k = post.flat(post.k)
+    assert np.all((0 <= k) & (k <= 1)) and np.ptp(np.log(np.maximum(k, 1e-300))) > 10
+    assert 0.05 < fit.k_sd < 1.0 and np.isfinite(fit.k_sd)
+    # the benchmark's interval, ln k ± 2 k_sd/k, holds the truth
+    assert abs(np.log(float(truth.k) / fit.k)) < 2 * fit.k_sd / fit.k
 
 
 def test_the_lambda_marginal_is_the_scan_evidence_and_smooth_across_nodes(sampled_fit):
