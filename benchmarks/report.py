@@ -232,7 +232,7 @@ def _sampling_lines(results=RESULTS) -> list:
     if cost:
         lines += [
             'Posterior sampling (`fit(..., uncertainty="sample")`, default `Sampling`: 8 '
-            "chains × 300 warmup + 300 draws; the 3-mode study's 60 points; "
+            "chains × 300 warmup + 600 draws; the 3-mode study's 60 points; "
             "`benchmarks/sampling.py`): seconds after compiling, effective draws, the "
             "largest R-hat, and seconds per 1 000 effective draws of the slower of ln w "
             "and ln k (target ≤ 30 s).",

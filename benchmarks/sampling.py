@@ -9,7 +9,7 @@
 ``cost``: the 3-mode material of issue 16 (60 points, 3 % noise, σ given; the data of
 ``benchmarks/uncertainty.py``), fitted on the fit's default grid (4 modes per decade,
 48 modes) and on 3 per decade (36 modes), then sampled with the default `Sampling` (8
-chains × 300 warmup + 300 draws, NUTS, pairs of chains at 4 λ). Reported: the Laplace
+chains × 300 warmup + 600 draws, NUTS, pairs of chains at 4 λ). Reported: the Laplace
 fit after compiling (``fit_s``), the sampler's first call (``first_s``, compiling
 included) and a second call with another seed (``sample_s``), R-hat (largest over
 every coordinate), effective draws of ln w and ln k and the smallest over every
