@@ -324,9 +324,9 @@ class Posterior:
     w, k, lam
         Adhesion energy, modulus ratio and smoothness weight per draw (chains, draws),
         the held part included (exact in ln w; linearised in k's log-odds
-        ``ln(1/k − 1)``, `log_odds`, so that k lies between 0 and 1 in every draw).  Each chain runs
-        at one λ: with λ chosen, pairs of chains at the mid-quantiles of λ's marginal
-        posterior (``lam_nodes``), otherwise the fixed λ everywhere.
+        ``ln(1/k − 1)``, `log_odds`, so that k lies between 0 and 1 in every draw).
+        Each chain runs at one λ: with λ chosen, pairs of chains at the mid-quantiles
+        of λ's marginal posterior (``lam_nodes``), otherwise the fixed λ everywhere.
     lam_nodes
         The distinct λ of the chains; ``node_of`` the node of each chain.
     rhat_of, ess_of
@@ -711,11 +711,11 @@ def _hessians(thetas, log_lams, target, cfg):
 
 def log_odds(theta, problem, cfg):
     """``L = ln Σ e^z = ln(1/k − 1)``, k's unbounded coordinate (``ln k = −ln(1 + e^L)``,
-    `_inverse.spectrum`): the held directions' spread is linearised in L, so that every
-    draw keeps k between 0 and 1.  Linearised in ln k, a held direction of hundreds in z along
-    which the fit has put weight into modes faster than the data (k not identified)
-    gave draws of ln k from −500 to +500 (k > 1 in 45 % of them, ``k_sd`` infinite);
-    where k is identified the two agree to first order."""
+    `_inverse.spectrum`): the held directions' spread is linearised in L, so that
+    every draw keeps k between 0 and 1.  Linearised in ln k, a held direction of
+    hundreds in z along which the fit has put weight into modes faster than the data
+    (k not identified) gave draws of ln k from −500 to +500 (k > 1 in 45 % of them,
+    ``k_sd`` infinite); where k is identified the two agree to first order."""
     _, z, _ = inv._split(theta, problem.log_tau.shape[0], cfg)
     return jax.nn.logsumexp(z)
 
