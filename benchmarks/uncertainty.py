@@ -29,6 +29,13 @@ case of issue 16), ``log-normal`` (a broad continuous spectrum, 3 decades wide)
 and ``no-fast-plateau`` (modes faster than the shortest dwell time: k is not
 fixed by the data).
 
+``--alternatives`` adds, on the same fits, two bands measured and rejected
+(``docs/theory.md`` §14), in the section ``alternatives``: ``mse``, the estimator's
+frequentist spread (the sandwich ``s² H⁻¹JᵀJH⁻¹``) plus the estimated bias b² (the
+Laplace variance already holds the prior's expected bias, which b² counts again), and
+``rbc``, robust bias correction (the band of the undersmoothed fit, its centre and its
+Laplace spread at ``lam_under``).
+
 Writes ``benchmarks/results/uncertainty.csv`` and ``uncertainty.md``.
 """
 
@@ -48,6 +55,7 @@ from _common import machine_description, print_row, write_results  # noqa: E402
 
 import jkr_jax as jj  # noqa: E402
 from jkr_jax import _fit  # noqa: E402
+from jkr_jax import _inverse as inv  # noqa: E402
 
 RESULTS = os.path.join(os.path.dirname(__file__), "results")
 EPS_INF, W, NOISE, LEVEL = 5e-10, 0.05, 0.03, 0.95
@@ -65,6 +73,7 @@ TRUTHS = {
     ),
 }
 KINDS = ("laplace", "bias-aware")
+ALTERNATIVES = ("mse", "rbc")
 
 
 def clean_data(truth):
@@ -88,6 +97,64 @@ def band_of(result, t, kind):
             samples=result.samples,
         )  # fmt: skip
     return result.creep(t, level=LEVEL)
+
+
+def _alternative(result, t, kind):
+    """``(centre, sd, multiplier, lw, sw, lk, sk)`` of an alternative band of ln ψ(t)
+    (`ALTERNATIVES`): its centre and standard deviation at each t, the simultaneous
+    multiplier of the sd, and the centre and sd of ln w and ln k."""
+    s, problem, cfg = result._solution, result._problem, result._cfg
+    t = jnp.asarray(t)
+    with _fit.x64():
+        theta, under = jnp.asarray(s.theta), jnp.asarray(s.theta_under)
+        log_k = lambda th: inv.spectrum(th, problem, cfg)[2]  # noqa: E731
+        jr = jax.jacfwd(lambda th: inv.residuals(th, problem, cfg))
+        f, J = map(np.asarray, _fit._log_psi_and_jacobian(theta, problem, cfg, t))
+        if kind == "mse":
+            fu = np.asarray(_fit._log_psi_and_jacobian(under, problem, cfg, t)[0])
+            jtj, C = np.asarray(jr(theta).T @ jr(theta)), result.covariance
+            S = C @ jtj @ C / result.noise  # the sandwich: the spread of θ̂ under noise
+            g = np.asarray(jax.grad(log_k)(theta))
+            var = np.einsum("ij,jk,ik->i", J, S, J) + (fu - f) ** 2
+            bw, bk = float(under[0] - theta[0]), float(log_k(under) - log_k(theta))
+            sw, sk = np.sqrt(S[0, 0] + bw**2), np.sqrt(g @ S @ g + bk**2)
+            c = _fit.sup_multiplier(J, S, LEVEL)
+            return f, np.sqrt(var), c, float(theta[0]), sw, float(log_k(theta)), sk
+        fu, Ju = map(np.asarray, _fit._log_psi_and_jacobian(under, problem, cfg, t))
+        jtj = jnp.asarray(jr(under).T @ jr(under))
+        Q = inv.prior_precision(s.lam_under, problem, theta.size, theta.dtype, cfg)[1]
+        Cu = result.noise * np.linalg.inv(np.asarray(inv._regularised(jtj + Q)))
+        g = np.asarray(jax.grad(log_k)(under))
+        sd = np.sqrt(np.einsum("ij,jk,ik->i", Ju, Cu, Ju))
+        c = _fit.sup_multiplier(Ju, Cu, LEVEL)
+        return (
+            fu,
+            sd,
+            c,
+            float(under[0]),
+            np.sqrt(Cu[0, 0]),
+            float(log_k(under)),
+            np.sqrt(g @ Cu @ g),
+        )
+
+
+def measure_alternative(result, truth, kind):
+    """`measure` for an alternative band (`ALTERNATIVES`)."""
+    t = np.logspace(*np.log10(result.dwell_window), 60)
+    with _fit.x64():
+        psi = np.log(np.asarray(truth.normalised(jnp.asarray(t))))
+    centre, sd, c, lw, sw, lk, sk = _alternative(result, t, kind)
+    z = _fit._z(LEVEL)
+    inside = np.abs(psi - centre) <= z * sd
+    return dict(
+        pointwise=float(inside.mean()),
+        all_points=float(inside.all()),
+        simultaneous=float(np.all(np.abs(psi - centre) <= c * sd)),
+        w_cover=float(abs(lw - np.log(W)) <= z * sw),
+        k_cover=float(abs(lk - np.log(float(truth.k))) <= z * sk),
+        width=float(np.median(2.0 * z * sd)),
+        psi_err=float(np.max(np.abs(np.exp(centre - psi) - 1.0))),
+    )
 
 
 def intervals(result, kind):
@@ -139,11 +206,11 @@ def summary_of(ms):
     return row
 
 
-def study(name, realisations, seed=0, **fit_kw):
+def study(name, realisations, seed=0, alternatives=False, **fit_kw):
     truth = TRUTHS[name]()
     V_all, G0, contact = clean_data(truth)
     rng = np.random.default_rng(seed)
-    per_kind = {kind: [] for kind in KINDS}
+    per_kind = {kind: [] for kind in KINDS + (ALTERNATIVES if alternatives else ())}
     seconds = []
     for _ in range(realisations):
         G = G0 * (1.0 + NOISE * rng.standard_normal(G0.size))
@@ -152,12 +219,16 @@ def study(name, realisations, seed=0, **fit_kw):
             warnings.simplefilter("ignore")
             result = jj.fit(V_all, G, contact, sigma=NOISE * G0, eps_inf=EPS_INF, **fit_kw)
         seconds.append(time.perf_counter() - t0)
-        for kind in KINDS:
-            per_kind[kind].append(measure(result, truth, kind))
+        for kind in per_kind:
+            alternative = kind in ALTERNATIVES
+            per_kind[kind].append(
+                (measure_alternative if alternative else measure)(result, truth, kind)
+            )
     rows = []
     grid = fit_kw.get("modes_per_decade", _fit.MODES_PER_DECADE)
     for kind, ms in per_kind.items():
-        row = dict(section="coverage", truth=name, band=kind, per_decade=grid)
+        section = "alternatives" if kind in ALTERNATIVES else "coverage"
+        row = dict(section=section, truth=name, band=kind, per_decade=grid)
         row["realisations"] = realisations
         row |= summary_of(ms)
         row["fit_s"] = statistics.median(seconds[1:] or seconds)
@@ -173,6 +244,9 @@ def main(argv=None):
     parser.add_argument("--only", default=None, help="comma-separated truths")
     parser.add_argument("--modes-per-decade", type=float, default=None, help="fit's grid")
     parser.add_argument("--out", default=RESULTS, help="results folder")
+    parser.add_argument(
+        "--alternatives", action="store_true", help="also the rejected bands (ALTERNATIVES)"
+    )
     args = parser.parse_args(argv)
     n = args.realisations or (8 if args.quick else 50)
     names = list(TRUTHS) if args.only is None else args.only.split(",")
@@ -182,7 +256,7 @@ def main(argv=None):
     kw = {} if args.modes_per_decade is None else {"modes_per_decade": args.modes_per_decade}
     rows = []
     for name in names:
-        rows += study(name, n, **kw)
+        rows += study(name, n, alternatives=args.alternatives, **kw)
     note = (
         f"{machine_description()} {n} realisations per truth, 3 % noise, σ given, "
         f"{LEVEL:.0%} bands; pointwise: mean fraction of 60 times in the dwell window covered."

@@ -99,11 +99,17 @@ def test_bands_cover_the_truth_in_repeated_experiments(clean):
 def test_coverage_benchmark_runs_and_writes_its_table(tmp_path):
     import csv
 
-    uncertainty.main(["--only", "log-normal", "--realisations", "2", "--out", str(tmp_path)])
+    argv = ["--only", "log-normal", "--realisations", "2", "--alternatives"]
+    uncertainty.main(argv + ["--out", str(tmp_path)])
     with open(tmp_path / "uncertainty.csv") as handle:
         rows = list(csv.DictReader(handle))
-    assert [r["band"] for r in rows] == ["laplace", "bias-aware"]
+    assert [r["band"] for r in rows] == ["laplace", "bias-aware", "mse", "rbc"]
+    assert [r["section"] for r in rows] == ["coverage"] * 2 + ["alternatives"] * 2
     for r in rows:
         assert 0.0 <= float(r["pointwise"]) <= 1.0 and float(r["width"]) > 0
-    assert float(rows[1]["width"]) >= float(rows[0]["width"])  # the bias term only widens
+    width = {r["band"]: float(r["width"]) for r in rows}
+    assert width["bias-aware"] >= width["laplace"]  # the bias term only widens
+    # the sandwich H⁻¹JᵀJH⁻¹ is below the Laplace H⁻¹ (JᵀJ ≤ JᵀJ + Q): with the same b²
+    # the mse band is the narrower one
+    assert width["mse"] < width["bias-aware"]
     assert (tmp_path / "uncertainty.md").read_text().startswith("# Coverage of the fit's bands")
