@@ -96,7 +96,11 @@ def padded_lanes(*xs):
 
 def unpadded(tree, n, shape):
     """The first n lanes of every leaf of ``tree``, in ``shape`` (on the host: slicing
-    on the device would compile a program per size)."""
+    on the device would compile a program per size).  Traced leaves (a program whose
+    inputs were all constants, staged inside the caller's ``jit``) are sliced in that
+    program."""
+    if not is_concrete(tree):
+        return jax.tree.map(lambda x: x[:n].reshape(shape), tree)
     return jax.tree.map(lambda x: jnp.asarray(np.asarray(x)[:n].reshape(shape)), tree)
 
 

@@ -398,6 +398,18 @@ def test_inside_jit_bad_input_gives_finite_flagged_results():
     assert np.isfinite(float(grads))
 
 
+def test_a_jitted_function_of_constants_gives_the_eager_values():
+    """Inside ``jax.jit`` with the model and the velocities closed over (no traced
+    argument), the padded eager path's results are traced: they are sliced in the
+    program, not converted on the host (a TracerArrayConversionError before)."""
+    model = jj.Prony(jnp.asarray([0.3, 0.4, 0.2]), jnp.asarray([1e-3, 1.0, 1e3]))
+    V, t = jnp.logspace(-4, 4, 37), jnp.logspace(-3, 3, 11)
+    g = jax.jit(lambda: jj.g_eff(model, V, eps0=1.0, contact="growing"))()
+    phi1 = jax.jit(lambda: jj.phi1_opening(model, t))()
+    np.testing.assert_allclose(g, jj.g_eff(model, V, eps0=1.0, contact="growing"), rtol=1e-13)
+    np.testing.assert_allclose(phi1, jj.phi1_opening(model, t), rtol=1e-13)
+
+
 def test_vmap_over_velocities_and_models():
     model = jj.ThreeElement(0.01, 1.0)
     V = jnp.logspace(-3, 3, 9)
