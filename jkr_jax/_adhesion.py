@@ -33,6 +33,7 @@ from ._misc import (
     unpadded,
 )
 from ._quadrature import TimeQuadrature
+from ._xla import fast_jit
 from ._zone import DOUBLE_HERTZ, AbstractZone, check_zone
 
 CONTACTS = {"receding": "opening", "growing": "closing"}
@@ -193,7 +194,7 @@ def _masked(response, field):
     return jnp.where(response.valid, value, jnp.asarray(INVALID, value.dtype))
 
 
-@eqx.filter_jit
+@fast_jit
 def _edge_core(
     cfg: SolverConfig, contact: str, model, V, length, relaxed: bool, growing=None, guess=None
 ):

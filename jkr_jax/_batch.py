@@ -14,7 +14,6 @@ import functools
 import math
 from collections.abc import Sequence
 
-import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -24,6 +23,7 @@ from . import _inverse as inv
 from ._fit import FitResult, _issue, fit_defaults, prepare, rescaled, solve_scaled, x64
 from ._misc import show
 from ._reduce import AdhesionData
+from ._xla import fast_jit
 
 _FIT_OPTIONS = fit_defaults()
 _PER_SPECIMEN = ("sigma", "eps_inf", "sigma0", "E_inf", "w_init", "k_init", "tau")
@@ -48,7 +48,7 @@ def _batch_solver(mesh: Mesh, batch_size: int):
     """
     spec = PartitionSpec("specimen")
 
-    @eqx.filter_jit
+    @fast_jit
     def solve(problem: inv.Problem, cfg: inv.FitConfig):
         def per_shard(shard):
             size = None if batch_size == 1 else batch_size  # None: a plain scan, no vmap

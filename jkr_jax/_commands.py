@@ -9,13 +9,13 @@ from __future__ import annotations
 import contextlib
 import math
 import os
-import re
 import sys
 import threading
 import warnings
 from types import SimpleNamespace
 
 from ._misc import show
+from ._xla import fast_options
 
 DEMO_DATA = "adhesion.csv"
 
@@ -25,39 +25,13 @@ class UserError(ValueError):
 
 
 # ---------------------------------------------------------------------- helpers
-# XLA's classic CPU emitters compile this library's programs 30-45 % faster than the
-# fusion emitters XLA uses by default, with the same results and run times (measured
-# on 2 cores, 2026-12-18, alternating runs: cold `jkr-jax demo` 14.2-14.3 -> 11.5-11.9
-# s, the demo's fit 0.61-0.66 s either way).  LLVM's optimisation level 1 instead of
-# XLA's 2 takes another 15-20 % off (2026-12-20, alternating: the default fit's XLA
-# compile 6.4-6.5 -> 4.9-5.4 s, cold `jkr-jax demo` 19.6-20.9 -> 17.3-17.5 s in a busy
-# hour) at the same run times (the fit 0.43-0.58 s either way; 1e6 velocities of three
-# model families within noise) and bit-identical forward results (G_eff of 1e5
-# velocities, four model families, both contacts); a fit's optimiser takes other
-# steps in the last bits and ends within its tolerance (w 4e-10 apart).  The tests use
-# both flags too (`tests/conftest.py`).  The command line is a process of its own, so
-# it uses them; the library leaves XLA's settings to its users.  XLA aborts the process
-# on a flag it does not know, so they are given only to jaxlib releases known to have
-# them (0.6 introduced the emitters flag; 0.10 is the newest checked).
-FAST_CPU_COMPILE = (
-    ("xla_cpu_use_fusion_emitters", "false"),
-    ("xla_backend_optimization_level", "1"),
-)
-FAST_CPU_COMPILE_JAXLIB = ((0, 6), (0, 10))  # first and last (major, minor) checked
-
-
 def compile_flags(flags: str, jaxlib_version: str, setting: str) -> str | None:
     """``XLA_FLAGS`` for a command's process, or None to leave them as they are: each
-    fast-compiling CPU flag (`FAST_CPU_COMPILE`) that the user's flags do not set,
-    unless ``setting`` (``$JKR_JAX_XLA``) is ``default`` or this jaxlib is not known
-    to have them."""
-    if setting.strip().lower() == "default":
-        return None
-    match = re.match(r"(\d+)\.(\d+)", jaxlib_version)
-    first, last = FAST_CPU_COMPILE_JAXLIB
-    if match is None or not first <= (int(match[1]), int(match[2])) <= last:
-        return None
-    added = [f"--{name}={value}" for name, value in FAST_CPU_COMPILE if name not in flags]
+    fast-compiling CPU flag (`jkr_jax._xla.FAST_CPU_COMPILE`, measured there) that the
+    user's flags do not set, unless ``setting`` (``$JKR_JAX_XLA``) is ``default`` or this
+    jaxlib is not known to have them.  The command line is a process of its own, so it
+    sets them for the whole process; library calls get them per program."""
+    added = [f"--{name}={value}" for name, value in fast_options(flags, jaxlib_version, setting)]
     return " ".join([flags.strip(), *added]).strip() if added else None
 
 

@@ -51,6 +51,7 @@ from ._adhesion import validate_model_and_length
 from ._creep import AbstractCreep
 from ._kinetics import GROWING, RECEDING, REST, edge_kinetics
 from ._misc import as_array, check_finite, check_positive, show
+from ._xla import fast_jit
 from ._zone import DOUBLE_HERTZ, AbstractZone, check_zone
 
 CONTROLS = ("displacement", "load")
@@ -168,7 +169,7 @@ def _events(scene: _Scene, mode: str):
     }[mode]
 
 
-@eqx.filter_jit
+@fast_jit
 def _segment(
     scene: _Scene, mode: str, t0, y0, t1, ts, rtol, atol, max_steps: int, events=True, at=None,
     adjoint=None,
@@ -229,7 +230,7 @@ def _segment(
     )
 
 
-@eqx.filter_jit
+@fast_jit
 def _samples(scene: _Scene, y, t):
     """What the host reads of a run of points (``a = e^y``), in one compiled program:
     both rates, the ratio and its slopes, force and penetration."""
@@ -254,7 +255,7 @@ def _sampled(scene, y, t, size):
     return {name: np.asarray(v)[:n] for name, v in _samples(scene, pad(y), pad(t)).items()}
 
 
-@eqx.filter_jit
+@fast_jit
 def _point(scene: _Scene, y, t):
     """What the host-side logic reads at one point, in one compiled scalar program:
     ratio, its slopes, the fast-branch rate, the force at ``a = e^y`` and every mode's
@@ -274,7 +275,7 @@ def _at(scene, y, t) -> dict:
     return {name: float(v) for name, v in out.items()} | {"conditions": conditions}
 
 
-@eqx.filter_jit
+@fast_jit
 def _ratios(scene: _Scene, y, t):
     """``r(a = e^y, t)`` at many points (no slopes: `_stable_root` scans r alone)."""
     return scene.ratio(y, t)
@@ -514,7 +515,7 @@ def _check_history(times, values):
     return times, values
 
 
-@eqx.filter_jit
+@fast_jit
 def _band_speed(model, R, w, eps, r, zone):
     """|V| of an edge running at ratio r (independent of a)."""
     a = jnp.asarray(R)
@@ -559,7 +560,7 @@ def _scene(model, setting: _Setting) -> _Scene:
     )  # fmt: skip
 
 
-_scene_jit = eqx.filter_jit(_scene)  # the simulation's (eager) scene in one program
+_scene_jit = fast_jit(_scene)  # the simulation's (eager) scene in one program
 
 
 def _in_float64(model):
@@ -937,7 +938,7 @@ def _fold_on(scene, y, t, target):
     return x[0], x[1]
 
 
-_fold_step = eqx.filter_jit(_fold_on)
+_fold_step = fast_jit(_fold_on)
 
 
 class _ReplayNumbers(eqx.Module):
@@ -1032,7 +1033,7 @@ def _differentiable_replay(model, numbers: _ReplayNumbers, key: tuple) -> CycleT
     return replay(dynamic)
 
 
-@eqx.filter_jit
+@fast_jit
 def _replay(model, numbers: _ReplayNumbers, key: tuple):
     """The replayed cycle, one compiled program per `_replay_key` (and its gradient:
     one more), instead of segment by segment from Python at every call."""

@@ -13,7 +13,6 @@ import math
 import warnings
 from typing import NamedTuple
 
-import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -25,6 +24,7 @@ from ._inverse import IdentifiabilityWarning
 from ._misc import as_array, check_positive, show
 from ._programs import stored
 from ._sample import sample_posterior, sampling_setting
+from ._xla import fast_jit
 from ._zone import DOUBLE_HERTZ, AbstractZone, check_zone
 
 DEFAULT_LAM_GRID = tuple(float(x) for x in np.logspace(4.0, -6.0, 21))
@@ -153,13 +153,13 @@ def posterior_curve(samples, values_of, jacobian_at) -> np.ndarray:
     return values
 
 
-@eqx.filter_jit
+@fast_jit
 def _log_psi_draws(thetas, problem, cfg, t):
     f = lambda th: jnp.log(inv.model_of(th, problem, cfg).normalised(t))  # noqa: E731
     return jax.lax.map(f, thetas, batch_size=64)
 
 
-@eqx.filter_jit
+@fast_jit
 def _log_g_draws(thetas, problem, cfg, log_V, growing):
     f = lambda th: inv.edge(th, problem, cfg, log_V, growing)[0]  # noqa: E731
     return jax.lax.map(f, thetas, batch_size=16)
@@ -243,7 +243,7 @@ def _weights_and_jacobian(theta, problem, cfg):
     return _value_and_jacobian(lambda th: inv.model_of(th, problem, cfg).c, theta)
 
 
-@eqx.filter_jit
+@fast_jit
 def _edge_chunks(theta, problem, cfg, log_V, growing):
     out = inv.map_chunks(lambda lv, g: inv.edge(theta, problem, cfg, lv, g), log_V, growing)
     return jax.tree.map(lambda x: x.reshape(-1), out)

@@ -15,7 +15,6 @@ functional is evaluated from ``ln t`` in normalised form (values between k and 1
 that the dwell-time solve never forms ``t`` outside the floating range.
 """
 
-import equinox as eqx
 import jax
 import jax.numpy as jnp
 from jaxtyping import Array, ArrayLike, Float
@@ -34,6 +33,7 @@ from ._misc import (
 )
 from ._quadrature import TimeQuadrature
 from ._table import Tabulated, tabulated_functional
+from ._xla import fast_jit
 from ._zone import DOUBLE_HERTZ, AbstractZone, check_zone
 
 DEFAULT_QUADRATURE = TimeQuadrature()
@@ -195,7 +195,7 @@ def _evaluate(kind, model, t, quadrature, zone=DOUBLE_HERTZ):
     return value if n is None else unpadded(value, n, shape)
 
 
-@eqx.filter_jit
+@fast_jit
 def _evaluate_core(kind, model, t, quadrature, zone):
     dtype = common_float_dtype(model, t)
     model, t = cast_floats((model, t), dtype)

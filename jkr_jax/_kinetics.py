@@ -30,6 +30,7 @@ from ._functionals import DEFAULT_QUADRATURE, normalised_crack, normalised_funct
 from ._kernels import log_float_max
 from ._misc import cast_floats, check_positive, common_float_dtype
 from ._quadrature import TimeQuadrature
+from ._xla import fast_jit
 from ._zone import DOUBLE_HERTZ, AbstractZone, check_zone
 
 REST, GROWING, RECEDING, JUMP_IN, SNAP_OFF = 0, 1, -1, 2, -2
@@ -160,7 +161,7 @@ def edge_kinetics(
 
 # one compiled program: eagerly, the regimes and the solve's set-up ran op by op (each
 # operation compiled on its own for every new shape: 400 of them in one gradient test)
-@eqx.filter_jit
+@fast_jit
 def _kinetics(model, a, d, w, length, relaxed: bool, zone, quadrature) -> EdgeKinetics:
     dtype = a.dtype
     k = model.k

@@ -17,7 +17,7 @@ turns both off).  Files are written atomically; one that cannot be read is compi
 again and replaced; writing one removes those of other versions of the package.  A
 call the store cannot serve exactly (under a JAX transformation, with settings whose
 ``repr`` is not stable across processes, such as a callback) is the plain
-``eqx.filter_jit`` call.  Stored are only executables XLA compiled in this process
+`fast_jit` call.  Stored are only executables XLA compiled in this process
 (one JAX's persistent cache supplied lacks kernels once serialised again) whose host
 calls are LAPACK's and BLAS's: a loaded executable finds those through jaxlib's LAPACK
 table, which this module fills before loading (JAX fills it while lowering, which a
@@ -38,6 +38,8 @@ import typing
 
 import equinox as eqx
 import jax
+
+from ._xla import compiler_options, fast_jit
 
 _MAGIC = b"jkr_jax compiled program 1\n"
 _FOLDER: list[pathlib.Path | None] = [None]
@@ -121,6 +123,7 @@ def program_key(name: str, static, treedef, leaves) -> str:
         "promotion": str(jax.config.jax_numpy_dtype_promotion),
         "precision": str(jax.config.jax_default_matmul_precision),
         "xla_flags": os.environ.get("XLA_FLAGS", ""),
+        "compiler_options": compiler_options(),
         "backend": [backend.platform, backend.platform_version, len(jax.devices())],
         "cpu": _cpu(),
         "source": source_digest(),
@@ -232,7 +235,7 @@ def _compile(fn, static, treedef, leaves, out_tree, path: pathlib.Path):
     flat.__name__ = flat.__qualname__ = f"stored_{path.stem.replace('-', '_')}"
     _count_cache_hits()
     hits = _HITS[0]
-    compiled = jax.jit(flat).lower(*leaves).compile()
+    compiled = jax.jit(flat).lower(*leaves).compile(compiler_options())
     if traced[0] != out_tree:
         raise TypeError(f"{fn.__name__} returned {traced[0]}, not {out_tree}")
     calls = set(_HOST_CALLS.findall(compiled.as_text()))
@@ -247,7 +250,7 @@ def _compile(fn, static, treedef, leaves, out_tree, path: pathlib.Path):
 
 
 def stored(name: str, out):
-    """``eqx.filter_jit`` whose compiled programs are kept in the store (if any).
+    """`fast_jit` whose compiled programs are kept in the store (if any).
 
     ``out()`` returns a stand-in of the function's output with its tree structure
     (`skeleton` of an output Module, a tuple of zeros): the output is rebuilt from
@@ -255,7 +258,7 @@ def stored(name: str, out):
     """
 
     def wrap(fn):
-        jitted = eqx.filter_jit(fn)
+        jitted = fast_jit(fn)
         out_structure = functools.cache(lambda: jax.tree.structure(out()))  # fixed per fn
 
         @functools.wraps(fn)

@@ -39,6 +39,7 @@ import numpy as np
 
 from . import _inverse as inv
 from ._misc import show
+from ._xla import fast_jit
 
 RHAT_LIMIT = 1.01  # Vehtari et al. (2021): chains agree
 ESS_MIN = 400  # effective draws of every coordinate, all chains together
@@ -149,7 +150,7 @@ def run_nuts(log_fn, init, sampling: Sampling, args=(), per_chain=()):
         return _chains(log_fn, args, tuple(per_chain), init, keys, knobs)
 
 
-@eqx.filter_jit
+@fast_jit
 def _chains(log_fn, args, per_chain, init, keys, knobs):
     import blackjax
 
@@ -694,17 +695,17 @@ def stratified_ess(per_node, n: int):
         return 1.0 / np.sum([1.0 / (n * n * np.asarray(e)) for e in per_node], axis=0)
 
 
-@eqx.filter_jit
+@fast_jit
 def _marginals(log_lams, path, target, cfg):
     return jax.lax.map(lambda x: marginal(x, path, target, cfg), log_lams)
 
 
-@eqx.filter_jit
+@fast_jit
 def _centres(log_lams, path):
     return jax.vmap(path)(log_lams)
 
 
-@eqx.filter_jit
+@fast_jit
 def _hessians(thetas, log_lams, target, cfg):
     return jax.lax.map(lambda a: hessian(a[0], a[1], target, cfg), (thetas, log_lams))
 
@@ -720,7 +721,7 @@ def log_odds(theta, problem, cfg):
     return jax.nn.logsumexp(z)
 
 
-@eqx.filter_jit
+@fast_jit
 def _held(eta, chain, problem, cfg):
     """The held directions' Laplace displacement of each draw (chains, draws, P) from
     unit-Gaussian ``eta``, and the gradient of `log_odds` at each chain's θ̂(λ)
@@ -730,7 +731,7 @@ def _held(eta, chain, problem, cfg):
     return jax.vmap(per_draw)(chain, eta), jax.vmap(jax.grad(odds))(chain.centre)
 
 
-@eqx.filter_jit
+@fast_jit
 def _mapped(xs, chain, problem, cfg):
     """θ and `log_odds` of each draw ``xs`` (chains, draws, P) of the chains."""
 

@@ -34,6 +34,7 @@ from ._chebyshev import chebyshev_matrices, clenshaw, derivative_matrix
 from ._creep import AbstractCreep, _modulus_ratio_constraint
 from ._misc import cast_floats, check_positive, common_float_dtype, is_concrete, show, traced
 from ._quadrature import TimeQuadrature
+from ._xla import fast_jit
 from ._zone import DOUBLE_HERTZ, AbstractZone, check_zone
 
 KINDS = ("creep", "coupling", "opening", "closing")
@@ -105,7 +106,7 @@ def tabulated_functional(model: Tabulated, log_t, kind, derivatives=0):
     return psi, psi * d[0], psi * (d[1] + d[0] * d[0])
 
 
-@eqx.filter_jit
+@fast_jit
 def _build(model, log_t_lo, width, panels: int, order: int, quadrature, zone):
     """Coefficients ``(4, panels, order)`` of ``ln ψ_F`` (differentiable in the model)."""
     from ._functionals import normalised_functional

@@ -14,7 +14,6 @@ interconversion of the fitted creep spectrum.
 import dataclasses
 import math
 
-import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -39,6 +38,7 @@ from .._fit import (
 )
 from .._misc import check_positive, show
 from .._programs import stored
+from .._xla import fast_jit
 from ._interconvert import creep_to_relaxation
 from ._moduli import angular_frequency_host, reduced_factor
 
@@ -48,7 +48,7 @@ def _log_moduli_and_jacobian(theta, problem, cfg, log_omega):
     return _value_and_jacobian(lambda th: inv.log_moduli(th, problem, cfg, log_omega), theta)
 
 
-@eqx.filter_jit
+@fast_jit
 def _log_modulus_and_k(theta, problem, cfg):
     return jnp.stack([inv.log_modulus(theta, problem, cfg), inv.spectrum(theta, problem, cfg)[2]])
 

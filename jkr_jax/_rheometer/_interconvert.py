@@ -32,7 +32,6 @@ to first order; zero-weight and coincident modes give zero-strength modes at the
 pole.
 """
 
-import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -40,6 +39,7 @@ from jaxtyping import Array, Float
 
 from .._creep import AbstractCreep, AbstractExponentialCreep, Prony
 from .._programs import stored
+from .._xla import fast_jit
 from ._moduli import RelaxationProny, reduced_factor
 
 _LOG2 = float(np.log(2.0))
@@ -179,7 +179,7 @@ def creep_to_relaxation(
     return RelaxationProny(E_inf * scale, E * scale, rho, modulus=modulus, poisson=poisson)
 
 
-@eqx.filter_jit
+@fast_jit
 def _relaxation_to_creep(reduced: RelaxationProny):
     E_inf = reduced.E_inf
     # F(v) = M∞ + Σ M_m h(v + ln ρ_m), v = −ln τ; c_i = E∞* j_i is the normalised residue

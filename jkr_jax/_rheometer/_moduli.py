@@ -39,6 +39,7 @@ from .._misc import (
     show,
 )
 from .._quadrature import FourierQuadrature
+from .._xla import fast_jit
 
 MODULI = ("E", "G", "reduced")
 DEFAULT_FOURIER = FourierQuadrature()
@@ -202,13 +203,13 @@ def _creep_compliance_normalised(model: AbstractCreep, log_omega, quadrature):
 # The quadratures of laws without modes are compiled: eagerly, a vmap over them ran
 # op by op, each of a few hundred operations compiled on its own (a first 4-time
 # relaxation modulus took 18 s, now under 3 s, compiling included).
-@eqx.filter_jit
+@fast_jit
 def _fourier_compliances(model: AbstractCreep, log_omega, quadrature: FourierQuadrature):
     """`_fourier_compliance` at each ln ω of a 1-D array."""
     return jax.vmap(lambda lw: _fourier_compliance(model, lw, quadrature))(log_omega)
 
 
-@eqx.filter_jit
+@fast_jit
 def _fourier_relaxations(model: AbstractCreep, log_t, quadrature: FourierQuadrature):
     """`_fourier_relaxation` at each ln t of a 1-D array."""
     return jax.vmap(lambda lt: _fourier_relaxation(model, lt, quadrature))(log_t)

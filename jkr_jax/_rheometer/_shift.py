@@ -29,6 +29,7 @@ from .. import _inverse as inv
 from .._fit import x64
 from .._inverse import IdentifiabilityWarning
 from .._misc import check_finite, is_concrete, show
+from .._xla import fast_jit
 from ._fit import RheologyFit, fit_rheology, rheology_columns
 
 R_GAS = 8.314462618  # J/(mol K)
@@ -254,7 +255,7 @@ def _residuals(params, fit: _ShiftFit):
     return jnp.concatenate([data, *prior])
 
 
-@eqx.filter_jit
+@fast_jit
 def _linearised(params, fit: _ShiftFit):
     """Jacobian and residuals of the shift fit, and the shifts with their Jacobian, at
     its solution: one compiled program (eagerly, ``jacfwd`` of the moduli ran op by op,

@@ -1,0 +1,120 @@
+"""XLA's compile settings for this library's programs on the CPU.
+
+XLA's classic CPU emitters compile this library's programs 30-45 % faster than the
+fusion emitters XLA uses by default, with the same results and run times (measured on
+2 cores, 2026-12-18, alternating runs: cold `jkr-jax demo` 14.2-14.3 -> 11.5-11.9 s,
+the demo's fit 0.61-0.66 s either way).  LLVM's optimisation level 1 instead of XLA's 2
+takes another 15-20 % off (2026-12-20, alternating: the default fit's XLA compile
+6.4-6.5 -> 4.9-5.4 s, cold `jkr-jax demo` 19.6-20.9 -> 17.3-17.5 s in a busy hour) at
+the same run times (the fit 0.43-0.58 s either way; 1e6 velocities of three model
+families within noise) and bit-identical forward results (G_eff of 1e5 velocities, four
+model families, both contacts); a fit's optimiser takes other steps in the last bits
+and ends within its tolerance (w 4e-10 apart).  Level 0 compiles faster still but runs
+4-5 times slower (the demo's fit 2.1 s against 0.44 s, 1e6 velocities of a 16-mode
+Prony 3.1-3.3 s against 0.66-0.86 s; 2026-12-22), so the first fit gains nothing.
+
+The command line is a process of its own and sets them as ``XLA_FLAGS``
+(`jkr_jax._commands.compile_flags`), as do the tests (``tests/conftest.py``).  Library
+calls get them per program instead (`fast_jit`, and the stored programs of
+`jkr_jax._programs`), through ``jax.jit``'s ``compiler_options``: a user's process keeps
+its own XLA flags, and a flag the user's ``XLA_FLAGS`` sets is left as the user set it.
+``JKR_JAX_XLA=default`` turns both off.  XLA rejects an option it does not know, so they
+are given only to jaxlib releases known to have them (0.6 introduced the emitters flag;
+0.10 is the newest checked), and only on the CPU.
+"""
+
+import functools
+import os
+import re
+
+FAST_CPU_COMPILE = (
+    ("xla_cpu_use_fusion_emitters", "false"),
+    ("xla_backend_optimization_level", "1"),
+)
+FAST_CPU_COMPILE_JAXLIB = ((0, 6), (0, 10))  # first and last (major, minor) checked
+
+
+def fast_options(flags: str, jaxlib_version: str, setting: str) -> tuple:
+    """The fast-compiling CPU settings (`FAST_CPU_COMPILE`) that the XLA flags
+    ``flags`` do not set: none if ``setting`` (``$JKR_JAX_XLA``) is ``default`` or this
+    jaxlib is not known to have them."""
+    if setting.strip().lower() == "default":
+        return ()
+    match = re.match(r"(\d+)\.(\d+)", jaxlib_version)
+    first, last = FAST_CPU_COMPILE_JAXLIB
+    if match is None or not first <= (int(match[1]), int(match[2])) <= last:
+        return ()
+    return tuple((name, value) for name, value in FAST_CPU_COMPILE if name not in flags)
+
+
+@functools.cache
+def compiler_options() -> dict | None:
+    """``compiler_options`` for this library's top-level programs in this process (the
+    settings `fast_options` gives on the CPU backend), or None.  Read once: XLA reads
+    its flags once too, when its backend starts."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    import jax
+
+    if jax.default_backend() != "cpu":
+        return None
+    try:
+        jaxlib = version("jaxlib")
+    except PackageNotFoundError:
+        return None
+    options = fast_options(
+        os.environ.get("XLA_FLAGS", ""), jaxlib, os.environ.get("JKR_JAX_XLA", "")
+    )
+
+    def typed(value):
+        return {"true": True, "false": False}.get(value, int(value) if value.isdigit() else value)
+
+    return {name: typed(value) for name, value in options} or None
+
+
+_NESTED = "`compiler_options` can only be passed to top-level"
+
+
+@functools.cache
+def _staging_tracers() -> tuple:
+    """The tracers of a program being staged (inside ``jit``, ``grad``'s linearisation),
+    where JAX refuses compiler options; every tracer where this JAX has other names."""
+    import jax
+
+    try:
+        from jax._src.interpreters.partial_eval import DynamicJaxprTracer, JaxprTracer
+    except ImportError:
+        return (jax.core.Tracer,)
+    return (DynamicJaxprTracer, JaxprTracer)
+
+
+def fast_jit(fn):
+    """``eqx.filter_jit(fn)``, compiled with `compiler_options` where it is a top-level
+    program: called eagerly, or under ``jax.jvp``/``jacfwd``/``vmap``, which run it as a
+    program of its own.  Inside a program being staged (another ``jit``, ``jax.grad``'s
+    linearisation) it is the plain ``eqx.filter_jit``, which that program inlines."""
+    import equinox as eqx
+    import jax
+
+    plain = eqx.filter_jit(fn)
+    chosen: list = []
+
+    @functools.wraps(fn)
+    def call(*args, **kwargs):
+        if not chosen:
+            options = compiler_options()
+            chosen.append(
+                plain if options is None else eqx.filter_jit(fn, compiler_options=options)
+            )
+        program = chosen[0]
+        staging = _staging_tracers()
+        if program is plain or any(isinstance(x, staging) for x in jax.tree.leaves((args, kwargs))):
+            return plain(*args, **kwargs)
+        try:
+            return program(*args, **kwargs)
+        except ValueError as error:  # staged with no staged argument: traced twice
+            if _NESTED not in str(error):
+                raise
+        return plain(*args, **kwargs)
+
+    return call
