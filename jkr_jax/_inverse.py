@@ -198,11 +198,23 @@ def log_modulus(theta, problem: Problem, cfg: FitConfig):
     return theta[-1] if cfg.rheology else jnp.log(problem.E_inf)
 
 
+def log_odds(theta, problem: Problem, cfg: FitConfig):
+    """``L = ln Σ e^z = ln(1/k − 1)``, k's unbounded coordinate (``ln k = −ln(1 + e^L)``,
+    `spectrum`).  The sampler's held directions' spread is linearised in L
+    (`_sample.Posterior`), so that every draw keeps k between 0 and 1: linearised in
+    ln k, a held direction of hundreds in z along which the fit had put weight into
+    modes faster than the data (k not identified) gave draws of ln k from −500 to +500
+    (k > 1 in 45 % of them, ``k_sd`` infinite); where k is identified the two agree to
+    first order."""
+    _, z, _ = _split(theta, problem.log_tau.shape[0], cfg)
+    return jax.nn.logsumexp(z)
+
+
 def spectrum(theta, problem: Problem, cfg: FitConfig):
     """``(ln w, c, ln k, ln τ)`` of a parameter vector."""
     M = problem.log_tau.shape[0]
     log_w, z, u = _split(theta, M, cfg)
-    log_norm = jnp.logaddexp(0.0, jax.nn.logsumexp(z))  # ln(1 + Σ e^z)
+    log_norm = jnp.logaddexp(0.0, log_odds(theta, problem, cfg))  # ln(1 + Σ e^z)
     c = jnp.exp(z - log_norm)
     log_tau = problem.log_tau
     if cfg.free_tau:

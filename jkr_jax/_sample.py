@@ -325,7 +325,7 @@ class Posterior:
     w, k, lam
         Adhesion energy, modulus ratio and smoothness weight per draw (chains, draws),
         the held part included (exact in ln w; linearised in k's log-odds
-        ``ln(1/k − 1)``, `log_odds`, so that k lies between 0 and 1 in every draw).
+        ``ln(1/k − 1)``, `_inverse.log_odds`, so that k lies between 0 and 1 in every draw).
         Each chain runs at one λ: with λ chosen, pairs of chains at the mid-quantiles
         of λ's marginal posterior (``lam_nodes``), otherwise the fixed λ everywhere.
     lam_nodes
@@ -628,7 +628,7 @@ def sample_posterior(solution, problem, cfg, sampling: Sampling) -> Posterior:
     rhat_of = dict(zip(DIRECTIONS, rhat_d.tolist())) | dict(zip(named, rhat_q.tolist()))
     ess_of = dict(zip(DIRECTIONS, ess_d.tolist())) | dict(zip(named, ess_q.tolist()))
     log_w = theta[..., 0] + held[..., 0]  # ln w is a coordinate of θ: exact
-    # linearised in k's log-odds, not in ln k: k between 0 and 1 in every draw (`log_odds`)
+    # linearised in k's log-odds, not in ln k: k between 0 and 1 in every draw (`_inverse.log_odds`)
     log_k = -np.logaddexp(0.0, odds + np.einsum("cp,cnp->cn", np.asarray(odds_slope), held))
     info = (
         int(np.sum(np.asarray(divergent))),
@@ -710,34 +710,23 @@ def _hessians(thetas, log_lams, target, cfg):
     return jax.lax.map(lambda a: hessian(a[0], a[1], target, cfg), (thetas, log_lams))
 
 
-def log_odds(theta, problem, cfg):
-    """``L = ln Σ e^z = ln(1/k − 1)``, k's unbounded coordinate (``ln k = −ln(1 + e^L)``,
-    `_inverse.spectrum`): the held directions' spread is linearised in L, so that
-    every draw keeps k between 0 and 1.  Linearised in ln k, a held direction of
-    hundreds in z along which the fit has put weight into modes faster than the data
-    (k not identified) gave draws of ln k from −500 to +500 (k > 1 in 45 % of them,
-    ``k_sd`` infinite); where k is identified the two agree to first order."""
-    _, z, _ = inv._split(theta, problem.log_tau.shape[0], cfg)
-    return jax.nn.logsumexp(z)
-
-
 @fast_jit
 def _held(eta, chain, problem, cfg):
     """The held directions' Laplace displacement of each draw (chains, draws, P) from
-    unit-Gaussian ``eta``, and the gradient of `log_odds` at each chain's θ̂(λ)
+    unit-Gaussian ``eta``, and the gradient of `_inverse.log_odds` at each chain's θ̂(λ)
     (chains, P)."""
-    odds = lambda th: log_odds(th, problem, cfg)  # noqa: E731
+    odds = lambda th: inv.log_odds(th, problem, cfg)  # noqa: E731
     per_draw = jax.vmap(lambda c, e: c.held_displacement(e), in_axes=(None, 0))
     return jax.vmap(per_draw)(chain, eta), jax.vmap(jax.grad(odds))(chain.centre)
 
 
 @fast_jit
 def _mapped(xs, chain, problem, cfg):
-    """θ and `log_odds` of each draw ``xs`` (chains, draws, P) of the chains."""
+    """θ and `_inverse.log_odds` of each draw ``xs`` (chains, draws, P) of the chains."""
 
     def one(xi, c):
         theta = c.theta(xi)
-        return theta, log_odds(theta, problem, cfg)
+        return theta, inv.log_odds(theta, problem, cfg)
 
     per_draw = jax.vmap(one, in_axes=(0, None))
     return jax.vmap(per_draw)(xs, chain)

@@ -331,12 +331,12 @@ def test_the_held_directions_carry_the_laplace_spread(sampled_fit):
     # sd of a sample sd of 600 Gaussian draws: 2.9 %; the cut at 12 % is 4 of those
     np.testing.assert_allclose(np.std(draws, axis=0), laplace_sd, rtol=0.12)
     np.testing.assert_allclose(np.std(log_w), np.sqrt(fixed.covariance[0, 0]), rtol=0.12)
-    # k's spread is linearised in its log-odds ln(1/k - 1) (`_sample.log_odds`)
+    # k's spread is linearised in its log-odds ln(1/k - 1) (`_inverse.log_odds`)
     import jax
 
     with jj._fit.x64():
         slope = np.asarray(
-            jax.grad(_sample.log_odds)(jnp.asarray(fixed.theta), fixed._problem, fixed._cfg)
+            jax.grad(jj._inverse.log_odds)(jnp.asarray(fixed.theta), fixed._problem, fixed._cfg)
         )
     np.testing.assert_allclose(np.std(odds), np.sqrt(slope @ fixed.covariance @ slope), rtol=0.12)
     np.testing.assert_allclose(np.mean(draws, axis=0), _log_psi(fixed, fixed.theta[None], t)[0],
