@@ -88,6 +88,22 @@ def _staging_tracers() -> tuple:
     return (DynamicJaxprTracer, JaxprTracer)
 
 
+FALLBACKS = [0]  # calls that were refused the options and traced again (tests read it)
+
+
+def _staged(x) -> bool:
+    """Whether ``x`` is, or wraps, a tracer of a program being staged: under
+    ``jit(grad(f))`` an argument is a linearisation (or batching) tracer around one."""
+    import jax
+
+    staging = _staging_tracers()
+    while isinstance(x, jax.core.Tracer):
+        if isinstance(x, staging):
+            return True
+        x = getattr(x, "primal", getattr(x, "val", None))
+    return False
+
+
 def fast_jit(fn):
     """``eqx.filter_jit(fn)``, compiled with `compiler_options` where it is a top-level
     program: called eagerly, or under ``jax.jvp``/``jacfwd``/``vmap``, which run it as a
@@ -107,14 +123,14 @@ def fast_jit(fn):
                 plain if options is None else eqx.filter_jit(fn, compiler_options=options)
             )
         program = chosen[0]
-        staging = _staging_tracers()
-        if program is plain or any(isinstance(x, staging) for x in jax.tree.leaves((args, kwargs))):
+        if program is plain or any(_staged(x) for x in jax.tree.leaves((args, kwargs))):
             return plain(*args, **kwargs)
         try:
             return program(*args, **kwargs)
         except ValueError as error:  # staged with no staged argument: traced twice
             if _NESTED not in str(error):
                 raise
+        FALLBACKS[0] += 1
         return plain(*args, **kwargs)
 
     return call

@@ -38,6 +38,13 @@ out["grad_vs_jacfwd"] = float(jnp.max(jnp.abs(jnp.sum(jax.jacfwd(
     lambda c: g(jj.Prony(c, model.tau), V))(model.c), 0) / grad - 1)))
 out["jac_shape"] = list(jac.shape)
 out["finite"] = bool(jnp.all(jnp.isfinite(grad)) and jnp.all(jnp.isfinite(jac)))
+out["fallbacks"] = _xla.FALLBACKS[0]  # the constant-only call above, refused once
+# a gradient inside jit (a training loop's step): its arguments wrap staged tracers,
+# seen as such, so the program is traced once, never refused
+step = jax.jit(jax.grad(lambda c: jnp.sum(g(jj.Prony(c, model.tau), V))))
+out["jit_grad_vs_grad"] = float(jnp.max(jnp.abs(step(model.c) / grad - 1)))
+jax.jit(jax.vmap(lambda v: g(model, v)))(V.reshape(4, 50))
+out["fallbacks_after"] = _xla.FALLBACKS[0]
 print("RESULT " + json.dumps(out))
 """
 
@@ -70,6 +77,8 @@ def test_library_programs_compile_with_the_fast_options_and_work_under_transform
     assert out["eager_vs_jit"] < 1e-13 and out["eager_vs_constant"] < 1e-13
     assert out["vmap_vs_eager"] < 1e-13
     assert out["grad_vs_jacfwd"] < 1e-10 and out["jac_shape"] == [5, 3] and out["finite"]
+    assert out["jit_grad_vs_grad"] < 1e-12
+    assert out["fallbacks"] == 1 and out["fallbacks_after"] == 1
 
 
 def test_a_flag_the_user_sets_is_left_to_the_user():
