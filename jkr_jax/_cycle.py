@@ -771,14 +771,17 @@ def _simulate(scene, setting, n_save, rtol, atol, max_steps):
             continue
         at = (as_array(t), as_array(y), as_array(t_end))  # traced: no recompiles
         sol = _segment(scene, mode, *at, as_array(ts), *tolerances, max_steps)
-        if sol.result == dfx.RESULTS.max_steps_reached:
+        # the outcome's message read on the host: comparing the results on the device
+        # compiled two one-operation programs in every process's first cycle
+        outcome = dfx.RESULTS[sol.result]
+        if outcome == dfx.RESULTS[dfx.RESULTS.max_steps_reached]:
             raise RuntimeError(
                 f"a {mode} segment from t = {show(t)} needed more than max_steps = {max_steps} "
                 "steps; raise max_steps or fast_tolerance"
             )
-        if sol.result != dfx.RESULTS.successful and not bool(sol.event_mask):
+        if outcome != dfx.RESULTS[dfx.RESULTS.successful] and not bool(sol.event_mask):
             raise RuntimeError(
-                f"a {mode} segment from t = {show(t)} failed ({sol.result}): the edge "
+                f"a {mode} segment from t = {show(t)} failed ({outcome}): the edge "
                 "kinetics could not be integrated there"
             )
         steps += int(sol.stats["num_accepted_steps"])
