@@ -108,11 +108,12 @@ def _alternative(result, t, kind):
     with _fit.x64():
         theta, under = jnp.asarray(s.theta), jnp.asarray(s.theta_under)
         log_k = lambda th: inv.spectrum(th, problem, cfg)[2]  # noqa: E731
-        jr = jax.jacfwd(lambda th: inv.residuals(th, problem, cfg))
+        # JᵀJ of the weighted residuals, as the fit's Hessian has it
+        gauss_newton = lambda th: inv.normal_equations(th, problem, cfg).jtj  # noqa: E731
         f, J = map(np.asarray, _fit._log_psi_and_jacobian(theta, problem, cfg, t))
         if kind == "mse":
             fu = np.asarray(_fit._log_psi_and_jacobian(under, problem, cfg, t)[0])
-            jtj, C = np.asarray(jr(theta).T @ jr(theta)), result.covariance
+            jtj, C = np.asarray(gauss_newton(theta)), result.covariance
             S = C @ jtj @ C / result.noise  # the sandwich: the spread of θ̂ under noise
             g = np.asarray(jax.grad(log_k)(theta))
             var = np.einsum("ij,jk,ik->i", J, S, J) + (fu - f) ** 2
@@ -121,7 +122,7 @@ def _alternative(result, t, kind):
             c = _fit.sup_multiplier(J, S, LEVEL)
             return f, np.sqrt(var), c, float(theta[0]), sw, float(log_k(theta)), sk
         fu, Ju = map(np.asarray, _fit._log_psi_and_jacobian(under, problem, cfg, t))
-        jtj = jnp.asarray(jr(under).T @ jr(under))
+        jtj = gauss_newton(under)
         Q = inv.prior_precision(s.lam_under, problem, theta.size, theta.dtype, cfg)[1]
         Cu = result.noise * np.linalg.inv(np.asarray(inv._regularised(jtj + Q)))
         g = np.asarray(jax.grad(log_k)(under))
