@@ -21,6 +21,9 @@ from jkr_jax import _xla
 
 jax.config.update("jax_enable_x64", True)
 out = {"options": _xla.compiler_options()}
+if OPTIONS_ONLY:  # the settings are read before any program is compiled
+    print("RESULT " + json.dumps(out))
+    raise SystemExit
 model = jj.Prony(jnp.asarray([0.3, 0.4, 0.2]), jnp.asarray([1e-3, 1.0, 1e3]))
 V = jnp.logspace(-6, 4, 200)
 g = lambda m, v: jj.g_eff(m, v, eps0=1.0, contact="receding")
@@ -52,7 +55,7 @@ print("RESULT " + json.dumps(out))
 _OURS = tuple(f"--{name}=" for name, _ in FAST_CPU_COMPILE)
 
 
-def _run_child(xla_flags="", setting=None):
+def _run_child(xla_flags="", setting=None, options_only=False):
     env = dict(os.environ)
     kept = [f for f in env.get("XLA_FLAGS", "").split() if not f.startswith(_OURS)]
     env["XLA_FLAGS"] = " ".join(kept + xla_flags.split())
@@ -60,7 +63,11 @@ def _run_child(xla_flags="", setting=None):
     if setting is not None:
         env["JKR_JAX_XLA"] = setting
     proc = subprocess.run(
-        [sys.executable, "-c", _CHILD], env=env, capture_output=True, text=True, timeout=600
+        [sys.executable, "-c", f"OPTIONS_ONLY = {options_only}\n{_CHILD}"],
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=600,
     )
     assert proc.returncode == 0, proc.stderr[-3000:]
     line = [x for x in proc.stdout.splitlines() if x.startswith("RESULT ")][-1]
@@ -82,10 +89,9 @@ def test_library_programs_compile_with_the_fast_options_and_work_under_transform
 
 
 def test_a_flag_the_user_sets_is_left_to_the_user():
-    assert _run_child("--xla_backend_optimization_level=2")["options"] == {
-        "xla_cpu_use_fusion_emitters": False
-    }
-    assert _run_child(setting="default")["options"] is None
+    user_level = _run_child("--xla_backend_optimization_level=2", options_only=True)
+    assert user_level["options"] == {"xla_cpu_use_fusion_emitters": False}
+    assert _run_child(setting="default", options_only=True)["options"] is None
 
 
 @pytest.mark.parametrize(
