@@ -26,7 +26,7 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, ArrayLike, Float
 
-from ._misc import as_array, check_constraints
+from ._misc import as_array, check_constraints, host_or_traced, positive_finite
 from ._quadrature import composite, normal_rule
 
 _asarray = as_array
@@ -52,8 +52,7 @@ class AbstractCreep(eqx.Module):
 
     def constraints(self) -> tuple[tuple[str, Any, Any, str], ...]:
         """``(name, value, ok, rule)`` for each physical constraint of the parameters."""
-        E = self.E_inf
-        return (("E_inf", E, (E > 0) & jnp.isfinite(E), "must be positive and finite"),)
+        return (positive_finite("E_inf", self.E_inf),)
 
     def _parameters(self) -> dict:
         """``{field: (ndim, stand-in)}`` of the floating parameters: the rank a single
@@ -107,19 +106,18 @@ class AbstractExponentialCreep(AbstractCreep):
 
 
 def _modulus_ratio_constraint(k):
-    return ("k", k, (k > 0) & (k <= 1), "must lie in (0, 1]")
-
-
-def _time_constraint(name, T):
-    return (name, T, (T > 0) & jnp.isfinite(T), "must be positive and finite")
+    _, v = host_or_traced(k)
+    return ("k", k, (v > 0) & (v <= 1), "must lie in (0, 1]")
 
 
 def _weights_and_times_constraints(c, tau):
     """Constraints of a spectrum given by weights ``c`` and times ``tau``."""
+    xp, v = host_or_traced(c)
+    total = xp.sum(v)
     return (
-        ("c", c, (c >= 0) & jnp.isfinite(c), "must be non-negative and finite"),
-        ("sum(c)", jnp.sum(c), jnp.sum(c) < 1, "must be < 1 (k = 1 - sum(c) > 0)"),
-        _time_constraint("tau", tau),
+        positive_finite("c", c, allow_zero=True),
+        ("sum(c)", total, total < 1, "must be < 1 (k = 1 - sum(c) > 0)"),
+        positive_finite("tau", tau),
     )
 
 
@@ -152,7 +150,7 @@ class ThreeElement(AbstractExponentialCreep):
         return (
             *super().constraints(),
             _modulus_ratio_constraint(self.k),
-            _time_constraint("T", self.T),
+            positive_finite("T", self.T),
         )
 
 
@@ -263,7 +261,7 @@ class LogNormalSpectrum(AbstractExponentialCreep):
         return (
             *super().constraints(),
             *_weights_and_times_constraints(self.c, self.tau),
-            _time_constraint("sigma", self.sigma),
+            positive_finite("sigma", self.sigma),
         )
 
 
@@ -328,8 +326,8 @@ class ModifiedPowerLaw(AbstractExponentialCreep):
         return (
             *super().constraints(),
             _modulus_ratio_constraint(self.k),
-            _time_constraint("tau0", self.tau0),
-            ("n", self.n, (self.n > 0) & jnp.isfinite(self.n), "must be positive and finite"),
+            positive_finite("tau0", self.tau0),
+            positive_finite("n", self.n),
         )
 
 
@@ -379,12 +377,11 @@ class PowerLaw(AbstractCreep):
         return {**super()._parameters(), "k": (0, 0.5), "T": (0, 1.0), "n": (0, 1.0)}
 
     def constraints(self):
-        n = self.n
         return (
             *super().constraints(),
             _modulus_ratio_constraint(self.k),
-            _time_constraint("T", self.T),
-            ("n", n, (n > 0) & jnp.isfinite(n), "must be positive and finite"),
+            positive_finite("T", self.T),
+            positive_finite("n", self.n),
         )
 
 

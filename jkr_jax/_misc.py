@@ -36,6 +36,27 @@ def is_concrete(*xs) -> bool:
     return not any(isinstance(leaf, jax.core.Tracer) for leaf in jax.tree.leaves(xs))
 
 
+def host_or_traced(x):
+    """``(numpy, x as a NumPy array)`` for a concrete ``x``, else ``(jax.numpy, x)``.
+
+    A check of concrete parameters (a model's constraints, at construction) then runs
+    on the host: each eager ``jax.numpy`` operation compiles a program of its own the
+    first time it meets a shape and dtype, a few hundredths of a second each.
+    """
+    if is_concrete(x):
+        return np, np.asarray(x)
+    return jnp, x
+
+
+def positive_finite(name: str, x, allow_zero: bool = False) -> tuple:
+    """The constraint ``(name, x, ok, rule)`` that ``x`` is positive (or non-negative)
+    and finite, computed on the host when ``x`` is concrete."""
+    xp, v = host_or_traced(x)
+    if allow_zero:
+        return (name, x, (v >= 0) & xp.isfinite(v), "must be non-negative and finite")
+    return (name, x, (v > 0) & xp.isfinite(v), "must be positive and finite")
+
+
 def default_float():
     """JAX's default float dtype (float64 only when x64 is enabled)."""
     return jnp.zeros(()).dtype

@@ -36,6 +36,7 @@ from .._misc import (
     check_positive,
     common_float_dtype,
     is_concrete,
+    positive_finite,
     show,
 )
 from .._quadrature import FourierQuadrature
@@ -144,11 +145,10 @@ class RelaxationProny(eqx.Module):
 
     def constraints(self):
         """``(name, value, ok, rule)`` of each physical constraint."""
-        E_inf, E, rho = self.E_inf, self.E, self.rho
         return (
-            ("E_inf", E_inf, (E_inf > 0) & jnp.isfinite(E_inf), "must be positive and finite"),
-            ("E", E, (E >= 0) & jnp.isfinite(E), "must be non-negative and finite"),
-            ("rho", rho, (rho > 0) & jnp.isfinite(rho), "must be positive and finite"),
+            positive_finite("E_inf", self.E_inf),
+            positive_finite("E", self.E, allow_zero=True),
+            positive_finite("rho", self.rho),
         )
 
     def is_valid(self) -> Array:
