@@ -84,13 +84,16 @@ def common_float_dtype(*trees):
 
 
 def lane_bucket(n: int) -> int:
-    """Lanes an eager call of n velocities is padded to: the next power of two up to
-    64 (at least 8), beyond that the next multiple of an eighth of the next power of
-    two (padding at most a quarter of n), so that calls of nearby sizes share one compiled
-    solve (a compilation costs about a second; a padded lane, microseconds)."""
+    """Lanes an eager call of n velocities is padded to: 64 up to 64 lanes, beyond that
+    the next multiple of an eighth of the next power of two (padding at most a quarter
+    of n), so that calls of nearby sizes share one compiled solve (a compilation costs
+    about a second; a padded lane, 0.1 µs for an exponential law and up to 20 µs for a
+    quadrature law).  One bucket for every small call: a scalar-like call, a few
+    points and a 50-point sweep of one material compile the solve once, not once for
+    each of 8, 16, 32 and 64 lanes."""
     top = 1 << (max(n, 1) - 1).bit_length()
     if top <= 64:
-        return max(top, 8)
+        return 64
     step = top // 8
     return -(-n // step) * step
 

@@ -601,7 +601,7 @@ def test_lane_buckets_bound_the_padding():
     buckets = np.array([lane_bucket(int(n)) for n in sizes])
     assert np.all(buckets >= sizes) and np.all(np.diff(buckets) >= 0)
     assert np.all(buckets[sizes > 64] <= 1.25 * sizes[sizes > 64])
-    assert np.all(buckets[sizes <= 64] <= np.maximum(2 * sizes[sizes <= 64], 8))
+    assert np.all(buckets[sizes <= 64] == 64)  # one program for every small call
     assert lane_bucket(100) == lane_bucket(110) == 112 and lane_bucket(1 << 20) == 1 << 20
 
 
