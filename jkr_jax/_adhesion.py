@@ -13,6 +13,7 @@ adhesion:
 """
 
 import equinox as eqx
+import jax
 import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, ArrayLike, Bool, Float
@@ -145,6 +146,7 @@ def _validate(model, V, eps0, eps_inf, max_steps, rtol):
 
 def _prepare(model, V, length, relaxed):
     """Cast and broadcast; return ``(model, V, ε_inf, inputs_ok)`` as arrays.
+    ``relaxed`` (a boolean, traced or not): the length is ε_inf (else ε0).
 
     Invalid lanes (only possible with traced inputs) are computed on stand-in
     values (a valid model, V = ε = 1) so that values and gradients stay NaN-free;
@@ -165,8 +167,18 @@ def _prepare(model, V, length, relaxed):
     ok = normal(V) & normal(length) & valid_model
     V = jnp.where(ok, V, 1.0)
     length = jnp.where(ok, length, 1.0)
-    if not relaxed:  # phi(0) eps0 = phi(inf) eps_inf
-        length = length * jnp.clip(model.k, jnp.finfo(dtype).tiny, 1.0)
+    # eps0 given: phi(0) eps0 = phi(inf) eps_inf.  A traced ``relaxed`` (the public
+    # functions') lets calls with eps0 and with eps_inf share one compiled solve; a cond,
+    # not a where: with eps_inf k must not be differentiated at all (a CreepFunction's
+    # ψ(0) may have no finite derivative, and a where's zero cotangent times it is NaN).
+    # The fit passes Python True: its program then holds no cond at all.
+    if relaxed is not True:
+        length = jax.lax.cond(
+            relaxed,
+            lambda length: length,
+            lambda length: length * jnp.clip(model.k, jnp.finfo(dtype).tiny, 1.0),
+            length,
+        )
     return model, V, length, ok
 
 
@@ -196,13 +208,15 @@ def _masked(response, field):
 
 @fast_jit
 def _edge_core(
-    cfg: SolverConfig, contact: str, model, V, length, relaxed: bool, growing=None, guess=None
+    cfg: SolverConfig, contact: str, model, V, length, relaxed, growing=None, guess=None
 ):
     """Solve the dwell-time equation and assemble the edge response (jit-compiled).
 
     ``contact`` ``"mixed"`` (with ``cfg.crack`` ``"mixed"``): growing where the
     boolean array ``growing`` (of V's shape) is set, receding elsewhere, in one solve.
     ``guess``: dwell times to start the solve from (`solve_log_dwell`'s warm start).
+    ``relaxed``: the length is ε_inf (else ε0): a boolean array, or Python True (see
+    `_prepare`).
     """
     model, V, eps_inf, valid = _prepare(model, V, length, relaxed)
     log_L = jnp.log(eps_inf) - jnp.log(V)
@@ -278,7 +292,7 @@ def _respond(
         (V, length), n, shape = padded_lanes(V, length)  # serves nearby sizes)
     if n is not None:  # the float32 pre-solve chosen by the real number of lanes
         cfg = cfg._replace(presolve=n >= PRESOLVE_FROM)
-    response = _edge_core(cfg, contact, model, *traced(V, length), relaxed)
+    response = _edge_core(cfg, contact, model, *traced(V, length), jnp.asarray(relaxed))
     return response if n is None else unpadded(response, n, shape)
 
 

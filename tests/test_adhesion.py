@@ -65,13 +65,19 @@ def test_three_element_dwell_time_and_g_eff_match_mpmath(k, contact, dtype):
     np.testing.assert_allclose(t_r, t_want, rtol=tol)
 
 
-def test_eps_inf_and_eps0_give_the_same_answer():
+def test_eps_inf_and_eps0_give_the_same_answer_from_one_compiled_solve():
     model = jj.ThreeElement(0.02, 3.0)
     V = jnp.logspace(-6, 6, 13)
+    seen, listen = _traces("_edge_core")
     for contact in ["receding", "growing"]:
         a = jj.g_eff(model, V, eps0=2.0, contact=contact)
-        b = jj.g_eff(model, V, eps_inf=0.04, contact=contact)
+        jax.monitoring.register_event_duration_secs_listener(listen)
+        try:  # which length was given is traced, not a new program
+            b = jj.g_eff(model, V, eps_inf=0.04, contact=contact)
+        finally:
+            jax.monitoring.unregister_event_duration_listener(listen)
         np.testing.assert_allclose(a, b, rtol=1e-13)
+    assert not seen
 
 
 @pytest.mark.parametrize("contact", ["receding", "growing"])
@@ -621,7 +627,9 @@ def test_eager_calls_of_nearby_sizes_share_one_compilation_and_match_the_unpadde
     assert not [r for r in caplog.records if "_edge_core" in r.getMessage()]
     assert first.g_eff.shape == (100,) and again.g_eff.shape == (2, 55)
     cfg = _adhesion.SolverConfig("closing", _adhesion.DEFAULT_QUADRATURE, 16, None)
-    exact = _adhesion._edge_core(cfg, "growing", model, jnp.asarray(V), jnp.asarray(1e-6), True)
+    exact = _adhesion._edge_core(
+        cfg, "growing", model, jnp.asarray(V), jnp.asarray(1e-6), jnp.asarray(True)
+    )
     for field in ("dwell_time", "zone_size", "coupling", "g_eff", "converged", "valid"):
         np.testing.assert_array_equal(getattr(again, field), getattr(exact, field))
         assert getattr(again, field).dtype == getattr(exact, field).dtype
