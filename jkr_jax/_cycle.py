@@ -1018,9 +1018,8 @@ def _differentiable_replay(model, numbers: _ReplayNumbers, key: tuple) -> CycleT
     def replay_jvp(primals, tangents):
         (leaves,), (d_leaves,) = primals, tangents
         with x64():
-            leaves = _in_float64(leaves)
-            # the primal as jacfwd's aux output: one program, one pass for both
-            jacobian, out = jax.jacfwd(lambda x: (run(x),) * 2, has_aux=True)(leaves)
+            model64 = eqx.combine(_in_float64(leaves), static)
+            jacobian, out = _replay_with_jacobian(model64, numbers, key)
 
             def apply(jac_of_output):  # Σ over parameters of J · dθ, in dθ's dtype
                 products = jax.tree.map(
@@ -1034,6 +1033,20 @@ def _differentiable_replay(model, numbers: _ReplayNumbers, key: tuple) -> CycleT
         return out, d_out
 
     return replay(dynamic)
+
+
+@fast_jit
+def _replay_with_jacobian(model, numbers: _ReplayNumbers, key: tuple):
+    """``(forward-mode Jacobian in the model's floating leaves, replayed cycle)``, the
+    primal as jacfwd's aux output: one program, one pass for both.  Compiled whole:
+    run eagerly, jacfwd's set-up (the tangent basis, the output's splitting) compiled
+    15 one-operation programs of its own, 0.5-1 s of a first replay gradient."""
+    dynamic, static = eqx.partition(model, eqx.is_inexact_array)
+
+    def run(leaves):
+        return _replay(eqx.combine(leaves, static), numbers, key)
+
+    return jax.jacfwd(lambda x: (run(x),) * 2, has_aux=True)(dynamic)
 
 
 @fast_jit
