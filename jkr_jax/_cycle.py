@@ -1040,7 +1040,7 @@ def _replay_with_jacobian(model, numbers: _ReplayNumbers, key: tuple):
     """``(forward-mode Jacobian in the model's floating leaves, replayed cycle)``, the
     primal as jacfwd's aux output: one program, one pass for both.  Compiled whole:
     run eagerly, jacfwd's set-up (the tangent basis, the output's splitting) compiled
-    15 one-operation programs of its own, 0.5-1 s of a first replay gradient."""
+    16 one-operation programs of its own, 0.5-1 s of a first replay gradient."""
     dynamic, static = eqx.partition(model, eqx.is_inexact_array)
 
     def run(leaves):
