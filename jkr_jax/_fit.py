@@ -190,6 +190,28 @@ def _log_psi_and_jacobian(theta, problem, cfg, t):
     )
 
 
+def optimiser_note(minimum: inv.Minimum, problem: inv.Problem, edge_ok: bool = True):
+    """The warning of a fit whose optimiser (or dwell-time solves) did not converge at
+    the chosen λ, else None.  Unconverged before ``max_rounds``: a round found no step
+    (`_inverse.minimise`), and more rounds cannot help."""
+    if bool(minimum.converged) and edge_ok:
+        return None
+    rounds = int(minimum.rounds)
+    ran = (
+        f"{rounds} rounds of L-BFGS ({int(minimum.iterations)} iterations; Newton step "
+        f"{float(minimum.linear.newton_step):.2g} standard deviations)"
+    )
+    if not bool(minimum.converged) and rounds < int(np.asarray(problem.max_rounds).flat[0]):
+        return (
+            f"the optimiser stopped after {ran}: its last round found no step that lowers "
+            "the objective, so more rounds cannot help; loosen gtol if that Newton step is "
+            "small enough, else try other starts (n_starts, w_init, k_init)"
+        )
+    return (
+        f"the optimiser did not meet its stopping criterion in {ran}; raise max_rounds or max_iter"
+    )
+
+
 def scan_table(problem, solution) -> dict:
     """The λ scan of a solution: ``lam, rss, penalty, dof, gcv, log_evidence`` arrays."""
     fields = ("rss", "penalty", "dof", "gcv", "log_evidence")
@@ -389,6 +411,7 @@ class FitResult:
         self.rounds = int(s.minimum.rounds)
         self.newton_step = float(s.minimum.linear.newton_step)
         self.converged = bool(s.minimum.converged) and edge_ok
+        self._optimiser_note = optimiser_note(s.minimum, problem, edge_ok)
         self.samples = None  # a `Posterior` with uncertainty="sample"
         self.identified, self.warnings = self._diagnose()
 
@@ -437,12 +460,8 @@ class FitResult:
                 f"is {100 * slow_reach:.0f} % of the way from its slow plateau (w = {self.w:.3g} "
                 f"± {self.w_sd:.2g}); measure slower to fix w"
             )
-        if not self.converged:
-            notes.append(
-                f"the optimiser did not meet its stopping criterion in {self.rounds} rounds "
-                f"of L-BFGS ({self.iterations} iterations; Newton step {self.newton_step:.2g} "
-                "standard deviations); raise max_rounds or max_iter"
-            )
+        if self._optimiser_note is not None:
+            notes.append(self._optimiser_note)
         return {"k": k_ok, "w": w_ok}, tuple(notes)
 
     # ---------------------------------------------------------------- curves

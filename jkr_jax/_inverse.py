@@ -604,9 +604,13 @@ def minimise(lam, theta0, problem: Problem, cfg: FitConfig, guess=None) -> Minim
     Converged when the Newton step at the end of a round is below ``gtol``
     standard deviations in every direction (``max |C⁻¹ ∇f| <= gtol``); at most
     ``max_rounds`` rounds of ``max_iter`` iterations each.  Round 0 only
-    linearises at the start.  ``guess``: dwell times at the points near θ0 (the
-    previous λ's minimum) to start the first solve from, or None (a cold solve);
-    every later solve starts from the previous evaluation's (`edge`).
+    linearises at the start.  A round whose line searches accepted no step (ξ still
+    0) ends the minimisation unconverged: the next round would start from the same
+    point with the same preconditioner and fail the same way (one of a seeded study's
+    starts at k ≈ 1e-22 repeated such a round 78 times, 4.3 s of a 4.7 s fit).
+    ``guess``: dwell times at the points near θ0 (the previous λ's minimum) to start
+    the first solve from, or None (a cold solve); every later solve starts from the
+    previous evaluation's (`edge`).
     """
 
     def fun_at(theta_ref, chol):
@@ -619,11 +623,11 @@ def minimise(lam, theta0, problem: Problem, cfg: FitConfig, guess=None) -> Minim
         return to_theta, fun
 
     def cond(carry):
-        _, _, rounds, _, done = carry
-        return (rounds <= problem.max_rounds) & ~done
+        _, _, rounds, _, done, stuck = carry
+        return (rounds <= problem.max_rounds) & ~done & ~stuck
 
     def body(carry):
-        theta, lin, rounds, total, _ = carry
+        theta, lin, rounds, total, _, _ = carry
         # a firmer ridge for the preconditioner than for the covariance: a step
         # along a direction nothing fixes stays a few units of z long
         chol = jnp.linalg.cholesky(_regularised(lin.hessian, PRECONDITIONER_RIDGE))
@@ -635,15 +639,17 @@ def minimise(lam, theta0, problem: Problem, cfg: FitConfig, guess=None) -> Minim
         xi, it, dwell = _lbfgs(
             fun, jnp.zeros_like(theta), lin.value, grad0, dwell, limit, problem, cfg
         )
+        stuck = (rounds > 0) & jnp.all(xi == 0)
         theta = to_theta(xi)
         lin = linearise(theta, lam, problem, cfg, guess=dwell)
-        return theta, lin, rounds + 1, total + it, lin.newton_step <= problem.gtol
+        return theta, lin, rounds + 1, total + it, lin.newton_step <= problem.gtol, stuck
 
     lin0 = _blank_linearised(theta0.shape[0], theta0.dtype, problem.log_V)
     if guess is not None:  # round 0 linearises at θ0 from it (zeros: a cold solve)
         lin0 = eqx.tree_at(lambda l: l.at_data.dwell_time, lin0, guess)
-    init = (theta0, lin0, jnp.asarray(0), jnp.asarray(0), jnp.asarray(False))
-    theta, lin, rounds, total, done = jax.lax.while_loop(cond, body, init)
+    no = jnp.asarray(False)
+    init = (theta0, lin0, jnp.asarray(0), jnp.asarray(0), no, no)
+    theta, lin, rounds, total, done, _ = jax.lax.while_loop(cond, body, init)
     value = 0.5 * (lin.rss + lam * lin.penalty)
     return Minimum(theta, value, total, rounds - 1, done, lin)
 

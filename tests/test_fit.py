@@ -135,6 +135,24 @@ def test_a_fixed_lam_gcv_or_another_grid_reuses_the_compiled_fit(monkeypatch):
         np.testing.assert_allclose(at_data, np.log(r.G) + NOISE * r.residuals, rtol=0, atol=1e-9)
 
 
+def test_a_round_that_finds_no_step_ends_the_fit_instead_of_repeating_itself():
+    """With a gtol floating point cannot meet, the optimiser goes on until a round's
+    line searches accept no step; the next round would start from the same point and
+    fail alike, so it stops there, unconverged and saying more rounds cannot help,
+    instead of repeating that round to max_rounds (80 rounds before)."""
+    V, G, contact, sigma = synthetic(PRONY3, np.logspace(-7, 1, 20), seed=1)
+    kw = {"sigma": sigma, "eps_inf": EPS_INF, "n_modes": MODES}  # the program above
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", jj.IdentifiabilityWarning)
+        fixed = jj.fit(V, G, contact, lam=1.0, **kw)
+        with pytest.warns(RuntimeWarning, match="its last round found no step"):
+            strict = jj.fit(V, G, contact, lam=1.0, gtol=1e-12, **kw)
+    assert fixed.converged and not strict.converged
+    assert fixed.rounds < strict.rounds < 80 // 4
+    assert strict.newton_step < 0.01 * fixed.newton_step  # it went on as far as it could
+    assert abs(strict.w - fixed.w) < 1e-3 * fixed.w_sd
+
+
 def test_a_deliberately_bad_start_still_converges_to_the_same_answer():
     good = fit_mixed(THREE, np.logspace(-8, 2, 20), seed=0)
     bad = fit_mixed(THREE, np.logspace(-8, 2, 20), seed=0, w_init=10 * W, k_init=0.9)

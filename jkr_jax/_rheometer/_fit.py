@@ -32,6 +32,7 @@ from .._fit import (
     check_optimiser_knobs,
     creep_band,
     fitted_prony,
+    optimiser_note,
     scan_table,
     solve_scaled,
     x64,
@@ -208,10 +209,7 @@ class RheologyFit:
                 "band beyond it are the smoothness prior's extrapolation)"
             )
         if not self.converged:
-            notes.append(
-                f"the optimiser did not meet its stopping criterion ({self.iterations} "
-                "iterations); raise max_rounds or max_iter"
-            )
+            notes.append(optimiser_note(s.minimum, problem))
         self.warnings = tuple(notes)
 
     def _moduli(self, omega, level, column, simultaneous=False):
