@@ -140,9 +140,6 @@ class _Scene(eqx.Module):
         return a * a / self.R - self.d(a, t)
 
 
-_EVENT_MODES = (SLOW, FAST_RECEDING, FAST_GROWING, QUASI_STATIC)
-
-
 def _events(scene: _Scene, mode: str):
     """Event conditions of a segment in ``mode`` (each fires on a downcrossing)."""
 
@@ -255,30 +252,107 @@ def _sampled(scene, y, t, size):
     return {name: np.asarray(v)[:n] for name, v in _samples(scene, pad(y), pad(t)).items()}
 
 
-@fast_jit
-def _point(scene: _Scene, y, t):
-    """What the host-side logic reads at one point, in one compiled scalar program:
-    ratio, its slopes, the fast-branch rate, the force at ``a = e^y`` and every mode's
-    event conditions (none of them needs the kinetics' root solve)."""
-    r_y, r_t = scene.slopes(y, t)
-    conditions = {m: jnp.stack([c(t, y, None) for c in _events(scene, m)]) for m in _EVENT_MODES}
-    return dict(
-        ratio=scene.ratio(y, t), r_y=r_y, r_t=r_t, branch_rate=scene.branch_rate(y, t),
-        force=scene.force(jnp.exp(y), t), conditions=conditions,
-    )  # fmt: skip
+@dataclasses.dataclass(frozen=True)
+class _HostScene:
+    """`_Scene`'s algebra on the host, in NumPy float64: what the simulation's event
+    logic reads at single points (`_at`, about 85 calls in a simple cycle) and along
+    the root scans (`_stable_root`).  The formulas are `_Scene`'s, with the slopes
+    written out instead of taken by `jax.grad` (tests compare the two): as compiled
+    programs they cost 0.7 s and 0.2 s to compile in every process's first cycle, and
+    0.1-0.2 ms per call.  None of it needs the kinetics' root solve."""
+
+    E: float
+    R: float
+    w: float
+    knots_t: np.ndarray
+    knots_v: np.ndarray
+    r_grow: float
+    r_recede: float
+    v_grow: float
+    v_recede: float
+    control: str
+
+    @classmethod
+    def of(cls, scene: _Scene) -> "_HostScene":
+        scalar = lambda x: float(np.asarray(x))  # noqa: E731
+        knots = (np.asarray(x, np.float64) for x in (scene.knots_t, scene.knots_v))
+        return cls(
+            scalar(scene.model.E_inf), scalar(scene.R), scalar(scene.w), *knots,
+            *(scalar(x) for x in (scene.r_grow, scene.r_recede, scene.v_grow, scene.v_recede)),
+            scene.control,
+        )  # fmt: skip
+
+    def imposed(self, t):
+        """The history and its slope at t: `jnp.interp`'s formula, and the slope its
+        gradient takes (the segment to the right at a knot, 0 outside the knots)."""
+        xp, fp = self.knots_t, self.knots_v
+        i = np.clip(np.searchsorted(xp, t, side="right"), 1, len(xp) - 1)
+        df, dx = fp[i] - fp[i - 1], xp[i] - xp[i - 1]
+        flat = np.abs(dx) <= np.spacing(np.finfo(np.float64).eps)
+        slope = np.where(flat, 0.0, df / np.where(flat, 1.0, dx))
+        value = np.where(flat, fp[i - 1], fp[i - 1] + (t - xp[i - 1]) * slope)
+        outside = (t < xp[0]) | (t > xp[-1])
+        value = np.where(t < xp[0], fp[0], np.where(t > xp[-1], fp[-1], value))
+        return value, np.where(outside, 0.0, slope)
+
+    def ratio_and_slopes(self, y, t):
+        """``(r, ∂r/∂ln a, ∂r/∂t, a)`` at ``a = e^y`` (y clipped as in `_Scene.radius`)."""
+        E, R = self.E, self.R
+        ln_scale = math.log(self.w * R * R / E) / 3
+        inside = (y >= ln_scale - 60.0) & (y <= ln_scale + 60.0)
+        a = np.exp(np.clip(y, ln_scale - 60.0, ln_scale + 60.0))
+        f, f_t = self.imposed(t)
+        d_eq = np.sqrt(2.0 * np.pi * a * self.w / E)
+        if self.control == "displacement":
+            d, d_a, d_t = a * a / R - f, 2.0 * a / R, -f_t
+        else:
+            d = (4.0 * E * a**3 / (3.0 * R) - f) / (2.0 * E * a)
+            d_a, d_t = 4.0 * a / (3.0 * R) + f / (2.0 * E * a * a), -f_t / (2.0 * E * a)
+        r = d / d_eq
+        # d_eq ∝ √a: ∂r/∂ln a = a ∂d/∂a / d_eq − r/2 (0 where the radius is clipped)
+        r_y = np.where(inside, a * d_a / d_eq - 0.5 * r, 0.0)
+        return r, r_y, d_t / d_eq, a
+
+    def ratio(self, y, t):
+        return self.ratio_and_slopes(y, t)[0]
+
+    def point(self, y, t) -> dict:
+        """Ratio, its slopes, the fast-branch rate, the force and every mode's event
+        conditions (`_events`) at one point, as floats (conditions as arrays)."""
+        r, r_y, r_t, _ = (float(x) for x in self.ratio_and_slopes(y, t))
+        rate = -r_t / max(r_y, 0.1 * FOLD_SLOPE)
+        with np.errstate(over="ignore", invalid="ignore"):  # inf far off, as on the device
+            a = float(np.exp(y))  # the force at a = e^y itself, as the samples' force
+            if self.control == "load":
+                force = float(self.imposed(t)[0])
+            else:
+                d = a * a / self.R - float(self.imposed(t)[0])
+                force = 4.0 * self.E * a**3 / (3.0 * self.R) - 2.0 * self.E * a * d
+            fold, speed = r_y - FOLD_SLOPE, rate * a
+        conditions = {
+            SLOW: np.array([r - self.r_grow, self.r_recede - r]),
+            FAST_RECEDING: np.array([fold, -speed - self.v_recede]),
+            FAST_GROWING: np.array([fold, speed - self.v_grow]),
+            QUASI_STATIC: np.array([fold]),
+        }
+        return dict(ratio=r, r_y=r_y, r_t=r_t, branch_rate=rate, force=force,
+                    conditions=conditions)  # fmt: skip
+
+
+_HOST = None  # (scene, its _HostScene): the last cycle's scene, converted once
+
+
+def _host(scene: _Scene) -> _HostScene:
+    global _HOST
+    entry = _HOST
+    if entry is None or entry[0] is not scene:
+        entry = _HOST = (scene, _HostScene.of(scene))
+    return entry[1]
 
 
 def _at(scene, y, t) -> dict:
-    """`_point` as host floats (condition arrays as NumPy)."""
-    out = _point(scene, as_array(y, np.float64), as_array(t, np.float64))
-    conditions = {m: np.asarray(c) for m, c in out.pop("conditions").items()}
-    return {name: float(v) for name, v in out.items()} | {"conditions": conditions}
-
-
-@fast_jit
-def _ratios(scene: _Scene, y, t):
-    """``r(a = e^y, t)`` at many points (no slopes: `_stable_root` scans r alone)."""
-    return scene.ratio(y, t)
+    """What the host-side logic reads at one point (`_HostScene.point`)."""
+    return _host(scene).point(float(y), float(t))
 
 
 def _project(scene, y, t, target, iterations=8):
@@ -300,8 +374,7 @@ def _stable_root(scene, t, target, y_from, outward):
     """
     offsets = np.linspace(0.0, 20.0, 8001)
     grid = y_from + offsets if outward else y_from - offsets
-    r = _ratios(scene, as_array(grid), as_array(np.full_like(grid, t)))
-    h = np.asarray(r) - target
+    h = _host(scene).ratio(grid, np.full_like(grid, t)) - target
     cross = (h[:-1] < 0) & (h[1:] >= 0) if outward else (h[:-1] > 0) & (h[1:] <= 0)
     hits = np.nonzero(cross)[0]
     if hits.size == 0:

@@ -300,3 +300,47 @@ def test_a_penetration_of_metres_stops_with_a_reason_in_bounded_time():
     with pytest.raises(RuntimeError, match="stopped making progress .* penetration of metres"):
         cycle(jj.ThreeElement(**MATERIAL), ([0.0, 4.0, 6.0, 10.0], [-1e-6, 1.0, 1.0, -2.0]),
               "displacement")  # fmt: skip
+
+
+@pytest.mark.parametrize("control, history", [("displacement", APPROACH), ("load", LOADING)])
+def test_the_host_side_scene_is_the_scenes_algebra_and_its_gradient(control, history):
+    """The event logic reads r, its slopes, the branch rate, the force and the event
+    conditions on the host (`_HostScene`, slopes written out); they are the scene's
+    own definitions (`_Scene`, slopes by `jax.grad`) at random points, at the history's
+    knots (where the right-hand slope is taken), outside the history and where the
+    radius is clipped."""
+    from jkr_jax import _cycle
+
+    times, values = history
+    setting = _cycle._Setting(
+        tuple(times), tuple(values), control, R, W, EPS_INF, True, 1e-4, False
+    )
+    scene = _cycle._scene_jit(jj.ThreeElement(**MATERIAL), setting)
+    host = _cycle._HostScene.of(scene)
+    ln_scale = math.log(W * R**2 / E) / 3
+    rng = np.random.default_rng(0)
+    y = ln_scale + np.concatenate([rng.uniform(-3, 3, 40), [-70.0, 75.0, 0.5, -0.2]])
+    t = np.concatenate([rng.uniform(-1.0, 26.0, 40), [5.0, times[1], times[2], times[3] + 1]])
+    t[:4] = times  # the knots themselves
+
+    def reference(y, t):
+        r_y, r_t = scene.slopes(y, t)
+        conditions = {
+            m: jax.numpy.stack([c(t, y, None) for c in _cycle._events(scene, m)])
+            for m in (_cycle.SLOW, _cycle.FAST_RECEDING, _cycle.FAST_GROWING, _cycle.QUASI_STATIC)
+        }
+        return dict(
+            ratio=scene.ratio(y, t), r_y=r_y, r_t=r_t, branch_rate=scene.branch_rate(y, t),
+            force=scene.force(jax.numpy.exp(y), t), conditions=conditions,
+        )  # fmt: skip
+
+    with jax.numpy_dtype_promotion("standard"):
+        want = jax.jit(jax.vmap(reference))(y, t)
+    for i in range(y.size):
+        got = host.point(y[i], t[i])
+        for name in ("ratio", "r_y", "r_t", "branch_rate", "force"):
+            assert got[name] == pytest.approx(float(want[name][i]), rel=1e-12, abs=1e-300), name
+        for mode, c in got["conditions"].items():
+            np.testing.assert_allclose(c, np.asarray(want["conditions"][mode][i]), rtol=1e-12)
+    # the root scan's ratios along a line of radii
+    np.testing.assert_allclose(host.ratio(y, t), np.asarray(want["ratio"]), rtol=1e-13)
