@@ -50,7 +50,7 @@ import optimistix as optx
 from ._adhesion import validate_model_and_length
 from ._creep import AbstractCreep
 from ._kinetics import GROWING, RECEDING, REST, edge_kinetics
-from ._misc import as_array, check_finite, check_positive, show
+from ._misc import as_array, check_finite, check_positive, host_or_traced, show
 from ._xla import fast_jit
 from ._zone import DOUBLE_HERTZ, AbstractZone, check_zone
 
@@ -65,6 +65,11 @@ SLOW, FAST_RECEDING, FAST_GROWING, QUASI_STATIC, SEPARATED = (
 FOLD_SLOPE = 1e-3  # a fast segment ends when ∂r/∂ln a falls to this (then Newton to 0)
 MAX_SEGMENTS = 10_000
 STALL_LIMIT = 200  # segments in a row that barely advance: the cycle is stuck
+
+
+def _d_eq(xp, a, w, E_inf):
+    """The flat-punch displacement of a JKR edge at rest, ``√(2π a w/E∞*)``."""
+    return xp.sqrt(2.0 * xp.pi * a * w / E_inf)
 
 
 class _Scene(eqx.Module):
@@ -94,7 +99,7 @@ class _Scene(eqx.Module):
         return (4.0 * E * a**3 / (3.0 * self.R) - self.imposed(t)) / (2.0 * E * a)
 
     def d_eq(self, a):
-        return jnp.sqrt(2.0 * jnp.pi * a * self.w / self.model.E_inf)
+        return _d_eq(jnp, a, self.w, self.model.E_inf)
 
     def radius(self, y):
         """``a = e^y``, with y held within 60 e-folds of the JKR scale (w R²/E∞*)^(1/3):
@@ -228,28 +233,34 @@ def _segment(
 
 
 @fast_jit
-def _samples(scene: _Scene, y, t):
-    """What the host reads of a run of points (``a = e^y``), in one compiled program:
-    both rates, the ratio and its slopes, force and penetration."""
-    a = jnp.exp(y)
-    r_y, r_t = jnp.vectorize(scene.slopes)(y, t)
-    return dict(
-        slow_rate=jnp.vectorize(scene.slow_rate)(y, t),
-        branch_rate=jnp.vectorize(scene.branch_rate)(y, t),
-        ratio=scene.ratio(y, t), r_y=r_y, r_t=r_t,
-        force=scene.force(a, t), penetration=scene.penetration(a, t),
-    )  # fmt: skip
+def _edge_speeds(model, a, d, w, eps_inf, zone):
+    """``da/dt`` of edges of radii ``a`` under flat-punch displacements ``d`` (the
+    kinetics' root solve): one compiled program for the slow rates at the simulation's
+    samples and the band's edge speeds of its scene (`_scene`)."""
+    return edge_kinetics(model, a, d, w=w, eps_inf=eps_inf, zone=zone).velocity
+
+
+def _speeds(scene, a, d, size):
+    """`_edge_speeds` at host arrays padded to ``size`` lanes (one compilation serves a
+    cycle's samples, its segments' steps and its band speeds), as NumPy."""
+    n = len(a)
+
+    def pad(x):
+        return as_array(np.pad(np.asarray(x, np.float64), (0, size - n), mode="edge"))
+
+    v = _edge_speeds(scene.model, pad(a), pad(d), scene.w, scene.eps_inf, scene.zone)
+    return np.asarray(v)[:n]
 
 
 def _sampled(scene, y, t, size):
-    """`_samples` at host arrays, padded to ``size`` points (one compilation serves a
-    cycle's samples and its segments' steps), as NumPy arrays of the input's length."""
-    n = len(y)
-
-    def pad(x):
-        return jnp.asarray(np.pad(np.asarray(x, np.float64), (0, size - n), mode="edge"))
-
-    return {name: np.asarray(v)[:n] for name, v in _samples(scene, pad(y), pad(t)).items()}
+    """What the host reads of a run of points (``a = e^y``): both rates, the ratio and
+    its slopes, force and penetration, as NumPy arrays (`_HostScene.samples`; the slow
+    rates' kinetics by `_speeds` at ``size`` lanes)."""
+    host = _host(scene)
+    y, t = np.asarray(y, np.float64), np.asarray(t, np.float64)
+    out = host.samples(y, t)
+    a, d = host.slow_drive(y, t)
+    return out | {"slow_rate": _speeds(scene, a, d, size) / a}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -302,7 +313,7 @@ class _HostScene:
         inside = (y >= ln_scale - 60.0) & (y <= ln_scale + 60.0)
         a = np.exp(np.clip(y, ln_scale - 60.0, ln_scale + 60.0))
         f, f_t = self.imposed(t)
-        d_eq = np.sqrt(2.0 * np.pi * a * self.w / E)
+        d_eq = _d_eq(np, a, self.w, E)
         if self.control == "displacement":
             d, d_a, d_t = a * a / R - f, 2.0 * a / R, -f_t
         else:
@@ -316,27 +327,43 @@ class _HostScene:
     def ratio(self, y, t):
         return self.ratio_and_slopes(y, t)[0]
 
-    def point(self, y, t) -> dict:
-        """Ratio, its slopes, the fast-branch rate, the force and every mode's event
-        conditions (`_events`) at one point, as floats (conditions as arrays)."""
-        r, r_y, r_t, _ = (float(x) for x in self.ratio_and_slopes(y, t))
-        rate = -r_t / max(r_y, 0.1 * FOLD_SLOPE)
+    def samples(self, y, t) -> dict:
+        """Ratio, its slopes, the fast-branch rate, force and penetration at ``a = e^y``
+        (force and penetration at e^y itself, unclipped, as `_Scene`'s at the samples)."""
+        r, r_y, r_t, _ = self.ratio_and_slopes(y, t)
+        f = self.imposed(t)[0]
+        E, R = self.E, self.R
         with np.errstate(over="ignore", invalid="ignore"):  # inf far off, as on the device
-            a = float(np.exp(y))  # the force at a = e^y itself, as the samples' force
+            a = np.exp(y)
             if self.control == "load":
-                force = float(self.imposed(t)[0])
+                force, penetration = f, a * a / R - (4.0 * E * a**3 / (3.0 * R) - f) / (2.0 * E * a)
             else:
-                d = a * a / self.R - float(self.imposed(t)[0])
-                force = 4.0 * self.E * a**3 / (3.0 * self.R) - 2.0 * self.E * a * d
-            fold, speed = r_y - FOLD_SLOPE, rate * a
-        conditions = {
-            SLOW: np.array([r - self.r_grow, self.r_recede - r]),
-            FAST_RECEDING: np.array([fold, -speed - self.v_recede]),
-            FAST_GROWING: np.array([fold, speed - self.v_grow]),
-            QUASI_STATIC: np.array([fold]),
-        }
+                force, penetration = 4.0 * E * a**3 / (3.0 * R) - 2.0 * E * a * (a * a / R - f), f
+            rate = -r_t / np.maximum(r_y, 0.1 * FOLD_SLOPE)
+            speed = rate * a
         return dict(ratio=r, r_y=r_y, r_t=r_t, branch_rate=rate, force=force,
-                    conditions=conditions)  # fmt: skip
+                    penetration=penetration, speed=speed)  # fmt: skip
+
+    def slow_drive(self, y, t):
+        """``(a, d)`` the kinetics takes for the slow rate (`_Scene.slow_rate`): the
+        clipped radius and the displacement at r clipped into the slow band."""
+        r, _, _, a = self.ratio_and_slopes(y, t)
+        return a, np.clip(r, self.r_grow, self.r_recede) * _d_eq(np, a, self.w, self.E)
+
+    def point(self, y, t) -> dict:
+        """`samples` at one point as floats, with every mode's event conditions
+        (`_events`) as arrays."""
+        p = {name: float(v) for name, v in self.samples(np.float64(y), np.float64(t)).items()}
+        r, fold, speed = p["ratio"], p["r_y"] - FOLD_SLOPE, p.pop("speed")
+        p.pop("penetration")
+        return p | {
+            "conditions": {
+                SLOW: np.array([r - self.r_grow, self.r_recede - r]),
+                FAST_RECEDING: np.array([fold, -speed - self.v_recede]),
+                FAST_GROWING: np.array([fold, speed - self.v_grow]),
+                QUASI_STATIC: np.array([fold]),
+            }
+        }
 
 
 _HOST = None  # (scene, its _HostScene): the last cycle's scene, converted once
@@ -588,11 +615,10 @@ def _check_history(times, values):
     return times, values
 
 
-@fast_jit
 def _band_speed(model, R, w, eps, r, zone):
     """|V| of an edge running at ratio r (independent of a)."""
     a = jnp.asarray(R)
-    d = r * jnp.sqrt(2.0 * jnp.pi * a * w / model.E_inf)
+    d = r * _d_eq(jnp, a, w, model.E_inf)
     return jnp.abs(edge_kinetics(model, a, d, w=w, eps_inf=eps, zone=zone).velocity)
 
 
@@ -612,28 +638,41 @@ class _Setting:
     zone: AbstractZone = DOUBLE_HERTZ
 
 
-def _scene(model, setting: _Setting) -> _Scene:
-    """The scene for ``model`` (traceable in the model's parameters)."""
-    k = model.k
+def _scene(model, setting: _Setting, lanes=None) -> _Scene:
+    """The scene for ``model`` (traceable in the model's parameters).  ``lanes``: for
+    the eager simulation, whose numbers are computed on the host and whose band speeds
+    come from `_speeds` at that many lanes, the samples' program (compiled once for
+    both: a program of the scene's own cost 0.5 s in every process's first cycle)."""
+    eager = lanes is not None
+    xp = np if eager else jnp
+    k = float(model.k) if eager else model.k
     f = setting.fast_tolerance
     eps = setting.length if setting.relaxed else setting.length * k
-    one = jnp.ones_like(k)
+    one = xp.ones_like(k)
     if setting.quasi:
         r_grow = r_recede = one
         v_grow = v_recede = 0.0 * one
     else:
-        r_grow, r_recede = jnp.sqrt(k * (1.0 + f)), jnp.sqrt((1.0 - f) / k)
-        R, w, eps = jnp.asarray(setting.R), jnp.asarray(setting.w), jnp.asarray(eps)
-        v_grow = _band_speed(model, R, w, eps, r_grow, setting.zone)
-        v_recede = _band_speed(model, R, w, eps, r_recede, setting.zone)
-    arr = jnp.asarray
-    return _Scene(
-        model, arr(setting.times), arr(setting.values), arr(setting.R), arr(setting.w),
-        arr(eps), r_grow, r_recede, v_grow, v_recede, setting.control, setting.zone,
+        r_grow, r_recede = xp.sqrt(k * (1.0 + f)), xp.sqrt((1.0 - f) / k)
+        if not eager:
+            R, w, eps = (jnp.asarray(x) for x in (setting.R, setting.w, eps))
+            v_grow = _band_speed(model, R, w, eps, r_grow, setting.zone)
+            v_recede = _band_speed(model, R, w, eps, r_recede, setting.zone)
+        else:
+            v_grow = v_recede = 0.0  # below, from the scene's own arrays
+    arr = as_array if eager else jnp.asarray  # eager: moved, no copy programs compiled
+    knots = (setting.times, setting.values)  # tuples, or the replay's traced arrays
+    if eager:
+        knots = (np.asarray(x, np.float64) for x in knots)
+    scene = _Scene(
+        model, *(arr(x) for x in knots), arr(setting.R), arr(setting.w), arr(eps),
+        *(arr(x) for x in (r_grow, r_recede, v_grow, v_recede)), setting.control, setting.zone,
     )  # fmt: skip
-
-
-_scene_jit = fast_jit(_scene)  # the simulation's (eager) scene in one program
+    if eager and not setting.quasi:
+        d = np.array([r_grow, r_recede]) * _d_eq(np, setting.R, setting.w, float(model.E_inf))
+        v_grow, v_recede = np.abs(_speeds(scene, np.full(2, setting.R), d, lanes))
+        scene = dataclasses.replace(scene, v_grow=arr(v_grow), v_recede=arr(v_recede))
+    return scene
 
 
 def _in_float64(model):
@@ -750,7 +789,8 @@ def jkr_cycle(
             float(length), length_name == "eps_inf", f, k * (1 + f) >= 1 or (1 - f) / k <= 1,
             zone,
         )  # fmt: skip
-        return _simulate(_scene_jit(model, setting), setting, n_save, rtol, atol, max_steps)
+        scene = _scene(model, setting, lanes=n_save)
+        return _simulate(scene, setting, n_save, rtol, atol, max_steps)
 
 
 def _targets(scene):
@@ -758,7 +798,7 @@ def _targets(scene):
     return {
         FAST_RECEDING: scene.r_recede,
         FAST_GROWING: scene.r_grow,
-        QUASI_STATIC: jnp.ones_like(scene.r_grow),
+        QUASI_STATIC: host_or_traced(scene.r_grow)[0].ones_like(scene.r_grow),
     }
 
 

@@ -304,18 +304,25 @@ def test_a_penetration_of_metres_stops_with_a_reason_in_bounded_time():
 
 @pytest.mark.parametrize("control, history", [("displacement", APPROACH), ("load", LOADING)])
 def test_the_host_side_scene_is_the_scenes_algebra_and_its_gradient(control, history):
-    """The event logic reads r, its slopes, the branch rate, the force and the event
-    conditions on the host (`_HostScene`, slopes written out); they are the scene's
-    own definitions (`_Scene`, slopes by `jax.grad`) at random points, at the history's
-    knots (where the right-hand slope is taken), outside the history and where the
-    radius is clipped."""
+    """The simulation builds its scene and reads r, its slopes, the branch rate, force,
+    penetration, the event conditions and (through one kinetics program) the slow rate
+    on the host (`_HostScene`, slopes written out); they are the scene's own
+    definitions (`_Scene` traced, slopes by `jax.grad`) at random points, at the
+    history's knots (where the right-hand slope is taken), outside the history and
+    where the radius is clipped."""
+    import equinox as eqx
+
     from jkr_jax import _cycle
 
     times, values = history
     setting = _cycle._Setting(
-        tuple(times), tuple(values), control, R, W, EPS_INF, True, 1e-4, False
+        tuple(times), tuple(values), control, R, W, EPS_INF, False, 1e-4, False
     )
-    scene = _cycle._scene_jit(jj.ThreeElement(**MATERIAL), setting)
+    model = jj.ThreeElement(**MATERIAL)
+    scene = _cycle._scene(model, setting, lanes=64)
+    traced = eqx.filter_jit(_cycle._scene)(model, setting)
+    for name in ("eps_inf", "r_grow", "r_recede", "v_grow", "v_recede"):
+        assert float(getattr(scene, name)) == pytest.approx(float(getattr(traced, name)), rel=1e-13)
     host = _cycle._HostScene.of(scene)
     ln_scale = math.log(W * R**2 / E) / 3
     rng = np.random.default_rng(0)
@@ -329,9 +336,11 @@ def test_the_host_side_scene_is_the_scenes_algebra_and_its_gradient(control, his
             m: jax.numpy.stack([c(t, y, None) for c in _cycle._events(scene, m)])
             for m in (_cycle.SLOW, _cycle.FAST_RECEDING, _cycle.FAST_GROWING, _cycle.QUASI_STATIC)
         }
+        a = jax.numpy.exp(y)
         return dict(
             ratio=scene.ratio(y, t), r_y=r_y, r_t=r_t, branch_rate=scene.branch_rate(y, t),
-            force=scene.force(jax.numpy.exp(y), t), conditions=conditions,
+            force=scene.force(a, t), penetration=scene.penetration(a, t),
+            slow_rate=scene.slow_rate(y, t), conditions=conditions,
         )  # fmt: skip
 
     with jax.numpy_dtype_promotion("standard"):
@@ -342,5 +351,8 @@ def test_the_host_side_scene_is_the_scenes_algebra_and_its_gradient(control, his
             assert got[name] == pytest.approx(float(want[name][i]), rel=1e-12, abs=1e-300), name
         for mode, c in got["conditions"].items():
             np.testing.assert_allclose(c, np.asarray(want["conditions"][mode][i]), rtol=1e-12)
-    # the root scan's ratios along a line of radii
+    # the root scan's ratios along a line of radii, and the samples of a run of points
     np.testing.assert_allclose(host.ratio(y, t), np.asarray(want["ratio"]), rtol=1e-13)
+    run = _cycle._sampled(scene, y, t, 64)
+    for name in ("ratio", "r_y", "r_t", "branch_rate", "force", "penetration", "slow_rate"):
+        np.testing.assert_allclose(run[name], np.asarray(want[name]), rtol=1e-11, err_msg=name)
