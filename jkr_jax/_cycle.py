@@ -266,11 +266,12 @@ def _sampled(scene, y, t, size):
 @dataclasses.dataclass(frozen=True)
 class _HostScene:
     """`_Scene`'s algebra on the host, in NumPy float64: what the simulation's event
-    logic reads at single points (`_at`, about 85 calls in a simple cycle) and along
-    the root scans (`_stable_root`).  The formulas are `_Scene`'s, with the slopes
-    written out instead of taken by `jax.grad` (tests compare the two): as compiled
-    programs they cost 0.7 s and 0.2 s to compile in every process's first cycle, and
-    0.1-0.2 ms per call.  None of it needs the kinetics' root solve."""
+    logic reads at single points (`_at`, about 85 calls in a simple cycle), along the
+    root scans (`_stable_root`) and at the samples (`_sampled`, whose slow rates take
+    the kinetics' root solve from `_edge_speeds`).  The formulas are `_Scene`'s, with
+    the slopes written out instead of taken by `jax.grad` (tests compare the two): as
+    compiled programs (a point's, the scans', the samples') they cost 0.7, 0.2 and
+    0.8 s to compile in every process's first cycle, and a point 0.1-0.2 ms per call."""
 
     E: float
     R: float
