@@ -210,12 +210,25 @@ def log_odds(theta, problem: Problem, cfg: FitConfig):
     return jax.nn.logsumexp(z)
 
 
+# The fitted k is held at K_FLOOR or above: the fitted `Prony` carries k as 1 − Σc, and
+# below about 1e-16 that rounds to 0 or less in float64 (an invalid model, whose every
+# dwell-time solve fails: one start of a seeded study whose data leave k free drifted to
+# k ≈ 2e-22 and could not leave it); at 1e-12, 1 − Σc keeps k to 1e-4.  A fit whose k
+# stays above the floor is unchanged but for rounding (21 fits of that study: w within
+# 8e-12, an unidentified k ≈ 1e-5 within 4e-4 of itself).
+K_FLOOR = 1e-12
+_MAX_LOG_ODDS = math.log(1.0 / K_FLOOR - 1.0)
+
+
 def spectrum(theta, problem: Problem, cfg: FitConfig):
-    """``(ln w, c, ln k, ln τ)`` of a parameter vector."""
+    """``(ln w, c, ln k, ln τ)`` of a parameter vector (k at least `K_FLOOR`: beyond it
+    the weights keep their shares ``e^z/Σe^z`` and sum to ``1 − K_FLOOR``)."""
     M = problem.log_tau.shape[0]
     log_w, z, u = _split(theta, M, cfg)
-    log_norm = jnp.logaddexp(0.0, log_odds(theta, problem, cfg))  # ln(1 + Σ e^z)
-    c = jnp.exp(z - log_norm)
+    odds = log_odds(theta, problem, cfg)
+    held = jnp.minimum(odds, _MAX_LOG_ODDS)
+    log_norm = jnp.logaddexp(0.0, held)  # ln(1 + Σ e^z), or 1/K_FLOOR beyond the floor
+    c = jnp.exp(jnp.where(odds > _MAX_LOG_ODDS, z - odds + held - log_norm, z - log_norm))
     log_tau = problem.log_tau
     if cfg.free_tau:
         h = (log_tau[-1] - log_tau[0]) / max(M - 1, 1)

@@ -153,6 +153,31 @@ def test_a_round_that_finds_no_step_ends_the_fit_instead_of_repeating_itself():
     assert abs(strict.w - fixed.w) < 1e-3 * fixed.w_sd
 
 
+def test_k_is_held_at_its_floor_where_the_weights_would_sum_to_one():
+    """Far along Σe^z the fitted k = 1 − Σc would round to 0 (an invalid Prony: the
+    eager model raised, and every dwell-time solve failed); the fit holds k at
+    `K_FLOOR`, the weights keeping their shares, so model, objective and gradient stay
+    finite there, and nothing changes where k is above the floor."""
+    V, G, contact, sigma = synthetic(PRONY3, np.logspace(-7, 1, 20), seed=1)
+    kw = {"sigma": sigma, "eps_inf": EPS_INF, "n_modes": MODES}
+    prepared = _fit.prepare(V, G, contact, **{**_fit.fit_defaults(), **kw})
+    problem, cfg = prepared.problem, prepared.cfg
+    theta = problem.starts[0]
+    far = theta.at[1 : MODES + 1].add(60.0)  # Σe^z ≈ e^60 Σe^z0: k ≈ 1e-27 unheld
+    with jax.numpy_dtype_promotion("standard"):
+        for th, k_want in ((far, inv.K_FLOOR), (theta, None)):
+            _, c, log_k, _ = inv.spectrum(th, problem, cfg)
+            z = th[1 : MODES + 1]
+            np.testing.assert_allclose(c / jnp.sum(c), jax.nn.softmax(z), rtol=1e-12)
+            if k_want is None:  # above the floor: the plain parameterisation
+                k_want = 1.0 / (1.0 + float(jnp.sum(jnp.exp(z))))
+            assert float(jnp.exp(log_k)) == pytest.approx(k_want, rel=1e-12)
+            model = inv.model_of(th, problem, cfg)  # a valid Prony (checked eagerly)
+            assert float(model.k) == pytest.approx(k_want, rel=1e-3)
+            value, grad = jax.value_and_grad(inv.objective)(th, problem.lams[0], problem, cfg)
+            assert np.isfinite(float(value)) and bool(jnp.all(jnp.isfinite(grad)))
+
+
 def test_a_deliberately_bad_start_still_converges_to_the_same_answer():
     good = fit_mixed(THREE, np.logspace(-8, 2, 20), seed=0)
     bad = fit_mixed(THREE, np.logspace(-8, 2, 20), seed=0, w_init=10 * W, k_init=0.9)
