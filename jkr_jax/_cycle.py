@@ -72,6 +72,27 @@ def _d_eq(xp, a, w, E_inf):
     return xp.sqrt(2.0 * xp.pi * a * w / E_inf)
 
 
+# The contact's algebra at radius a under the imposed value f (δ or F), for the device
+# (`_Scene`, traced) and the host (`_HostScene`, NumPy) alike.
+def _flat_punch(control, a, f, E, R):
+    """Flat-punch displacement at radius ``a`` under the imposed far field ``f``."""
+    if control == "displacement":
+        return a * a / R - f
+    return (4.0 * E * a**3 / (3.0 * R) - f) / (2.0 * E * a)
+
+
+def _force(control, a, f, E, R):
+    if control == "load":
+        return f
+    return 4.0 * E * a**3 / (3.0 * R) - 2.0 * E * a * _flat_punch(control, a, f, E, R)
+
+
+def _penetration(control, a, f, E, R):
+    if control == "displacement":
+        return f
+    return a * a / R - _flat_punch(control, a, f, E, R)
+
+
 class _Scene(eqx.Module):
     """Everything a segment needs: the material, the history, the fast-branch levels."""
 
@@ -93,10 +114,7 @@ class _Scene(eqx.Module):
 
     def d(self, a, t):
         """Flat-punch displacement at radius ``a`` under the imposed far field."""
-        E = self.model.E_inf
-        if self.control == "displacement":
-            return a * a / self.R - self.imposed(t)
-        return (4.0 * E * a**3 / (3.0 * self.R) - self.imposed(t)) / (2.0 * E * a)
+        return _flat_punch(self.control, a, self.imposed(t), self.model.E_inf, self.R)
 
     def d_eq(self, a):
         return _d_eq(jnp, a, self.w, self.model.E_inf)
@@ -134,15 +152,10 @@ class _Scene(eqx.Module):
         return -r_t / jnp.maximum(r_y, 0.1 * FOLD_SLOPE)
 
     def force(self, a, t):
-        E = self.model.E_inf
-        if self.control == "load":
-            return self.imposed(t)
-        return 4.0 * E * a**3 / (3.0 * self.R) - 2.0 * E * a * self.d(a, t)
+        return _force(self.control, a, self.imposed(t), self.model.E_inf, self.R)
 
     def penetration(self, a, t):
-        if self.control == "displacement":
-            return self.imposed(t)
-        return a * a / self.R - self.d(a, t)
+        return _penetration(self.control, a, self.imposed(t), self.model.E_inf, self.R)
 
 
 def _events(scene: _Scene, mode: str):
@@ -315,12 +328,11 @@ class _HostScene:
         a = np.exp(np.clip(y, ln_scale - 60.0, ln_scale + 60.0))
         f, f_t = self.imposed(t)
         d_eq = _d_eq(np, a, self.w, E)
-        if self.control == "displacement":
-            d, d_a, d_t = a * a / R - f, 2.0 * a / R, -f_t
+        if self.control == "displacement":  # ∂d/∂a and ∂d/∂t of `_flat_punch`
+            d_a, d_t = 2.0 * a / R, -f_t
         else:
-            d = (4.0 * E * a**3 / (3.0 * R) - f) / (2.0 * E * a)
             d_a, d_t = 4.0 * a / (3.0 * R) + f / (2.0 * E * a * a), -f_t / (2.0 * E * a)
-        r = d / d_eq
+        r = _flat_punch(self.control, a, f, E, R) / d_eq
         # d_eq ∝ √a: ∂r/∂ln a = a ∂d/∂a / d_eq − r/2 (0 where the radius is clipped)
         r_y = np.where(inside, a * d_a / d_eq - 0.5 * r, 0.0)
         return r, r_y, d_t / d_eq, a
@@ -333,13 +345,10 @@ class _HostScene:
         (force and penetration at e^y itself, unclipped, as `_Scene`'s at the samples)."""
         r, r_y, r_t, _ = self.ratio_and_slopes(y, t)
         f = self.imposed(t)[0]
-        E, R = self.E, self.R
         with np.errstate(over="ignore", invalid="ignore"):  # inf far off, as on the device
             a = np.exp(y)
-            if self.control == "load":
-                force, penetration = f, a * a / R - (4.0 * E * a**3 / (3.0 * R) - f) / (2.0 * E * a)
-            else:
-                force, penetration = 4.0 * E * a**3 / (3.0 * R) - 2.0 * E * a * (a * a / R - f), f
+            force = _force(self.control, a, f, self.E, self.R)
+            penetration = _penetration(self.control, a, f, self.E, self.R)
             rate = -r_t / np.maximum(r_y, 0.1 * FOLD_SLOPE)
             speed = rate * a
         return dict(ratio=r, r_y=r_y, r_t=r_t, branch_rate=rate, force=force,
