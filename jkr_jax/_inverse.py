@@ -619,8 +619,9 @@ def minimise(lam, theta0, problem: Problem, cfg: FitConfig, guess=None) -> Minim
     ``max_rounds`` rounds of ``max_iter`` iterations each.  Round 0 only
     linearises at the start.  A round whose line searches accepted no step (ξ still
     0) ends the minimisation unconverged: the next round would start from the same
-    point with the same preconditioner and fail the same way (one of a seeded study's
-    starts at k ≈ 1e-22 repeated such a round 78 times, 4.3 s of a 4.7 s fit).
+    point with the same preconditioner and fail the same way (before `K_FLOOR`, one of
+    a seeded study's starts at k ≈ 1e-22 repeated such a round 78 times, 4.3 s of a
+    4.7 s fit).
     ``guess``: dwell times at the points near θ0 (the previous λ's minimum) to start
     the first solve from, or None (a cold solve); every later solve starts from the
     previous evaluation's (`edge`).
