@@ -253,7 +253,7 @@ def _edge_speeds(model, a, d, w, eps_inf, zone):
     return edge_kinetics(model, a, d, w=w, eps_inf=eps_inf, zone=zone).velocity
 
 
-def _speeds(scene, a, d, size):
+def _speeds(model, w, eps_inf, zone, a, d, size):
     """`_edge_speeds` at host arrays padded to ``size`` lanes (one compilation serves a
     cycle's samples, its segments' steps and its band speeds), as NumPy."""
     n = len(a)
@@ -261,8 +261,7 @@ def _speeds(scene, a, d, size):
     def pad(x):
         return as_array(np.pad(np.asarray(x, np.float64), (0, size - n), mode="edge"))
 
-    v = _edge_speeds(scene.model, pad(a), pad(d), scene.w, scene.eps_inf, scene.zone)
-    return np.asarray(v)[:n]
+    return np.asarray(_edge_speeds(model, pad(a), pad(d), w, eps_inf, zone))[:n]
 
 
 def _sampled(scene, y, t, size):
@@ -273,7 +272,8 @@ def _sampled(scene, y, t, size):
     y, t = np.asarray(y, np.float64), np.asarray(t, np.float64)
     out = host.samples(y, t)
     a, d = host.slow_drive(y, t)
-    return out | {"slow_rate": _speeds(scene, a, d, size) / a}
+    v = _speeds(scene.model, scene.w, scene.eps_inf, scene.zone, a, d, size)
+    return out | {"slow_rate": v / a}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -659,30 +659,28 @@ def _scene(model, setting: _Setting, lanes=None) -> _Scene:
     f = setting.fast_tolerance
     eps = setting.length if setting.relaxed else setting.length * k
     one = xp.ones_like(k)
+    arr = as_array if eager else jnp.asarray  # eager: moved, no copy programs compiled
+    R, w, eps = arr(setting.R), arr(setting.w), arr(eps)
     if setting.quasi:
         r_grow = r_recede = one
         v_grow = v_recede = 0.0 * one
     else:
         r_grow, r_recede = xp.sqrt(k * (1.0 + f)), xp.sqrt((1.0 - f) / k)
-        if not eager:
-            R, w, eps = (jnp.asarray(x) for x in (setting.R, setting.w, eps))
+        if eager:  # the samples' program, with the scene's own w and ε_inf
+            d = np.array([r_grow, r_recede]) * _d_eq(np, setting.R, setting.w, float(model.E_inf))
+            v_grow, v_recede = np.abs(
+                _speeds(model, w, eps, setting.zone, np.full(2, setting.R), d, lanes)
+            )
+        else:
             v_grow = _band_speed(model, R, w, eps, r_grow, setting.zone)
             v_recede = _band_speed(model, R, w, eps, r_recede, setting.zone)
-        else:
-            v_grow = v_recede = 0.0  # below, from the scene's own arrays
-    arr = as_array if eager else jnp.asarray  # eager: moved, no copy programs compiled
     knots = (setting.times, setting.values)  # tuples, or the replay's traced arrays
     if eager:
         knots = (np.asarray(x, np.float64) for x in knots)
-    scene = _Scene(
-        model, *(arr(x) for x in knots), arr(setting.R), arr(setting.w), arr(eps),
+    return _Scene(
+        model, *(arr(x) for x in knots), R, w, eps,
         *(arr(x) for x in (r_grow, r_recede, v_grow, v_recede)), setting.control, setting.zone,
     )  # fmt: skip
-    if eager and not setting.quasi:
-        d = np.array([r_grow, r_recede]) * _d_eq(np, setting.R, setting.w, float(model.E_inf))
-        v_grow, v_recede = np.abs(_speeds(scene, np.full(2, setting.R), d, lanes))
-        scene = dataclasses.replace(scene, v_grow=arr(v_grow), v_recede=arr(v_recede))
-    return scene
 
 
 def _in_float64(model):
