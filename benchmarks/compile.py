@@ -2,7 +2,7 @@
 
     python benchmarks/compile.py            # every entry point and CLI command, ~10 min
     python benchmarks/compile.py --quick    # a few cases (smoke test)
-    python benchmarks/compile.py --suite    # also the test suite's wall time (~5 min)
+    python benchmarks/compile.py --suite    # also the test suite's wall time (~10 min)
 
 Every measurement runs in a fresh Python process, as a user's script or command
 does, three times: with the persistent compilation cache off, with an empty cache
@@ -20,7 +20,8 @@ Sections:
   ``simulate``, ``figures``), wall time from start to exit.
 * ``compile``: where the fit's compile time goes (trace, lowering, XLA) and the size
   of the lowered program, from one process with the cache off.
-* ``suite`` (``--suite``): ``pytest`` wall time, as the README runs it.
+* ``suite`` (``--suite``): ``pytest`` wall time, as the README runs it in a clean clone
+  (an empty compilation cache); ``benchmarks/suite.py`` says where the time goes.
 
 Writes ``benchmarks/results/compile.csv`` and ``compile.md``.
 """
@@ -282,20 +283,12 @@ def compile_breakdown():
 
 
 def _suite():
-    t0 = time.perf_counter()
-    out = subprocess.run(
-        [sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider"],
-        cwd=ROOT,
-        capture_output=True,
-        text=True,
-    )
-    tail = out.stdout.strip().splitlines()[-1] if out.stdout.strip() else ""
-    return {
-        "section": "suite",
-        "command": "pytest",
-        "wall_s": time.perf_counter() - t0,
-        "tail": tail,
-    }
+    """The suite's wall time as a clean clone's run gives it (`suite.run_suite`: an
+    empty compilation cache); `suite.py` says where the time goes."""
+    from suite import run_suite
+
+    wall, tail, *_ = run_suite()
+    return {"section": "suite", "command": "pytest", "wall_s": wall, "tail": tail}
 
 
 def main(argv=None):

@@ -100,3 +100,56 @@ def test_quick_rheology_benchmark_fits_and_interconverts_accurately(tmp_path):
     assert float(ours["seconds"]) > 0
     trips = [r for r in rows if r["section"] == "interconversion"]
     assert len(trips) == 2 and all(float(r["round_trip_err"]) < 1e-10 for r in trips)
+
+
+def _record(wall, **programs):
+    fields = ("trace_n", "trace_s", "lower_n", "lower_s", "xla_n", "xla_s", "hits", "hit_s")
+    return {"wall_s": wall, "programs": {k: dict(zip(fields, v)) for k, v in programs.items()}}
+
+
+def test_the_suite_tables_add_up_per_file_program_and_test():
+    from benchmarks import suite
+
+    records = {
+        "tests/test_a.py::test_one": [_record(3.0, solve=(1, 0.5, 1, 0.25, 1, 1.5, 0, 0.0))],
+        "tests/test_a.py::test_two": [_record(1.0, solve=(1, 0.5, 1, 0.25, 0, 0.0, 1, 0.1))],
+        "tests/test_b.py::test_three": [_record(5.0, add=(2, 0.0, 2, 0.5, 2, 0.5, 0, 0.0))],
+        "(collection)": [_record(0.0, add=(1, 0.0, 1, 0.25, 1, 0.25, 0, 0.0))],
+    }
+    rows = suite.tables(12.0, "3 passed in 11.0s", records, 2, "cold")
+    (run,) = [r for r in rows if r["section"] == "suite"]
+    assert run["tests"] == 3 and run["workers"] == 2 and run["wall_s"] == 12.0
+    assert run["worker_s"] == 9.5  # the tests' 9 s and 0.5 s compiled outside any test
+    assert (run["trace_s"], run["lower_s"], run["xla_s"]) == (1.0, 1.25, 2.25)
+    assert run["other_s"] == 9.5 - 4.5 and run["compiles"] == 4 and run["hits"] == 1
+    files = [r for r in rows if r["section"] == "files"]
+    assert [f["name"] for f in files] == ["tests/test_b.py", "tests/test_a.py", "(collection)"]
+    assert files[0]["worker_s"] == 5.0 and files[0]["other_s"] == 4.0 and files[2]["tests"] == 0
+    assert files[1]["compiles"] == 1 and files[1]["hits"] == 1  # the cache read is no compile
+    programs = {r["name"]: r for r in rows if r["section"] == "programs"}
+    assert programs["solve"]["traces"] == 2 and programs["solve"]["xla_per_compile_s"] == 1.5
+    assert programs["add"]["compiles"] == 3
+    slowest = [r["name"] for r in rows if r["section"] == "tests"]
+    assert slowest == ["tests/test_b.py::test_three", "tests/test_a.py::test_one",
+                       "tests/test_a.py::test_two"]  # fmt: skip
+
+
+def test_the_suite_benchmark_times_a_test_file_and_its_compiles(tmp_path):
+    from benchmarks import suite
+
+    code = suite.main(
+        ["--files", "tests/test_io.py", "--pytest-args", "-n 0", "--out", str(tmp_path)]
+    )
+    assert code == 0
+    with open(tmp_path / "suite.csv") as handle:
+        rows = list(csv.DictReader(handle))
+    (run,) = [r for r in rows if r["section"] == "suite"]
+    n = int(run["result"].split()[0])  # "N passed in ..."
+    assert run["result"].split()[1] == "passed" and int(run["tests"]) == n > 0
+    (file,) = [r for r in rows if r["section"] == "files" and r["name"] == "tests/test_io.py"]
+    assert int(file["tests"]) == n and int(file["compiles"]) > 0
+    spent = sum(float(file[k]) for k in ("trace_s", "lower_s", "xla_s"))
+    assert 0 < spent <= float(file["worker_s"]) < float(run["wall_s"])
+    programs = [r for r in rows if r["section"] == "programs"]
+    assert programs and sum(int(p["compiles"]) for p in programs) <= int(run["compiles"])
+    assert (tmp_path / "suite.md").read_text().startswith("# Where the test suite's time goes")
