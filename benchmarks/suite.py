@@ -52,10 +52,9 @@ def run_suite(files=(), warm_cache=False, extra=()):
         if not warm_cache:
             env.pop("JAX_COMPILATION_CACHE_DIR", None)
             env.pop("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", None)
+            env["JKR_JAX_TEST_CACHE"] = os.path.join(scratch, "jax_cache")
         env["PYTHONPATH"] = os.pathsep.join([HERE] + [p for p in [env.get("PYTHONPATH")] if p])
         env["JKR_JAX_SUITE_PROBE"] = probe
-        if not warm_cache:
-            env["JKR_JAX_TEST_CACHE"] = os.path.join(scratch, "jax_cache")
         cmd = [sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider"]
         cmd += ["-p", "_suite_probe", *extra, *files]
         t0 = time.perf_counter()
@@ -87,33 +86,43 @@ def _compile_of(record):
     return total, compiles, hits
 
 
+def _summary(counts):
+    """Tests, worker seconds, trace/lower/XLA seconds, the rest, compiles and hits."""
+    spent = sum(counts[f"{k}_s"] for k in KINDS)
+    return {
+        "tests": int(counts["tests"]),
+        "worker_s": counts["worker_s"],
+        **{f"{k}_s": counts[f"{k}_s"] for k in KINDS},
+        "other_s": counts["worker_s"] - spent,
+        "compiles": int(counts["compiles"]),
+        "hits": int(counts["hits"]),
+    }
+
+
 def tables(wall, tail, records, n_workers, cache):
     """The ``suite``, ``files``, ``programs`` and ``tests`` rows of a run."""
     per_file = collections.defaultdict(lambda: collections.Counter())
     per_program = collections.defaultdict(lambda: collections.Counter())
     per_test = []
     for test, parts in records.items():
-        file = test.split("::")[0]
+        file, in_test = test.split("::")[0], "::" in test
         for record in parts:
             spent, compiles, hits = _compile_of(record)
             row = per_file[file]
-            row["tests"] += "::" in test
+            row["tests"] += in_test
             # outside a test (collection, between tests) the compiling is all there is
-            row["worker_s"] += record["wall_s"] if "::" in test else sum(spent.values())
+            row["worker_s"] += record["wall_s"] if in_test else sum(spent.values())
             row["compiles"] += compiles
             row["hits"] += hits
             for kind in KINDS:
                 row[f"{kind}_s"] += spent[kind]
-            if "::" in test:
+            if in_test:
                 per_test.append((record["wall_s"], sum(spent.values()), test))
             for name, p in record["programs"].items():
-                q = per_program[name]
-                for key, value in p.items():
-                    q[key] += value
+                per_program[name].update(p)
     totals = collections.Counter()
     for row in per_file.values():
         totals.update(row)
-    compiled = sum(totals[f"{k}_s"] for k in KINDS)
     rows = [
         {
             "section": "suite",
@@ -121,29 +130,12 @@ def tables(wall, tail, records, n_workers, cache):
             "workers": n_workers,
             "cache": cache,
             "wall_s": wall,
-            "tests": int(totals["tests"]),
-            "worker_s": totals["worker_s"],
-            **{f"{k}_s": totals[f"{k}_s"] for k in KINDS},
-            "other_s": totals["worker_s"] - compiled,
-            "compiles": int(totals["compiles"]),
-            "hits": int(totals["hits"]),
+            **_summary(totals),
             "result": tail,
         }
     ]
     for file, row in sorted(per_file.items(), key=lambda kv: -kv[1]["worker_s"]):
-        spent = sum(row[f"{k}_s"] for k in KINDS)
-        rows.append(
-            {
-                "section": "files",
-                "name": file,
-                "tests": int(row["tests"]),
-                "worker_s": row["worker_s"],
-                **{f"{k}_s": row[f"{k}_s"] for k in KINDS},
-                "other_s": row["worker_s"] - spent,
-                "compiles": int(row["compiles"]),
-                "hits": int(row["hits"]),
-            }
-        )
+        rows.append({"section": "files", "name": file, **_summary(row)})
     cost = lambda p: sum(p[f"{k}_s"] for k in KINDS)  # noqa: E731
     for name, p in sorted(per_program.items(), key=lambda kv: -cost(kv[1]))[:30]:
         rows.append(
