@@ -125,7 +125,7 @@ def unpadded(tree, n, shape):
     program."""
     if not is_concrete(tree):
         return jax.tree.map(lambda x: x[:n].reshape(shape), tree)
-    return jax.tree.map(lambda x: jnp.asarray(np.asarray(x)[:n].reshape(shape)), tree)
+    return jax.tree.map(lambda x: as_array(np.asarray(x)[:n].reshape(shape)), tree)
 
 
 def traced(*values):

@@ -199,6 +199,49 @@ def test_compliance_times_modulus_is_one():
     np.testing.assert_allclose(product, 1.0, atol=1e-12)
 
 
+def test_eager_moduli_of_nearby_sizes_share_one_compilation_and_match_the_unpadded(caplog):
+    """An eager storage modulus (any part of the response) is one compiled program at
+    a lane bucket: a second number of frequencies in the same bucket compiles nothing,
+    and every part's values are those of the program at the exact shape, bit for bit;
+    Hz, scalars, float32 and relaxation series keep their meaning, shape and dtype."""
+    import logging
+
+    from jkr_jax._rheometer import _moduli
+
+    model = _spread(3, 6, seed=1)
+    jj.storage_modulus(model, np.geomspace(1e-3, 1e3, 100))
+    omega = np.geomspace(1e-4, 1e4, 110).reshape(2, 55)
+    with jax.log_compiles(), caplog.at_level(logging.WARNING):
+        again = jj.storage_modulus(model, omega)
+    assert not [r for r in caplog.records if "_response" in r.getMessage()]
+    relax = jj.RelaxationProny(1.0, jnp.asarray([2.0, 3.0]), jnp.asarray([1e-2, 1.0]))
+    # E*/E = 4/3 at poisson 1/2 for the creep model; a series of E's asked for E: 1
+    for m, factor in ((model, 4.0 / 3.0), (relax, 1.0)):
+        for part, public in (
+            ("storage", jj.storage_modulus),
+            ("loss", jj.loss_modulus),
+            ("tangent", jj.loss_tangent),
+            ("modulus", jj.complex_modulus),
+            ("compliance", jj.complex_compliance),
+        ):
+            exact = _moduli._response(
+                m, jnp.asarray(omega), False, factor, _moduli.DEFAULT_FOURIER, part
+            )
+            got = public(m, omega)
+            np.testing.assert_array_equal(got, exact)
+            assert got.shape == omega.shape and got.dtype == exact.dtype
+            in_hz = public(m, frequency=omega / (2 * np.pi))
+            np.testing.assert_allclose(in_hz, got, rtol=1e-13)
+    assert np.array_equal(again, jj.storage_modulus(model, omega))
+    assert jj.loss_modulus(model, 3.0).shape == ()
+    m32 = _spread(3, 6, seed=1, dtype=jnp.float32)
+    assert (
+        jj.storage_modulus(m32, np.geomspace(1e-3, 1e3, 7, dtype=np.float32)).dtype == jnp.float32
+    )
+    G = jj.storage_modulus(relax, omega, modulus="G")
+    np.testing.assert_allclose(G, jj.storage_modulus(relax, omega) / 3.0, rtol=1e-14)
+
+
 def test_convolution_identity_numerically():
     """∫_0^t M(t − s) dJ(s) = 1: relaxation and creep describe one material."""
     m = _spread(10, 8, seed=5, k=0.01)
