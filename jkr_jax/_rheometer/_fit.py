@@ -208,8 +208,9 @@ class RheologyFit:
                 "do not reach the rubbery plateau; measure at lower frequency (the value and "
                 "band beyond it are the smoothness prior's extrapolation)"
             )
-        if not self.converged:
-            notes.append(optimiser_note(s.minimum, problem))
+        note = optimiser_note(s.minimum, problem)  # None when converged
+        if note is not None:
+            notes.append(note)
         self.warnings = tuple(notes)
 
     def _moduli(self, omega, level, column, simultaneous=False):
