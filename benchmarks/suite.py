@@ -71,6 +71,9 @@ def run_suite(files=(), warm_cache=False, extra=()):
                     records.setdefault(test, []).append(record)
     if out.returncode not in (0, 1):  # 1: some test failed, the timings still stand
         raise RuntimeError(f"pytest exited with {out.returncode}:\n{out.stdout[-3000:]}")
+    for line in lines:  # pytest's short summary (-ra) names what failed
+        if line.startswith(("FAILED ", "ERROR ")):
+            print(line, file=sys.stderr)
     return wall, (lines[-1].strip("= ") if lines else ""), out.returncode, records, workers
 
 

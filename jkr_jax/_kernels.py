@@ -17,8 +17,13 @@ Each complement has two branches selected with the double-``where`` idiom, so th
 branch that is not taken is evaluated on a harmless dummy argument and never poisons
 gradients with NaN or inf:
 
-* ``x < 1``: a Taylor series (Horner form, `_SERIES_TERMS` terms; truncation error
-  below float64 rounding on ``[0, 1)``);
+* ``x < 1``: a Taylor series.  All three are built on one series,
+  ``φ3(x) = Σ_j (−x)^j/(j+3)!`` (Horner form, `_SERIES_TERMS` terms; truncation
+  error below float64 rounding on ``[0, 1)``), with ``φ2 = 1/2 − x φ3``:
+  ``1 − K0 = x φ2``, ``1 − Kop = 2x φ3``, ``1 − Kcl = 2x (φ2 − φ3)``.  Neither
+  difference cancels on ``[0, 1)`` (``φ2 ≥ 1/3``, ``φ2 − φ3 ≥ 0.23``), and the kernels
+  of one ``x`` share the series: a mixed batch's two kernels cost one series, not two,
+  and XLA merges the series of the functionals evaluated at the same times;
 * ``x >= 1``: the closed form rearranged as ``(2/x)(...)`` so that ``x**2`` is never
   formed (no overflow up to the largest float), clamped at ``1/eps**2`` beyond which
   every complement equals 1 to working precision.
@@ -27,30 +32,19 @@ gradients with NaN or inf:
 import math
 
 import jax.numpy as jnp
-import numpy as np
 
 from ._misc import show
 
 _SERIES_TERMS = 18  # alternating series on [0, 1): term 18 is < 1e-17 of the sum
 
 
-def _series_coefficients(kind: str) -> tuple[float, ...]:
-    """Coefficients a_j of ``1 - K(x) = x * sum_j a_j (-x)^j`` (host float64)."""
-    j = np.arange(_SERIES_TERMS, dtype=np.float64)
-    fact = np.array([math.factorial(int(m)) for m in j + 3], dtype=np.float64)
-    if kind == "coupling":  # 1 - K0 = x sum (-x)^j / (j+2)!
-        a = (j + 3) / fact
-    elif kind == "opening":  # 1 - Kop = 2x sum (-x)^j / (j+3)!
-        a = 2.0 / fact
-    elif kind == "closing":  # 1 - Kcl = 2x sum (-x)^j (j+2) / (j+3)!
-        a = 2.0 * (j + 2) / fact
-    else:  # pragma: no cover - guarded by callers
-        raise ValueError(kind)
-    return tuple(float(v) * (-1.0) ** int(m) for m, v in zip(j, a))
+def _phi3_coefficients() -> tuple[float, ...]:
+    """Coefficients of ``φ3(x) = Σ_j a_j x^j``, ``a_j = (−1)^j/(j+3)!`` (host float64)."""
+    return tuple((-1.0) ** j / math.factorial(j + 3) for j in range(_SERIES_TERMS))
 
 
-_COEFFS = {kind: _series_coefficients(kind) for kind in ("coupling", "opening", "closing")}
-KINDS = tuple(_COEFFS)
+_PHI3 = _phi3_coefficients()
+KINDS = ("coupling", "opening", "closing")
 
 
 def _series_terms(dtype) -> int:
@@ -62,11 +56,25 @@ def _series_terms(dtype) -> int:
     return _SERIES_TERMS
 
 
-def _series(kind: str, x):
+def _phi3(x):
+    """``φ3(x) = Σ_j (−x)^j/(j+3)! = (e^−x − 1 + x − x²/2)/(−x³)`` on ``[0, 1)``."""
     acc = jnp.zeros_like(x)
-    for a in reversed(_COEFFS[kind][: _series_terms(x.dtype)]):
+    for a in reversed(_PHI3[: _series_terms(x.dtype)]):
         acc = acc * x + a
-    return x * acc
+    return acc
+
+
+def _from_phi3(kind: str, x, phi3):
+    """``1 − K(x)`` of ``kind`` from ``φ3(x)`` (small ``x``; see the module's notes)."""
+    if kind == "opening":
+        return 2.0 * x * phi3
+    if kind == "coupling":
+        return x * (0.5 - x * phi3)
+    return 2.0 * x * (0.5 - (1.0 + x) * phi3)  # closing: 2x (φ2 − φ3)
+
+
+def _series(kind: str, x):
+    return _from_phi3(kind, x, _phi3(x))
 
 
 def _closed(kind: str, x):
@@ -98,7 +106,7 @@ def complement_kernel(kind: str, x):
     Array of the dtype of ``x``: relative accuracy of a few ulp for all ``x`` in
     ``[0, inf]``, NaN-free values and derivatives.
     """
-    if kind not in _COEFFS:
+    if kind not in KINDS:
         raise ValueError(f"kernel kind must be one of {KINDS}, got {show(kind)}")
     x = jnp.asarray(x)
     xmax = 1.0 / float(jnp.finfo(x.dtype).eps) ** 2
@@ -115,25 +123,24 @@ def crack_complements(x, growing):
     complement ``1 - e^-x``; elsewhere ``1 - Kop(x)`` and ``1 - K0(x)``: the two
     kernels `jkr_jax._functionals.normalised_with_slope` needs for a closing or an
     opening crack.  Evaluating both cracks and selecting afterwards would cost four
-    series and closed forms per mode; here the crack's series takes its
-    coefficients per lane (selected on the lane, not per mode), so a mixed batch
-    (the fit's receding and growing points) costs two.  Same branches, accuracy and
-    NaN-free derivatives as `complement_kernel`.
+    series and closed forms per mode; here all three small-``x`` kernels come from
+    one series (`_phi3`), so a mixed batch (the fit's receding and growing points)
+    costs one.  Same branches, accuracy and NaN-free derivatives as
+    `complement_kernel`.
     """
     x = jnp.asarray(x)
     xmax = 1.0 / float(jnp.finfo(x.dtype).eps) ** 2
     small = x < 1.0
     x_small = jnp.where(small, x, 0.5)
     x_large = jnp.minimum(jnp.where(small, 2.0, x), xmax)
-    n = _series_terms(x.dtype)
-    acc = jnp.zeros_like(x_small)
-    for a_op, a_cl in reversed(list(zip(_COEFFS["opening"][:n], _COEFFS["closing"][:n]))):
-        acc = acc * x_small + jnp.where(growing, a_cl, a_op)
-    crack_small = x_small * acc
+    phi3 = _phi3(x_small)  # one series for every kernel of the lane
+    closing, opening = (_from_phi3(kind, x_small, phi3) for kind in ("closing", "opening"))
+    crack_small = jnp.where(growing, closing, opening)
     crack_large = jnp.where(growing, _closed("closing", x_large), _closed("opening", x_large))
     crack = jnp.where(small, crack_small, crack_large)
     creep = -jnp.expm1(-jnp.minimum(x, xmax))  # exact for every x
-    coupling = jnp.where(small, _series("coupling", x_small), _closed("coupling", x_large))
+    coupling_small = _from_phi3("coupling", x_small, phi3)
+    coupling = jnp.where(small, coupling_small, _closed("coupling", x_large))
     return crack, jnp.where(growing, creep, coupling)
 
 

@@ -13,12 +13,25 @@ and ends within its tolerance (w 4e-10 apart).  Level 0 compiles faster still bu
 4-5 times slower (the demo's fit 2.1 s against 0.44 s, 1e6 velocities of a 16-mode
 Prony 3.1-3.3 s against 0.66-0.86 s; 2026-12-22), so the first fit gains nothing.
 
+XLA's CPU pipeline also rewrites every reduction of more than 32 elements into a
+reduce-window of 32 and a reduce of the partial results (its ``tree_reduction_rewriter``
+pass), two kernels that fuse with nothing: the default fit's program held 70 of them,
+the sums over its 45 modes in every functional and derivative.  Without the pass the
+sums fuse with the terms they add (2026-12-22, 2 cores, alternating fresh processes:
+the default fit's XLA compile 3.2-3.3 -> 2.4-2.5 s, its first call 5.1-5.2 -> 4.1-4.3 s
+and its run 0.42-0.43 -> 0.36-0.37 s; 1e5 velocities of four model families compile
+0.15-0.2 s faster and run as fast, but for the exact PowerLaw quadrature, 6-8 % slower;
+on a table 1e6 velocities run as fast and compile 0.3-0.4 s faster).  The sums are
+then sequential instead of in blocks of 32: forward results change in the last bits
+where more than 32 terms are summed (1e-15 relative for a 64-mode Prony), a fit's
+optimiser takes other steps in the last bits and ends within its tolerance.
+
 The command line is a process of its own and sets them as ``XLA_FLAGS``
 (`jkr_jax._commands.compile_flags`), as do the tests (``tests/conftest.py``).  Library
 calls get them per program instead (`fast_jit`, and the stored programs of
 `jkr_jax._programs`), through ``jax.jit``'s ``compiler_options``: a user's process keeps
 its own XLA flags, and a flag the user's ``XLA_FLAGS`` sets is left as the user set it.
-``JKR_JAX_XLA=default`` turns both off.  XLA rejects an option it does not know, so they
+``JKR_JAX_XLA=default`` turns them all off.  XLA rejects an option it does not know, so they
 are given only to jaxlib releases known to have them (0.6 introduced the emitters flag;
 0.10 is the newest checked), and only on the CPU.
 """
@@ -30,6 +43,7 @@ import re
 FAST_CPU_COMPILE = (
     ("xla_cpu_use_fusion_emitters", "false"),
     ("xla_backend_optimization_level", "1"),
+    ("xla_disable_hlo_passes", "tree_reduction_rewriter"),
 )
 FAST_CPU_COMPILE_JAXLIB = ((0, 6), (0, 10))  # first and last (major, minor) checked
 

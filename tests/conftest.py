@@ -17,8 +17,9 @@ if _CACHE.lower() != "off":
 # few times.  XLA's classic CPU emitters compile the library's programs about 45 %
 # faster than its default fusion emitters, with bit-identical results (G_eff of 1e5
 # velocities for three model families, both contacts), and LLVM's optimisation level
-# 1 takes another 15-20 % off the larger programs at the same run times (the command
-# line's flags and measurements, `jkr_jax._xla.FAST_CPU_COMPILE`), so the tests
+# 1 takes another 15-20 % off the larger programs at the same run times, and without
+# XLA's tree-reduction rewriter the fit's program compiles another 25 % faster (the
+# command line's flags and measurements, `jkr_jax._xla.FAST_CPU_COMPILE`), so the tests
 # use the same flags process-wide (library calls get them per program, `jkr_jax._xla`;
 # with them in XLA_FLAGS those leave the programs alone).  An XLA flag this jaxlib does not know
 # aborts the process, so the flags are probed once in a child process (the verdict is

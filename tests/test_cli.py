@@ -209,13 +209,14 @@ def test_bad_numbers_on_the_command_line_are_argparse_errors(capsys):
 
 EMITTERS = "--xla_cpu_use_fusion_emitters=false"
 LEVEL = "--xla_backend_optimization_level=1"
+TREE = "--xla_disable_hlo_passes=tree_reduction_rewriter"
 
 
 @pytest.mark.parametrize(
     "flags, jaxlib, setting, expected",
     [
-        ("", "0.10.2", "", f"{EMITTERS} {LEVEL}"),
-        ("--xla_dump_to=x", "0.6.0", "", f"--xla_dump_to=x {EMITTERS} {LEVEL}"),
+        ("", "0.10.2", "", f"{EMITTERS} {LEVEL} {TREE}"),
+        ("--xla_dump_to=x", "0.6.0", "", f"--xla_dump_to=x {EMITTERS} {LEVEL} {TREE}"),
         ("", "0.5.3", "", None),  # jaxlib 0.5 has no such flag: XLA would abort
         ("", "0.11.0", "", None),  # not checked yet
         ("", "1.0.0", "", None),
@@ -225,19 +226,26 @@ LEVEL = "--xla_backend_optimization_level=1"
             "--xla_cpu_use_fusion_emitters=true",
             "0.10.2",
             "",
-            f"--xla_cpu_use_fusion_emitters=true {LEVEL}",
+            f"--xla_cpu_use_fusion_emitters=true {LEVEL} {TREE}",
         ),
         (
             "--xla_backend_optimization_level=3",
             "0.10.2",
             "",
-            f"--xla_backend_optimization_level=3 {EMITTERS}",
+            f"--xla_backend_optimization_level=3 {EMITTERS} {TREE}",
         ),
         (
-            "--xla_backend_optimization_level=0 --xla_cpu_use_fusion_emitters=true",
+            f"--xla_backend_optimization_level=0 --xla_cpu_use_fusion_emitters=true {TREE}",
             "0.10.2",
             "",
             None,
+        ),
+        # a user's own list of disabled passes is kept as it is
+        (
+            "--xla_disable_hlo_passes=algsimp",
+            "0.10.2",
+            "",
+            f"--xla_disable_hlo_passes=algsimp {EMITTERS} {LEVEL}",
         ),
         ("", "not a version", "", None),
     ],
@@ -253,7 +261,7 @@ def test_the_emitter_flag_is_set_only_before_jax_starts_its_backends(monkeypatch
 
     from jkr_jax import _commands
 
-    for started, flags in ((True, None), (False, f"{EMITTERS} {LEVEL}")):
+    for started, flags in ((True, None), (False, f"{EMITTERS} {LEVEL} {TREE}")):
         monkeypatch.delenv("XLA_FLAGS", raising=False)
         monkeypatch.delenv("JKR_JAX_XLA", raising=False)
         monkeypatch.setattr(xla_bridge, "backends_are_initialized", lambda s=started: s)

@@ -79,6 +79,7 @@ def test_library_programs_compile_with_the_fast_options_and_work_under_transform
     assert out["options"] == {
         "xla_cpu_use_fusion_emitters": False,
         "xla_backend_optimization_level": 1,
+        "xla_disable_hlo_passes": "tree_reduction_rewriter",
     }
     # the same forward values whichever program ran (bit-identical where measured)
     assert out["eager_vs_jit"] < 1e-13 and out["eager_vs_constant"] < 1e-13
@@ -90,7 +91,10 @@ def test_library_programs_compile_with_the_fast_options_and_work_under_transform
 
 def test_a_flag_the_user_sets_is_left_to_the_user():
     user_level = _run_child("--xla_backend_optimization_level=2", options_only=True)
-    assert user_level["options"] == {"xla_cpu_use_fusion_emitters": False}
+    assert user_level["options"] == {
+        "xla_cpu_use_fusion_emitters": False,
+        "xla_disable_hlo_passes": "tree_reduction_rewriter",
+    }
     assert _run_child(setting="default", options_only=True)["options"] is None
 
 
