@@ -68,28 +68,3 @@ def dtype(request):
 
 def tolerance(dtype, f64, f32):
     return f64 if jnp.dtype(dtype) == jnp.float64 else f32
-
-
-# The files run longest first, so the two xdist workers finish together: pytest-xdist
-# (``--dist loadfile``) hands out files in collection order, and by default reorders
-# them by their number of tests, which left the notebooks (6 tests, about 100 s) and
-# the benchmark scripts' tests to the end.  The weights are the worker-seconds per file
-# of the last `benchmarks/suite.py` run (its ``results/suite.csv``); a file it does not
-# list goes last, and without the file the order is pytest's.  Tests keep their order
-# within a file.
-def _file_seconds() -> dict:
-    import csv
-
-    path = pathlib.Path(__file__).parents[1] / "benchmarks" / "results" / "suite.csv"
-    try:
-        with open(path, newline="") as handle:
-            rows = [r for r in csv.DictReader(handle) if r.get("section") == "files"]
-        return {r["name"]: float(r["worker_s"]) for r in rows}
-    except (OSError, KeyError, ValueError):
-        return {}
-
-
-def pytest_collection_modifyitems(config, items):
-    seconds = _file_seconds()
-    if seconds:
-        items.sort(key=lambda item: -seconds.get(item.nodeid.split("::")[0], 0.0))
