@@ -23,7 +23,7 @@ gradients with NaN or inf:
   ``1 − K0 = x φ2``, ``1 − Kop = 2x φ3``, ``1 − Kcl = 2x (φ2 − φ3)``.  Neither
   difference cancels on ``[0, 1)`` (``φ2 ≥ 1/3``, ``φ2 − φ3 ≥ 0.23``), and the kernels
   of one ``x`` share the series: a mixed batch's two kernels cost one series, not two,
-  and XLA merges the series of the functionals evaluated at the same times;
+  and XLA can merge the series of functionals evaluated at the same times;
 * ``x >= 1``: the closed form rearranged as ``(2/x)(...)`` so that ``x**2`` is never
   formed (no overflow up to the largest float), clamped at ``1/eps**2`` beyond which
   every complement equals 1 to working precision.
