@@ -56,6 +56,30 @@ def power_law_psi(k, T, n):
     return lambda t: 1 - (1 - k) / (1 + (t / T) ** n)
 
 
+def power_law_functional(kind, k, T, n, t):
+    """ψ_F(t) of `power_law_psi` in closed form (Gauss's hypergeometric function).
+
+    With ``a = (t/T)^n``, ``∫_0^1 u^(m−1) du / (1 + a u^n) = 2F1(1, m/n; 1 + m/n; −a)/m``
+    (termwise from the geometric series, continued analytically to every a > 0), so the
+    weights 1, 2(1 − u) and 2u of `quadrature_functional` need m = 1 and m = 2 only.
+    Exact to the working precision and ~100 times cheaper than the quadrature, which
+    checks it (``tests/test_functionals.py``).
+    """
+    k, T, n = mp.mpf(k), mp.mpf(T), mp.mpf(n)
+    if kind == "creep":
+        return power_law_psi(k, T, n)(t)
+    a = (mp.mpf(t) / T) ** n
+    first = mp.hyp2f1(1, 1 / n, 1 + 1 / n, -a)  # m = 1: ∫ du / (1 + a u^n)
+    second = mp.hyp2f1(1, 2 / n, 1 + 2 / n, -a) / 2  # m = 2: ∫ u du / (1 + a u^n)
+    if kind == "coupling":
+        return 1 - (1 - k) * first
+    if kind == "opening":
+        return 1 - 2 * (1 - k) * (first - second)
+    if kind == "closing":
+        return 1 - 2 * (1 - k) * second
+    raise ValueError(kind)
+
+
 def dwell_time(psi1, eps_inf, V, k):
     """Root of t ψ1(t) = eps_inf / V, bracketed in [L, L/k] (mpmath, dps 40)."""
     with mp.workdps(40):

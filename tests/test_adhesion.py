@@ -10,7 +10,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from jax.test_util import check_grads
 from reference import dwell_time as mp_dwell_time
-from reference import power_law_psi, prony_functional, quadrature_functional
+from reference import power_law_functional, prony_functional
 
 import jkr_jax as jj
 
@@ -104,10 +104,9 @@ def test_power_law_g_eff_matches_mpmath(contact):
     k, T, n = 0.01, 1.0, 0.5
     model = jj.PowerLaw(k, T, n)
     V = np.logspace(-6, 6, 5)
-    psi_t = power_law_psi(k, T, n)
 
     def psi(kind, t):
-        return quadrature_functional(kind, psi_t, t)
+        return power_law_functional(kind, k, T, n, t)
 
     with mp.workdps(20):
         t_want = [mp_dwell_time(lambda s: psi(CRACK[contact], s), k, v, k) for v in V]

@@ -4,7 +4,13 @@ import mpmath as mp
 import numpy as np
 import pytest
 from conftest import tolerance
-from reference import KINDS, power_law_psi, prony_functional, quadrature_functional
+from reference import (
+    KINDS,
+    power_law_functional,
+    power_law_psi,
+    prony_functional,
+    quadrature_functional,
+)
 
 import jkr_jax as jj
 from jkr_jax._functionals import normalised_functional
@@ -57,10 +63,22 @@ def test_power_law_default_quadrature_matches_mpmath(kind, n, dtype):
     model = _cast(jj.PowerLaw(k, T, n), dtype)
     x = np.logspace(-8, 8, 9)
     got = FUNCTIONS[kind](model, jnp.asarray(x * T, dtype))
+    with mp.workdps(25):
+        want = [float(2 * power_law_functional(kind, k, T, n, xi * T)) for xi in x]
+    assert _rel(got, want) < tolerance(dtype, 1e-8, 1e-3)
+
+
+@pytest.mark.parametrize("n", [0.3, 2.0])
+def test_power_law_closed_form_reference_is_the_quadrature_of_its_definition(n):
+    # the hypergeometric closed form the tests compare with is ∫ w(u) ψ(t u) du itself
+    k, T = 0.01, 3.0
     psi = power_law_psi(k, T, n)
     with mp.workdps(25):
-        want = [float(2 * quadrature_functional(kind, psi, xi * T)) for xi in x]
-    assert _rel(got, want) < tolerance(dtype, 1e-8, 1e-3)
+        for kind in ("coupling", "opening", "closing"):
+            for t in (1e-4 * T, T, 1e4 * T):
+                quad = quadrature_functional(kind, psi, t)
+                closed = power_law_functional(kind, k, T, n, t)
+                assert abs(closed / quad - 1) < 1e-20, (kind, t)
 
 
 def test_power_law_quadrature_is_not_exact_when_coarse():
@@ -68,8 +86,7 @@ def test_power_law_quadrature_is_not_exact_when_coarse():
     model = jj.PowerLaw(0.01, 1.0, 2.0)
     coarse = jj.TimeQuadrature(order=2, panels_per_decade=1, decades=20)
     t = jnp.asarray([1e-3, 1.0, 1e3])
-    psi = power_law_psi(0.01, 1.0, 2.0)
-    want = [float(2 * quadrature_functional("opening", psi, float(ti))) for ti in t]
+    want = [float(2 * power_law_functional("opening", 0.01, 1.0, 2.0, float(ti))) for ti in t]
     assert _rel(jj.phi1_opening(model, t, quadrature=coarse), want) > 1e-6
     assert _rel(jj.phi1_opening(model, t), want) < 1e-10
 
