@@ -653,10 +653,26 @@ def _tau_grid(tau, V, eps_inf0, modes_per_decade, margin_decades, n_modes, dma=N
         lo = min(lo, -math.log10(float(dma["omega"].max())) - margin_decades)
         hi = max(hi, -math.log10(float(dma["omega"].min())) + margin_decades)
     if n_modes is None:
-        n_modes = max(3, math.ceil((hi - lo) * modes_per_decade) + 1)
+        needed = max(3, math.ceil((hi - lo) * modes_per_decade) + 1)
+        # the grid grows to a bucket at its own spacing, half the extra modes beyond
+        # each end: datasets whose windows differ by a few modes share one compiled fit
+        n_modes = mode_bucket(needed)
+        spacing, extra = (hi - lo) / (needed - 1), n_modes - needed
+        lo, hi = lo - spacing * (extra // 2), hi + spacing * (extra - extra // 2)
     elif not isinstance(n_modes, int) or n_modes < 1:
         raise ValueError(f"n_modes must be a positive integer, got {show(n_modes)}")
     return np.logspace(lo, hi, n_modes)
+
+
+def mode_bucket(n: int) -> int:
+    """Modes of a default grid that needs n: the next multiple of 4 up to 64, of 8 up
+    to 128, of 16 beyond (at 4 per decade at most 0.5, 1 and 2 decades more on a side).
+    The mode count is a shape of the compiled fit: without buckets a specimen measured
+    over a slightly wider range of V than the last recompiled it (seconds, against a
+    fraction of a second to run).  Each extra mode costs run time (the bundled 40-point
+    fit, 45 -> 48 modes: about 15 % more), so the buckets stay narrow."""
+    step = 4 if n <= 64 else 8 if n <= 128 else 16
+    return -(-n // step) * step
 
 
 # 4 per decade: at 3 a single-mode material's sharp knee is represented about 3 %
@@ -942,7 +958,10 @@ def fit(
         side, with ``n_modes`` modes or else ``modes_per_decade`` per decade
         (defaults 4 per decade, 1.5 decades; coarser grids bias the spectrum of a
         material with sharp features and make its bands overconfident:
-        ``benchmarks/uncertainty.py``).
+        ``benchmarks/uncertainty.py``).  Without ``n_modes`` the grid is then widened
+        at its own spacing to a bucketed mode count (`mode_bucket`: a multiple of 4 up
+        to 64 modes), so that datasets whose windows differ by less than a decade can
+        share one compiled fit.
     free_tau
         Also fit each time within its grid cell.
     ridge

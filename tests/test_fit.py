@@ -135,6 +135,50 @@ def test_a_fixed_lam_gcv_or_another_grid_reuses_the_compiled_fit(monkeypatch):
         np.testing.assert_allclose(at_data, np.log(r.G) + NOISE * r.residuals, rtol=0, atol=1e-9)
 
 
+def test_a_specimen_measured_over_a_slightly_wider_window_reuses_the_compiled_fit(
+    monkeypatch,
+):
+    """The default grid grows to a bucketed mode count at its own spacing: a second
+    specimen measured half a decade further (its window needs 2 modes more) fits with
+    the first one's program, on a grid that still spans its own window ± the margin at
+    4 modes per decade."""
+    kw = {"eps_inf": EPS_INF, "lam": 1.0, "n_starts": 1}
+    traces = []
+    path = inv._path  # called once per trace of the solve
+    fits = []
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", jj.IdentifiabilityWarning)
+        for lowest in (-7.0, -7.5):
+            V, G, contact, sigma = synthetic(PRONY3, np.logspace(lowest, 1, 20), seed=4)
+            fits.append(jj.fit(V, G, contact, sigma=sigma, **kw))
+            monkeypatch.setattr(inv, "_path", lambda *a: traces.append(1) or path(*a))
+    assert traces == []
+    for r, needed in zip(fits, (45, 47)):  # ceil(11 or 11.5 decades x 4) + 1
+        log_tau = np.log10(np.asarray(r.model.tau))
+        assert log_tau.size == _fit.mode_bucket(needed) == 48
+        lo = np.log10(EPS_INF / r.V.max()) - 1.5
+        hi = np.log10(EPS_INF / r.V.min()) + 1.5
+        spacing = (hi - lo) / (needed - 1)
+        np.testing.assert_allclose(np.diff(log_tau), spacing, rtol=1e-9)
+        assert log_tau[0] <= lo + 1e-9 and log_tau[-1] >= hi - 1e-9
+        # the extra modes split between the two ends
+        below, above = round((lo - log_tau[0]) / spacing), round((log_tau[-1] - hi) / spacing)
+        assert below + above == 48 - needed and abs(below - above) <= 1
+        assert r.converged
+    # an explicit n_modes is taken as given, over the window ± the margin
+    grid = _fit._tau_grid(None, fits[0].V, EPS_INF, 4.0, 1.5, 45)
+    assert grid.size == 45
+    np.testing.assert_allclose(np.log10(grid[[0, -1]]), [-8.5, 2.5], rtol=1e-12)
+
+
+def test_mode_buckets_round_up_to_few_sizes():
+    sizes = [_fit.mode_bucket(n) for n in range(1, 200)]
+    assert all(b >= n for n, b in zip(range(1, 200), sizes)) and sizes == sorted(sizes)
+    assert sorted(set(sizes[:64])) == list(range(4, 65, 4))  # at most 3 modes more
+    assert sorted(set(sizes[64:128])) == list(range(72, 129, 8))
+    assert all(b % 16 == 0 and b - n < 16 for n, b in zip(range(129, 200), sizes[128:]))
+
+
 def test_a_round_that_finds_no_step_ends_the_fit_instead_of_repeating_itself():
     """With a gtol floating point cannot meet, the optimiser goes on until a round's
     line searches accept no step; the next round would start from the same point and
