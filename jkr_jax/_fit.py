@@ -653,15 +653,21 @@ def _tau_grid(tau, V, eps_inf0, modes_per_decade, margin_decades, n_modes, dma=N
         lo = min(lo, -math.log10(float(dma["omega"].max())) - margin_decades)
         hi = max(hi, -math.log10(float(dma["omega"].min())) + margin_decades)
     if n_modes is None:
-        needed = max(3, math.ceil((hi - lo) * modes_per_decade) + 1)
-        # the grid grows to a bucket at its own spacing, half the extra modes beyond
-        # each end: datasets whose windows differ by a few modes share one compiled fit
-        n_modes = mode_bucket(needed)
-        spacing, extra = (hi - lo) / (needed - 1), n_modes - needed
-        lo, hi = lo - spacing * (extra // 2), hi + spacing * (extra - extra // 2)
+        lo, hi, n_modes = default_window(lo, hi, modes_per_decade)
     elif not isinstance(n_modes, int) or n_modes < 1:
         raise ValueError(f"n_modes must be a positive integer, got {show(n_modes)}")
     return np.logspace(lo, hi, n_modes)
+
+
+def default_window(lo: float, hi: float, modes_per_decade: float) -> tuple:
+    """``(lo, hi, n)`` of a default grid over ``[lo, hi]`` (log10 of time) at
+    ``modes_per_decade``: the ``n`` modes it needs (at least 3), then widened at the
+    same spacing to `mode_bucket` modes, half the extra modes beyond each end, so that
+    datasets whose windows differ by a few modes share one compiled fit."""
+    needed = max(3, math.ceil((hi - lo) * modes_per_decade) + 1)
+    n = mode_bucket(needed)
+    spacing, extra = (hi - lo) / (needed - 1), n - needed
+    return lo - spacing * (extra // 2), hi + spacing * (extra - extra // 2), n
 
 
 def mode_bucket(n: int) -> int:

@@ -68,6 +68,26 @@ def test_unknown_noise_is_estimated():
     np.testing.assert_allclose(res.k, float(TRUTH.k), rtol=0.1)
 
 
+def test_a_sweep_over_a_slightly_wider_range_reuses_the_compiled_fit(monkeypatch):
+    """The default grid (3 per decade over [1/ω_max, 1/ω_min] ± 1 decade) is widened to
+    a bucketed mode count: 43 and 44 modes needed, 44 either way, one compiled fit."""
+    from jkr_jax import _inverse as inv
+
+    traces, path = [], inv._path  # called once per trace of the solve
+    fits = []
+    for top in (9.0, 9.3):  # the first as test_unknown_noise_is_estimated's
+        omega = np.logspace(-3, top, 120)
+        _, _, S, L = _dma(omega, seed=0)
+        fits.append(jj.fit_rheology(omega, S, L))
+        monkeypatch.setattr(inv, "_path", lambda *a: traces.append(1) or path(*a))
+    assert traces == []
+    for res, top in zip(fits, (9.0, 9.3)):
+        log_tau = np.log10(np.asarray(res.model.tau))
+        assert log_tau.size == 44
+        assert log_tau[0] <= -top - 1 + 1e-9 and log_tau[-1] >= 3 + 1 - 1e-9
+        np.testing.assert_allclose(res.k, float(TRUTH.k), rtol=0.1)
+
+
 def test_shear_moduli_in_hertz_give_the_same_material():
     omega = np.logspace(-3, 9, 120)
     _, _, S, L = _dma(omega, seed=3, modulus="G")

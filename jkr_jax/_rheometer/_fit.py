@@ -31,6 +31,7 @@ from .._fit import (
     bias_of,
     check_optimiser_knobs,
     creep_band,
+    default_window,
     fitted_prony,
     optimiser_note,
     scan_table,
@@ -100,13 +101,14 @@ def rheology_columns(omega, storage, loss, sigma_storage, sigma_loss, frequency=
 
 
 def tau_window(omega, modes_per_decade, margin_decades, n_modes=None):
-    """Log-spaced retardation times spanning ``[1/ω_max, 1/ω_min]`` ± margin."""
+    """``(lo, hi, n)`` of log-spaced retardation times spanning ``[1/ω_max, 1/ω_min]``
+    ± margin (without ``n_modes``, widened to a bucketed mode count: `default_window`)."""
     check_positive("modes_per_decade", modes_per_decade)
     check_positive("margin_decades", margin_decades, allow_zero=True)
     lo = -math.log10(float(np.max(omega))) - margin_decades
     hi = -math.log10(float(np.min(omega))) + margin_decades
-    if n_modes is None:
-        n_modes = max(3, math.ceil((hi - lo) * modes_per_decade) + 1)
+    if n_modes is None:  # bucketed, as the adhesion fit's
+        return default_window(lo, hi, modes_per_decade)
     return lo, hi, n_modes
 
 
@@ -310,7 +312,9 @@ def fit_rheology(
         residuals.
     lam, lam_grid, tau, n_modes, modes_per_decade, margin_decades, free_tau, ridge
         As `fit`; the default grid spans ``[1/ω_max, 1/ω_min]`` widened by one decade
-        on each side, three modes per decade.
+        on each side, three modes per decade, then to a bucketed mode count at the
+        same spacing (a multiple of 4 up to 64 modes, `jkr_jax._fit.mode_bucket`), so
+        that sweeps over slightly different frequency ranges share one compiled fit.
     n_starts, max_iter, max_rounds, gtol, ftol, patience, memory, callback
         Optimiser settings, as `fit`.
 
