@@ -149,9 +149,10 @@ def test_a_specimen_measured_over_a_slightly_wider_window_reuses_the_compiled_fi
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", jj.IdentifiabilityWarning)
         for lowest in (-7.0, -7.5):
+            if fits:  # the second fit: count its traces
+                monkeypatch.setattr(inv, "_path", lambda *a: traces.append(1) or path(*a))
             V, G, contact, sigma = synthetic(PRONY3, np.logspace(lowest, 1, 20), seed=4)
             fits.append(jj.fit(V, G, contact, sigma=sigma, **kw))
-            monkeypatch.setattr(inv, "_path", lambda *a: traces.append(1) or path(*a))
     assert traces == []
     for r, needed in zip(fits, (45, 47)):  # ceil(11 or 11.5 decades x 4) + 1
         log_tau = np.log10(np.asarray(r.model.tau))

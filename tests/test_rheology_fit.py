@@ -76,10 +76,11 @@ def test_a_sweep_over_a_slightly_wider_range_reuses_the_compiled_fit(monkeypatch
     traces, path = [], inv._path  # called once per trace of the solve
     fits = []
     for top in (9.0, 9.3):  # the first as test_unknown_noise_is_estimated's
+        if fits:  # the second fit: count its traces
+            monkeypatch.setattr(inv, "_path", lambda *a: traces.append(1) or path(*a))
         omega = np.logspace(-3, top, 120)
         _, _, S, L = _dma(omega, seed=0)
         fits.append(jj.fit_rheology(omega, S, L))
-        monkeypatch.setattr(inv, "_path", lambda *a: traces.append(1) or path(*a))
     assert traces == []
     for res, top in zip(fits, (9.0, 9.3)):
         log_tau = np.log10(np.asarray(res.model.tau))
