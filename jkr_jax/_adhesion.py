@@ -201,8 +201,12 @@ def _raise_if_failed(response, what):
 
 
 def _masked(response, field):
-    """``field`` of ``response`` with `INVALID` in the invalid lanes."""
+    """``field`` of ``response`` with `INVALID` in the invalid lanes.  Eagerly, with
+    every lane valid (as `_raise_if_failed` leaves them), the field as it is: a
+    ``jnp.where`` would compile a program of its own for each new shape (20-30 ms)."""
     value = getattr(response, field)
+    if is_concrete(response.valid) and np.all(np.asarray(response.valid)):
+        return value
     return jnp.where(response.valid, value, jnp.asarray(INVALID, value.dtype))
 
 

@@ -610,6 +610,21 @@ def test_lane_buckets_bound_the_padding():
     assert lane_bucket(100) == lane_bucket(110) == 112 and lane_bucket(1 << 20) == 1 << 20
 
 
+def test_an_eager_call_of_a_new_size_in_its_bucket_compiles_no_program_at_all(caplog):
+    """Nothing after the solve runs as an eager jax.numpy operation (each would compile
+    a one-operation program per new shape, 20-60 ms): a second size is free."""
+    import logging
+
+    model = jj.ThreeElement(0.01, 1.0)
+    jj.g_eff(model, np.logspace(-3, 3, 13), eps0=1.0, contact="growing")
+    with jax.log_compiles(), caplog.at_level(logging.WARNING):
+        for fn in (jj.g_eff, jj.zone_size):
+            for n in (20, 50):
+                value = fn(model, np.logspace(-3, 3, n), eps0=1.0, contact="growing")
+                assert value.shape == (n,) and np.all(np.asarray(value) > 0)
+    assert not [r.getMessage() for r in caplog.records if "Compiling" in r.getMessage()]
+
+
 def test_eager_calls_of_nearby_sizes_share_one_compilation_and_match_the_unpadded(caplog):
     """An eager call is padded to a lane bucket: a second size in the same bucket
     compiles nothing, and the values (of every shape) are those of the solve at the
