@@ -182,10 +182,19 @@ def _prepare(model, V, length, relaxed):
     return model, V, length, ok
 
 
-def _raise_if_failed(response, what):
-    """Eagerly (flags concrete) raise for invalid lanes, then for unconverged ones."""
+def _checked(response, what, field):
+    """``field`` of ``response`` for a public function named ``what``.
+
+    Eagerly (flags concrete) raise for invalid lanes, then for unconverged ones, and
+    return the field as it is (every lane is then valid: a ``jnp.where`` would compile
+    a program of its own for each new shape, 54-64 ms a call).  Under a transformation
+    nothing can raise: `INVALID` goes into the invalid lanes.
+    """
     valid, ok = response.valid, response.converged
-    if is_concrete(valid) and not np.all(np.asarray(valid)):
+    value = getattr(response, field)
+    if not is_concrete(valid):
+        return jnp.where(valid, value, jnp.asarray(INVALID, value.dtype))
+    if not np.all(np.asarray(valid)):
         n = int(np.size(valid) - np.count_nonzero(np.asarray(valid)))
         raise ValueError(
             f"{what}: invalid input in {n} of {np.size(valid)} lanes (V and the length must "
@@ -198,16 +207,7 @@ def _raise_if_failed(response, what):
             f"{what}: the dwell-time solve did not converge for {n} of {np.size(ok)} "
             "velocities; raise max_steps or loosen rtol"
         )
-
-
-def _masked(response, field):
-    """``field`` of ``response`` with `INVALID` in the invalid lanes.  Eagerly, with
-    every lane valid (as `_raise_if_failed` leaves them), the field as it is: a
-    ``jnp.where`` would compile a program of its own for each new shape (20-30 ms)."""
-    value = getattr(response, field)
-    if is_concrete(response.valid) and np.all(np.asarray(response.valid)):
-        return value
-    return jnp.where(response.valid, value, jnp.asarray(INVALID, value.dtype))
+    return value
 
 
 @fast_jit
@@ -398,8 +398,7 @@ def _eager(name, response_field):
             max_steps=max_steps,
             rtol=rtol,
         )
-        _raise_if_failed(response, name)
-        return _masked(response, response_field)
+        return _checked(response, name, response_field)
 
     public.__name__ = public.__qualname__ = name
     return public
@@ -456,8 +455,7 @@ def dwell_time(
     response = _respond(
         model, V, eps0, eps_inf, crack, contact, quadrature, max_steps, rtol, zone=zone
     )
-    _raise_if_failed(response, "dwell_time")
-    return _masked(response, "dwell_time")
+    return _checked(response, "dwell_time", "dwell_time")
 
 
 dwell_time.__doc__ += _COMMON_DOC
@@ -504,8 +502,7 @@ def g_eff_creep_approximation(
     response = _respond(
         model, V, eps0, eps_inf, "creep", contact, quadrature, max_steps, rtol, float(p)
     )
-    _raise_if_failed(response, "g_eff_creep_approximation")
-    return _masked(response, "g_eff")
+    return _checked(response, "g_eff_creep_approximation", "g_eff")
 
 
 g_eff_creep_approximation.__doc__ += _COMMON_DOC

@@ -28,7 +28,7 @@ from typing import ClassVar
 import jax.numpy as jnp
 from jaxtyping import Array, ArrayLike, Float
 
-from ._adhesion import DEFAULT_MAX_STEPS, _masked, _raise_if_failed, _respond
+from ._adhesion import DEFAULT_MAX_STEPS, _checked, _respond
 from ._creep import AbstractCreep, AbstractExponentialCreep
 from ._functionals import DEFAULT_QUADRATURE
 from ._misc import check_positive, show
@@ -102,5 +102,4 @@ def persson_brener(
         model, V, None, eps_inf, "opening", "receding", DEFAULT_QUADRATURE, max_steps, rtol,
         zone=PERSSON_BRENER,
     )  # fmt: skip
-    _raise_if_failed(response, "persson_brener")
-    return _masked(response, "g_eff")
+    return _checked(response, "persson_brener", "g_eff")
