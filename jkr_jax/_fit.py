@@ -372,7 +372,9 @@ class FitResult:
         self.model = fitted_prony(s.c, s.log_tau, s.E_inf)
         self.E_inf = float(s.E_inf)
         self.rheology_residuals = (
-            np.asarray(s.rheology_residuals).reshape(-1, 2) if cfg.rheology else None
+            np.asarray(s.rheology_residuals).reshape(-1, 2)[inv.rheometer_rows(problem)]
+            if cfg.rheology
+            else None
         )
         # standard deviations with the smoothing bias in quadrature (as the bands)
         self._theta_under = np.asarray(s.theta_under)
@@ -864,8 +866,8 @@ def prepare(
         rss_within=f64(within),
         **({} if dma is None else dma["fields"]),
     )
-    # padded to a size bucket: a dataset of a nearby size reuses the compiled fit
-    problem = inv.pad_points(problem, inv.size_bucket(problem.log_V.shape[0]))
+    # padded to size buckets: a dataset of a nearby size reuses the compiled fit
+    problem = inv.bucketed(problem)
     with x64():
         problem = jax.device_put(problem)
     return Prepared(problem, cfg, (V, G, growing), points)

@@ -407,6 +407,41 @@ def pad_points(problem: Problem, n: int) -> Problem:
     )
 
 
+def pad_rheometer(problem: Problem, n: int) -> Problem:
+    """The rheometer rows (``log_omega``, ``log_M``, ``inv_s_M``) padded to n with
+    zero-weight copies of the first row, as `pad_points` pads the points: their
+    residuals and Jacobian rows are exactly zero, and ``n_data`` counts the real rows."""
+    extra = n - problem.log_omega.shape[0]
+    if extra == 0:
+        return problem
+    xp = np if isinstance(problem.log_omega, np.ndarray) else jnp
+
+    def pad(x, fill):
+        return xp.concatenate([x, xp.broadcast_to(fill, (extra, *x.shape[1:])).astype(x.dtype)])
+
+    return dataclasses.replace(
+        problem,
+        log_omega=pad(problem.log_omega, problem.log_omega[0]),
+        log_M=pad(problem.log_M, problem.log_M[0]),
+        inv_s_M=pad(problem.inv_s_M, xp.zeros_like(problem.inv_s_M[0])),
+    )
+
+
+def bucketed(problem: Problem) -> Problem:
+    """The points, and the rheometer rows of a problem with them, padded to their
+    `size_bucket`: a dataset of a nearby size (adhesion points or DMA points) reuses
+    the compiled fit."""
+    problem = pad_points(problem, size_bucket(problem.log_V.shape[0]))
+    if problem.log_omega is not None:
+        problem = pad_rheometer(problem, size_bucket(problem.log_omega.shape[0]))
+    return problem
+
+
+def rheometer_rows(problem: Problem) -> np.ndarray:
+    """Which rheometer rows of ``problem`` are data (the rest is padding: zero weight)."""
+    return np.asarray(problem.inv_s_M)[:, 0] > 0
+
+
 def map_chunks(f, *arrays):
     """``f`` on chunks of `chunk_size` points of ``arrays`` (of a bucketed length), one
     after another (`lax.map`: bounded memory); outputs stacked along a chunk axis."""

@@ -89,6 +89,40 @@ def test_a_sweep_over_a_slightly_wider_range_reuses_the_compiled_fit(monkeypatch
         np.testing.assert_allclose(res.k, float(TRUTH.k), rtol=0.1)
 
 
+def test_a_sweep_of_another_size_reuses_the_compiled_fit(monkeypatch):
+    """DMA points are padded to a size bucket (`inv.bucketed`) with zero-weight rows:
+    120 and 100 points (128 rows either way) share one compiled fit, and the padding
+    adds nothing to the objective or the residuals."""
+    import dataclasses
+
+    from jkr_jax import _inverse as inv
+
+    traces, path = [], inv._path  # called once per trace of the solve
+    fits = []
+    for n in (120, 100):  # the first as test_unknown_noise_is_estimated's
+        if fits:
+            monkeypatch.setattr(inv, "_path", lambda *a: traces.append(1) or path(*a))
+        omega = np.logspace(-3, 9, n)
+        _, _, S, L = _dma(omega, seed=0)
+        fits.append(jj.fit_rheology(omega, S, L))
+    assert traces == []
+    for res, n in zip(fits, (120, 100)):
+        assert res._problem.log_omega.shape == (128,)
+        assert res.residuals.shape == (n, 2)
+        np.testing.assert_allclose(res.k, float(TRUTH.k), rtol=0.1)
+    res, n = fits[1], 100
+    padded = res._problem
+    real = dataclasses.replace(
+        padded, **{f: getattr(padded, f)[:n] for f in ("log_omega", "log_M", "inv_s_M")}
+    )
+    theta, lam = jnp.asarray(res.theta), jnp.asarray(res.lam)
+    f = jax.jit(lambda problem: inv.objective(theta, lam, problem, res._cfg))
+    np.testing.assert_allclose(f(padded), f(real), rtol=1e-13)
+    r = jax.jit(inv.rheology_residuals, static_argnums=2)(theta, padded, res._cfg)
+    assert np.all(np.asarray(r)[2 * n :] == 0.0)
+    np.testing.assert_allclose(np.asarray(r)[: 2 * n].reshape(-1, 2), res.residuals, rtol=1e-12)
+
+
 def test_shear_moduli_in_hertz_give_the_same_material():
     omega = np.logspace(-3, 9, 120)
     _, _, S, L = _dma(omega, seed=3, modulus="G")

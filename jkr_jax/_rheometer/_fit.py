@@ -182,6 +182,7 @@ class RheologyFit:
         self.lam, self.lam_rule = float(s.lam), inv.rule_of(problem)
         self.scan = scan_table(problem, s)
         self.residuals = np.asarray(s.rheology_residuals).reshape(-1, 2)
+        self.residuals = self.residuals[inv.rheometer_rows(problem)]  # less the padding
         self.chi2 = float(np.sum(self.residuals**2))
         self.dof = float(s.scan.dof[s.index])
         self.reduced_chi2 = self.chi2 / max(self.residuals.size - self.dof, 1.0)
@@ -383,6 +384,7 @@ def fit_rheology(
         rss_within=f64(0.0),
         **rheology_problem_fields(omega, storage, loss, inv_s, inv_s_loss, factor),
     )
+    problem = inv.bucketed(problem)  # a sweep of a nearby size reuses the compiled fit
     with x64():
         problem = jax.device_put(problem)
         problem, solution = solve_scaled(inv.solve_jit, problem, cfg)

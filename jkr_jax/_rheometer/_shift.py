@@ -244,7 +244,8 @@ def _residuals(params, fit: _ShiftFit):
     theta = params[: fit.P]
     shifted = fit.log_omega + math.log(10.0) * _log_a(params, fit)[fit.group]
     model = inv.log_moduli(theta, fit.problem, fit.cfg, shifted)
-    data = ((model - fit.log_M) * fit.problem.inv_s_M).reshape(-1)
+    # the start's rows beyond the data are padding (`inv.bucketed`)
+    data = ((model - fit.log_M) * fit.problem.inv_s_M[: fit.log_M.shape[0]]).reshape(-1)
     L = jnp.asarray(inv._smoothness_matrix(fit.problem.log_tau.shape[0], fit.P), theta.dtype)
     block = inv._spectrum_block(fit.P, fit.cfg)
     prior = [
