@@ -64,6 +64,28 @@ def test_master_curve_recovers_wlf_constants():
     assert np.all(np.diff(m.master[0]) >= 0)
 
 
+def test_sweeps_of_another_size_reuse_the_compiled_refinement(monkeypatch):
+    """The refinement's rows are padded as its spectrum fit's (`inv.bucketed`): the
+    bundled sweeps less 7 of their 147 points (256 rows either way) trace nothing new,
+    neither the spectrum fits nor the Levenberg–Marquardt solve and linearisation."""
+    from jkr_jax import _inverse as inv
+    from jkr_jax import data, io
+
+    sweeps = io.read_dma(data.path("dma_sweeps.csv"))
+    s = data.DMA_SETTING
+    columns = [sweeps[c] for c in ("temperature", "omega", "storage", "loss")]
+    jj.fit_master_curve(*columns, T_ref=s["T_ref"], shift="wlf")
+    keep = np.ones(columns[0].size, bool)
+    keep[10::20] = False
+    traces, moduli = [], inv.log_moduli  # called in every trace of either solve
+    monkeypatch.setattr(inv, "log_moduli", lambda *a: traces.append(1) or moduli(*a))
+    m = jj.fit_master_curve(*(c[keep] for c in columns), T_ref=s["T_ref"], shift="wlf")
+    assert traces == []
+    assert m.converged and m.omega.size == 140
+    np.testing.assert_allclose([m.C1, m.C2], [s["C1"], s["C2"]], rtol=0.03)
+    assert m.rheology.residuals.shape == (140, 2)
+
+
 def test_free_shifts_are_smooth_and_monotone_on_noisy_data():
     from jkr_jax import data, io
 

@@ -244,8 +244,7 @@ def _residuals(params, fit: _ShiftFit):
     theta = params[: fit.P]
     shifted = fit.log_omega + math.log(10.0) * _log_a(params, fit)[fit.group]
     model = inv.log_moduli(theta, fit.problem, fit.cfg, shifted)
-    # the start's rows beyond the data are padding (`inv.bucketed`)
-    data = ((model - fit.log_M) * fit.problem.inv_s_M[: fit.log_M.shape[0]]).reshape(-1)
+    data = ((model - fit.log_M) * fit.problem.inv_s_M).reshape(-1)
     L = jnp.asarray(inv._smoothness_matrix(fit.problem.log_tau.shape[0], fit.P), theta.dtype)
     block = inv._spectrum_block(fit.P, fit.cfg)
     prior = [
@@ -350,13 +349,16 @@ def fit_master_curve(
         s0[1] = 1.0  # C2 in units of its start (a well-scaled parameter)
     import optimistix as optx  # here, not at import: it costs `import jkr_jax` 0.3 s
 
+    # the rows padded as the start's (`inv.bucketed`: weight 0 beyond the data), so
+    # sweeps of a nearby number of points reuse the compiled solve and linearisation
+    rows = np.r_[np.arange(omega.size), np.zeros(problem.log_omega.shape[0] - omega.size, int)]
     with x64():
         f64 = lambda x: jnp.asarray(x, jnp.float64)  # noqa: E731
         fit = _ShiftFit(
             problem=problem,
-            log_omega=f64(np.log(omega)),
-            group=jnp.asarray(group),
-            log_M=f64(log_m),
+            log_omega=f64(np.log(omega)[rows]),
+            group=jnp.asarray(group[rows]),
+            log_M=f64(log_m[rows]),
             dT=f64(dT),
             inv_T=f64(1 / (temps + KELVIN) - 1 / (T_ref + KELVIN)),
             free=jnp.asarray(np.flatnonzero(temps != T_ref)),
