@@ -829,9 +829,12 @@ def prepare(
             for fw, fk in factors
         ]
     )
+    # the double-Hertz zone's fused kernel solves both contacts at once, its growing
+    # flags data of the program: peel, JKR and mixed data then share one compiled fit
+    both = zone == DOUBLE_HERTZ
     cfg = inv.FitConfig(
-        receding=bool((~growing).any()),
-        growing=bool(growing.any()),
+        receding=both or bool((~growing).any()),
+        growing=both or bool(growing.any()),
         length=length,
         free_tau=bool(free_tau),
         known_noise=known_noise,

@@ -90,6 +90,8 @@ class FitConfig(eqx.Module):
     arrays of the `Problem`, so changing them reuses the compiled fit.
     """
 
+    # which cracks the adhesion model solves (both: the points' growing flags select);
+    # `prepare` sets both for the double-Hertz zone whatever the data
     receding: bool
     growing: bool
     length: str  # "eps_inf" (known) or "sigma0" (eps_inf = w x a known factor)
@@ -258,8 +260,9 @@ def edge(theta, problem, cfg, log_V, growing, guess=None):
     if cfg.length == "sigma0":  # eps_inf = w E∞*/(2c σ0²); E∞* is in log_length unless fitted
         log_eps = log_eps + log_w + (theta[-1] if cfg.rheology else 0.0)
     V, eps = jnp.exp(log_V), jnp.exp(log_eps)
-    # one solve for both kinds of point (a single kind is the mixed solve's special case,
-    # or, for zones without a fused kernel, a solve of that crack alone)
+    # one solve for both kinds of point; for zones without a fused kernel, data of a
+    # single kind take a solve of that crack alone (the double-Hertz fit always has both
+    # flags set: its points' own flags select, `prepare`)
     if not (cfg.receding and cfg.growing):
         growing = cfg.growing if cfg.zone != DOUBLE_HERTZ else jnp.full_like(growing, cfg.growing)
     presolve = log_V.shape[0] >= PRESOLVE_FROM

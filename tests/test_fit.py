@@ -98,7 +98,8 @@ def test_three_mode_prony_over_eight_decades_gives_back_the_creep_function():
 def test_a_fixed_lam_gcv_or_another_grid_reuses_the_compiled_fit(monkeypatch):
     """λ's rule and grid are data of the compiled fit (its grid padded to a bucket):
     switching from the default scan to a fixed λ, to GCV or to another grid of at most
-    21 λ does not trace the fit again, and each rule still does what it says."""
+    21 λ does not trace the fit again, and each rule still does what it says.  Neither
+    do data of one contact only (the double-Hertz fit's contacts are data too)."""
     V, G, contact, sigma = synthetic(PRONY3, np.logspace(-7, 1, 20), seed=1)
     kw = {"sigma": sigma, "eps_inf": EPS_INF, "n_modes": MODES}
     traces = []
@@ -111,7 +112,12 @@ def test_a_fixed_lam_gcv_or_another_grid_reuses_the_compiled_fit(monkeypatch):
         gcv = jj.fit(V, G, contact, lam="gcv", **kw)
         grid = np.logspace(3.0, -4.0, 15)
         other = jj.fit(V, G, contact, lam_grid=grid, **kw)
+        one_kind = [
+            jj.fit(V[kind], G[kind], contact[kind], **{**kw, "sigma": sigma[kind]})
+            for kind in (contact == "receding", contact == "growing")
+        ]
     assert traces == []
+    assert [set(r.growing) for r in one_kind] == [{False}, {True}]
     assert auto.lam_rule == "evidence" and auto.scan["lam"].size == 21
     # fixed: the same minimum as the scan's at that λ, reached from the starts
     assert fixed.lam_rule == "fixed" and fixed.lam == auto.lam and fixed.converged
@@ -130,7 +136,7 @@ def test_a_fixed_lam_gcv_or_another_grid_reuses_the_compiled_fit(monkeypatch):
     assert other.lam == grid[np.argmax(other.scan["log_evidence"])]
     # the fitted curve at the data (the fit's residuals) is the model at the chosen θ,
     # whichever rule chose it
-    for r in (auto, fixed, gcv, other):
+    for r in (auto, fixed, gcv, other, *one_kind):
         at_data = np.log(r.g_eff(r.V, np.where(r.growing, "growing", "receding")).value)
         np.testing.assert_allclose(at_data, np.log(r.G) + NOISE * r.residuals, rtol=0, atol=1e-9)
 
