@@ -18,7 +18,7 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, ArrayLike, Bool, Float
 
-from ._creep import AbstractCreep
+from ._creep import AbstractCreep, mode_padded
 from ._dwell import PRESOLVE_FROM, SolverConfig, _compliance, converged, solve_log_dwell
 from ._functionals import DEFAULT_QUADRATURE, normalised_functional
 from ._misc import (
@@ -292,8 +292,9 @@ def _respond(
     V, length, relaxed = _validate(model, V, eps0, eps_inf, max_steps, rtol)
     cfg = SolverConfig(crack, quadrature, max_steps, rtol, p, zone=check_zone(zone))
     n = None  # under a transformation the shapes are the user's
-    if is_concrete(model, V, length):  # eager: pad to a lane bucket (one compilation
-        (V, length), n, shape = padded_lanes(V, length)  # serves nearby sizes)
+    if is_concrete(model, V, length):  # eager: pad to a lane bucket and a Prony to a
+        (V, length), n, shape = padded_lanes(V, length)  # mode bucket (one compilation
+        model = mode_padded(model)  # serves nearby sizes)
     if n is not None:  # the float32 pre-solve chosen by the real number of lanes
         cfg = cfg._replace(presolve=n >= PRESOLVE_FROM)
     response = _edge_core(cfg, contact, model, *traced(V, length), jnp.asarray(relaxed))

@@ -21,7 +21,7 @@ from jaxtyping import ArrayLike, Float
 from . import _inverse as inv
 from ._creep import Prony
 from ._inverse import IdentifiabilityWarning
-from ._misc import as_array, check_positive, show
+from ._misc import as_array, check_positive, mode_bucket, show
 from ._programs import stored
 from ._sample import sample_posterior, sampling_setting
 from ._xla import fast_jit
@@ -670,17 +670,6 @@ def default_window(lo: float, hi: float, modes_per_decade: float) -> tuple:
     n = mode_bucket(needed)
     spacing, extra = (hi - lo) / (needed - 1), n - needed
     return lo - spacing * (extra // 2), hi + spacing * (extra - extra // 2), n
-
-
-def mode_bucket(n: int) -> int:
-    """Modes of a default grid that needs n: the next multiple of 4 up to 64, of 8 up
-    to 128, of 16 beyond (at 4 per decade at most 0.5, 1 and 2 decades more on a side).
-    The mode count is a shape of the compiled fit: without buckets a specimen measured
-    over a slightly wider range of V than the last recompiled it (seconds, against a
-    fraction of a second to run).  Each extra mode costs run time (the bundled 40-point
-    fit, 45 -> 48 modes: about 15 % more), so the buckets stay narrow."""
-    step = 4 if n <= 64 else 8 if n <= 128 else 16
-    return -(-n // step) * step
 
 
 # 4 per decade: at 3 a single-mode material's sharp knee is represented about 3 %

@@ -19,7 +19,7 @@ import jax
 import jax.numpy as jnp
 from jaxtyping import Array, ArrayLike, Float
 
-from ._creep import AbstractCreep, AbstractExponentialCreep, _safe_log
+from ._creep import AbstractCreep, AbstractExponentialCreep, _safe_log, mode_padded
 from ._kernels import complement_kernel, crack_complements, log_float_max, log_x_max
 from ._misc import (
     cast_floats,
@@ -191,6 +191,7 @@ def _evaluate(kind, model, t, quadrature, zone=DOUBLE_HERTZ):
     n = None  # under a transformation the shapes are the user's
     if is_concrete(model, t):  # eager: nearby sizes share one compilation
         (t,), n, shape = padded_lanes(t)
+        model = mode_padded(model)
     value = _evaluate_core(kind, model, traced(t), quadrature, check_zone(zone))
     return value if n is None else unpadded(value, n, shape)
 

@@ -98,6 +98,18 @@ def lane_bucket(n: int) -> int:
     return -(-n // step) * step
 
 
+def mode_bucket(n: int) -> int:
+    """Modes that n are padded (or a default grid widened) to: the next multiple of 4
+    up to 64, of 8 up to 128, of 16 beyond (at 4 per decade at most 0.5, 1 and 2
+    decades more on a side).  The mode count is a shape of the compiled programs:
+    without buckets a specimen measured over a slightly wider range of V than the last
+    recompiled the fit (seconds, against a fraction of a second to run), and a Prony
+    of one mode more recompiled `g_eff`.  An extra mode costs the fit run time (the
+    bundled 40-point fit, 45 -> 48 modes: about 15 % more), so the buckets stay narrow."""
+    step = 4 if n <= 64 else 8 if n <= 128 else 16
+    return -(-n // step) * step
+
+
 def padded_lanes(*xs):
     """``(xs, n, shape)``: the array inputs of an eager elementwise call broadcast,
     flattened and padded to `lane_bucket` lanes (copies of the first lane); scalars

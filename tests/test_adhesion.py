@@ -625,6 +625,32 @@ def test_an_eager_call_of_a_new_size_in_its_bucket_compiles_no_program_at_all(ca
     assert not [r.getMessage() for r in caplog.records if "Compiling" in r.getMessage()]
 
 
+def test_eager_calls_for_pronys_of_nearby_mode_counts_share_one_compilation(caplog):
+    """An eager call pads a Prony to a multiple of 4 modes (zero-weight copies of its
+    last mode, `mode_padded`): materials of 6, 7 and 8 modes after one of 5 compile
+    nothing, and their values are the unpadded material's (under jit nothing is padded)
+    to a few ulp."""
+    import logging
+
+    V = np.logspace(-4, 4, 30)
+
+    prony = {n: jj.Prony(np.full(n, 0.9 / n), np.logspace(-3, 3, n)) for n in (5, 6, 7, 8)}
+    for contact in CRACK:
+        jj.g_eff(prony[5], V, eps0=1.0, contact=contact)
+    jj.storage_modulus(prony[5], V)
+    with jax.log_compiles(), caplog.at_level(logging.WARNING):
+        eager = {
+            (n, c): jj.g_eff(prony[n], V, eps0=1.0, contact=c) for n in (6, 7, 8) for c in CRACK
+        }
+        storage = jj.storage_modulus(prony[7], V)
+    assert not [r.getMessage() for r in caplog.records if "Compiling" in r.getMessage()]
+    for (n, contact), value in eager.items():
+        exact = jax.jit(lambda m, contact=contact: jj.g_eff(m, V, eps0=1.0, contact=contact))
+        np.testing.assert_allclose(value, exact(prony[n]), rtol=1e-14)
+    exact = jax.jit(lambda m: jj.storage_modulus(m, jnp.asarray(V)))(prony[7])
+    np.testing.assert_allclose(storage, exact, rtol=1e-14)
+
+
 def test_eager_calls_of_nearby_sizes_share_one_compilation_and_match_the_unpadded(caplog):
     """An eager call is padded to a lane bucket: a second size in the same bucket
     compiles nothing, and the values (of every shape) are those of the solve at the
@@ -632,6 +658,7 @@ def test_eager_calls_of_nearby_sizes_share_one_compilation_and_match_the_unpadde
     import logging
 
     from jkr_jax import _adhesion
+    from jkr_jax._creep import mode_padded
 
     model = jj.Prony(c=jnp.asarray([0.3, 0.4, 0.25]), tau=jnp.asarray([1e-5, 1e-2, 10.0]))
     first = jj.edge_response(model, np.logspace(-9, 2, 100), eps_inf=1e-6, contact="growing")
@@ -641,8 +668,8 @@ def test_eager_calls_of_nearby_sizes_share_one_compilation_and_match_the_unpadde
     assert not [r for r in caplog.records if "_edge_core" in r.getMessage()]
     assert first.g_eff.shape == (100,) and again.g_eff.shape == (2, 55)
     cfg = _adhesion.SolverConfig("closing", _adhesion.DEFAULT_QUADRATURE, 16, None)
-    exact = _adhesion._edge_core(
-        cfg, "growing", model, jnp.asarray(V), jnp.asarray(1e-6), jnp.asarray(True)
+    exact = _adhesion._edge_core(  # of the material as the eager call pads it, to 4 modes
+        cfg, "growing", mode_padded(model), jnp.asarray(V), jnp.asarray(1e-6), jnp.asarray(True)
     )
     for field in ("dwell_time", "zone_size", "coupling", "g_eff", "converged", "valid"):
         np.testing.assert_array_equal(getattr(again, field), getattr(exact, field))

@@ -29,7 +29,7 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, ArrayLike, Complex, Float
 
-from .._creep import AbstractCreep, AbstractExponentialCreep
+from .._creep import AbstractCreep, AbstractExponentialCreep, mode_padded
 from .._misc import (
     as_array,
     check_constraints,
@@ -331,7 +331,7 @@ def _respond(part, model, omega, frequency, modulus, poisson, quadrature):
     if not is_concrete(model, value):
         return _response(model, jnp.asarray(value, dtype), *args)
     (lanes,), n, shape = padded_lanes(np.asarray(value, dtype))
-    out = _response(model, as_array(lanes, dtype), *args)
+    out = _response(mode_padded(model), as_array(lanes, dtype), *args)
     return out if n is None else unpadded(out, n, shape)
 
 
