@@ -204,7 +204,8 @@ def optimiser_note(minimum: inv.Minimum, problem: inv.Problem, edge_ok: bool = T
     if not bool(minimum.converged) and rounds < int(np.asarray(problem.max_rounds).flat[0]):
         return (
             f"the optimiser stopped after {ran}: its last round found no step that lowers "
-            "the objective, so more rounds cannot help; loosen gtol if that Newton step is "
+            "the objective (by more than ftol), so more rounds cannot help; loosen gtol if "
+            "that Newton step is "
             "small enough, else try other starts (n_starts, w_init, k_init)"
         )
     return (

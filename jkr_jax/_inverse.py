@@ -656,8 +656,9 @@ def minimise(lam, theta0, problem: Problem, cfg: FitConfig, guess=None) -> Minim
     standard deviations in every direction (``max |C⁻¹ ∇f| <= gtol``); at most
     ``max_rounds`` rounds of ``max_iter`` iterations each.  Round 0 only
     linearises at the start.  A round whose line searches accepted no step (ξ still
-    0) ends the minimisation unconverged: the next round would start from the same
-    point with the same preconditioner and fail the same way (before `K_FLOOR`, one of
+    0), or none that lowers f by more than ``ftol (1 + |f|)``, ends the minimisation
+    unconverged: the next round would start from (nearly) the same point with the same
+    preconditioner and fail the same way (before `K_FLOOR`, one of
     a seeded study's starts at k ≈ 1e-22 repeated such a round 78 times, 4.3 s of a
     4.7 s fit).
     ``guess``: dwell times at the points near θ0 (the previous λ's minimum) to start
@@ -691,9 +692,14 @@ def minimise(lam, theta0, problem: Problem, cfg: FitConfig, guess=None) -> Minim
         xi, it, dwell = _lbfgs(
             fun, jnp.zeros_like(theta), lin.value, grad0, dwell, limit, problem, cfg
         )
-        stuck = (rounds > 0) & jnp.all(xi == 0)
         theta = to_theta(xi)
+        before = lin.value
         lin = linearise(theta, lam, problem, cfg, guess=dwell)
+        # no step, or none that lowers f by more than ftol (1 + |f|), L-BFGS's own
+        # threshold: where gtol is out of reach the accepted steps shrink to rounding
+        # level, and whether one is exactly 0 depends on the last bits of the data
+        gain = before - lin.value > problem.ftol * (1.0 + jnp.abs(lin.value))
+        stuck = (rounds > 0) & (jnp.all(xi == 0) | ~gain)
         return theta, lin, rounds + 1, total + it, lin.newton_step <= problem.gtol, stuck
 
     lin0 = _blank_linearised(theta0.shape[0], theta0.dtype, problem.log_V)

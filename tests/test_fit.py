@@ -188,9 +188,11 @@ def test_mode_buckets_round_up_to_few_sizes():
 
 def test_a_round_that_finds_no_step_ends_the_fit_instead_of_repeating_itself():
     """With a gtol floating point cannot meet, the optimiser goes on until a round's
-    line searches accept no step; the next round would start from the same point and
-    fail alike, so it stops there, unconverged and saying more rounds cannot help,
-    instead of repeating that round to max_rounds (80 rounds before)."""
+    line searches accept no step, or none that lowers f by more than ftol; the next
+    round would start from (nearly) the same point and fail alike, so it stops there,
+    unconverged and saying more rounds cannot help, instead of repeating that round to
+    max_rounds (80 rounds before; 25 when only a step of exactly 0 stopped it, on data
+    whose last bits differed, where 10 now)."""
     V, G, contact, sigma = synthetic(PRONY3, np.logspace(-7, 1, 20), seed=1)
     kw = {"sigma": sigma, "eps_inf": EPS_INF, "n_modes": MODES}  # the program above
     with warnings.catch_warnings():
