@@ -147,7 +147,7 @@ def fit_many(
     if len(sizes) > 1:
         prepared = prepared_all(max(sizes))
     cfgs = [p.cfg for p in prepared]
-    if len({(c.length, c.known_noise) for c in cfgs}) > 1:
+    if len({c.length for c in cfgs}) > 1:
         raise ValueError("all datasets must use the same kind of length scale (eps_inf or sigma0)")
     cfg = dataclasses.replace(
         cfgs[0], receding=any(c.receding for c in cfgs), growing=any(c.growing for c in cfgs)

@@ -408,7 +408,8 @@ class FitResult:
         self.noise = float(s.noise)
         # relative noise sd of G: estimated from the residuals when σ was not given
         scale = 1.0 / float(inv_s[0])
-        self.relative_noise = None if cfg.known_noise else scale * math.sqrt(self.noise)
+        known = bool(np.asarray(problem.known_noise))
+        self.relative_noise = None if known else scale * math.sqrt(self.noise)
         self.dwell_window = (float(t_r.min()), float(t_r.max()))
         self.iterations = int(s.minimum.iterations)
         self.rounds = int(s.minimum.rounds)
@@ -691,7 +692,7 @@ def solve_scaled(solve, problem, cfg):
     recompilation).  Works for one problem or a batch.
     """
     solution = solve(problem, cfg)
-    for _ in range(2 if not cfg.known_noise else 0):
+    for _ in range(2):  # with σ given the noise is 1: nothing to rescale
         factor = np.sqrt(np.asarray(solution.noise))
         if np.all((factor >= 0.5) & (factor <= 2.0)):
             break
@@ -827,7 +828,6 @@ def prepare(
         growing=both or bool(growing.any()),
         length=length,
         free_tau=bool(free_tau),
-        known_noise=known_noise,
         memory=memory,
         callback=callback,
         rheology=dma is not None,
@@ -857,6 +857,7 @@ def prepare(
         **inv.setting_fields(rule, lams, ridge, gtol, ftol, max_iter, patience, max_rounds),
         n_data=f64(n_points - lines),
         rss_within=f64(within),
+        known_noise=np.bool_(known_noise),
         **({} if dma is None else dma["fields"]),
     )
     # padded to size buckets: a dataset of a nearby size reuses the compiled fit

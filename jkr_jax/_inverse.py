@@ -66,7 +66,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import optax
-from jaxtyping import Array, Float
+from jaxtyping import Array, Bool, Float
 
 from ._adhesion import edge_mixed
 from ._creep import Prony
@@ -96,7 +96,6 @@ class FitConfig(eqx.Module):
     growing: bool
     length: str  # "eps_inf" (known) or "sigma0" (eps_inf = w x a known factor)
     free_tau: bool
-    known_noise: bool
     memory: int  # L-BFGS pairs (a shape: static)
     callback: Callable | None = None  # progress: callback(iteration, objective, grad_norm)
     adhesion: bool = True  # adhesion points are fitted (else ln w is pinned by a unit prior)
@@ -126,6 +125,9 @@ class Problem(eqx.Module):
     max_rounds: Array  # int: Gauss–Newton preconditioner updates
     n_data: Float[Array, ""]  # degrees of freedom of the data: points, less one per binned line
     rss_within: Float[Array, ""]  # Σ s⁻² (ln G − bin mean)²: the scatter binning folds away
+    # σ given (residuals in units of it) or not (one relative noise level, estimated and
+    # marginalised): data of the program, so fits with and without σ share it
+    known_noise: Bool[Array, ""]
     # rheometer points (cfg.rheology): ln ω, (ln M′, ln M″) and their 1/s; M = E*/e^{log_factor}
     log_omega: Float[Array, " R"] | None = None
     log_M: Float[Array, "R 2"] | None = None
@@ -572,7 +574,7 @@ def linearise(
     # the flat priors (ln w, ln E∞*) drop out
     eig = jnp.asarray(smoothness_eigenvalues(problem.log_tau.shape[0], theta.shape[0], cfg))
     logdet_Q = jnp.sum(jnp.log(lam * eig.astype(theta.dtype) + problem.ridge))
-    fit_term = -0.5 * total if cfg.known_noise else -0.5 * n * jnp.log(total)
+    fit_term = jnp.where(problem.known_noise, -0.5 * total, -0.5 * n * jnp.log(total))
     log_evidence = fit_term - 0.5 * logdet_H + 0.5 * logdet_Q
     grad = ne.jtr + Q @ theta
     # measured in a firmer metric: a direction fixed a million times more weakly
@@ -887,7 +889,7 @@ def solve(problem: Problem, cfg: FitConfig) -> Solution:
     lin = jax.tree.map(lambda x: x[index], lins)
     theta = chosen.theta
     n = problem.n_data.astype(theta.dtype)
-    noise = jnp.asarray(1.0 if cfg.known_noise else lin.rss / jnp.maximum(n - lin.dof, 1.0))
+    noise = jnp.where(problem.known_noise, 1.0, lin.rss / jnp.maximum(n - lin.dof, 1.0))
     cov = noise * jnp.linalg.inv(lin.hessian)  # already carries the whisper of ridge
     cov = 0.5 * (cov + cov.T)
     log_g, t_r, ok = at_data.log_model, at_data.dwell_time, at_data.converged

@@ -260,10 +260,8 @@ def log_posterior(theta, log_lam, target: Target, cfg: inv.FitConfig):
     r = inv.residuals(theta, target.problem, cfg)
     total = _misfit(r @ r, theta, log_lam, target, cfg)[0]
     log_det = jnp.sum(jnp.log(jnp.exp(log_lam) * target.eig + target.problem.ridge))
-    if cfg.known_noise:
-        fit_term = -0.5 * total
-    else:
-        fit_term = -0.5 * (target.problem.n_data + target.m) * jnp.log(total)
+    unknown = -0.5 * (target.problem.n_data + target.m) * jnp.log(total)
+    fit_term = jnp.where(target.problem.known_noise, -0.5 * total, unknown)
     value = fit_term + 0.5 * log_det
     return jnp.where(jnp.isfinite(value), value, -jnp.inf)
 
@@ -274,7 +272,7 @@ def hessian(theta, log_lam, target: Target, cfg: inv.FitConfig):
     ``(RSS + θᵀQθ)/(n + m)``, without."""
     ne = inv.normal_equations(theta, target.problem, cfg)  # its rss: no second pass
     total, Q = _misfit(ne.rss, theta, log_lam, target, cfg)
-    noise = 1.0 if cfg.known_noise else total / (target.problem.n_data + target.m)
+    noise = jnp.where(target.problem.known_noise, 1.0, total / (target.problem.n_data + target.m))
     return (ne.jtj + Q) / noise
 
 

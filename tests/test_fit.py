@@ -99,7 +99,8 @@ def test_a_fixed_lam_gcv_or_another_grid_reuses_the_compiled_fit(monkeypatch):
     """λ's rule and grid are data of the compiled fit (its grid padded to a bucket):
     switching from the default scan to a fixed λ, to GCV or to another grid of at most
     21 λ does not trace the fit again, and each rule still does what it says.  Neither
-    do data of one contact only (the double-Hertz fit's contacts are data too)."""
+    do data of one contact only (the double-Hertz fit's contacts are data too) nor data
+    without σ (whether σ is known is data too)."""
     V, G, contact, sigma = synthetic(PRONY3, np.logspace(-7, 1, 20), seed=1)
     kw = {"sigma": sigma, "eps_inf": EPS_INF, "n_modes": MODES}
     traces = []
@@ -116,8 +117,12 @@ def test_a_fixed_lam_gcv_or_another_grid_reuses_the_compiled_fit(monkeypatch):
             jj.fit(V[kind], G[kind], contact[kind], **{**kw, "sigma": sigma[kind]})
             for kind in (contact == "receding", contact == "growing")
         ]
+        unknown = jj.fit(V, G, contact, eps_inf=EPS_INF, n_modes=MODES)
     assert traces == []
     assert [set(r.growing) for r in one_kind] == [{False}, {True}]
+    assert auto.relative_noise is None
+    np.testing.assert_allclose(unknown.relative_noise, NOISE, rtol=0.35)
+    assert abs(unknown.w - auto.w) < 2 * auto.w_sd
     assert auto.lam_rule == "evidence" and auto.scan["lam"].size == 21
     # fixed: the same minimum as the scan's at that λ, reached from the starts
     assert fixed.lam_rule == "fixed" and fixed.lam == auto.lam and fixed.converged

@@ -132,11 +132,11 @@ def test_the_key_changes_with_every_input_of_the_trace(monkeypatch):
     import jax.numpy as jnp
 
     x = [jnp.zeros(3), jnp.zeros((), jnp.int32)]
-    cfg = inv.FitConfig(True, False, "eps_inf", False, True, 4)
+    cfg = inv.FitConfig(True, False, "eps_inf", False, 4)
     tree = ("tree",)
     key = _programs.program_key("solve", cfg, tree, x)
     assert key == _programs.program_key("solve", cfg, tree, x)
-    other_cfg = inv.FitConfig(True, True, "eps_inf", False, True, 4)
+    other_cfg = inv.FitConfig(True, True, "eps_inf", False, 4)
     assert key != _programs.program_key("solve", other_cfg, tree, x)
     assert key != _programs.program_key("edge", cfg, tree, x)
     assert key != _programs.program_key("solve", cfg, ("other",), x)

@@ -188,7 +188,8 @@ class RheologyFit:
         self.reduced_chi2 = self.chi2 / max(self.residuals.size - self.dof, 1.0)
         self.noise = float(s.noise)
         scale = 1.0 / float(np.asarray(problem.inv_s_M)[0, 0])
-        self.relative_noise = None if cfg.known_noise else scale * math.sqrt(self.noise)
+        known = bool(np.asarray(problem.known_noise))
+        self.relative_noise = None if known else scale * math.sqrt(self.noise)
         self.frequency_window = (float(self.omega.min()), float(self.omega.max()))
         self.iterations = int(s.minimum.iterations)
         self.converged = bool(s.minimum.converged)
@@ -349,7 +350,6 @@ def fit_rheology(
         growing=False,
         length="eps_inf",
         free_tau=bool(free_tau),
-        known_noise=known,
         memory=0,
         callback=callback,
         adhesion=False,
@@ -382,6 +382,7 @@ def fit_rheology(
         **inv.setting_fields(rule, lams, ridge, gtol, ftol, max_iter, patience, max_rounds),
         n_data=f64(2 * omega.size),
         rss_within=f64(0.0),
+        known_noise=np.bool_(known),
         **rheology_problem_fields(omega, storage, loss, inv_s, inv_s_loss, factor),
     )
     problem = inv.bucketed(problem)  # a sweep of a nearby size reuses the compiled fit
