@@ -50,7 +50,15 @@ import optimistix as optx
 from ._adhesion import validate_model_and_length
 from ._creep import AbstractCreep
 from ._kinetics import GROWING, RECEDING, REST, edge_kinetics
-from ._misc import as_array, check_finite, check_positive, host_or_traced, show
+from ._misc import (
+    as_array,
+    check_finite,
+    check_positive,
+    host_or_traced,
+    lane_bucket,
+    mode_bucket,
+    show,
+)
 from ._xla import fast_jit
 from ._zone import DOUBLE_HERTZ, AbstractZone, check_zone
 
@@ -676,11 +684,22 @@ def _scene(model, setting: _Setting, lanes=None) -> _Scene:
             v_recede = _band_speed(model, R, w, eps, r_recede, setting.zone)
     knots = (setting.times, setting.values)  # tuples, or the replay's traced arrays
     if eager:
-        knots = (np.asarray(x, np.float64) for x in knots)
+        knots = _padded_history(*(np.asarray(x, np.float64) for x in knots))
     return _Scene(
         model, *(arr(x) for x in knots), R, w, eps,
         *(arr(x) for x in (r_grow, r_recede, v_grow, v_recede)), setting.control, setting.zone,
     )  # fmt: skip
+
+
+def _padded_history(times, values):
+    """An eager history's knots padded at the front with copies of the first knot, to
+    ``max(8, mode_bucket(K))`` knots, so that histories of nearby lengths share the
+    compiled segment.  The segments it adds have zero length and lie at t0: `jnp.interp`
+    and its slope take the segment to the right of t0 as before (bit for bit), the step
+    controller has passed jump times at t0, and the first and last knots (the history's
+    span) are unchanged."""
+    extra = max(8, mode_bucket(times.size)) - times.size
+    return tuple(np.concatenate([np.full(extra, x[0]), x]) for x in (times, values))
 
 
 def _in_float64(model):
@@ -797,7 +816,7 @@ def jkr_cycle(
             float(length), length_name == "eps_inf", f, k * (1 + f) >= 1 or (1 - f) / k <= 1,
             zone,
         )  # fmt: skip
-        scene = _scene(model, setting, lanes=n_save)
+        scene = _scene(model, setting, lanes=lane_bucket(n_save))
         return _simulate(scene, setting, n_save, rtol, atol, max_steps)
 
 
@@ -814,6 +833,10 @@ def _simulate(scene, setting, n_save, rtol, atol, max_steps):
     tolerances = (as_array(rtol), as_array(atol))
     times, values = np.asarray(setting.times), np.asarray(setting.values)
     ts = np.linspace(times[0], times[-1], n_save)
+    # the segments read the samples at a lane bucket of times (copies of the last), so
+    # that a nearby n_save reuses the compiled segment
+    lanes = lane_bucket(n_save)
+    ts_lanes = as_array(np.concatenate([ts, np.full(lanes - n_save, ts[-1])]))
     t_end = float(times[-1])
     y_samples = np.full(n_save, np.nan)
     mode_samples = np.full(n_save, SEPARATED, dtype=object)
@@ -891,7 +914,7 @@ def _simulate(scene, setting, n_save, rtol, atol, max_steps):
                 start = "root"  # (replay: the contact radius is a root of r = r_grow)
             continue
         at = (as_array(t), as_array(y), as_array(t_end))  # traced: no recompiles
-        sol = _segment(scene, mode, *at, as_array(ts), *tolerances, max_steps)
+        sol = _segment(scene, mode, *at, ts_lanes, *tolerances, max_steps)
         # the outcome's message read on the host: comparing the results on the device
         # compiled two one-operation programs in every process's first cycle
         outcome = dfx.RESULTS[sol.result]
@@ -909,7 +932,7 @@ def _simulate(scene, setting, n_save, rtol, atol, max_steps):
         (_, t_last, t_steps), (y_saved, y_last, y_steps) = sol.ts, sol.ys
         t_stop, y_stop = float(np.asarray(t_last)[0]), float(np.asarray(y_last)[0])
         span = (ts >= t) & (ts <= t_stop)
-        y_samples[span] = np.asarray(y_saved)[span]
+        y_samples[span] = np.asarray(y_saved)[:n_save][span]
         mode_samples[span] = mode
         segments.append((mode, t, t_stop))
         piece = dict(mode=mode, t0=t, t1=t_stop, start=start, y0=y, which=-1)
@@ -923,7 +946,7 @@ def _simulate(scene, setting, n_save, rtol, atol, max_steps):
         if mode == SLOW:
             branch = FAST_GROWING if which == 0 else FAST_RECEDING
             steps_at = np.asarray(t_steps), np.asarray(y_steps)
-            t_tail = _tail_start(scene, *steps_at, targets[branch], n_save)
+            t_tail = _tail_start(scene, *steps_at, targets[branch], lanes)
             piece.update(t_tail=t_tail)
             new = place(t_stop, y_stop, branch)
         elif which == 0:  # fold of a fast branch: locate it exactly, then jump or separate
@@ -966,7 +989,7 @@ def _assemble(scene, setting, targets, ts, y, modes, events, segments, plan, sep
     for i in np.nonzero(fast & contact)[0]:  # back onto the algebraic branch, exactly
         y[i] = _project(scene, y[i], ts[i], targets[modes[i]])[0]
     a = np.exp(y)
-    p = _sampled(scene, y, ts, len(ts))
+    p = _sampled(scene, y, ts, lane_bucket(len(ts)))
     r, force, penetration = p["ratio"], p["force"], p["penetration"]
     velocity = a * np.where(fast, p["branch_rate"], p["slow_rate"])
     G = setting.w * np.where(fast, [targets.get(m, 1.0) for m in modes], r) ** 2

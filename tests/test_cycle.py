@@ -147,6 +147,30 @@ def test_round_trip_reduced_g_matches_g_eff(approach_cycles):
         assert np.median(err) < 0.005 and np.percentile(err, 80) < 0.02, contact
 
 
+def test_a_history_of_another_length_or_a_nearby_n_save_reuses_the_compiled_cycle(
+    approach_cycles, caplog
+):
+    """Eagerly the history's knots are padded at the front with copies of the first (to
+    8 knots) and the samples to a lane bucket: the approach-retract cycle with a fifth
+    knot inside its hold, and with 390 samples instead of 400 (448 lanes either way),
+    compile nothing, and the fifth knot (the same history) changes nothing."""
+    import logging
+
+    model = jj.ThreeElement(**MATERIAL)
+    (t0, t1, t2, t3), (d0, d1, d2, d3) = APPROACH
+    five = [t0, t1, 12.5, t2, t3], [d0, d1, d1, d2, d3]
+    with jax.log_compiles(), caplog.at_level(logging.WARNING):
+        knotted = cycle(model, five, "displacement")
+        coarser = cycle(model, APPROACH, "displacement", n_save=390)
+    compiled = [r.getMessage() for r in caplog.records if "Compiling" in r.getMessage()]
+    assert not compiled
+    first = approach_cycles[1.0]
+    np.testing.assert_allclose(knotted.force, first.force, rtol=1e-6, atol=1e-9)
+    assert knotted.pull_off_force == pytest.approx(first.pull_off_force, rel=1e-6)
+    assert coarser.time.shape == (390,) and coarser.force.shape == (390,)
+    assert coarser.pull_off_force == pytest.approx(first.pull_off_force, rel=1e-3)
+
+
 def test_end_to_end_simulate_reduce_fit_recovers_the_creep_function(approach_cycles):
     model = jj.ThreeElement(**MATERIAL)
     rng = np.random.default_rng(1)
