@@ -829,7 +829,7 @@ def prepare(
         length=length,
         free_tau=bool(free_tau),
         memory=memory,
-        callback=callback,
+        callback=inv.progress_setting(callback),
         rheology=dma is not None,
         zone=zone,
     )
@@ -1001,7 +1001,9 @@ def fit(
         per decade when there are more than ``BIN_ABOVE`` points; 0: never bin.
     callback
         Called as ``callback(iteration, objective, grad_norm)`` from inside the
-        compiled loop (``jax.debug.callback``) to report progress.
+        compiled loop (``jax.debug.callback``) to report progress.  Every callback
+        shares one compiled fit (the program calls a dispatcher), but a fit with one
+        compiles apart from a fit without, and is not kept on disk.
     rheology, rheology_sigma, rheology_weight, modulus, poisson
         Joint fit: ``rheology=(omega, storage, loss)`` (rad/s, Pa) of a rheometer on
         the same material, moduli of kind ``modulus`` (``"E"`` Young's, ``"G"`` shear)
@@ -1066,7 +1068,7 @@ def fit(
         log_aT = np.asarray(shift_function(shift)(T), np.float64)
         V = V * 10.0**log_aT
     prepared = prepare(V, G, contact, **options)
-    with x64():
+    with x64(), inv.reporting(options["callback"]):
         problem, solution = solve_scaled(inv.solve_jit, *prepared[:2])
         result = FitResult(solution, problem, *prepared[1:3], rescaled(prepared, problem))
         if sampling is not None:

@@ -57,6 +57,7 @@ Uncertainty
     (`UNDERSMOOTH`, ``Solution.theta_under``; ``docs/theory.md`` §14).
 """
 
+import contextlib
 import dataclasses
 import math
 from collections.abc import Callable
@@ -97,10 +98,48 @@ class FitConfig(eqx.Module):
     length: str  # "eps_inf" (known) or "sigma0" (eps_inf = w x a known factor)
     free_tau: bool
     memory: int  # L-BFGS pairs (a shape: static)
-    callback: Callable | None = None  # progress: callback(iteration, objective, grad_norm)
+    # progress: None, or `report_progress` (which calls the running fit's own callback)
+    callback: Callable | None = None
     adhesion: bool = True  # adhesion points are fitted (else ln w is pinned by a unit prior)
     rheology: bool = False  # rheometer points too: θ gains ln E∞* as its last entry
     zone: AbstractZone = DOUBLE_HERTZ  # the cohesive zone of the adhesion model
+
+
+# A progress callback is not part of the compiled fit: the program calls
+# `report_progress`, which forwards to the callback of the fit running now
+# (`reporting`), so fits with different callbacks (a fresh lambda each time) share one
+# compiled program instead of compiling the fit again (seconds) for each.
+_REPORTS_TO: list = [None]
+
+
+def report_progress(iteration, value, grad_norm):
+    """The compiled fit's progress report: ``callback(iteration, objective, grad_norm)``
+    of the fit in `reporting`."""
+    callback = _REPORTS_TO[0]
+    if callback is not None:
+        callback(iteration, value, grad_norm)
+
+
+def progress_setting(callback) -> Callable | None:
+    """`FitConfig.callback` for a user's ``callback`` (checked: callable or None)."""
+    if callback is None:
+        return None
+    if not callable(callback):
+        raise TypeError(f"callback must be callable, got {type(callback).__name__}")
+    return report_progress
+
+
+@contextlib.contextmanager
+def reporting(callback):
+    """Within it, the compiled fit reports its progress to ``callback`` (None: to
+    nobody); on leaving, every report of the programs run in it has been delivered."""
+    previous, _REPORTS_TO[0] = _REPORTS_TO[0], callback
+    try:
+        yield
+        if callback is not None:
+            jax.effects_barrier()
+    finally:
+        _REPORTS_TO[0] = previous
 
 
 class Problem(eqx.Module):

@@ -68,6 +68,16 @@ def test_three_element_reaching_both_plateaus_gives_back_k_T_and_w():
     assert abs(r.creep_time(0.5) / (1e-3 * np.log(2)) - 1) < 0.05  # T, read off ψ
     assert abs(r.w / W - 1) < 0.01
     assert PROGRESS and all(np.isfinite(v) for _, v, _ in PROGRESS)  # the callback ran
+    # another callback (a fresh function) reuses the compiled fit, and gets the reports
+    reports, path, traced = [], inv._path, []
+    inv._path = lambda *a: traced.append(1) or path(*a)
+    try:
+        again = fit_mixed(
+            THREE, np.logspace(-8, 2, 20), seed=0, callback=lambda *a: reports.append(a)
+        )
+    finally:
+        inv._path = path
+    assert traced == [] and len(reports) == len(PROGRESS) and again.w == r.w
     # the recovered model is a Prony spectrum whose normalised creep is the band's centre
     t = window(r)
     psi = np.asarray(jj.phi(r.model, t) / jj.phi(r.model, jnp.inf))

@@ -351,7 +351,7 @@ def fit_rheology(
         length="eps_inf",
         free_tau=bool(free_tau),
         memory=0,
-        callback=callback,
+        callback=inv.progress_setting(callback),
         adhesion=False,
         rheology=True,
     )
@@ -386,7 +386,7 @@ def fit_rheology(
         **rheology_problem_fields(omega, storage, loss, inv_s, inv_s_loss, factor),
     )
     problem = inv.bucketed(problem)  # a sweep of a nearby size reuses the compiled fit
-    with x64():
+    with x64(), inv.reporting(callback):
         problem = jax.device_put(problem)
         problem, solution = solve_scaled(inv.solve_jit, problem, cfg)
         result = RheologyFit(solution, problem, cfg, (omega, storage, loss, modulus, poisson))
