@@ -86,6 +86,23 @@ def test_sweeps_of_another_size_reuse_the_compiled_refinement(monkeypatch):
     assert m.rheology.residuals.shape == (140, 2)
 
 
+def test_a_refinement_that_runs_out_of_steps_says_so():
+    """The bundled sweeps less every 11th point from the 4th (133 points, 256 rows as
+    the test above) need more than 100 Levenberg–Marquardt steps: the result says it is
+    unconverged, and a RuntimeWarning names max_steps."""
+    from jkr_jax import data, io
+
+    sweeps = io.read_dma(data.path("dma_sweeps.csv"))
+    columns = [sweeps[c] for c in ("temperature", "omega", "storage", "loss")]
+    keep = np.ones(columns[0].size, bool)
+    keep[3::11] = False
+    with pytest.warns(RuntimeWarning, match="did not converge in 100 .*max_steps=100"):
+        m = jj.fit_master_curve(
+            *(c[keep] for c in columns), T_ref=data.DMA_SETTING["T_ref"], max_steps=100
+        )
+    assert not m.converged and m.steps == 100
+
+
 def test_free_shifts_are_smooth_and_monotone_on_noisy_data():
     from jkr_jax import data, io
 

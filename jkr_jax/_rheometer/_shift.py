@@ -277,7 +277,7 @@ def fit_master_curve(
     modulus: str = "E",
     poisson: float = 0.5,
     modes_per_decade: float = 3.0,
-    max_steps: int = 500,
+    max_steps: int = 2000,
     tolerance: float = 1e-5,
 ) -> MasterCurve:
     """Shift DMA sweeps at several temperatures onto one master curve at ``T_ref``.
@@ -298,7 +298,11 @@ def fit_master_curve(
         Density of the master curve's spectrum (`fit_rheology`).
     max_steps, tolerance
         Levenberg–Marquardt steps of the joint refinement and its relative and
-        absolute tolerance on the parameters (optimistix's Cauchy criterion).
+        absolute tolerance on the parameters (optimistix's Cauchy criterion).  The
+        refinement converges slowly in the spectrum's weakly fixed directions: on the
+        bundled sweeps WLF shifts take 258 steps, free shifts 1 068, subsets of them up
+        to about 1 000 (2026-12-23; the shifts already agree to 4 digits after 500); a
+        refinement that runs out of steps warns (RuntimeWarning).
 
     Returns
     -------
@@ -393,6 +397,15 @@ def fit_master_curve(
         C2, C2_sd = float(s[1] * scale), float(s_sd[1] * scale)
     elif shift == "arrhenius":
         Ea, Ea_sd = float(s[0]), float(s_sd[0])
+    if not converged:  # the shifts are then the last iterate's: say so, as `fit` does
+        warnings.warn(
+            f"fit_master_curve: the joint refinement of spectrum and shifts did not converge "
+            f"in {steps} Levenberg–Marquardt steps (max_steps={max_steps}, tolerance="
+            f"{tolerance:g}); the shifts are its last iterate: raise max_steps or loosen "
+            "tolerance",
+            RuntimeWarning,
+            stacklevel=2,
+        )
     reduced = omega * 10.0 ** log_a[group]
     order = np.argsort(reduced)
     master = fit_rheology(
