@@ -303,9 +303,9 @@ def edge(theta, problem, cfg, log_V, growing, guess=None):
     V, eps = jnp.exp(log_V), jnp.exp(log_eps)
     # one solve for both kinds of point; for zones without a fused kernel, data of a
     # single kind take a solve of that crack alone (the double-Hertz fit always has both
-    # flags set: its points' own flags select, `prepare`)
+    # flags set, `prepare`: its points' own flags select)
     if not (cfg.receding and cfg.growing):
-        growing = cfg.growing if cfg.zone != DOUBLE_HERTZ else jnp.full_like(growing, cfg.growing)
+        growing = cfg.growing
     presolve = log_V.shape[0] >= PRESOLVE_FROM
     r = edge_mixed(model, V, eps, growing, presolve=presolve, zone=cfg.zone, guess=guess)
     return log_w + jnp.log(r.g_eff), r.dwell_time, r.converged
@@ -431,44 +431,33 @@ def chunk_size(n: int) -> int:
     return CHUNK  # buckets beyond CHUNK are multiples of it
 
 
-def pad_points(problem: Problem, n: int) -> Problem:
-    """The point arrays padded to n with zero-weight copies of the first point (NumPy
-    arrays stay NumPy: a problem built on the host is padded there)."""
-    extra = n - problem.log_V.shape[0]
+def _padded_rows(problem: Problem, n: int, fields: tuple) -> Problem:
+    """``fields`` of ``problem`` (arrays of the same length) padded to n rows with
+    copies of their first row, the last field (the weight) with zeros; NumPy arrays
+    stay NumPy (a problem built on the host is padded there)."""
+    extra = n - getattr(problem, fields[0]).shape[0]
     if extra == 0:
         return problem
-    xp = np if isinstance(problem.log_V, np.ndarray) else jnp
 
     def pad(x, fill):
-        return xp.concatenate([x, xp.full((extra,), fill, x.dtype)])
+        xp = np if isinstance(x, np.ndarray) else jnp
+        return xp.concatenate([x, xp.broadcast_to(fill, (extra, *x.shape[1:])).astype(x.dtype)])
 
-    return dataclasses.replace(
-        problem,
-        log_V=pad(problem.log_V, problem.log_V[0]),
-        log_G=pad(problem.log_G, problem.log_G[0]),
-        inv_s=pad(problem.inv_s, 0.0),
-        growing=pad(problem.growing, problem.growing[0]),
-    )
+    *copied, weight = fields
+    new = {f: pad(getattr(problem, f), getattr(problem, f)[0]) for f in copied}
+    return dataclasses.replace(problem, **new, **{weight: pad(getattr(problem, weight), 0)})
+
+
+def pad_points(problem: Problem, n: int) -> Problem:
+    """The point arrays padded to n with zero-weight copies of the first point."""
+    return _padded_rows(problem, n, ("log_V", "log_G", "growing", "inv_s"))
 
 
 def pad_rheometer(problem: Problem, n: int) -> Problem:
     """The rheometer rows (``log_omega``, ``log_M``, ``inv_s_M``) padded to n with
     zero-weight copies of the first row, as `pad_points` pads the points: their
     residuals and Jacobian rows are exactly zero, and ``n_data`` counts the real rows."""
-    extra = n - problem.log_omega.shape[0]
-    if extra == 0:
-        return problem
-    xp = np if isinstance(problem.log_omega, np.ndarray) else jnp
-
-    def pad(x, fill):
-        return xp.concatenate([x, xp.broadcast_to(fill, (extra, *x.shape[1:])).astype(x.dtype)])
-
-    return dataclasses.replace(
-        problem,
-        log_omega=pad(problem.log_omega, problem.log_omega[0]),
-        log_M=pad(problem.log_M, problem.log_M[0]),
-        inv_s_M=pad(problem.inv_s_M, xp.zeros_like(problem.inv_s_M[0])),
-    )
+    return _padded_rows(problem, n, ("log_omega", "log_M", "inv_s_M"))
 
 
 def bucketed(problem: Problem) -> Problem:

@@ -181,8 +181,8 @@ class RheologyFit:
         self.k_sd = self.k * math.sqrt(max(float(var[1]), 0.0))
         self.lam, self.lam_rule = float(s.lam), inv.rule_of(problem)
         self.scan = scan_table(problem, s)
-        self.residuals = np.asarray(s.rheology_residuals).reshape(-1, 2)
-        self.residuals = self.residuals[inv.rheometer_rows(problem)]  # less the padding
+        rows = inv.rheometer_rows(problem)  # less the padding
+        self.residuals = np.asarray(s.rheology_residuals).reshape(-1, 2)[rows]
         self.chi2 = float(np.sum(self.residuals**2))
         self.dof = float(s.scan.dof[s.index])
         self.reduced_chi2 = self.chi2 / max(self.residuals.size - self.dof, 1.0)
