@@ -150,6 +150,70 @@ def _case_replay():
     return [call, call]
 
 
+def _case_second(change):
+    """A second call that differs from the first in one way a user's next dataset or
+    material does, all of which the compiled programs take as data (``other``): the
+    contacts of the points, whether σ is given, a progress callback, the number of DMA
+    points, of master-curve points, of Prony modes, of history knots and of samples."""
+    import warnings
+
+    import numpy as np
+
+    import jkr_jax as jj
+    from jkr_jax import data, io
+
+    warnings.simplefilter("ignore")
+    V, G, contact, sigma = _fit_data(40)
+    kw = {"eps_inf": 1e-6, "E_inf": 1e6}
+    receding, growing = contact == "receding", contact == "growing"
+    dma = io.read_dma(data.path("dma.csv"))
+    sweeps = io.read_dma(data.path("dma_sweeps.csv"))
+    columns = [sweeps[c] for c in ("temperature", "omega", "storage", "loss")]
+    fewer = np.arange(columns[0].size) % 20 != 10  # 7 of the 147 points left out
+
+    def prony(n):
+        return jj.Prony(np.full(n, 0.9 / n), np.logspace(-3, 3, n))
+
+    def g_eff(model):
+        return [np.asarray(jj.g_eff(model, np.logspace(-3, 3, 50), eps0=1.0, contact=c))
+                for c in ("receding", "growing")]  # fmt: skip
+
+    def cycle(times, values, n_save=300):
+        return jj.jkr_cycle(_cycle_model(), times, values, **{**CYCLE, "n_save": n_save})
+
+    first, other = {
+        "contacts": (
+            lambda: jj.fit(V[receding], G[receding], "receding", sigma=sigma[receding], **kw),
+            lambda: jj.fit(V[growing], G[growing], "growing", sigma=sigma[growing], **kw),
+        ),
+        "sigma": (
+            lambda: jj.fit(V, G, contact, sigma=sigma, **kw),
+            lambda: jj.fit(V, G, contact, **kw),
+        ),
+        "callback": (
+            lambda: jj.fit(V, G, contact, sigma=sigma, callback=lambda *a: None, **kw),
+            lambda: jj.fit(V, G, contact, sigma=sigma, callback=lambda *a: None, **kw),
+        ),
+        "dma points": (
+            lambda: jj.fit_rheology(dma["omega"], dma["storage"], dma["loss"]),
+            lambda: jj.fit_rheology(dma["omega"][1:], dma["storage"][1:], dma["loss"][1:]),
+        ),
+        "master points": (
+            lambda: jj.fit_master_curve(*columns, T_ref=data.DMA_SETTING["T_ref"]),
+            lambda: jj.fit_master_curve(
+                *(c[fewer] for c in columns), T_ref=data.DMA_SETTING["T_ref"]
+            ),
+        ),
+        "prony modes": (lambda: g_eff(prony(5)), lambda: g_eff(prony(7))),
+        "cycle knots": (
+            lambda: cycle(*CYCLE_HISTORY),
+            lambda: cycle([0.0, 4.0, 5.0, 6.0, 10.0], [-1e-6, 6e-6, 6e-6, 6e-6, -12e-6]),
+        ),
+        "cycle n_save": (lambda: cycle(*CYCLE_HISTORY), lambda: cycle(*CYCLE_HISTORY, 280)),
+    }[change]
+    return [lambda: (first(), 0)[1], lambda: (first(), 0)[1], lambda: (other(), 0)[1]]
+
+
 def _api_cases(quick):
     cases = {f"g_eff {f}": ("g_eff", f) for f in ("ThreeElement", "Prony16")}
     cases["fit 40"] = ("fit", 40)
@@ -158,6 +222,8 @@ def _api_cases(quick):
     cases |= {f"g_eff {f}": ("g_eff", f) for f in ("PowerLaw", "LogNormalSpectrum")}
     cases |= {"fit 200": ("fit", 200), "fit 1000": ("fit", 1000)}
     cases |= {"fit_many 4x40": ("fit_many",), "jkr_cycle": ("cycle",), "replay+grad": ("replay",)}
+    changes = ("contacts", "sigma", "callback", "dma points", "master points", "prony modes")
+    cases |= {f"second: {c}": ("second", c) for c in (*changes, "cycle knots", "cycle n_save")}
     return cases
 
 
@@ -177,6 +243,7 @@ def child(spec):
         "fit_many": _case_fit_many,
         "cycle": _case_cycle,
         "replay": _case_replay,
+        "second": _case_second,
     }[kind](*args)
     for name, call in zip(("first", "again", "other"), calls):
         t = time.perf_counter()
