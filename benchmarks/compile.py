@@ -211,7 +211,15 @@ def _case_second(change):
         ),
         "cycle n_save": (lambda: cycle(*CYCLE_HISTORY), lambda: cycle(*CYCLE_HISTORY, 280)),
     }[change]
-    return [lambda: (first(), 0)[1], lambda: (first(), 0)[1], lambda: (other(), 0)[1]]
+
+    def timed(fn):  # `child` blocks on what a call returns: these results are host-side
+        def call():
+            fn()
+            return 0
+
+        return call
+
+    return [timed(first), timed(first), timed(other)]
 
 
 def _api_cases(quick):
@@ -222,8 +230,9 @@ def _api_cases(quick):
     cases |= {f"g_eff {f}": ("g_eff", f) for f in ("PowerLaw", "LogNormalSpectrum")}
     cases |= {"fit 200": ("fit", 200), "fit 1000": ("fit", 1000)}
     cases |= {"fit_many 4x40": ("fit_many",), "jkr_cycle": ("cycle",), "replay+grad": ("replay",)}
-    changes = ("contacts", "sigma", "callback", "dma points", "master points", "prony modes")
-    cases |= {f"second: {c}": ("second", c) for c in (*changes, "cycle knots", "cycle n_save")}
+    changes = ("contacts", "sigma", "callback", "dma points", "master points", "prony modes",
+               "cycle knots", "cycle n_save")  # fmt: skip
+    cases |= {f"second: {c}": ("second", c) for c in changes}
     return cases
 
 
