@@ -67,7 +67,7 @@ def test_master_curve_recovers_wlf_constants():
 def test_sweeps_of_another_size_reuse_the_compiled_refinement(monkeypatch):
     """The refinement's rows are padded as its spectrum fit's (`inv.bucketed`): the
     bundled sweeps less 7 of their 147 points (256 rows either way) trace nothing new,
-    neither the spectrum fits nor the Levenberg–Marquardt solve and linearisation."""
+    neither the spectrum fits nor the trust-region solve and linearisation."""
     from jkr_jax import _inverse as inv
     from jkr_jax import data, io
 
@@ -88,7 +88,7 @@ def test_sweeps_of_another_size_reuse_the_compiled_refinement(monkeypatch):
 
 def test_a_refinement_that_runs_out_of_steps_says_so():
     """The bundled sweeps less every 11th point from the 4th (133 points, 256 rows as
-    the test above) need more than 100 Levenberg–Marquardt steps: the result says it is
+    the test above) need more than 10 trust-region steps (39): the result says it is
     unconverged, and a RuntimeWarning names max_steps."""
     from jkr_jax import data, io
 
@@ -96,11 +96,11 @@ def test_a_refinement_that_runs_out_of_steps_says_so():
     columns = [sweeps[c] for c in ("temperature", "omega", "storage", "loss")]
     keep = np.ones(columns[0].size, bool)
     keep[3::11] = False
-    with pytest.warns(RuntimeWarning, match="did not converge in 100 .*max_steps=100"):
+    with pytest.warns(RuntimeWarning, match="did not converge in 10 .*max_steps=10"):
         m = jj.fit_master_curve(
-            *(c[keep] for c in columns), T_ref=data.DMA_SETTING["T_ref"], max_steps=100
+            *(c[keep] for c in columns), T_ref=data.DMA_SETTING["T_ref"], max_steps=10
         )
-    assert not m.converged and m.steps == 100
+    assert not m.converged and m.steps == 10
 
 
 def test_free_shifts_are_smooth_and_monotone_on_noisy_data():
@@ -110,6 +110,9 @@ def test_free_shifts_are_smooth_and_monotone_on_noisy_data():
     s = data.DMA_SETTING
     args = (sweeps["temperature"], sweeps["omega"], sweeps["storage"], sweeps["loss"])
     m = jj.fit_master_curve(*args, T_ref=s["T_ref"], shift="free")
+    # the dogleg refinement settles the spectrum's tails in 132 steps (Levenberg-Marquardt
+    # took 1 068, its damping creeping along the directions only the prior holds)
+    assert m.converged and m.steps <= 300
     assert np.all(np.diff(m.log_aT) < 0)  # colder is slower: a_T falls with T
     truth = jj.wlf_shift(m.temperatures, s["C1"], s["C2"], s["T_ref"])
     assert np.all(np.abs(m.log_aT - truth) <= np.maximum(4 * m.log_aT_sd, 0.03))
@@ -120,11 +123,27 @@ def test_free_shifts_are_smooth_and_monotone_on_noisy_data():
         m.log_shift(45.0)
 
 
+def test_an_arrhenius_refinement_of_the_bundled_sweeps_converges():
+    """An Arrhenius law on sweeps that follow WLF fits less well but must still converge
+    (Levenberg–Marquardt ran out of its 2 000 steps here and on every subset tried; the
+    dogleg solve takes 178), to shifts between the free ones at the ends."""
+    from jkr_jax import data, io
+
+    sweeps = io.read_dma(data.path("dma_sweeps.csv"))
+    s = data.DMA_SETTING
+    args = (sweeps["temperature"], sweeps["omega"], sweeps["storage"], sweeps["loss"])
+    m = jj.fit_master_curve(*args, T_ref=s["T_ref"], shift="arrhenius")
+    assert m.converged and m.steps <= 500
+    assert m.activation_energy > 0 and m.activation_energy_sd < 0.05 * m.activation_energy
+    assert np.all(np.diff(m.log_aT) < 0)
+
+
 @pytest.mark.filterwarnings("ignore::jkr_jax.IdentifiabilityWarning")  # four sweeps: no glass
 def test_arrhenius_master_curve():
     Ea = 2.0e5
     T, omega, S, L = _sweeps(lambda t: jj.arrhenius_shift(t, Ea, T_REF), temps=TEMPS[2:])
     m = jj.fit_master_curve(T, omega, S, L, T_ref=T_REF, shift="arrhenius")
+    assert m.converged
     np.testing.assert_allclose(m.activation_energy, Ea, rtol=0.03)
     assert m.C1 is None and m.activation_energy_sd < 0.05 * Ea
 

@@ -10,8 +10,8 @@ behaves as at the reference temperature ``T_ref`` and the *reduced* frequency
 
 `fit_master_curve` starts from pairwise shifts of neighbouring sweeps (the overlap of
 their ln M′ and ln M″ curves), fits a spectrum to the shifted data (`fit_rheology`),
-then refines the spectrum and the shift parameters together by Levenberg–Marquardt
-(``optimistix``): the model's storage and loss moduli are tied by the exact modes
+then refines the spectrum and the shift parameters together by a dogleg trust-region
+Gauss–Newton solve (``optimistix``): the model's storage and loss moduli are tied by the exact modes
 (Kramers–Kronig consistent), which locates sweeps far better than matching curves
 one by one.  Uncertainties are Gauss–Newton (Laplace) at the optimum.
 """
@@ -81,8 +81,8 @@ class MasterCurve:
     rheology
         `RheologyFit` of the master curve (the spectrum at T_ref, with its bands).
     converged, steps
-        Whether the joint refinement met its tolerance, and its Levenberg–Marquardt
-        steps.
+        Whether the joint refinement met its tolerance, and its steps (dogleg
+        trust-region steps, `fit_master_curve`).
     """
 
     temperatures: np.ndarray
@@ -215,7 +215,7 @@ def _regress_wlf(dT, log_a):
 class _ShiftFit(eqx.Module):
     """The joint refinement's data (arrays) and structure (static): the residuals are
     module-level functions of it, so a second master curve of the same shapes reuses
-    the compiled Levenberg–Marquardt solve and linearisation."""
+    the compiled trust-region solve and linearisation."""
 
     problem: inv.Problem
     log_omega: jax.Array
@@ -297,12 +297,15 @@ def fit_master_curve(
     modes_per_decade
         Density of the master curve's spectrum (`fit_rheology`).
     max_steps, tolerance
-        Levenberg–Marquardt steps of the joint refinement and its relative and
-        absolute tolerance on the parameters (optimistix's Cauchy criterion).  The
-        refinement converges slowly in the spectrum's weakly fixed directions: on the
-        bundled sweeps WLF shifts take 258 steps, free shifts 1 068, subsets of them up
-        to about 1 000 (2026-12-23; the shifts already agree to 4 digits after 500); a
-        refinement that runs out of steps warns (RuntimeWarning).
+        Trust-region steps of the joint refinement and its relative and absolute
+        tolerance on the parameters and residuals (optimistix's Cauchy criterion).
+        The refinement is a dogleg solve (`optimistix.Dogleg`): where the Gauss–Newton
+        step fits in the trust region it is taken whole, which settles the spectrum's
+        weakly fixed tails (modes far outside the data, held only by the smoothness
+        prior) in a few steps, where Levenberg–Marquardt's damping made them creep on
+        for hundreds: on the bundled sweeps WLF shifts take 74 steps instead of 258 and
+        free shifts 132 instead of 1 068, to a lower minimum, shifts within 3e-6
+        (2026-12-23).  A refinement that runs out of steps warns (RuntimeWarning).
 
     Returns
     -------
@@ -373,7 +376,7 @@ def fit_master_curve(
             cfg=dataclasses.replace(cfg, callback=None),  # static: no per-call progress bar
         )
         params0 = f64(np.r_[start.theta, s0])
-        solver = optx.LevenbergMarquardt(rtol=tolerance, atol=tolerance)
+        solver = optx.Dogleg(rtol=tolerance, atol=tolerance)
         solution = optx.least_squares(
             _residuals, solver, params0, args=fit, max_steps=max_steps, throw=False
         )
@@ -400,7 +403,7 @@ def fit_master_curve(
     if not converged:  # the shifts are then the last iterate's: say so, as `fit` does
         warnings.warn(
             f"fit_master_curve: the joint refinement of spectrum and shifts did not converge "
-            f"in {steps} Levenberg–Marquardt steps (max_steps={max_steps}, tolerance="
+            f"in {steps} trust-region steps (max_steps={max_steps}, tolerance="
             f"{tolerance:g}); the shifts are its last iterate: raise max_steps or loosen "
             "tolerance",
             RuntimeWarning,
