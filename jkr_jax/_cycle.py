@@ -58,6 +58,7 @@ from ._misc import (
     lane_bucket,
     mode_bucket,
     show,
+    unpadded,
 )
 from ._xla import fast_jit
 from ._zone import DOUBLE_HERTZ, AbstractZone, check_zone
@@ -603,6 +604,10 @@ class CycleResult:
         with x64():
             numbers, key = _replay_numbers(self), _replay_key(self)
         trace = _differentiable_replay(model, numbers, key)
+        n = self.time.size  # the samples were padded to a lane bucket (`_replay_numbers`)
+        with x64():  # (float64 kept on the host's way back)
+            radius, force = unpadded((trace.radius, trace.force), n, (n,))
+        trace = CycleTrace(radius, force, trace.pull_off_force, trace.separation_force)
         radius = trace.radius
         if not isinstance(radius, jax.core.Tracer) and not np.any(np.isfinite(radius)):
             raise RuntimeError(
@@ -1132,10 +1137,15 @@ def _replay_numbers(result) -> _ReplayNumbers:
     per_piece = [f64([getattr(p, name) for p in plan]) for name in ("t0", "t1", "y0", "t_tail")]
     sample = pull[1] if pull[0] == "sample" else 0
     t_min, y_min = (pull[1], pull[2]) if pull[0] == "branch" else (0.0, 0.0)
+    # the samples padded to a lane bucket (copies of the last time, out of contact), as
+    # the simulation's are, so that a replay of a nearby n_save reuses the compiled one
+    extra = lane_bucket(result.time.size) - result.time.size
+    time = np.concatenate([result.time, np.full(extra, result.time[-1])])
+    contact = np.concatenate([result.radius > 0, np.zeros(extra, bool)])
     return _ReplayNumbers(
         f64(setting.times), f64(setting.values), f64(setting.R), f64(setting.w),
         f64(setting.length), f64(setting.fast_tolerance), f64(rtol), f64(atol),
-        f64(result.time), jnp.asarray(result.radius > 0), *per_piece,
+        f64(time), jnp.asarray(contact), *per_piece,
         jnp.asarray(sample), f64(t_min), f64(y_min),
     )  # fmt: skip
 

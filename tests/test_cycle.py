@@ -226,6 +226,24 @@ def test_replay_reproduces_the_simulation(approach_cycles):
     assert float(trace.pull_off_force) == pytest.approx(res.pull_off_force, rel=1e-7)
 
 
+def test_a_replay_of_a_nearby_n_save_reuses_the_compiled_replay(approach_cycles, caplog):
+    """The replay's samples are padded to the simulation's lane bucket: after the
+    400-sample cycle's replay, the 390-sample one (448 lanes either way) compiles
+    nothing and still reproduces its own simulation."""
+    import logging
+
+    model = jj.ThreeElement(**MATERIAL)
+    approach_cycles[1.0].replay(model)
+    coarser = cycle(model, APPROACH, "displacement", n_save=390)
+    with jax.log_compiles(), caplog.at_level(logging.WARNING):
+        trace = coarser.replay(model)
+    assert not [r.getMessage() for r in caplog.records if "Compiling" in r.getMessage()]
+    assert trace.radius.shape == trace.force.shape == (390,)
+    np.testing.assert_allclose(np.asarray(trace.radius), coarser.radius, rtol=1e-7, atol=1e-12)
+    np.testing.assert_allclose(np.asarray(trace.force), coarser.force, rtol=1e-6, atol=1e-12)
+    assert float(trace.pull_off_force) == pytest.approx(coarser.pull_off_force, rel=1e-7)
+
+
 _CALLBACKS = ("pure_callback", "io_callback", "debug_callback", "callback[")
 
 
