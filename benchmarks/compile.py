@@ -154,9 +154,11 @@ def _case_second(change):
     """A second call that differs from the first in one way a user's next dataset or
     material does, all of which the compiled programs take as data (``other``): the
     contacts of the points, whether σ is given, a progress callback, the number of DMA
-    points, of master-curve points, of Prony modes, of history knots and of samples."""
+    points, of master-curve points, of Prony modes, of history knots and of samples (a
+    cycle's, and its replay's with the gradient)."""
     import warnings
 
+    import jax
     import numpy as np
 
     import jkr_jax as jj
@@ -180,6 +182,10 @@ def _case_second(change):
 
     def cycle(times, values, n_save=300):
         return jj.jkr_cycle(_cycle_model(), times, values, **{**CYCLE, "n_save": n_save})
+
+    def replay_gradient(n_save):  # the cycle (its programs compiled once) and its replay
+        result = cycle(*CYCLE_HISTORY, n_save)
+        return jax.grad(lambda m: result.replay(m).pull_off_force)(_cycle_model()).k
 
     first, other = {
         "contacts": (
@@ -210,6 +216,7 @@ def _case_second(change):
             lambda: cycle([0.0, 4.0, 5.0, 6.0, 10.0], [-1e-6, 6e-6, 6e-6, 6e-6, -12e-6]),
         ),
         "cycle n_save": (lambda: cycle(*CYCLE_HISTORY), lambda: cycle(*CYCLE_HISTORY, 280)),
+        "replay n_save": (lambda: replay_gradient(300), lambda: replay_gradient(280)),
     }[change]
 
     def timed(fn):  # `child` blocks on what a call returns: these results are host-side
@@ -231,7 +238,7 @@ def _api_cases(quick):
     cases |= {"fit 200": ("fit", 200), "fit 1000": ("fit", 1000)}
     cases |= {"fit_many 4x40": ("fit_many",), "jkr_cycle": ("cycle",), "replay+grad": ("replay",)}
     changes = ("contacts", "sigma", "callback", "dma points", "master points", "prony modes",
-               "cycle knots", "cycle n_save")  # fmt: skip
+               "cycle knots", "cycle n_save", "replay n_save")  # fmt: skip
     cases |= {f"second: {c}": ("second", c) for c in changes}
     return cases
 
