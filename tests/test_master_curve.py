@@ -126,7 +126,8 @@ def test_free_shifts_are_smooth_and_monotone_on_noisy_data():
 def test_an_arrhenius_refinement_of_the_bundled_sweeps_converges():
     """An Arrhenius law on sweeps that follow WLF fits less well but must still converge
     (Levenberg–Marquardt ran out of its 2 000 steps here and on every subset tried; the
-    dogleg solve takes 178), to shifts between the free ones at the ends."""
+    dogleg solve takes 178), to a positive activation energy with a small sd and shifts
+    that fall with temperature."""
     from jkr_jax import data, io
 
     sweeps = io.read_dma(data.path("dma_sweeps.csv"))

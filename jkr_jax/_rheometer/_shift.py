@@ -11,9 +11,9 @@ behaves as at the reference temperature ``T_ref`` and the *reduced* frequency
 `fit_master_curve` starts from pairwise shifts of neighbouring sweeps (the overlap of
 their ln M′ and ln M″ curves), fits a spectrum to the shifted data (`fit_rheology`),
 then refines the spectrum and the shift parameters together by a dogleg trust-region
-Gauss–Newton solve (``optimistix``): the model's storage and loss moduli are tied by the exact modes
-(Kramers–Kronig consistent), which locates sweeps far better than matching curves
-one by one.  Uncertainties are Gauss–Newton (Laplace) at the optimum.
+Gauss–Newton solve (``optimistix``): the model's storage and loss moduli are tied by
+the exact modes (Kramers–Kronig consistent), which locates sweeps far better than
+matching curves one by one.  Uncertainties are Gauss–Newton (Laplace) at the optimum.
 """
 
 import dataclasses
