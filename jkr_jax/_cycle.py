@@ -707,6 +707,12 @@ def _padded_history(times, values):
     return tuple(np.concatenate([np.full(extra, x[0]), x]) for x in (times, values))
 
 
+def _sample_lanes(ts):
+    """The sample times padded to a lane bucket with copies of the last, so that the
+    segments (and the replay) of a nearby n_save reuse their compiled programs."""
+    return np.concatenate([ts, np.full(lane_bucket(ts.size) - ts.size, ts[-1])])
+
+
 def _in_float64(model):
     def cast(x):
         floating = isinstance(x, jax.Array | np.ndarray | float | np.floating)
@@ -838,10 +844,8 @@ def _simulate(scene, setting, n_save, rtol, atol, max_steps):
     tolerances = (as_array(rtol), as_array(atol))
     times, values = np.asarray(setting.times), np.asarray(setting.values)
     ts = np.linspace(times[0], times[-1], n_save)
-    # the segments read the samples at a lane bucket of times (copies of the last), so
-    # that a nearby n_save reuses the compiled segment
     lanes = lane_bucket(n_save)
-    ts_lanes = as_array(np.concatenate([ts, np.full(lanes - n_save, ts[-1])]))
+    ts_lanes = as_array(_sample_lanes(ts))
     t_end = float(times[-1])
     y_samples = np.full(n_save, np.nan)
     mode_samples = np.full(n_save, SEPARATED, dtype=object)
@@ -1137,11 +1141,10 @@ def _replay_numbers(result) -> _ReplayNumbers:
     per_piece = [f64([getattr(p, name) for p in plan]) for name in ("t0", "t1", "y0", "t_tail")]
     sample = pull[1] if pull[0] == "sample" else 0
     t_min, y_min = (pull[1], pull[2]) if pull[0] == "branch" else (0.0, 0.0)
-    # the samples padded to a lane bucket (copies of the last time, out of contact), as
-    # the simulation's are, so that a replay of a nearby n_save reuses the compiled one
-    extra = lane_bucket(result.time.size) - result.time.size
-    time = np.concatenate([result.time, np.full(extra, result.time[-1])])
-    contact = np.concatenate([result.radius > 0, np.zeros(extra, bool)])
+    # the samples padded as the simulation's (the padding out of contact), so that a
+    # replay of a nearby n_save reuses the compiled one
+    time = _sample_lanes(result.time)
+    contact = np.concatenate([result.radius > 0, np.zeros(time.size - result.time.size, bool)])
     return _ReplayNumbers(
         f64(setting.times), f64(setting.values), f64(setting.R), f64(setting.w),
         f64(setting.length), f64(setting.fast_tolerance), f64(rtol), f64(atol),
