@@ -31,8 +31,8 @@ from ._misc import (
     check_constraints,
     host_or_traced,
     is_concrete,
-    mode_bucket,
     positive_finite,
+    zero_padded_modes,
 )
 from ._quadrature import composite, normal_rule
 
@@ -205,23 +205,16 @@ class Prony(AbstractExponentialCreep):
 
 def mode_padded(model):
     """An eager `Prony` with its modes padded to `mode_bucket` by zero-weight copies of
-    its last mode: the same material (a mode of weight 0 adds exactly 0; values agree
-    to 1 ulp), so that eager calls for materials of nearby mode counts share one
-    compiled program.  Measured (2 cores, 2026-12-23): 5 modes padded to 8 run as fast
-    (1e5 velocities 45-80 ms either way), a new mode count compiled `g_eff` anew
-    (0.4 s a contact).  Anything else, or a traced Prony, is returned as it is."""
+    its last mode (`jkr_jax._misc.zero_padded_modes`): the same material (a mode of
+    weight 0 adds exactly 0; values agree to 1 ulp), so that eager calls for materials
+    of nearby mode counts share one compiled program.  Measured (2 cores,
+    2026-12-23): 5 modes padded to 8 run as fast (1e5 velocities 45-80 ms either way),
+    a new mode count compiled `g_eff` anew (0.4 s a contact).  Anything else, or a
+    traced Prony, is returned as it is."""
     if type(model) is not Prony or not is_concrete(model):
         return model
-    n = model.c.shape[0]
-    extra = mode_bucket(n) - n
-    if n == 0 or extra == 0:
-        return model
-    c, tau = np.asarray(model.c), np.asarray(model.tau)
-    return Prony(
-        np.concatenate([c, np.zeros(extra, c.dtype)]),
-        np.concatenate([tau, np.full(extra, tau[-1], tau.dtype)]),
-        model.E_inf,
-    )
+    padded = zero_padded_modes(model.c, model.tau)
+    return model if padded is None else Prony(*padded, model.E_inf)
 
 
 class LogNormalSpectrum(AbstractExponentialCreep):

@@ -110,6 +110,40 @@ def mode_bucket(n: int) -> int:
     return -(-n // step) * step
 
 
+def zero_padded_modes(weights, times):
+    """Concrete mode arrays padded to `mode_bucket` modes by zero-weight copies of the
+    last mode (on the host), as ``(weights, times)``; None when there is
+    nothing to pad (no modes, or already a bucket's count).  A mode of weight 0 adds
+    exactly 0 to every sum over modes, so the padded material is the same one."""
+    w, t = np.asarray(weights), np.asarray(times)
+    n = w.shape[0]
+    extra = mode_bucket(n) - n
+    if n == 0 or extra == 0:
+        return None
+    return (
+        np.concatenate([w, np.zeros(extra, w.dtype)]),
+        np.concatenate([t, np.full(extra, t[-1], t.dtype)]),
+    )
+
+
+def without_padded_modes(strengths, times, extra, pad_time):
+    """Mode arrays of a computation on `zero_padded_modes` with the ``extra`` slots the
+    padding made removed, on the host: the zero-strength slots nearest (in log time) to
+    the padding's time ``pad_time``, which is where the exact interconversion puts a
+    zero-weight mode (`jkr_jax._rheometer._interconvert`).  A zero-weight mode of the
+    user's own at that very time is indistinguishable from a padded one; which of them
+    is dropped changes nothing."""
+    s, t = np.asarray(strengths), np.asarray(times)
+    empty = np.flatnonzero(s == 0)
+    with np.errstate(divide="ignore", invalid="ignore"):  # a time that under/overflowed
+        distance = np.abs(np.log(t[empty]) - np.log(pad_time))
+    distance = np.where(np.isnan(distance), np.inf, distance)
+    drop = empty[np.argsort(distance, kind="stable")[:extra]]
+    keep = np.ones(s.shape[0], bool)
+    keep[drop] = False
+    return s[keep], t[keep]
+
+
 def padded_lanes(*xs):
     """``(xs, n, shape)``: the array inputs of an eager elementwise call broadcast,
     flattened and padded to `lane_bucket` lanes (copies of the first lane); scalars

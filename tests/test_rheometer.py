@@ -242,6 +242,63 @@ def test_eager_moduli_of_nearby_sizes_share_one_compilation_and_match_the_unpadd
     np.testing.assert_allclose(G, jj.storage_modulus(relax, omega) / 3.0, rtol=1e-14)
 
 
+def test_eager_interconversions_of_nearby_mode_counts_share_one_compilation(caplog, dtype):
+    """Eager interconversions, relaxation moduli and a series' storage modulus pad the
+    modes to a multiple of 4 with zero-strength copies of the last one (and the
+    interconversions drop the slots those become): after a series of 5 modes, series
+    of 6 and 7 (and 55 times after 50) compile nothing, and each result is the
+    unpadded one (the program under ``jit``, where nothing is padded), mode for mode,
+    in its dtype: unsorted times, a zero-strength mode of the user's own (at the last
+    time, or elsewhere) and coincident times included."""
+    import logging
+
+    rng = np.random.default_rng(3)
+
+    def series(n):
+        rho = 10.0 ** rng.uniform(-4, 3, n)  # unsorted
+        E = rng.uniform(0.1, 2.0, n)
+        return jj.RelaxationProny(1.0, jnp.asarray(E, dtype), jnp.asarray(rho, dtype))
+
+    relax = {n: series(n) for n in (5, 6, 7)}
+    # 6: zero strengths of the user's own, one at the last time (which the padding
+    # copies); 7: coincident times, the last one repeated
+    E6, rho6 = [1.0, 0.5, 0.0, 2.0, 0.7, 0.0], [1e-3, 1e-1, 1e-2, 1e-1, 3.0, 10.0]
+    relax[6] = jj.RelaxationProny(1.0, np.asarray(E6, dtype), np.asarray(rho6, dtype))
+    E7, rho7 = E6[:5] + [0.3, 0.9], rho6[:5] + [10.0, 10.0]
+    relax[7] = jj.RelaxationProny(1.0, np.asarray(E7, dtype), np.asarray(rho7, dtype))
+    creep = {5: jj.relaxation_to_creep(relax[5])}
+    jj.creep_to_relaxation(creep[5])
+    omega = np.geomspace(1e-3, 1e3, 20).astype(dtype)
+    jj.storage_modulus(relax[5], omega)
+    t = np.geomspace(1e-4, 1e4, 55).astype(dtype)
+    for model in (relax[5], creep[5]):
+        jj.relaxation_modulus(model, t[:50])
+    with jax.log_compiles(), caplog.at_level(logging.WARNING):
+        creep |= {n: jj.relaxation_to_creep(relax[n]) for n in (6, 7)}
+        back = {n: jj.creep_to_relaxation(creep[n]) for n in (5, 6, 7)}
+        storage = jj.storage_modulus(relax[6], omega)
+        relaxing = {n: jj.relaxation_modulus(m, t) for n, m in ((6, relax[6]), (7, creep[7]))}
+    assert not [r.getMessage() for r in caplog.records if "Compiling" in r.getMessage()]
+    to_creep = jax.jit(jj.relaxation_to_creep)
+    to_relaxation = jax.jit(jj.creep_to_relaxation)
+    rtol = tolerance(dtype, 1e-13, 1e-5)
+    for n in (5, 6, 7):
+        for got, exact in ((creep[n], to_creep(relax[n])), (back[n], to_relaxation(creep[n]))):
+            for a, b in zip(jax.tree.leaves(got), jax.tree.leaves(exact)):
+                assert a.shape == b.shape and a.dtype == b.dtype
+                np.testing.assert_allclose(a, b, rtol=rtol, atol=0)
+            modes = (got.c, got.tau) if isinstance(got, jj.Prony) else (got.E, got.rho)
+            assert all(x.shape == (n,) and x.dtype == dtype for x in modes)
+    # the user's two zero modes stay, and the coincident pair leaves one more
+    assert int(np.sum(np.asarray(creep[6].c) == 0)) == 3
+    exact = jax.jit(lambda r: jj.storage_modulus(r, jnp.asarray(omega)))(relax[6])
+    np.testing.assert_allclose(storage, exact, rtol=rtol)
+    for n, model in ((6, relax[6]), (7, creep[7])):
+        exact = jax.jit(lambda m: jj.relaxation_modulus(m, jnp.asarray(t)))(model)
+        assert relaxing[n].shape == t.shape and relaxing[n].dtype == exact.dtype == dtype
+        np.testing.assert_allclose(relaxing[n], exact, rtol=rtol)
+
+
 def test_convolution_identity_numerically():
     """∫_0^t M(t − s) dJ(s) = 1: relaxation and creep describe one material."""
     m = _spread(10, 8, seed=5, k=0.01)

@@ -37,10 +37,11 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, Float
 
-from .._creep import AbstractCreep, AbstractExponentialCreep, Prony
+from .._creep import AbstractCreep, AbstractExponentialCreep, Prony, mode_padded
+from .._misc import without_padded_modes
 from .._programs import stored
 from .._xla import fast_jit
-from ._moduli import RelaxationProny, reduced_factor
+from ._moduli import RelaxationProny, reduced_factor, relaxation_padded
 
 _LOG2 = float(np.log(2.0))
 
@@ -175,7 +176,12 @@ def creep_to_relaxation(
             f"creep_to_relaxation needs exponential modes; {type(model).__name__} has none"
         )
     scale = 1.0 / reduced_factor(modulus, poisson)
-    E_inf, E, rho = _creep_to_relaxation(model)
+    padded = mode_padded(model)  # eager: nearby mode counts share one compiled program
+    E_inf, E, rho = _creep_to_relaxation(padded)
+    if padded is not model:  # each padded mode is a zero-strength mode at its pole
+        extra = padded.c.shape[0] - model.c.shape[0]
+        # host arrays: scaled below without a compilation per mode count
+        E, rho = without_padded_modes(E, rho, extra, np.asarray(padded.tau)[-1])
     return RelaxationProny(E_inf * scale, E * scale, rho, modulus=modulus, poisson=poisson)
 
 
@@ -183,7 +189,9 @@ def creep_to_relaxation(
 def _relaxation_to_creep(reduced: RelaxationProny):
     E_inf = reduced.E_inf
     # F(v) = M∞ + Σ M_m h(v + ln ρ_m), v = −ln τ; c_i = E∞* j_i is the normalised residue
-    minus_log_tau, c = _roots(-jnp.log(reduced.rho), reduced.E / E_inf, jnp.ones((), E_inf.dtype))
+    # c0 in the modes' dtype: a float32 series with a Python-number M∞ stays float32
+    one = jnp.ones((), jnp.result_type(reduced.E, reduced.rho))
+    minus_log_tau, c = _roots(-jnp.log(reduced.rho), reduced.E / E_inf, one)
     return c[::-1], jnp.exp(-minus_log_tau[::-1]), E_inf
 
 
@@ -199,5 +207,10 @@ def relaxation_to_creep(relaxation: RelaxationProny) -> Prony:
         raise TypeError(
             f"relaxation_to_creep needs a jkr_jax.RelaxationProny; got {type(relaxation).__name__}"
         )
-    c, tau, E_inf = _relaxation_to_creep(relaxation.in_modulus("reduced"))
+    # eager: padded before the change of modulus, whose products compile per shape too
+    padded = relaxation_padded(relaxation)
+    c, tau, E_inf = _relaxation_to_creep(padded.in_modulus("reduced"))
+    if padded is not relaxation:  # each padded mode is a zero-weight mode at its pole
+        extra = padded.E.shape[0] - relaxation.E.shape[0]
+        c, tau = without_padded_modes(c, tau, extra, np.asarray(padded.rho)[-1])
     return Prony(c=c, tau=tau, E_inf=E_inf)

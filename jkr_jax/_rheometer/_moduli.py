@@ -41,6 +41,7 @@ from .._misc import (
     show,
     traced,
     unpadded,
+    zero_padded_modes,
 )
 from .._quadrature import FourierQuadrature
 from .._xla import fast_jit
@@ -279,6 +280,27 @@ def _fourier_relaxation(model: AbstractCreep, log_t, quadrature: FourierQuadratu
     return 1.0 + (2.0 / math.pi) * (head + mid + tail)
 
 
+def relaxation_padded(relaxation: RelaxationProny) -> RelaxationProny:
+    """An eager `RelaxationProny` with its modes padded to `jkr_jax._misc.mode_bucket`
+    by zero-strength copies of its last mode (the same material, as `mode_padded`
+    pads a creep `Prony`), so that eager calls for series of nearby mode counts share
+    one compiled program.  A traced series is returned as it is."""
+    if not is_concrete(relaxation):
+        return relaxation
+    padded = zero_padded_modes(relaxation.E, relaxation.rho)
+    if padded is None:
+        return relaxation
+    modulus, poisson = relaxation.modulus, relaxation.poisson
+    return RelaxationProny(relaxation.E_inf, *padded, modulus=modulus, poisson=poisson)
+
+
+def padded_material(model):
+    """`mode_padded` for a creep model, `relaxation_padded` for a relaxation series."""
+    if isinstance(model, RelaxationProny):
+        return relaxation_padded(model)
+    return mode_padded(model)
+
+
 def _as_creep_or_relaxation(model):
     if isinstance(model, (AbstractCreep, RelaxationProny)):
         return model
@@ -331,7 +353,7 @@ def _respond(part, model, omega, frequency, modulus, poisson, quadrature):
     if not is_concrete(model, value):
         return _response(model, jnp.asarray(value, dtype), *args)
     (lanes,), n, shape = padded_lanes(np.asarray(value, dtype))
-    out = _response(mode_padded(model), as_array(lanes, dtype), *args)
+    out = _response(padded_material(model), as_array(lanes, dtype), *args)
     return out if n is None else unpadded(out, n, shape)
 
 
@@ -437,9 +459,21 @@ def relaxation_modulus(
         scale = model.E_inf / reduced_factor(modulus, poisson)
         return scale * values.reshape(log_t.shape)
     if isinstance(model, AbstractCreep):
-        model = creep_to_relaxation(model, modulus=modulus, poisson=poisson)
-    else:
-        model = model.in_modulus(modulus, poisson)
+        model = relaxation_padded(creep_to_relaxation(model, modulus=modulus, poisson=poisson))
+    else:  # padded first: the change of modulus's products compile per shape too
+        model = relaxation_padded(model).in_modulus(modulus, poisson)
+    dtype = common_float_dtype(model)  # the series' own (a Python-number M∞ does not vote)
     if is_concrete(t):
         check_positive("t", t, allow_zero=True, allow_inf=True)
-    return model.relaxation(jnp.asarray(t, model.E_inf.dtype))
+    if not is_concrete(model, t):
+        return model.relaxation(jnp.asarray(t, dtype))
+    # eager: one compiled program per lane and mode bucket (op by op, every new number
+    # of times or of modes compiled four programs, 0.2 s)
+    (lanes,), n, shape = padded_lanes(np.asarray(t, dtype))
+    out = _relaxation_at(model, as_array(lanes, dtype))
+    return out if n is None else unpadded(out, n, shape)
+
+
+@fast_jit
+def _relaxation_at(relaxation: RelaxationProny, t):
+    return relaxation.relaxation(t)
