@@ -205,8 +205,8 @@ def optimiser_note(minimum: inv.Minimum, problem: inv.Problem, edge_ok: bool = T
         return (
             f"the optimiser stopped after {ran}: its last round found no step that lowers "
             "the objective (by more than ftol), so more rounds cannot help; loosen gtol if "
-            "that Newton step is "
-            "small enough, else try other starts (n_starts, w_init, k_init)"
+            "that Newton step is small enough, else try other starts (n_starts, w_init, "
+            "k_init)"
         )
     return (
         f"the optimiser did not meet its stopping criterion in {ran}; raise max_rounds or max_iter"
