@@ -74,6 +74,9 @@ SLOW, FAST_RECEDING, FAST_GROWING, QUASI_STATIC, SEPARATED = (
 FOLD_SLOPE = 1e-3  # a fast segment ends when ∂r/∂ln a falls to this (then Newton to 0)
 MAX_SEGMENTS = 10_000
 STALL_LIMIT = 200  # segments in a row that barely advance: the cycle is stuck
+# a slow edge that would reach its band end within this fraction of the history runs
+# away: the rest of its run is integrated in r at a far field it cannot see move
+RUNAWAY = 1e-9
 
 
 def _d_eq(xp, a, w, E_inf):
@@ -155,6 +158,21 @@ class _Scene(eqx.Module):
         )
         return kin.velocity / a
 
+    def span(self):
+        return self.knots_t[-1] - self.knots_t[0]
+
+    def approach_rate(self, y, t):
+        """How fast a slow edge nears the end of the band it moves towards: ``ṙ`` over
+        the distance left, ``(r_end − r)``, when positive (its inverse is the time
+        the edge needs to get there at its present pace), else 0."""
+        r = self.ratio(y, t)
+        r_y, r_t = self.slopes(y, t)
+        r_dot = r_y * self.slow_rate(y, t) + r_t
+        end = jnp.where(r > 1.0, self.r_recede, self.r_grow)
+        left = end - r
+        toward = r_dot * left > 0
+        return jnp.where(toward, r_dot / jnp.where(toward, left, 1.0), 0.0)
+
     def branch_rate(self, y, t):
         """``d ln a/dt`` along ``r(a, t) = const`` (a fast branch)."""
         r_y, r_t = self.slopes(y, t)
@@ -185,8 +203,12 @@ def _events(scene: _Scene, mode: str):
     def slowed_growing(t, y, args, **kw):
         return scene.branch_rate(y, t) * jnp.exp(y) - scene.v_grow
 
+    def runaway(t, y, args, **kw):  # fast, and at the band's end before the far field moves
+        pace = jnp.minimum(jnp.abs(scene.slow_rate(y, t)), scene.approach_rate(y, t))
+        return 1.0 - RUNAWAY * scene.span() * pace
+
     return {
-        SLOW: [below_grow, above_recede],
+        SLOW: [below_grow, above_recede, runaway],
         FAST_RECEDING: [fold, slowed_receding],
         FAST_GROWING: [fold, slowed_growing],
         QUASI_STATIC: [fold],
@@ -484,7 +506,61 @@ def _tail(scene, y_x, t_x, target, rtol, atol, max_steps):
         adjoint=dfx.ForwardMode(),  # only the replay integrates tails (forward mode)
         throw=False,  # a raising check is a host callback: the replay would not be cached
     )
-    return sol.ys[0, 0], sol.ys[0, 1], sol.result == dfx.RESULTS.successful
+    return (
+        sol.ys[0, 0], sol.ys[0, 1], sol.result == dfx.RESULTS.successful,
+        sol.stats["num_accepted_steps"],
+    )  # fmt: skip
+
+
+_runaway_tail = fast_jit(_tail)  # the simulation's run of a runaway edge (eager)
+
+
+@fast_jit
+def _settle(scene, y_x, t_x, rtol, atol, max_steps: int):
+    """A slow edge that starts faster than the history's time can resolve (a contact
+    or jump placed where the band's speed is astronomical) and slows down: its motion
+    integrated in r, as `_tail`'s, from (t_x, y_x) until its rate falls to half the
+    `RUNAWAY` pace; ``(t, ln a, r, solved, steps)`` there."""
+
+    def field(r, state, args):
+        t, y = state
+        rate = scene.slow_rate(y, t)
+        r_y, r_t = scene.slopes(y, t)
+        return jnp.stack([1.0, rate]) / (r_y * rate + r_t)
+
+    def resolved(t, y, args, **kw):  # (diffrax's names: t is r here, y the state)
+        t, y = y
+        return RUNAWAY * scene.span() * jnp.abs(scene.slow_rate(y, t)) - 0.5
+
+    r_x = scene.ratio(y_x, t_x)
+    sol = dfx.diffeqsolve(
+        dfx.ODETerm(field),
+        dfx.Tsit5(),
+        t0=r_x,
+        t1=jnp.ones_like(r_x),  # rest: never reached, the edge is resolved before
+        dt0=None,
+        y0=jnp.stack([t_x, y_x]),
+        stepsize_controller=dfx.PIDController(rtol=rtol, atol=atol),
+        event=dfx.Event(
+            resolved,
+            root_finder=optx.Bisection(rtol=1e-12, atol=1e-14, flip=True),
+            direction=False,
+        ),  # fmt: skip
+        max_steps=max_steps,
+        throw=False,
+    )
+    solved = (sol.result == dfx.RESULTS.successful) | sol.event_mask
+    return sol.ys[0, 0], sol.ys[0, 1], sol.ts[0], solved, sol.stats["num_accepted_steps"]
+
+
+def _pace(scene, y, t, size):
+    """``(|d ln a/dt|, approach rate)`` of a slow edge at one point, on the host."""
+    p = _sampled(scene, np.array([y]), np.array([t]), size)
+    r, r_y, r_t, rate = (float(p[name][0]) for name in ("ratio", "r_y", "r_t", "slow_rate"))
+    host = _host(scene)
+    left = (host.r_recede if r > 1.0 else host.r_grow) - r
+    r_dot = r_y * rate + r_t
+    return abs(rate), (r_dot / left if r_dot * left > 0 else 0.0)
 
 
 def _fold_point(scene, y, t, target):
@@ -523,6 +599,9 @@ class _Piece:
     which: int
     then: str  # what follows: "move" (same edge), "separate"
     t_tail: float  # slow pieces: start of the final run integrated in r (NaN: none)
+    t_run: float = math.nan  # where it ran away (`RUNAWAY`): not integrated in time after
+    t_settle: float = math.nan  # a slow start too fast to resolve, run in r (`_settle`)
+    r_settle: float = math.nan  # to this ratio, reached at t_settle
 
 
 @dataclasses.dataclass(frozen=True)
@@ -922,37 +1001,87 @@ def _simulate(scene, setting, n_save, rtol, atol, max_steps):
             if start == "continue":  # slow from the contact on: solved on the branch
                 start = "root"  # (replay: the contact radius is a root of r = r_grow)
             continue
-        at = (as_array(t), as_array(y), as_array(t_end))  # traced: no recompiles
-        sol = _segment(scene, mode, *at, ts_lanes, *tolerances, max_steps)
-        # the outcome's message read on the host: comparing the results on the device
-        # compiled two one-operation programs in every process's first cycle
-        outcome = dfx.RESULTS[sol.result]
-        if outcome == dfx.RESULTS[dfx.RESULTS.max_steps_reached]:
-            raise RuntimeError(
-                f"a {mode} segment from t = {show(t)} needed more than max_steps = {max_steps} "
-                "steps; raise max_steps or fast_tolerance"
-            )
-        if outcome != dfx.RESULTS[dfx.RESULTS.successful] and not bool(sol.event_mask):
-            raise RuntimeError(
-                f"a {mode} segment from t = {show(t)} failed ({outcome}): the edge "
-                "kinetics could not be integrated there"
-            )
-        steps += int(sol.stats["num_accepted_steps"])
-        (_, t_last, t_steps), (y_saved, y_last, y_steps) = sol.ts, sol.ys
-        t_stop, y_stop = float(np.asarray(t_last)[0]), float(np.asarray(y_last)[0])
-        span = (ts >= t) & (ts <= t_stop)
-        y_samples[span] = np.asarray(y_saved)[:n_save][span]
-        mode_samples[span] = mode
-        segments.append((mode, t, t_stop))
-        piece = dict(mode=mode, t0=t, t1=t_stop, start=start, y0=y, which=-1)
-        piece.update(t_tail=math.nan)
-        if not bool(sol.event_mask) or t_stop >= t_end:
+        history = t_end - float(times[0])
+        piece = dict(mode=mode, t0=t, start=start, y0=y, which=-1, t_tail=math.nan)
+        t_from, y_from, immediate = t, y, False
+        if mode == SLOW:  # faster than the history's time resolves: in r, not in t
+            pace, approach = _pace(scene, y, t, lanes)
+            immediate = RUNAWAY * history * min(pace, approach) >= 1.0
+            if not immediate and RUNAWAY * history * pace > 1.0:
+                run = _settle(scene, as_array(y), as_array(t), *tolerances, max_steps)
+                t_e, y_e, r_e, solved, run_steps = (np.asarray(x) for x in run)
+                if not bool(solved):
+                    raise RuntimeError(
+                        f"the edge placed at t = {show(t)} moves faster than the history can "
+                        f"resolve and did not slow down within max_steps = {max_steps} steps"
+                    )
+                steps += int(run_steps)
+                t_from, y_from = max(float(t_e), t), float(y_e)
+                piece.update(t_settle=t_from, r_settle=float(r_e))
+        if immediate:  # a runaway from the start: no time to integrate
+            t_stop, y_stop, event = t, y, True
+            segments.append((mode, t, t_stop))
+        else:
+            at = (as_array(t_from), as_array(y_from), as_array(t_end))  # traced: no recompiles
+            sol = _segment(scene, mode, *at, ts_lanes, *tolerances, max_steps)
+            # the outcome's message read on the host: comparing the results on the device
+            # compiled two one-operation programs in every process's first cycle
+            outcome = dfx.RESULTS[sol.result]
+            if outcome == dfx.RESULTS[dfx.RESULTS.max_steps_reached]:
+                raise RuntimeError(
+                    f"a {mode} segment from t = {show(t)} needed more than max_steps = "
+                    f"{max_steps} steps; raise max_steps or fast_tolerance"
+                )
+            if outcome != dfx.RESULTS[dfx.RESULTS.successful] and not bool(sol.event_mask):
+                raise RuntimeError(
+                    f"a {mode} segment from t = {show(t)} failed ({outcome}): the edge "
+                    "kinetics could not be integrated there"
+                )
+            steps += int(sol.stats["num_accepted_steps"])
+            (_, t_last, t_steps), (y_saved, y_last, y_steps) = sol.ts, sol.ys
+            t_stop, y_stop = float(np.asarray(t_last)[0]), float(np.asarray(y_last)[0])
+            span = (ts >= t) & (ts <= t_stop)
+            y_samples[span] = np.asarray(y_saved)[:n_save][span]
+            mode_samples[span] = mode
+            segments.append((mode, t, t_stop))
+            event = bool(sol.event_mask)
+        piece.update(t1=t_stop)
+        if not event or t_stop >= t_end:
             plan.append(_Piece(**piece, end="end", then="move"))
             break
         at_stop = _at(scene, y_stop, t_stop)["conditions"][mode]
+        if mode == SLOW:
+            fastest = min(_pace(scene, y_stop, t_stop, lanes))
+            at_stop = np.append(at_stop, 0.0 if immediate else 1.0 - RUNAWAY * history * fastest)
         which = int(np.argmin(at_stop))
         end = "event"
-        if mode == SLOW:
+        if mode == SLOW and which == 2:  # the rest of the run is instantaneous: in r
+            grow = _at(scene, y_stop, t_stop)["ratio"] < 1.0
+            branch, which = (FAST_GROWING, 0) if grow else (FAST_RECEDING, 1)
+            run = _runaway_tail(
+                scene, as_array(y_stop), as_array(t_stop), as_array(targets[branch]),
+                *tolerances, max_steps,
+            )  # fmt: skip
+            t_e, y_e, solved, run_steps = (np.asarray(x) for x in run)
+            if not bool(solved):
+                raise RuntimeError(
+                    f"the edge running away at t = {show(t_stop)} did not reach the end of the "
+                    f"slow band within max_steps = {max_steps} steps of its run in r"
+                )
+            steps += int(run_steps)
+            # samples inside the run (shorter than RUNAWAY of the history) keep its start
+            inside = (ts > t_stop) & (ts <= float(t_e))
+            y_samples[inside], mode_samples[inside] = y_stop, mode
+            # the replay's run in r starts where the slow run towards the end began
+            t_tail = math.nan
+            if not immediate:
+                steps_at = np.asarray(t_steps), np.asarray(y_steps)
+                t_tail = _tail_start(scene, *steps_at, targets[branch], lanes)
+            piece.update(t_tail=t_stop if math.isnan(t_tail) else t_tail, t_run=t_stop)
+            t_stop, y_stop = max(float(t_e), t_stop), float(y_e)
+            segments[-1] = (mode, t, t_stop)
+            new = place(t_stop, y_stop, branch)
+        elif mode == SLOW:
             branch = FAST_GROWING if which == 0 else FAST_RECEDING
             steps_at = np.asarray(t_steps), np.asarray(y_steps)
             t_tail = _tail_start(scene, *steps_at, targets[branch], lanes)
@@ -1115,6 +1244,9 @@ class _ReplayNumbers(eqx.Module):
     t1: jax.Array
     y0: jax.Array
     t_tail: jax.Array
+    t_run: jax.Array
+    t_settle: jax.Array
+    r_settle: jax.Array
     pull_index: jax.Array  # "sample": the sample of the pull-off force
     pull_t: jax.Array  # "branch": where the minimum was refined
     pull_y: jax.Array
@@ -1124,7 +1256,17 @@ def _replay_key(result) -> tuple:
     """What fixes the replay's program: modes, starts, ends and jumps of the pieces,
     how the pull-off force was found, the step budget, the control and sizes."""
     plan = tuple(
-        (p.mode, p.start, p.end, p.which, p.then, math.isfinite(p.t_tail)) for p in result._plan
+        (
+            p.mode,
+            p.start,
+            p.end,
+            p.which,
+            p.then,
+            math.isfinite(p.t_tail),
+            math.isfinite(p.t_run),
+            math.isfinite(p.t_settle),
+        )
+        for p in result._plan
     )
     pull = result._pull_off_at
     setting = result._setting
@@ -1138,7 +1280,10 @@ def _replay_numbers(result) -> _ReplayNumbers:
     f64 = functools.partial(jnp.asarray, dtype=jnp.float64)
     plan, setting, pull = result._plan, result._setting, result._pull_off_at
     rtol, atol, _ = result._solver
-    per_piece = [f64([getattr(p, name) for p in plan]) for name in ("t0", "t1", "y0", "t_tail")]
+    per_piece = [
+        f64([getattr(p, name) for p in plan])
+        for name in ("t0", "t1", "y0", "t_tail", "t_run", "t_settle", "r_settle")
+    ]
     sample = pull[1] if pull[0] == "sample" else 0
     t_min, y_min = (pull[1], pull[2]) if pull[0] == "branch" else (0.0, 0.0)
     # the samples padded as the simulation's (the padding out of contact), so that a
@@ -1222,7 +1367,7 @@ def _replay(model, numbers: _ReplayNumbers, key: tuple):
     t_s = y_s = None
     separation, separated, seen = jnp.asarray(jnp.nan), True, False
     ok = jnp.asarray(True)  # every integration of the replay succeeded
-    for i, (mode, start, end, which, then, has_tail) in enumerate(plan):
+    for i, (mode, start, end, which, then, has_tail, runaway, settle) in enumerate(plan):
         rate = scene.slow_rate if mode == SLOW else scene.branch_rate
         t0, t1, y_start = n.t0[i], n.t1[i], n.y0[i]
         if start == "initial":
@@ -1233,12 +1378,16 @@ def _replay(model, numbers: _ReplayNumbers, key: tuple):
                 t_s = t0
             branch = FAST_GROWING if mode == SLOW else mode
             y_s = _on_branch(scene, y_start, t_s, targets[branch])
-        y0 = y_s - rate(y_s, t_s) * (t_s - t0)  # the start time's sensitivity
+        if settle:  # the fast start, run in r to where the simulation left it
+            t_s, y_s, solved, _ = _tail(scene, y_s, t_s, n.r_settle[i], rtol, atol, max_steps)
+            ok = ok & solved
+        t_from = n.t_settle[i] if settle else t0
+        y0 = y_s - rate(y_s, t_s) * (t_s - t_from)  # the start time's sensitivity
         tail = end == "event" and mode == SLOW and has_tail
         t_x = n.t_tail[i] if tail else None  # where the tail's run in r begins
         sol = _segment(
-            scene, mode, t0, y0, t1, ts, rtol, atol, max_steps, events=False, at=t_x,
-            adjoint=dfx.ForwardMode(),
+            scene, mode, t_from, y0, n.t_run[i] if runaway else t1, ts, rtol, atol, max_steps,
+            events=False, at=t_x, adjoint=dfx.ForwardMode(),
         )  # fmt: skip
         ok = ok & (sol.result == dfx.RESULTS.successful)
         y_saved, y_last = sol.ys[:2]
@@ -1250,7 +1399,7 @@ def _replay(model, numbers: _ReplayNumbers, key: tuple):
         y1 = y_last[0]
         if tail:
             target = scene.r_grow if which == 0 else scene.r_recede
-            t_e, y_e, solved = _tail(scene, sol.ys[2][0], t_x, target, rtol, atol, max_steps)
+            t_e, y_e, solved, _ = _tail(scene, sol.ys[2][0], t_x, target, rtol, atol, max_steps)
             ok = ok & solved
         elif end == "event":
             condition = functools.partial(_events(scene, mode)[which], args=None)

@@ -392,6 +392,10 @@ def test_the_host_side_scene_is_the_scenes_algebra_and_its_gradient(control, his
         for name in ("ratio", "r_y", "r_t", "branch_rate", "force"):
             assert got[name] == pytest.approx(float(want[name][i]), rel=1e-12, abs=1e-300), name
         for mode, c in got["conditions"].items():
+            if mode == _cycle.SLOW:  # the runaway condition needs the kinetics: `_pace`
+                span = times[-1] - times[0]
+                runaway = 1.0 - _cycle.RUNAWAY * span * min(_cycle._pace(scene, y[i], t[i], 64))
+                c = np.append(c, runaway)
             np.testing.assert_allclose(c, np.asarray(want["conditions"][mode][i]), rtol=1e-12)
     # the root scan's ratios along a line of radii, and the samples of a run of points
     np.testing.assert_allclose(host.ratio(y, t), np.asarray(want["ratio"]), rtol=1e-13)
