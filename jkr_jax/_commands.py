@@ -687,6 +687,10 @@ def simulate(args) -> int:
             eps_inf=args.eps_inf,
             zone=args.zone,
             n_save=args.samples,
+            fast_tolerance=args.fast_tolerance,
+            rtol=args.rtol,
+            atol=1e-2 * args.rtol,
+            max_steps=args.max_steps,
         )
         bar.update(1)
     table = {
@@ -709,8 +713,13 @@ def simulate(args) -> int:
         io.write_table(args.out, table, comments=comments, force=args.force)
         plot.cycle(res, path=png, force=args.force)
     work = res.work()  # the loop integral over the samples in contact
-    print(f"pull-off force   {1e3 * res.pull_off_force:.5g} mN")
-    if res.separation_force is not None:
+    if res.separation_force is None:  # the pull-off is the force that separates
+        end = f"{1e6 * res.radius[-1]:.5g} um" if res.radius[-1] > 0 else "0 (out of contact)"
+        print("no separation within the history")
+        print(f"force minimum    {1e3 * res.pull_off_force:.5g} mN")
+        print(f"final radius     {end}")
+    else:
+        print(f"pull-off force   {1e3 * res.pull_off_force:.5g} mN")
         print(f"separation force {1e3 * res.separation_force:.5g} mN")
     print(f"dissipated work  {1e9 * work:.5g} nJ (the loop integral of F d delta)")
     for t, kind, a0, a1 in res.events:

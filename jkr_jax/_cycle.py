@@ -76,7 +76,7 @@ MAX_SEGMENTS = 10_000
 STALL_LIMIT = 200  # segments in a row that barely advance: the cycle is stuck
 # a slow edge that would reach its band end within this fraction of the history runs
 # away: the rest of its run is integrated in r at a far field it cannot see move
-RUNAWAY = 1e-9
+RUNAWAY = 1e-6
 
 
 def _d_eq(xp, a, w, E_inf):

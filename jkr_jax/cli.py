@@ -69,6 +69,23 @@ def _float_list(text):
     return [_float(part) for part in text.split(",") if part.strip()]
 
 
+def _fraction(text):
+    value = _positive_float(text)
+    if not value < 1:
+        raise argparse.ArgumentTypeError(f"must lie in (0, 1), got {text}")
+    return value
+
+
+def _steps(text):
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not an integer: {show(text)}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be a positive integer, got {value}")
+    return value
+
+
 def _points(text):
     try:
         value = int(text)
@@ -349,6 +366,26 @@ def build_parser() -> argparse.ArgumentParser:
         "when the first is negative",
     )
     p.add_argument("--samples", type=_points, default=1000, help="saved samples (1000)")
+    p.add_argument(
+        "--fast-tolerance",
+        dest="fast_tolerance",
+        type=_fraction,
+        default=1e-4,
+        help="G within this fraction of its fast limit puts the edge on its fast branch (1e-4)",
+    )
+    p.add_argument(
+        "--rtol",
+        type=_fraction,
+        default=1e-8,
+        help="relative step tolerance on ln a (1e-8; atol is 1e-2 rtol)",
+    )
+    p.add_argument(
+        "--max-steps",
+        dest="max_steps",
+        type=_steps,
+        default=20_000,
+        help="ODE step budget per segment (20000)",
+    )
     zone_argument(p, "a fit result's, else double-hertz")
     p.add_argument("--out", default="cycle.csv", help="CSV to write (and a .png beside it)")
     p.set_defaults(func=simulate)

@@ -196,7 +196,11 @@ def cycle(result, *, path=None, force=False) -> Figure:
     ax1.set(
         xlabel="penetration δ (µm)",
         ylabel="force F (mN)",
-        title=f"Hysteresis; pull-off {1e3 * result.pull_off_force:.3g} mN",
+        title=(
+            f"Hysteresis; no separation, force minimum {1e3 * result.pull_off_force:.3g} mN"
+            if result.separation_force is None
+            else f"Hysteresis; pull-off {1e3 * result.pull_off_force:.3g} mN"
+        ),
     )
     ax2.plot(result.time, 1e6 * result.radius, color="k")
     for t, kind, *_ in result.events:

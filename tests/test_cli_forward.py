@@ -112,6 +112,23 @@ def test_simulate_writes_the_cycle_and_its_hysteresis(tmp_path, capsys):
     assert_png(tmp_path / "cycle.png")
 
 
+def test_simulate_says_when_the_contact_never_separates(tmp_path, capsys):
+    # once printed "pull-off force" for the last force of a contact still held at the end
+    out = tmp_path / "held.csv"
+    argv = ["simulate", "--times", "0,2,3", "--values", "5e-6,5e-6,2e-6", "--samples", "400"]
+    argv += ["--max-steps", "5000", "--fast-tolerance", "1e-4", "--rtol", "1e-8"]
+    assert main(argv + ["--out", str(out), "--quiet"]) == 0
+    printed = capsys.readouterr().out
+    assert "no separation within the history" in printed and "pull-off" not in printed
+    written = columns(out)
+    final = float(printed.split("final radius")[1].split()[0])
+    assert final == pytest.approx(1e6 * written["radius"][-1], rel=1e-4) and final > 0
+    minimum = float(printed.split("force minimum")[1].split()[0])
+    assert minimum == pytest.approx(1e3 * np.min(written["force"]), rel=1e-4)
+    assert main(argv[:-2] + ["--max-steps", "3", "--out", str(out), "--force", "--quiet"]) == 2
+    assert "max_steps = 3" in capsys.readouterr().err
+
+
 def test_figures_writes_all_five_and_their_data_are_the_librarys(tmp_path, capsys):
     out = tmp_path / "figs"
     assert main(["figures", "--out", str(out), "--points", "9", "--quiet"]) == 0

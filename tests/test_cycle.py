@@ -402,3 +402,66 @@ def test_the_host_side_scene_is_the_scenes_algebra_and_its_gradient(control, his
     run = _cycle._sampled(scene, y, t, 64)
     for name in ("ratio", "r_y", "r_t", "branch_rate", "force", "penetration", "slow_rate"):
         np.testing.assert_allclose(run[name], np.asarray(want[name]), rtol=1e-11, err_msg=name)
+
+
+def broad_spectrum():
+    """A rheometer-like creep spectrum: 90 modes over 30 decades (1e-14 to 1e16 s), k =
+    1e-5, weights falling as tau^-0.15.  Its slow band reaches edge speeds of 1e15 m/s:
+    a cycle of it once spent max_steps on steps shorter than an ulp of t."""
+    tau = np.logspace(-14.0, 16.0, 90)
+    c = tau**-0.15
+    k = 1e-5
+    return jj.Prony(c=(1 - k) * c / c.sum(), tau=tau, E_inf=E)
+
+
+@pytest.fixture(scope="module")
+def broad_cycle():
+    return cycle(broad_spectrum(), APPROACH, "displacement")
+
+
+def test_a_broad_spectrum_cycle_completes_and_matches_a_tight_reference(broad_cycle):
+    # failed before with "a slow segment from t = 0.571 needed more than max_steps":
+    # after contact the edge is placed where the band's end moves at 1e19 m/s, and
+    # at retraction it runs away to snap-off faster than t can resolve
+    res = broad_cycle
+    assert [e[1] for e in res.events] == ["contact", "separation"]
+    plan = res._plan
+    assert any(math.isfinite(p.t_run) for p in plan)  # the retraction's runaway
+    assert any(math.isfinite(p.t_settle) for p in plan)  # the start after contact
+    tight = cycle(broad_spectrum(), APPROACH, "displacement", fast_tolerance=1e-6, rtol=1e-11,
+                  atol=1e-13)  # fmt: skip
+    assert res.pull_off_force == pytest.approx(tight.pull_off_force, rel=1e-6)
+    assert res.separation_force == pytest.approx(tight.separation_force, rel=5e-4)
+    np.testing.assert_allclose(res.radius, tight.radius, rtol=1e-5, atol=1e-12)
+    # the pull-off lies between the relaxed JKR value and the instantaneous one
+    relaxed = 1.5 * math.pi * W * R
+    assert relaxed < -res.pull_off_force < relaxed / 1e-5
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="known defect (issue 45, item 3): the replay's pull-off derivative along the "
+    "spectrum's time scale is -8.73e-7 against -8.934e-7 by differences of re-simulated "
+    "cycles (stable for h = 1e-3 ... 1e-5), 2.3 % off; not yet located (settled start, "
+    "runaway or the sample's slow run)",
+)
+def test_the_replay_of_a_broad_spectrum_cycle_has_the_gradient_of_resimulation(broad_cycle):
+    """Through the settled start and the runaway (both integrated in r): the pull-off's
+    derivative in the spectrum's time scale, by the replay's forward-mode Jacobian and
+    by central differences of re-simulated cycles."""
+    import equinox as eqx
+
+    model, res = broad_spectrum(), broad_cycle
+    trace = res.replay(model)
+    np.testing.assert_allclose(trace.radius, res.radius, rtol=1e-6, atol=1e-12)
+    grad = jax.grad(lambda m: res.replay(m).pull_off_force)(model)
+    along_tau = float(np.sum(np.asarray(grad.tau) * np.asarray(model.tau)))
+    h = 1e-4
+
+    def pull_off(scale):
+        shifted = eqx.tree_at(lambda m: m.tau, model, model.tau * scale)
+        return cycle(shifted, APPROACH, "displacement").pull_off_force
+
+    fd = (pull_off(1 + h) - pull_off(1 - h)) / (2 * h)
+    assert along_tau == pytest.approx(fd, rel=2e-3)
+    assert np.all(np.isfinite(np.asarray(grad.c))) and np.isfinite(float(grad.E_inf))
