@@ -76,21 +76,22 @@ def _fraction(text):
     return value
 
 
-def _steps(text):
+def _integer(text):
     try:
-        value = int(text)
+        return int(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"not an integer: {show(text)}") from None
+
+
+def _steps(text):
+    value = _integer(text)
     if value < 1:
         raise argparse.ArgumentTypeError(f"must be a positive integer, got {value}")
     return value
 
 
 def _points(text):
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not an integer: {show(text)}") from None
+    value = _integer(text)
     if value < 2:
         raise argparse.ArgumentTypeError(f"need at least 2 points, got {value}")
     return value
