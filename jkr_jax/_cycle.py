@@ -74,8 +74,9 @@ SLOW, FAST_RECEDING, FAST_GROWING, QUASI_STATIC, SEPARATED = (
 FOLD_SLOPE = 1e-3  # a fast segment ends when ∂r/∂ln a falls to this (then Newton to 0)
 MAX_SEGMENTS = 10_000
 STALL_LIMIT = 200  # segments in a row that barely advance: the cycle is stuck
-# a slow edge that would reach its band end within this fraction of the history runs
-# away: the rest of its run is integrated in r at a far field it cannot see move
+# a slow edge faster than this fraction of the history (its time scale a/|V|) is
+# integrated in r, not in t: a runaway that would reach its band end within that
+# time, to the band end; a start that fast and slowing down, until half as fast
 RUNAWAY = 1e-6
 
 
@@ -483,8 +484,9 @@ def _tail_start(scene, t_steps, y_steps, target, size):
     return float(t_steps[j]) if ok[j] and j < len(ok) - 1 else math.nan
 
 
-def _tail(scene, y_x, t_x, target, rtol, atol, max_steps):
-    """(t, ln a, solved) where r reaches ``target``, from (t_x, y_x): ODE in r (regular)."""
+def _in_r(scene):
+    """The slow kinetics with r as the independent variable: ``d(t, ln a)/dr``, regular
+    where the edge is fast (the tails, runaways and settling starts)."""
 
     def field(r, state, args):
         t, y = state
@@ -493,9 +495,14 @@ def _tail(scene, y_x, t_x, target, rtol, atol, max_steps):
         r_dot = r_y * rate + r_t
         return jnp.stack([1.0, rate]) / r_dot
 
+    return dfx.ODETerm(field)
+
+
+def _tail(scene, y_x, t_x, target, rtol, atol, max_steps):
+    """(t, ln a, solved, steps) where r reaches ``target``, from (t_x, y_x): ODE in r."""
     r_x = scene.ratio(y_x, t_x)
     sol = dfx.diffeqsolve(
-        dfx.ODETerm(field),
+        _in_r(scene),
         dfx.Tsit5(),
         t0=r_x,
         t1=target,
@@ -503,7 +510,7 @@ def _tail(scene, y_x, t_x, target, rtol, atol, max_steps):
         y0=jnp.stack([t_x, y_x]),
         stepsize_controller=dfx.PIDController(rtol=rtol, atol=atol),
         max_steps=max_steps,
-        adjoint=dfx.ForwardMode(),  # only the replay integrates tails (forward mode)
+        adjoint=dfx.ForwardMode(),  # the replay differentiates tails in forward mode
         throw=False,  # a raising check is a host callback: the replay would not be cached
     )
     return (
@@ -522,19 +529,13 @@ def _settle(scene, y_x, t_x, rtol, atol, max_steps: int):
     integrated in r, as `_tail`'s, from (t_x, y_x) until its rate falls to half the
     `RUNAWAY` pace; ``(t, ln a, r, solved, steps)`` there."""
 
-    def field(r, state, args):
-        t, y = state
-        rate = scene.slow_rate(y, t)
-        r_y, r_t = scene.slopes(y, t)
-        return jnp.stack([1.0, rate]) / (r_y * rate + r_t)
-
     def resolved(t, y, args, **kw):  # (diffrax's names: t is r here, y the state)
         t, y = y
         return RUNAWAY * scene.span() * jnp.abs(scene.slow_rate(y, t)) - 0.5
 
     r_x = scene.ratio(y_x, t_x)
     sol = dfx.diffeqsolve(
-        dfx.ODETerm(field),
+        _in_r(scene),
         dfx.Tsit5(),
         t0=r_x,
         t1=jnp.ones_like(r_x),  # rest: never reached, the edge is resolved before
@@ -1049,43 +1050,44 @@ def _simulate(scene, setting, n_save, rtol, atol, max_steps):
         if not event or t_stop >= t_end:
             plan.append(_Piece(**piece, end="end", then="move"))
             break
-        at_stop = _at(scene, y_stop, t_stop)["conditions"][mode]
+        stop = _at(scene, y_stop, t_stop)
+        at_stop = stop["conditions"][mode]
         if mode == SLOW:
             fastest = min(_pace(scene, y_stop, t_stop, lanes))
             at_stop = np.append(at_stop, 0.0 if immediate else 1.0 - RUNAWAY * history * fastest)
         which = int(np.argmin(at_stop))
         end = "event"
-        if mode == SLOW and which == 2:  # the rest of the run is instantaneous: in r
-            grow = _at(scene, y_stop, t_stop)["ratio"] < 1.0
-            branch, which = (FAST_GROWING, 0) if grow else (FAST_RECEDING, 1)
-            run = _runaway_tail(
-                scene, as_array(y_stop), as_array(t_stop), as_array(targets[branch]),
-                *tolerances, max_steps,
-            )  # fmt: skip
-            t_e, y_e, solved, run_steps = (np.asarray(x) for x in run)
-            if not bool(solved):
-                raise RuntimeError(
-                    f"the edge running away at t = {show(t_stop)} did not reach the end of the "
-                    f"slow band within max_steps = {max_steps} steps of its run in r"
-                )
-            steps += int(run_steps)
-            # samples inside the run (shorter than RUNAWAY of the history) keep its start
-            inside = (ts > t_stop) & (ts <= float(t_e))
-            y_samples[inside], mode_samples[inside] = y_stop, mode
-            # the replay's run in r starts where the slow run towards the end began
+        if mode == SLOW:
+            runaway = which == 2  # the rest of its run is integrated in r
+            if runaway:
+                branch, which = (FAST_GROWING, 0) if stop["ratio"] < 1.0 else (FAST_RECEDING, 1)
+            else:
+                branch = FAST_GROWING if which == 0 else FAST_RECEDING
+            # where the last, monotone run towards the band's end began (the replay's
+            # tail in r starts there)
             t_tail = math.nan
             if not immediate:
                 steps_at = np.asarray(t_steps), np.asarray(y_steps)
                 t_tail = _tail_start(scene, *steps_at, targets[branch], lanes)
-            piece.update(t_tail=t_stop if math.isnan(t_tail) else t_tail, t_run=t_stop)
-            t_stop, y_stop = max(float(t_e), t_stop), float(y_e)
-            segments[-1] = (mode, t, t_stop)
-            new = place(t_stop, y_stop, branch)
-        elif mode == SLOW:
-            branch = FAST_GROWING if which == 0 else FAST_RECEDING
-            steps_at = np.asarray(t_steps), np.asarray(y_steps)
-            t_tail = _tail_start(scene, *steps_at, targets[branch], lanes)
             piece.update(t_tail=t_tail)
+            if runaway:
+                run = _runaway_tail(
+                    scene, as_array(y_stop), as_array(t_stop), as_array(targets[branch]),
+                    *tolerances, max_steps,
+                )  # fmt: skip
+                t_e, y_e, solved, run_steps = (np.asarray(x) for x in run)
+                if not bool(solved):
+                    raise RuntimeError(
+                        f"the edge running away at t = {show(t_stop)} did not reach the end of "
+                        f"the slow band within max_steps = {max_steps} steps of its run in r"
+                    )
+                steps += int(run_steps)
+                # samples inside the run (about RUNAWAY of the history) keep its start
+                inside = (ts > t_stop) & (ts <= float(t_e))
+                y_samples[inside], mode_samples[inside] = y_stop, mode
+                piece.update(t_tail=t_stop if math.isnan(t_tail) else t_tail, t_run=t_stop)
+                t_stop, y_stop = max(float(t_e), t_stop), float(y_e)
+                segments[-1] = (mode, t, t_stop)
             new = place(t_stop, y_stop, branch)
         elif which == 0:  # fold of a fast branch: locate it exactly, then jump or separate
             y_f, t_f = _fold_point(scene, y_stop, t_stop, targets[mode])
