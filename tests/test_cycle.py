@@ -438,17 +438,13 @@ def test_a_broad_spectrum_cycle_completes_and_matches_a_tight_reference(broad_cy
     assert relaxed < -res.pull_off_force < relaxed / 1e-5
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="known defect (issue 45, item 3): the replay's pull-off derivative along the "
-    "spectrum's time scale is -8.73e-7 against -8.934e-7 by differences of re-simulated "
-    "cycles (stable for h = 1e-3 ... 1e-5), 2.3 % off; not yet located (settled start, "
-    "runaway or the sample's slow run)",
-)
 def test_the_replay_of_a_broad_spectrum_cycle_has_the_gradient_of_resimulation(broad_cycle):
     """Through the settled start and the runaway (both integrated in r): the pull-off's
     derivative in the spectrum's time scale, by the replay's forward-mode Jacobian and
-    by central differences of re-simulated cycles."""
+    by central differences of re-simulated cycles.  The differences need tight
+    re-simulations: at the default rtol = 1e-8 they are stable in h (1e-3 … 1e-5) but
+    2.3 % off (-8.934e-7), the slope of the integration error; at rtol = 1e-10 they
+    give -8.7243e-7 against the replay's -8.7261e-7."""
     import equinox as eqx
 
     model, res = broad_spectrum(), broad_cycle
@@ -460,7 +456,7 @@ def test_the_replay_of_a_broad_spectrum_cycle_has_the_gradient_of_resimulation(b
 
     def pull_off(scale):
         shifted = eqx.tree_at(lambda m: m.tau, model, model.tau * scale)
-        return cycle(shifted, APPROACH, "displacement").pull_off_force
+        return cycle(shifted, APPROACH, "displacement", rtol=1e-10, atol=1e-12).pull_off_force
 
     fd = (pull_off(1 + h) - pull_off(1 - h)) / (2 * h)
     assert along_tau == pytest.approx(fd, rel=2e-3)
