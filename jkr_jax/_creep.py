@@ -299,12 +299,17 @@ class ModifiedPowerLaw(AbstractExponentialCreep):
     is the closed form of Maghami et al.'s eqs. (B.2–B.3) (``tests/test_persson.py``).
 
     The distribution is replaced by exponential modes (exact per-mode functionals): a
-    composite Gauss–Legendre rule of ``order`` nodes per unit of ``ln s`` on
-    ``[ln s_min, ln 40]`` (beyond 40 the density is below e^{−40}), and one mode at
-    ``s_min/40`` holding the exact mass ``s_min^n/Γ(n+1)`` below ``s_min``.  With the
-    defaults (``s_min = 2.5e-14``, 8 nodes per unit: 289 modes) ψ agrees with mpmath
-    to 2e-12 for ``t/τ0`` in ``[1e-12, 1e12]`` and n in [0.1, 2] (6 nodes: 2e-9;
-    10: 1e-15); times shorter than ``s_min τ0`` see the lumped mode.
+    composite Gauss–Legendre rule of ``order`` nodes per panel of ``ln s`` on
+    ``[ln s_min, ln 60]`` (unit panels below s = 1, half-unit panels above, where a
+    large n's narrow density peaks; above 60 the mass is below 1e-15 for n <= 10), and
+    one mode at the mean ``s_min n/(n + 1)`` of the mass ``s_min^n/Γ(n+1)`` below
+    ``s_min``.  With the defaults (``s_min = 1e-23``, 8 nodes: 497 modes) ψ agrees
+    with its Bessel form to 1e-13 for ``t/τ0`` in ``[1e-12, 1e12]`` and n in
+    [0.1, 10], and `persson_brener` with the Gamma average of its kernel to 1e-13 for
+    ``ν̂ = V τ0/a0`` up to 1e20 (``tests/test_persson.py``).  Fast cracks see the
+    lower tail, whose mass goes like ``s^n``: the former grid (``s_min = 2.5e-14``,
+    the lump at ``s_min/40``) was off by 0.19 at n = 0.1 and 4.6e-3 at n = 0.2 for
+    ν̂ = 4e16.  Shapes outside [0.1, 10] are refused.
 
     Parameters
     ----------
@@ -313,7 +318,7 @@ class ModifiedPowerLaw(AbstractExponentialCreep):
     tau0
         Time scale τ0 of the distribution (> 0).
     n
-        Shape (power-law exponent) of the Gamma distribution, > 0 (0.1 to 2 tested).
+        Shape (power-law exponent) of the Gamma distribution, in [0.1, 10].
     E_inf
         Reduced relaxed modulus E_inf*.
     order, log_s_min
@@ -325,7 +330,7 @@ class ModifiedPowerLaw(AbstractExponentialCreep):
     n: Array = eqx.field(converter=_asarray)
     E_inf: Array = eqx.field(converter=_asarray, default=1.0)
     order: int = eqx.field(static=True, default=8)
-    log_s_min: float = eqx.field(static=True, default=-31.32)  # ln 2.5e-14
+    log_s_min: float = eqx.field(static=True, default=-52.96)  # ln 1e-23
 
     def modes(self):
         y, w = _gamma_rule(self.order, self.log_s_min)
@@ -337,7 +342,11 @@ class ModifiedPowerLaw(AbstractExponentialCreep):
         tail = jnp.exp(n * self.log_s_min - jax.scipy.special.gammaln(n + 1.0))
         mass = jnp.concatenate([tail[None], density])
         c = (1.0 - self.k) * mass / jnp.sum(mass)
-        log_s = jnp.concatenate([jnp.asarray([self.log_s_min - math.log(40.0)], dtype), y])
+        # the mass below s_min sits at its mean, s_min n/(n + 1): modes that fast are
+        # relaxed at every time the grid resolves, where each kernel's deviation from
+        # full relaxation is linear in τ to first order, so the mean makes that exact
+        log_lump = self.log_s_min + jnp.log(n / (n + 1.0))
+        log_s = jnp.concatenate([jnp.asarray(log_lump, dtype)[None], y])
         return c, jnp.log(self.tau0) + log_s
 
     def _parameters(self):
@@ -349,16 +358,32 @@ class ModifiedPowerLaw(AbstractExponentialCreep):
             _modulus_ratio_constraint(self.k),
             positive_finite("tau0", self.tau0),
             positive_finite("n", self.n),
+            _shape_constraint(self.n),
         )
+
+
+def _shape_constraint(n):
+    _, v = host_or_traced(n)
+    lo, hi = N_RANGE
+    rule = f"must lie in [{lo:g}, {hi:g}], where the mode grid is verified against mpmath"
+    return ("n", n, (v >= lo) & (v <= hi), rule)
+
+
+S_MAX = 60.0  # the Gamma(n) mass above s = 60 is below 1e-15 for n <= 10
+FINE_PANEL = 0.5  # ln s panel above s = 1: n = 10's ψ to 3e-14 (unit panels: 4e-9)
+N_RANGE = (0.1, 10.0)  # shapes where ψ and Persson–Brener are tested against mpmath
 
 
 @functools.cache
 def _gamma_rule(order: int, log_s_min: float):
-    """Nodes ``ln s`` and Gauss–Legendre weights on unit panels of ``[log_s_min, ln 40]``
-    (`gauss_legendre` rejects a bad ``order``)."""
-    hi = math.log(40.0)
-    panels = max(1, math.ceil(hi - log_s_min))
-    return composite(order, np.linspace(log_s_min, hi, panels + 1))
+    """Nodes ``ln s`` and Gauss–Legendre weights on ``[log_s_min, ln S_MAX]``: unit
+    panels below s = 1, panels of `FINE_PANEL` above, where a large n's density
+    (width ~1/√n in ln s) peaks (`gauss_legendre` rejects a bad ``order``)."""
+    hi = math.log(S_MAX)
+    lo = min(log_s_min, -1.0)
+    coarse = np.linspace(lo, 0.0, max(1, math.ceil(-lo)) + 1)
+    fine = np.linspace(0.0, hi, math.ceil(hi / FINE_PANEL) + 1)
+    return composite(order, np.concatenate([coarse, fine[1:]]))
 
 
 def _safe_log(t):

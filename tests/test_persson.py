@@ -111,21 +111,65 @@ def test_cross_check_against_maghami_et_al():
         assert np.max(np.abs(got / np.asarray(want) - 1)) < 1e-8, n
 
 
-@pytest.mark.parametrize("n", [0.1, 0.5, 1.0, 2.0])
+@pytest.mark.parametrize("n", [0.1, 0.5, 1.0, 2.0, 5.0, 10.0])
 def test_modified_power_law_matches_its_closed_form(n, dtype):
-    mp.mp.dps = 30
     k = 0.05
     t = np.logspace(-12, 12, 25)
     model = jj.ModifiedPowerLaw(
         jnp.asarray(k, dtype), jnp.asarray(1.0, dtype), jnp.asarray(n, dtype)
     )
     got = np.asarray(jj.phi(model, jnp.asarray(t, dtype)), np.float64) / 2
-    x = [mp.mpf(float(v)) for v in t]
-    want = np.array(
-        [float(k + (1 - k) * (1 - 2 * v ** (n / 2) * mp.besselk(n, 2 * mp.sqrt(v)) / mp.gamma(n)))
-         for v in x]
-    )  # fmt: skip
+    with mp.workdps(30):
+        x = [mp.mpf(float(v)) for v in t]
+        bessel = [2 * v ** (n / 2) * mp.besselk(n, 2 * mp.sqrt(v)) / mp.gamma(n) for v in x]
+        want = np.array([float(k + (1 - k) * (1 - b)) for b in bessel])
+    # n = 10 was off by 4e-9 on unit panels of ln s (its density is 0.3 wide there)
     assert np.max(np.abs(got / want - 1)) < tolerance(dtype, 1e-10, 1e-5)
+
+
+def _pb_of_the_gamma_law(k, n, nu):
+    """Γ̂_eff of the modified power law from its definition (mpmath): the per-mode
+    Persson–Brener term 1 − K_PB(x/s) averaged over Gamma(n)-distributed s, solved
+    with t/τ0 = Γ̂/(2π ν̂) for Γ̂ = 1/(k + (1 − k) E[1 − K_PB])."""
+    with mp.workdps(20):
+        k, n, nu = mp.mpf(k), mp.mpf(n), mp.mpf(nu)
+        log_norm = mp.loggamma(n)
+
+        def average(x):
+            lx = mp.log(x)
+
+            def f(u):
+                z = x / mp.e**u
+                return (1 - (mp.sqrt(1 + z * z) - z)) * mp.e ** (n * u - mp.e**u - log_norm)
+
+            lo, hi = lx - 60, max(lx + 8, mp.log(n) + 5) + 3
+            points = sorted({p for p in (lo, lx - 8, lx, lx + 8, mp.log(n), hi) if lo <= p <= hi})
+            # below lo the modes are relaxed (1 − K_PB = 1 to e^-60): their mass
+            return mp.quad(f, points) + mp.e ** (n * lo - mp.loggamma(n + 1))
+
+        def residual(g):
+            return g * (k + (1 - k) * average(g / (2 * mp.pi * nu))) - 1
+
+        g0 = 1 / (k + (1 - k) * average(1 / (2 * mp.pi * nu)))
+        return float(mp.findroot(residual, (g0, 1.01 * g0), solver="secant", tol=1e-22))
+
+
+@pytest.mark.parametrize("n", [0.1, 0.3, 1.0, 2.0])
+def test_modified_power_law_persson_brener_is_exact_for_fast_cracks(n):
+    """Up to ν̂ = 1e20: fast cracks see the lower tail of Gamma(n) (mass ~ s^n).  The
+    former grid (modes down to s = 2.5e-14) was off by 0.19 (n = 0.1) and 4.6e-3
+    (n = 0.2) at ν̂ = 4e16."""
+    k = 0.1
+    nu = np.array([1e-4, 1.0, 1e4, 1e12, 4e16, 1e20])
+    want = np.array([_pb_of_the_gamma_law(k, n, v) for v in nu])
+    got = np.asarray(jj.persson_brener(jj.ModifiedPowerLaw(k, 1.0, n), nu, a0=1.0))
+    assert np.max(np.abs(got / want - 1)) < 1e-8
+
+
+@pytest.mark.parametrize("n", [0.05, 10.5, 30.0])
+def test_modified_power_law_refuses_untested_shapes(n):
+    with pytest.raises(ValueError, match=r"n must lie in \[0.1, 10\]"):
+        jj.ModifiedPowerLaw(0.1, 1.0, n)
 
 
 def test_gradients_through_the_self_consistent_solve():
