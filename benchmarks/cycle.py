@@ -12,15 +12,27 @@ accepted steps, the wall time of a second, compiled cycle, and the relative
 error of the pull-off and separation forces against a tight reference
 (``fast_tolerance = 1e-6``, ``rtol = 1e-12``, ``atol = 1e-14``).
 
+The ``broad`` section runs materials whose slow band reaches astronomical edge speeds
+(issue 45: each failed with max_steps before the runaway/settling integration in r):
+a rheometer-like Prony (90 modes over 30 decades, k = 1e-5; and with k = 3.5e-5 on a
+hold-and-retract), the modified power law on the boundary-element mapping of Maghami
+et al. (2024) (R = 27, w = E∞* = 1, ε∞ = 1.208, δ from α = 60.09 down by
+D = α + 12 (π² R)^{1/3} k^{−2/3} at |r_u|), and the power law of issue 12, item 6b;
+each with the defaults against the tight reference.
+
+    python benchmarks/cycle.py --section broad   # only that section, merged in
+
 Writes ``benchmarks/results/cycle.csv`` and ``cycle.md``.
 """
 
 import argparse
+import math
 import os
 import sys
 import time
 
 import jax
+import numpy as np
 
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
 import jkr_jax as jj  # noqa: E402
@@ -45,6 +57,75 @@ def run(control, **knobs):
     return res, time.perf_counter() - t0
 
 
+def _broad_prony(k):
+    tau = np.logspace(-14.0, 16.0, 90)
+    c = tau**-0.15
+    return jj.Prony(c=(1 - k) * c / c.sum(), tau=tau, E_inf=E)
+
+
+def _bem(k, n, r_u, alpha=60.09, mu=3.0):
+    R_bem = mu**3
+    D = alpha + 12 * (math.pi**2 * R_bem) ** (1 / 3) * k ** (-2 / 3)
+    model = jj.ModifiedPowerLaw(k=k, tau0=1.0, n=n)
+    return model, [0.0, D / abs(r_u)], [alpha, alpha - D], dict(R=R_bem, w=1.0, eps_inf=1.208)
+
+
+BROAD = {  # name: (model, times, values, scene)
+    "prony 90 modes k 1e-5, approach-retract": lambda: (
+        _broad_prony(1e-5),
+        *HISTORIES["displacement"],
+        dict(R=R, w=W, eps_inf=EPS_INF),
+    ),
+    "prony 90 modes k 3.5e-5, hold-retract": lambda: (
+        _broad_prony(3.5e-5),
+        [0.0, 2.0, 6.0],
+        [5e-5, 5e-5, -2e-3],
+        dict(R=R, w=0.05, eps_inf=1e-7),
+    ),  # fmt: skip
+    "prony 90 modes k 1e-5, load control": lambda: (
+        _broad_prony(1e-5),
+        *HISTORIES["load"],
+        dict(control="load", R=R, w=W, eps_inf=EPS_INF),
+    ),
+    "MPL k 0.1 n 0.2, BEM r_u -1e4": lambda: _bem(0.1, 0.2, -1e4),
+    "MPL k 0.1 n 0.6, BEM r_u -1": lambda: _bem(0.1, 0.6, -1.0),
+    "MPL k 1e-4 n 0.8, BEM r_u -1": lambda: _bem(1e-4, 0.8, -1.0),
+    "power law k 0.1 n 0.2, item 6b": lambda: (
+        jj.PowerLaw(0.1, 1.0, 0.2),
+        [0.0, 0.03],
+        [60.0, -240.0],
+        dict(R=27.0, w=1.0, eps_inf=1.2),
+    ),
+}
+
+
+def _timed_cycle(model, times, values, scene, knobs):
+    t0 = time.perf_counter()
+    res = jj.jkr_cycle(model, times, values, **scene, **knobs)
+    return res, time.perf_counter() - t0
+
+
+def broad_rows(quick):
+    rows = []
+    for name, make in list(BROAD.items())[: 1 if quick else None]:
+        case = make()
+        res, first = _timed_cycle(*case, DEFAULT)
+        res, seconds = _timed_cycle(*case, DEFAULT)
+        reference, _ = _timed_cycle(*case, REFERENCE)
+        row = dict(section="broad", case=name, steps=res.steps, first_seconds=first)
+        row["seconds"] = seconds
+        row["pull_off"] = res.pull_off_force
+        row["pull_off_rel_err"] = abs(res.pull_off_force / reference.pull_off_force - 1)
+        if res.separation_force is not None and reference.separation_force is not None:
+            row["separation_rel_err"] = abs(res.separation_force / reference.separation_force - 1)
+        row["in_r"] = sum(
+            math.isfinite(p.t_run) + math.isfinite(p.t_settle) for p in res._plan
+        )  # runaways and settling starts integrated in r
+        print_row(row)
+        rows.append(row)
+    return rows
+
+
 def settings(quick):
     if quick:
         return [DEFAULT, dict(fast_tolerance=1e-2, rtol=1e-6, atol=1e-8)]
@@ -57,8 +138,14 @@ def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true")
     parser.add_argument("--out", default=os.path.join(os.path.dirname(__file__), "results"))
+    parser.add_argument("--section", choices=["knobs", "broad"], help="run only this section")
     args = parser.parse_args(argv)
     rows = []
+    if args.section == "broad":
+        rows = broad_rows(args.quick)
+        write_results(rows, args.out, machine_description(), "cycle", "JKR-cycle benchmark",
+                      merge=True)  # fmt: skip
+        return
     for control in HISTORIES:
         run(control, **DEFAULT)  # compile once per control
         reference, _ = run(control, **REFERENCE)
@@ -75,7 +162,10 @@ def main(argv=None):
             row["default"] = knobs == DEFAULT
             print_row(row)
             rows.append(row)
-    write_results(rows, args.out, machine_description(), "cycle", "JKR-cycle benchmark")
+    if args.section is None:
+        rows += broad_rows(args.quick)
+    write_results(rows, args.out, machine_description(), "cycle", "JKR-cycle benchmark",
+                  merge=args.section is not None)  # fmt: skip
 
 
 if __name__ == "__main__":
