@@ -71,7 +71,9 @@ SLOW, FAST_RECEDING, FAST_GROWING, QUASI_STATIC, SEPARATED = (
     "quasi-static",
     "separated",
 )
-FOLD_SLOPE = 1e-3  # a fast segment ends when ∂r/∂ln a falls to this (then Newton to 0)
+# a fast segment ends when ∂ln r/∂ln a falls to this (then Newton to 0): relative, so
+# that a growing branch at r = √k (1e-4 at k = 1e-8, where ∂r/∂ln a ≈ 1.5 r) is a branch
+FOLD_SLOPE = 1e-3
 MAX_SEGMENTS = 10_000
 STALL_LIMIT = 200  # segments in a row that barely advance: the cycle is stuck
 # a slow edge faster than this fraction of the history (its time scale a/|V|) is
@@ -177,7 +179,7 @@ class _Scene(eqx.Module):
     def branch_rate(self, y, t):
         """``d ln a/dt`` along ``r(a, t) = const`` (a fast branch)."""
         r_y, r_t = self.slopes(y, t)
-        return -r_t / jnp.maximum(r_y, 0.1 * FOLD_SLOPE)
+        return -r_t / jnp.maximum(r_y, 0.1 * FOLD_SLOPE * jnp.abs(self.ratio(y, t)))
 
     def force(self, a, t):
         return _force(self.control, a, self.imposed(t), self.model.E_inf, self.R)
@@ -196,7 +198,7 @@ def _events(scene: _Scene, mode: str):
         return scene.r_recede - scene.ratio(y, t)
 
     def fold(t, y, args, **kw):
-        return scene.slopes(y, t)[0] - FOLD_SLOPE
+        return scene.slopes(y, t)[0] - FOLD_SLOPE * scene.ratio(y, t)
 
     def slowed_receding(t, y, args, **kw):
         return -scene.branch_rate(y, t) * jnp.exp(y) - scene.v_recede
@@ -381,7 +383,7 @@ class _HostScene:
             a = np.exp(y)
             force = _force(self.control, a, f, self.E, self.R)
             penetration = _penetration(self.control, a, f, self.E, self.R)
-            rate = -r_t / np.maximum(r_y, 0.1 * FOLD_SLOPE)
+            rate = -r_t / np.maximum(r_y, 0.1 * FOLD_SLOPE * np.abs(r))
             speed = rate * a
         return dict(ratio=r, r_y=r_y, r_t=r_t, branch_rate=rate, force=force,
                     penetration=penetration, speed=speed)  # fmt: skip
@@ -396,7 +398,8 @@ class _HostScene:
         """`samples` at one point as floats, with every mode's event conditions
         (`_events`) as arrays."""
         p = {name: float(v) for name, v in self.samples(np.float64(y), np.float64(t)).items()}
-        r, fold, speed = p["ratio"], p["r_y"] - FOLD_SLOPE, p.pop("speed")
+        r, speed = p["ratio"], p.pop("speed")
+        fold = p["r_y"] - FOLD_SLOPE * r
         p.pop("penetration")
         return p | {
             "conditions": {
@@ -946,6 +949,13 @@ def _simulate(scene, setting, n_save, rtol, atol, max_steps):
                 separation = (_at(scene, y, t)["force"], t, y)
             events.append((t, "separation", a, 0.0))
             return SEPARATED, None, None
+        if abs(y_new - y) <= 1e-12 * max(1.0, abs(y)):  # jumped nowhere: place() would loop
+            raise RuntimeError(
+                f"at t = {show(t)} the edge can neither stay on its {branch} branch (r = "
+                f"{targets[branch]:.3g}, whose slope in ln a falls below FOLD_SLOPE = "
+                f"{FOLD_SLOPE:g} there, or that it cannot be solved for) nor jump off it "
+                f"(k = {float(scene.model.k):.3g})"
+            )
         events.append((t, "snap-off" if receding else "jump-in", a, math.exp(y_new)))
         return place(t, y_new, branch)
 
@@ -962,7 +972,7 @@ def _simulate(scene, setting, n_save, rtol, atol, max_steps):
                 y = _project(scene, y, t, min(max(r, lo), hi))[0]
             return SLOW, y, "continue"
         y_on, slope, miss = _project(scene, y, t, targets[mode])
-        if not (slope > FOLD_SLOPE and miss < 1e-6):
+        if not (slope > FOLD_SLOPE * targets[mode] and miss < 1e-6 * targets[mode]):
             return jump(t, y, mode)
         # the conditions just after t: at a kink of the history the rates jump, and
         # the segment integrates the right-hand side (evaluated at the kink itself, a
