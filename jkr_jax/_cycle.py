@@ -80,6 +80,7 @@ STALL_LIMIT = 200  # segments in a row that barely advance: the cycle is stuck
 # integrated in r, not in t: a runaway that would reach its band end within that
 # time, to the band end; a start that fast and slowing down, until half as fast
 RUNAWAY = 1e-6
+R_FIRST_STEP = 1e-3  # the first step of an integration in r moves ln a by this much
 
 
 def _d_eq(xp, a, w, E_inf):
@@ -501,6 +502,24 @@ def _in_r(scene):
     return dfx.ODETerm(field)
 
 
+class _RStepController(dfx.PIDController):
+    """diffrax's PID controller for an integration in r, whose first step moves ln a by
+    `R_FIRST_STEP`.
+
+    diffrax's own first step scales with |t| and |ln a| together: from a start at the
+    band's edge it leapt to ln a ≈ 150, where the field overflows and the controller,
+    fed an infinite error, never recovered (k = 1e-7).  Chosen here, in the controller,
+    rather than as ``dt0``: a traced ``dt0`` makes diffrax check its sign with a host
+    callback, and JAX does not cache programs with host callbacks."""
+
+    def init(self, terms, t0, t1, y0, dt0, args, func, error_order):
+        if dt0 is None:  # (t0, t1) run forward here: diffrax flips a backward solve
+            dy_dr = jnp.abs(func(terms, t0, y0, args)[1])
+            dt0 = jnp.minimum(R_FIRST_STEP / jnp.maximum(dy_dr, 1e-300), t1 - t0)
+            dt0 = jax.lax.stop_gradient(dt0)
+        return super().init(terms, t0, t1, y0, dt0, args, func, error_order)
+
+
 def _tail(scene, y_x, t_x, target, rtol, atol, max_steps):
     """(t, ln a, solved, steps) where r reaches ``target``, from (t_x, y_x): ODE in r."""
     r_x = scene.ratio(y_x, t_x)
@@ -511,7 +530,7 @@ def _tail(scene, y_x, t_x, target, rtol, atol, max_steps):
         t1=target,
         dt0=None,
         y0=jnp.stack([t_x, y_x]),
-        stepsize_controller=dfx.PIDController(rtol=rtol, atol=atol),
+        stepsize_controller=_RStepController(rtol=rtol, atol=atol),
         max_steps=max_steps,
         adjoint=dfx.ForwardMode(),  # the replay differentiates tails in forward mode
         throw=False,  # a raising check is a host callback: the replay would not be cached
@@ -544,7 +563,7 @@ def _settle(scene, y_x, t_x, rtol, atol, max_steps: int):
         t1=jnp.ones_like(r_x),  # rest: never reached, the edge is resolved before
         dt0=None,
         y0=jnp.stack([t_x, y_x]),
-        stepsize_controller=dfx.PIDController(rtol=rtol, atol=atol),
+        stepsize_controller=_RStepController(rtol=rtol, atol=atol),
         event=dfx.Event(
             resolved,
             root_finder=optx.Bisection(rtol=1e-12, atol=1e-14, flip=True),

@@ -126,6 +126,24 @@ def test_fast_retraction_rides_the_fast_branch_and_separates_at_w_over_k():
     assert res.separation_force == pytest.approx(-5 / 6 * math.pi * w_fast * R, rel=1e-3)
 
 
+@pytest.mark.parametrize("k", [1e-7, 1e-8])
+def test_a_nearly_rigid_instantaneous_modulus_makes_contact_and_replays(k):
+    """k = 1e-7: the contact is placed at the growing band's end, where the edge moves
+    at 7e17 m/s, and settles in r.  diffrax's own first step leapt to ln a = 150 there
+    and the step controller never recovered from the infinite error ("did not slow
+    down within max_steps")."""
+    model = jj.ThreeElement(k, 1.0, E_inf=E)
+    res = cycle(model, APPROACH, "displacement")
+    assert [e[1] for e in res.events] == ["contact"]
+    assert any(math.isfinite(p.t_settle) for p in res._plan)
+    # held by the glassy response: far above the relaxed pull-off, far below w/k's
+    relaxed = 1.5 * math.pi * W * R
+    assert 3 * relaxed < -res.pull_off_force < relaxed / k
+    tight = cycle(model, APPROACH, "displacement", rtol=1e-10, atol=1e-12)
+    assert res.pull_off_force == pytest.approx(tight.pull_off_force, rel=1e-6)
+    np.testing.assert_allclose(res.replay(model).radius, res.radius, rtol=1e-6, atol=1e-12)
+
+
 def reduced(res, noise, rng):
     """The JKR data reduction of a simulated cycle with relative noise on a and F."""
     c = res.radius > 0
