@@ -280,23 +280,39 @@ def _segment(
     )
 
 
+SPEED_CHUNK = 64  # lanes of one kinetics solve in `_edge_speeds`' loop
+
+
 @fast_jit
-def _edge_speeds(model, a, d, w, eps_inf, zone):
+def _edge_speeds(model, a, d, n, w, eps_inf, zone):
     """``da/dt`` of edges of radii ``a`` under flat-punch displacements ``d`` (the
-    kinetics' root solve): one compiled program for the slow rates at the simulation's
-    samples and the band's edge speeds of its scene (`_scene`)."""
-    return edge_kinetics(model, a, d, w=w, eps_inf=eps_inf, zone=zone).velocity
+    kinetics' root solve), for the first ``n`` lanes, `SPEED_CHUNK` at a time: one
+    compiled program for the slow rates at the simulation's samples, at single points
+    and the band's edge speeds of its scene (`_scene`), whose cost follows ``n`` (a
+    point cost the samples' 1024 lanes before: 0.31 s for the 497 modes of a
+    `ModifiedPowerLaw`, five times in a cycle of 2.7 s)."""
+    a, d = (x.reshape(-1, SPEED_CHUNK) for x in (a, d))
+
+    def chunk(i, v):
+        return v.at[i].set(
+            edge_kinetics(model, a[i], d[i], w=w, eps_inf=eps_inf, zone=zone).velocity
+        )
+
+    return jax.lax.fori_loop(0, -(-n // SPEED_CHUNK), chunk, jnp.zeros_like(a)).reshape(-1)
 
 
 def _speeds(model, w, eps_inf, zone, a, d, size):
-    """`_edge_speeds` at host arrays padded to ``size`` lanes (one compilation serves a
-    cycle's samples, its segments' steps and its band speeds), as NumPy."""
+    """`_edge_speeds` at host arrays padded to ``size`` lanes (rounded up to a whole
+    number of chunks; one compilation serves a cycle's samples, its segments' steps and
+    its band speeds), as NumPy."""
     n = len(a)
+    size = -(-max(size, n) // SPEED_CHUNK) * SPEED_CHUNK
 
     def pad(x):
         return as_array(np.pad(np.asarray(x, np.float64), (0, size - n), mode="edge"))
 
-    return np.asarray(_edge_speeds(model, pad(a), pad(d), w, eps_inf, zone))[:n]
+    v = _edge_speeds(model, pad(a), pad(d), as_array(np.int32(n)), w, eps_inf, zone)
+    return np.asarray(v)[:n]
 
 
 def _sampled(scene, y, t, size):
