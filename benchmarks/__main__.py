@@ -2,9 +2,10 @@
 
 forward (knobs against mpmath, Pareto plot), throughput (1e2-1e7 velocities, baselines,
 gradient cost, scaling), fit (fits against scipy, sizes, fit_many), cycle (JKR-cycle
-knobs), rheology (DMA fits against pyvisco, interconversion, joint fit), theories
-(cost per velocity of each crack-tip theory, the Dugdale time quadrature), uncertainty
-(coverage of the fit's bands).  The full run takes about 40 minutes on 2 cores and, writing to
+knobs), bem (the cycle against boundary-element pull-off runs), rheology (DMA fits
+against pyvisco, interconversion, joint fit), theories (cost per velocity of each
+crack-tip theory, the Dugdale time quadrature), uncertainty (coverage of the fit's
+bands).  The full run takes about 45 minutes on 2 cores and, writing to
 ``benchmarks/results/``, regenerates the README's Performance section; ``--quick`` is a
 smoke run (small sizes) into ``--out`` that leaves the README alone.
 """
@@ -16,7 +17,9 @@ import time
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
-NAMES = ("forward", "throughput", "fit", "cycle", "rheology", "theories", "uncertainty")
+NAMES = (
+    "forward", "throughput", "fit", "cycle", "bem", "rheology", "theories", "uncertainty",
+)  # fmt: skip
 
 
 def main(argv=None):

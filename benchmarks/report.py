@@ -178,6 +178,7 @@ def section(results=RESULTS) -> str:
     lines += _sampling_lines(results)
     lines += _rheology_lines(results)
     lines += _theories_lines(results)
+    lines += _bem_lines(results)
     lines += [
         "![speed against accuracy](benchmarks/results/pareto.png)",
         "",
@@ -345,6 +346,46 @@ def _theories_lines(results=RESULTS) -> list:
             + "."
         )
         lines.append("")
+    return lines
+
+
+def _bem_lines(results=RESULTS) -> list:
+    """The JKR cycle against the boundary-element pull-off runs (`benchmarks/bem.py`):
+    completion, the slowest cycle, and ours/BEM over all runs and the JKR-like ones."""
+    rows = _rows("bem", results)
+    summary = {r["rows"]: r for r in rows if r["section"] == "summary"}
+    if not summary:
+        return []
+    runs = [r for r in rows if r["section"] == "runs"]
+    lines = [
+        "The JKR cycle against boundary-element pull-off simulations of the modified power "
+        f"law (`benchmarks/bem.py`: {len(runs)} seeded runs of the public ML4Adh data, "
+        "Maghami et al. 2024, every k and n with μ ≥ 2.5; pull-off over the relaxed JKR "
+        "value, ours over theirs):",
+        "",
+        "| runs | count | completed | slowest cycle s | median ratio | range |",
+        "|---|---|---|---|---|---|",
+    ]
+    for name, label in (("all", "all"), ("alpha>=30", "α ≥ 30 (JKR-like)")):
+        r = summary.get(name)
+        if r:
+            lines.append(
+                f"| {label} | {r['runs']} | {100 * _f(r, 'completed'):.0f} % | "
+                f"{_f(r, 'max_seconds'):.3g} | {_f(r, 'median_ratio'):.3f} | "
+                f"{_f(r, 'min_ratio'):.3g}–{_f(r, 'max_ratio'):.3g} |"
+            )
+    by_k = {}
+    for r in runs:
+        if r["completed"] == "True" and _f(r, "alpha") >= 30:
+            by_k.setdefault(_f(r, "k"), []).append(_f(r, "ratio"))
+    if by_k:
+        lines += [
+            "",
+            "Ours over theirs for α ≥ 30 by k: "
+            + "; ".join(f"k = {k:g}: {min(v):.2f}–{max(v):.2f}" for k, v in sorted(by_k.items()))
+            + ".",
+        ]
+    lines += ["", "![JKR cycle against boundary elements](benchmarks/results/bem.png)", ""]
     return lines
 
 

@@ -153,3 +153,46 @@ def test_the_suite_benchmark_times_a_test_file_and_its_compiles(tmp_path):
     programs = [r for r in rows if r["section"] == "programs"]
     assert programs and sum(int(p["compiles"]) for p in programs) <= int(run["compiles"])
     assert (tmp_path / "suite.md").read_text().startswith("# Where the test suite's time goes")
+
+
+def test_the_boundary_element_subset_covers_every_material_and_maps_the_runs():
+    """`benchmarks/bem.py` without its cycles: the bundled ML4Adh rows, the seeded
+    subset (every k and n, both sides of α = 30, reproducible) and the mapping."""
+    import math
+
+    from benchmarks import bem
+
+    rows = bem.load()
+    assert len(rows) == 1008 and all(r["mu"] >= 2.5 for r in rows)
+    chosen = bem.subset(rows, seed=0)
+    assert chosen == bem.subset(rows, seed=0) and chosen != bem.subset(rows, seed=1)
+    assert {(r["k"], r["n"]) for r in chosen} == {(r["k"], r["n"]) for r in rows}
+    for key in {(r["k"], r["n"]) for r in rows}:
+        sides = {r["alpha"] >= 30 for r in rows if (r["k"], r["n"]) == key}
+        assert {r["alpha"] >= 30 for r in chosen if (r["k"], r["n"]) == key} == sides
+    row = dict(r_u=-1e4, alpha=60.0, mu=3.0, k=0.1, n=0.6)
+    model, times, values, keywords = bem.scene(row)
+    D = 60.0 + 12 * (math.pi**2 * 27.0) ** (1 / 3) * 0.1 ** (-2 / 3)
+    assert (float(model.k), float(model.n), float(model.tau0)) == (0.1, 0.6, 1.0)
+    assert times == [0.0, D / 1e4] and values == [60.0, 60.0 - D]
+    assert keywords["R"] == 27.0 and keywords["w"] == 1.0
+    assert keywords["eps_inf"] == (4 / math.pi) * (9 * math.sqrt(3) / 16) ** 2
+
+
+def test_the_boundary_element_report_summarises_the_runs(tmp_path):
+    """The README's lines from a `bem.csv`: completion, ratios, the JKR-like rows by k."""
+    import report
+
+    from benchmarks import _common, bem
+
+    runs = [
+        dict(section="runs", alpha=a, k=k, completed=True, seconds=s, bem=b, ours=o, ratio=o / b)
+        for a, k, s, b, o in [(60.0, 0.1, 2.0, 5.0, 4.5), (10.0, 0.1, 3.0, 2.0, 2.2),
+                              (60.0, 0.01, 9.0, 50.0, 25.0)]
+    ]  # fmt: skip
+    runs.append(dict(section="runs", alpha=70.0, k=0.5, completed=False, seconds=1.0))
+    _common.write_results(runs + bem.summary(runs), str(tmp_path), "test", "bem", "t")
+    text = "\n".join(report._bem_lines(str(tmp_path)))
+    assert "| all | 4 | 75 % | 9 | 0.900 | 0.5–1.1 |" in text
+    assert "| α ≥ 30 (JKR-like) | 3 | 67 % | 9 | 0.700 | 0.5–0.9 |" in text
+    assert "k = 0.01: 0.50–0.50; k = 0.1: 0.90–0.90." in text
