@@ -15,10 +15,11 @@ error of the pull-off and separation forces against a tight reference
 The ``broad`` section runs materials whose slow band reaches astronomical edge speeds
 (issue 45: each failed with max_steps before the runaway/settling integration in r):
 a rheometer-like Prony (90 modes over 30 decades, k = 1e-5; and with k = 3.5e-5 on a
-hold-and-retract), the modified power law on the boundary-element mapping of Maghami
-et al. (2024) (R = 27, w = E∞* = 1, ε∞ = 1.208, δ from α = 60.09 down by
-D = α + 12 (π² R)^{1/3} k^{−2/3} at |r_u|), and the power law of issue 12, item 6b;
-each with the defaults against the tight reference.
+hold-and-retract; 300 modes over 40 decades, k = 1e-8), a three-element solid with
+k = 1e-8, two broad log-normal bands (k = 1e-4), the modified power law on the
+boundary-element mapping of Maghami et al. (2024) (R = 27, w = E∞* = 1, ε∞ = 1.208,
+δ from α = 60.09 down by D = α + 12 (π² R)^{1/3} k^{−2/3} at |r_u|), and the power law
+of issue 12, item 6b; each with the defaults against the tight reference.
 
     python benchmarks/cycle.py --section broad   # only that section, merged in
 
@@ -57,8 +58,8 @@ def run(control, **knobs):
     return res, time.perf_counter() - t0
 
 
-def _broad_prony(k):
-    tau = np.logspace(-14.0, 16.0, 90)
+def _broad_prony(k, modes=90, decades=(-14.0, 16.0)):
+    tau = np.logspace(*decades, modes)
     c = tau**-0.15
     return jj.Prony(c=(1 - k) * c / c.sum(), tau=tau, E_inf=E)
 
@@ -86,6 +87,21 @@ BROAD = {  # name: (model, times, values, scene)
         _broad_prony(1e-5),
         *HISTORIES["load"],
         dict(control="load", R=R, w=W, eps_inf=EPS_INF),
+    ),
+    "prony 300 modes over 40 decades k 1e-8, approach-retract": lambda: (
+        _broad_prony(1e-8, 300, (-16.0, 24.0)),
+        *HISTORIES["displacement"],
+        dict(R=R, w=W, eps_inf=EPS_INF),
+    ),
+    "three-element k 1e-8, approach-retract": lambda: (
+        jj.ThreeElement(k=1e-8, T=1.0, E_inf=E),
+        *HISTORIES["displacement"],
+        dict(R=R, w=W, eps_inf=EPS_INF),
+    ),
+    "log-normal 2 bands sigma 3-4 k 1e-4, approach-retract": lambda: (
+        jj.LogNormalSpectrum(c=[0.5, 0.4999], tau=[1e-6, 1e3], sigma=[3.0, 4.0], E_inf=E),
+        *HISTORIES["displacement"],
+        dict(R=R, w=W, eps_inf=EPS_INF),
     ),
     "MPL k 0.1 n 0.2, BEM r_u -1e4": lambda: _bem(0.1, 0.2, -1e4),
     "MPL k 0.1 n 0.6, BEM r_u -1": lambda: _bem(0.1, 0.6, -1.0),
