@@ -17,9 +17,10 @@ The ``broad`` section runs materials whose slow band reaches astronomical edge s
 a rheometer-like Prony (90 modes over 30 decades, k = 1e-5; and with k = 3.5e-5 on a
 hold-and-retract; 300 modes over 40 decades, k = 1e-8), a three-element solid with
 k = 1e-8, two broad log-normal bands (k = 1e-4), the modified power law on the
-boundary-element mapping of Maghami et al. (2024) (R = 27, w = E∞* = 1, ε∞ = 1.208,
-δ from α = 60.09 down by D = α + 12 (π² R)^{1/3} k^{−2/3} at |r_u|), and the power law
-of issue 12, item 6b; each with the defaults against the tight reference.
+boundary-element mapping of Maghami et al. (2024) (`benchmarks/bem.py`'s, at α = 60.09
+and μ = 3: R = 27, w = E∞* = 1, ε∞ = 1.208, δ from α down by
+D = α + 12 (π² R)^{1/3} k^{−2/3} at |r_u|), and the power law of issue 12, item 6b; each
+with the defaults against the tight reference.
 
     python benchmarks/cycle.py --section broad   # only that section, merged in
 
@@ -37,6 +38,7 @@ import numpy as np
 
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
 import jkr_jax as jj  # noqa: E402
+from benchmarks import bem  # noqa: E402
 from benchmarks._common import machine_description, print_row, write_results  # noqa: E402
 
 jax.config.update("jax_enable_x64", True)
@@ -65,10 +67,7 @@ def _broad_prony(k, modes=90, decades=(-14.0, 16.0)):
 
 
 def _bem(k, n, r_u, alpha=60.09, mu=3.0):
-    R_bem = mu**3
-    D = alpha + 12 * (math.pi**2 * R_bem) ** (1 / 3) * k ** (-2 / 3)
-    model = jj.ModifiedPowerLaw(k=k, tau0=1.0, n=n)
-    return model, [0.0, D / abs(r_u)], [alpha, alpha - D], dict(R=R_bem, w=1.0, eps_inf=1.208)
+    return bem.scene(dict(k=k, n=n, r_u=r_u, alpha=alpha, mu=mu))  # bem.py's mapping
 
 
 BROAD = {  # name: (model, times, values, scene)
