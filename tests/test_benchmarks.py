@@ -196,3 +196,15 @@ def test_the_boundary_element_report_summarises_the_runs(tmp_path):
     assert "| all | 4 | 75 % | 9 | 0.900 | 0.5–1.1 |" in text
     assert "| α ≥ 30 (JKR-like) | 3 | 67 % | 9 | 0.700 | 0.5–0.9 |" in text
     assert "k = 0.01: 0.50–0.50; k = 0.1: 0.90–0.90." in text
+
+
+def test_the_readme_performance_block_is_what_the_report_makes_of_the_results():
+    """The block between the README's markers is generated: regenerate it with
+    ``python benchmarks/report.py`` after changing `benchmarks/results/` (it had drifted
+    once: joint-fit times of 10.2/1.56 s in the README against 7.01/0.709 s measured)."""
+    import report
+
+    with open(report.README) as handle:
+        readme = handle.read()
+    block = readme[readme.index(report.START) : readme.index(report.END) + len(report.END)]
+    assert block == report.section(), "run python benchmarks/report.py"
