@@ -288,9 +288,8 @@ def _edge_speeds(model, a, d, n, w, eps_inf, zone):
     """``da/dt`` of edges of radii ``a`` under flat-punch displacements ``d`` (the
     kinetics' root solve), for the first ``n`` lanes, `SPEED_CHUNK` at a time: one
     compiled program for the slow rates at the simulation's samples, at single points
-    and the band's edge speeds of its scene (`_scene`), whose cost follows ``n`` (a
-    point cost the samples' 1024 lanes before: 0.31 s for the 497 modes of a
-    `ModifiedPowerLaw`, five times in a cycle of 2.7 s)."""
+    and the band's edge speeds of its scene (`_scene`), whose cost follows ``n``, not
+    the padded size (a single point of a many-mode law used to cost the samples' lanes)."""
     a, d = (x.reshape(-1, SPEED_CHUNK) for x in (a, d))
 
     def chunk(i, v):
