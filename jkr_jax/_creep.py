@@ -207,10 +207,9 @@ def mode_padded(model):
     """An eager `Prony` with its modes padded to `mode_bucket` by zero-weight copies of
     its last mode (`jkr_jax._misc.zero_padded_modes`): the same material (a mode of
     weight 0 adds exactly 0; values agree to 1 ulp), so that eager calls for materials
-    of nearby mode counts share one compiled program.  Measured (2 cores,
-    2026-12-23): 5 modes padded to 8 run as fast (1e5 velocities 45-80 ms either way),
-    a new mode count compiled `g_eff` anew (0.4 s a contact).  Anything else, or a
-    traced Prony, is returned as it is."""
+    of nearby mode counts share one compiled program (a few padded modes run as fast;
+    a new mode count would compile `g_eff` anew).  Anything else, or a traced Prony, is
+    returned as it is."""
     if type(model) is not Prony or not is_concrete(model):
         return model
     padded = zero_padded_modes(model.c, model.tau)

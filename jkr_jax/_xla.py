@@ -1,30 +1,23 @@
 """XLA's compile settings for this library's programs on the CPU.
 
 XLA's classic CPU emitters compile this library's programs 30-45 % faster than the
-fusion emitters XLA uses by default, with the same results and run times (measured on
-2 cores, 2026-12-18, alternating runs: cold `jkr-jax demo` 14.2-14.3 -> 11.5-11.9 s,
-the demo's fit 0.61-0.66 s either way).  LLVM's optimisation level 1 instead of XLA's 2
-takes another 15-20 % off (2026-12-20, alternating: the default fit's XLA compile
-6.4-6.5 -> 4.9-5.4 s, cold `jkr-jax demo` 19.6-20.9 -> 17.3-17.5 s in a busy hour) at
-the same run times (the fit 0.43-0.58 s either way; 1e6 velocities of three model
-families within noise) and bit-identical forward results (G_eff of 1e5 velocities, four
-model families, both contacts); a fit's optimiser takes other steps in the last bits
-and ends within its tolerance (w 4e-10 apart).  Level 0 compiles faster still but runs
-4-5 times slower (the demo's fit 2.1 s against 0.44 s, 1e6 velocities of a 16-mode
-Prony 3.1-3.3 s against 0.66-0.86 s; 2026-12-22), so the first fit gains nothing.
+fusion emitters XLA uses by default, with the same results and run times.  LLVM's
+optimisation level 1 instead of XLA's 2 takes another 15-20 % off at the same run
+times and bit-identical forward results (a fit's optimiser takes other steps in the
+last bits and ends within its tolerance).  Level 0 compiles faster still but runs 4-5
+times slower, so the first fit gains nothing.
 
 XLA's CPU pipeline also rewrites every reduction of more than 32 elements into a
 reduce-window of 32 and a reduce of the partial results (its ``tree_reduction_rewriter``
 pass), two kernels that fuse with nothing: the default fit's program held 70 of them,
-the sums over its 45 modes in every functional and derivative.  Without the pass the
-sums fuse with the terms they add (2026-12-22, 2 cores, alternating fresh processes:
-the default fit's XLA compile 3.2-3.3 -> 2.4-2.5 s, its first call 5.1-5.2 -> 4.1-4.3 s
-and its run 0.42-0.43 -> 0.36-0.37 s; 1e5 velocities of four model families compile
-0.15-0.2 s faster and run as fast, but for the exact PowerLaw quadrature, 6-8 % slower;
-on a table 1e6 velocities run as fast and compile 0.3-0.4 s faster).  The sums are
-then sequential instead of in blocks of 32: forward results change in the last bits
-where more than 32 terms are summed (1e-15 relative for a 64-mode Prony), a fit's
-optimiser takes other steps in the last bits and ends within its tolerance.
+the sums over its modes in every functional and derivative.  Without the pass the sums
+fuse with the terms they add, and the fit compiles and runs faster (the exact PowerLaw
+quadrature runs a few per cent slower).  The sums are then sequential instead of in
+blocks of 32: forward results change in the last bits where more than 32 terms are
+summed (1e-15 relative for a 64-mode Prony), a fit's optimiser takes other steps in
+the last bits and ends within its tolerance.  The measurements (2 cores, alternating
+fresh processes) are in the bodies of the commits that set these options (73ea5fc,
+dd9bf0d, 60d95a1; `git log -- jkr_jax/_xla.py`).
 
 The command line is a process of its own and sets them as ``XLA_FLAGS``
 (`jkr_jax._commands.compile_flags`), as do the tests (``tests/conftest.py``).  Library

@@ -303,9 +303,8 @@ def fit_master_curve(
         step fits in the trust region it is taken whole, which settles the spectrum's
         weakly fixed tails (modes far outside the data, held only by the smoothness
         prior) in a few steps, where Levenberg–Marquardt's damping made them creep on
-        for hundreds: on the bundled sweeps WLF shifts take 74 steps instead of 258 and
-        free shifts 132 instead of 1 068, to a lower minimum, shifts within 3e-6
-        (2026-12-23).  A refinement that runs out of steps warns (RuntimeWarning).
+        for hundreds (the measured step counts are in the commit that made the change,
+        fd35318).  A refinement that runs out of steps warns (RuntimeWarning).
 
     Returns
     -------
