@@ -72,8 +72,8 @@ def scene(row):
 def run(row):
     """The benchmark row of one boundary-element run."""
     model, times, values, keywords = scene(row)
-    out = {k: row[k] for k in ("source", "r_u", "alpha", "mu", "k", "n")}
-    out = dict(section="runs", **out, bem=row["amplification"])
+    out = {"section": "runs"} | {k: row[k] for k in ("source", "r_u", "alpha", "mu", "k", "n")}
+    out["bem"] = row["amplification"]
     t0 = time.perf_counter()
     try:
         res = jj.jkr_cycle(model, times, values, **keywords)
@@ -90,7 +90,7 @@ def summary(rows):
     """The completed fraction, the slowest run and the ratio's median and range, over
     all runs and over the JKR-like ones (α ≥ 30)."""
     out = []
-    for name, chosen in (("all", rows), ("alpha>=30", [r for r in rows if r["alpha"] >= 30])):
+    for name, chosen in (("all", rows), ("alpha>=30", [r for r in rows if r["alpha"] >= JKR_LIKE])):
         done = [r for r in chosen if r["completed"]]
         ratios = np.array([r["ratio"] for r in done])
         out.append(
