@@ -64,8 +64,9 @@ from ._xla import fast_jit
 from ._zone import DOUBLE_HERTZ, AbstractZone, check_zone
 
 CONTROLS = ("displacement", "load")
-SLOW, FAST_RECEDING, FAST_GROWING, QUASI_STATIC, SEPARATED = (
+SLOW, SLAVED, FAST_RECEDING, FAST_GROWING, QUASI_STATIC, SEPARATED = (
     "slow",
+    "slaved",
     "fast receding",
     "fast growing",
     "quasi-static",
@@ -81,6 +82,15 @@ STALL_LIMIT = 200  # segments in a row that barely advance: the cycle is stuck
 # time, to the band end; a start that fast and slowing down, until half as fast
 RUNAWAY = 1e-6
 R_FIRST_STEP = 1e-3  # the first step of an integration in r moves ln a by this much
+# a slow edge whose relaxation rate −∂h/∂ln a (`_Scene.slaved_gap`) times the history's
+# segment (`_Scene.stiffness`) exceeds SLAVE_ENTER follows h = 0 (``slaved``) until it
+# falls below SLAVE_EXIT: the lag it neglects is ~1/stiffness of r's change
+SLAVE_ENTER, SLAVE_EXIT = 1e4, 1e3
+SLAVE_FOLD = 1e-2  # nor where ∂ln r/∂ln a falls below this (near a fold of the branch)
+SLAVED_TOLERANCE = 1e-4  # |predictor − root| in ln a that sizes the slaved march's steps
+# a fast branch entered from slaved (where h = 0 reaches the band's end) returns to the
+# band below (1 − SLAVED_MARGIN) of its end speed: there the two agree within rounding
+SLAVED_MARGIN = 1e-6
 
 
 def _d_eq(xp, a, w, E_inf):
@@ -182,6 +192,26 @@ class _Scene(eqx.Module):
         r_y, r_t = self.slopes(y, t)
         return -r_t / jnp.maximum(r_y, 0.1 * FOLD_SLOPE * jnp.abs(self.ratio(y, t)))
 
+    def interval(self, t):
+        """Length of the history's segment at t (the one to the right at a knot): the
+        time over which the far field drives the edge at one pace."""
+        i = jnp.clip(jnp.searchsorted(self.knots_t, t, side="right"), 1, self.knots_t.size - 1)
+        return jnp.maximum(self.knots_t[i] - self.knots_t[i - 1], 0.0)
+
+    def slaved_gap(self, y, t):
+        """``h = (d ln a/dt)_slow − (d ln a/dt)_branch``: the slow kinetics' rate less
+        the rate that holds r where it is.  A stiff slow edge sits at ``h = 0``."""
+        return self.slow_rate(y, t) - self.branch_rate(y, t)
+
+    def stiffness(self, y, t, h_y=None):
+        """``−∂_y h`` (`slaved_gap`) times the history's segment (`interval`): how many
+        relaxation times of the slow edge its drive's time holds (≫ 1: slaved).  0 near
+        a fold of r (``∂ ln r/∂ ln a < SLAVE_FOLD``), where the rate that holds r
+        diverges and the edge cannot follow it."""
+        h_y = jax.grad(self.slaved_gap)(y, t) if h_y is None else h_y
+        away = self.slopes(y, t)[0] > SLAVE_FOLD * jnp.abs(self.ratio(y, t))
+        return jnp.where(away, -h_y * self.interval(t), 0.0)
+
     def force(self, a, t):
         return _force(self.control, a, self.imposed(t), self.model.E_inf, self.R)
 
@@ -201,36 +231,47 @@ def _events(scene: _Scene, mode: str):
     def fold(t, y, args, **kw):
         return scene.slopes(y, t)[0] - FOLD_SLOPE * scene.ratio(y, t)
 
-    def slowed_receding(t, y, args, **kw):
-        return -scene.branch_rate(y, t) * jnp.exp(y) - scene.v_recede
+    def slowed_receding(t, y, args, **kw):  # args: (armed, margin) (`_segment`)
+        return -scene.branch_rate(y, t) * jnp.exp(y) - scene.v_recede * (1 - args[1])
 
     def slowed_growing(t, y, args, **kw):
-        return scene.branch_rate(y, t) * jnp.exp(y) - scene.v_grow
+        return scene.branch_rate(y, t) * jnp.exp(y) - scene.v_grow * (1 - args[1])
 
     def runaway(t, y, args, **kw):  # fast, and at the band's end before the far field moves
         pace = jnp.minimum(jnp.abs(scene.slow_rate(y, t)), scene.approach_rate(y, t))
         return 1.0 - RUNAWAY * scene.span() * pace
 
+    def stiff(t, y, args, **kw):  # armed: a slow segment that starts stiff is not
+        return jnp.where(args[0], 1.0 - scene.stiffness(y, t) / SLAVE_ENTER, 1.0)
+
     return {
-        SLOW: [below_grow, above_recede, runaway],
+        SLOW: [below_grow, above_recede, runaway, stiff],
         FAST_RECEDING: [fold, slowed_receding],
         FAST_GROWING: [fold, slowed_growing],
         QUASI_STATIC: [fold],
     }[mode]
 
 
+def _rate(scene, mode):
+    """``d ln a/dt`` of an edge in ``mode``."""
+    return scene.slow_rate if mode in (SLOW, SLAVED) else scene.branch_rate
+
+
 @fast_jit
 def _segment(
     scene: _Scene, mode: str, t0, y0, t1, ts, rtol, atol, max_steps: int, events=True, at=None,
-    adjoint=None,
+    adjoint=None, armed=True, margin=0.0,
 ):  # fmt: skip
     """Integrate one segment from ``(t0, y0)`` until ``t1`` or (with events) the first
     event.  Without events it is the differentiable replay of a known segment; ``at``
     (a time) adds the solution there as a third output (dense output of the same
     solve).  The tolerances are arrays (traced), so that changing them does not
     recompile.  ``adjoint``: diffrax's (`dfx.ForwardMode` for the replay, which is
-    differentiated in forward mode only)."""
-    rate = scene.slow_rate if mode == SLOW else scene.branch_rate
+    differentiated in forward mode only).  ``armed`` (traced): whether a slow segment
+    stops where its edge becomes stiff (not when it starts so, with no h = 0 to follow:
+    its other events would never fire); ``margin`` (traced): a fast branch ends below
+    (1 − margin) of the band's end speed (`SLAVED_MARGIN`)."""
+    rate = _rate(scene, mode)
     conditions = _events(scene, mode)
     span = scene.knots_t[-1] - scene.knots_t[0]
     event = None
@@ -261,6 +302,7 @@ def _segment(
         ),
         stepsize_controller=dfx.PIDController(rtol=rtol, atol=atol, jump_ts=scene.knots_t),
         event=event,
+        args=(jnp.asarray(armed), jnp.asarray(margin)),
         max_steps=max_steps,
         throw=False,
         **({} if adjoint is None else {"adjoint": adjoint}),
@@ -601,6 +643,120 @@ def _pace(scene, y, t, size):
     return abs(rate), (r_dot / left if r_dot * left > 0 else 0.0)
 
 
+@fast_jit
+def _slaved_point(scene, y, t):
+    """``(h, ∂h/∂ln a, ∂h/∂t, stiffness)`` of a slow edge at one point
+    (`_Scene.slaved_gap`), stacked (one transfer)."""
+    h, (h_y, h_t) = jax.value_and_grad(scene.slaved_gap, argnums=(0, 1))(y, t)
+    return jnp.stack([h, h_y, h_t, scene.stiffness(y, t, h_y)])
+
+
+def _slaved_values(scene, y, t):
+    return np.asarray(_slaved_point(scene, as_array(y), as_array(t))).tolist()
+
+
+def _slaved_root(scene, y, t):
+    """Damped Newton in ln a onto ``h = 0`` (`_Scene.slaved_gap`) at fixed t, from y,
+    strictly inside the slow band: ``(ln a, stiffness, d ln a/dt along h = 0)`` there,
+    or None (no root in the band, or h does not fall with ln a)."""
+    host = _host(scene)
+    lo, hi = host.r_grow * (1 + 1e-12), host.r_recede * (1 - 1e-12)
+    r = host.ratio(np.float64(y), np.float64(t))
+    inner = host.r_grow * (1 + 1e-10), host.r_recede * (1 - 1e-10)
+    if not inner[0] < r < inner[1]:  # a start outside the band (a predictor's overshoot)
+        y = _project(scene, y, t, min(max(r, inner[0]), inner[1]))[0]
+    h, h_y, h_t, stiffness = _slaved_values(scene, y, t)
+    span = host.knots_t[-1] - host.knots_t[0]
+    for _ in range(40):
+        if not h_y < 0:
+            return None
+        step = -h / h_y
+        if abs(step) <= 4 * np.spacing(abs(y)):  # converged: h at its rounding floor,
+            rate = -h_t / h_y  # and a root (not one the damping pinned at the band's end)
+            return (
+                (y, stiffness, rate) if abs(h) <= SLAVED_MARGIN * abs(rate) + 1e-9 / span else None
+            )
+        for _ in range(60):  # halve the step until it stays in the band and h shrinks
+            y_new = y + step
+            if lo < host.ratio(np.float64(y_new), np.float64(t)) < hi:
+                new = _slaved_values(scene, y_new, t)
+                if abs(new[0]) < abs(h) or abs(step) <= 1e-12 * max(1.0, abs(y)):
+                    break
+            step *= 0.5
+        else:
+            return None
+        y, (h, h_y, h_t, stiffness) = y_new, new
+    return None
+
+
+def _slaved_run(scene, t0, y0, t_to, ts, tolerance):
+    """March a slaved edge along ``h = 0`` from ``(t0, y0)`` (on it) to ``t_to``:
+    an Euler predictor along ``−∂_t h/∂_y h``, Newton back onto h = 0, steps sized so
+    that the two differ by ``tolerance`` in ln a, and every sample time in
+    ``(t0, t_to]`` a point of the march.  Where the root leaves the band, or its
+    stiffness falls below `SLAVE_EXIT`, the crossing is bisected.
+
+    Returns ``(t_stop, y_stop, which, samples, steps)``: which is None at t_to, 0 or 1
+    where h = 0 reaches the growing or receding end of the band, 2 where the edge
+    stops being stiff; samples maps sample indices to ln a.
+    """
+    span = float(scene.knots_t[-1] - scene.knots_t[0])
+    host = _host(scene)
+    found = _slaved_root(scene, y0, t0)
+    if found is None:  # (placed on h = 0 by `place`: only rounding separates them)
+        found = (y0, _slaved_values(scene, y0, t0)[3], 0.0)
+    t, (y, _, rate) = t0, found
+    later = np.nonzero((ts > t0) & (ts <= t_to))[0]
+    samples, steps, j = {}, 0, 0
+    dt = min(t_to - t0, math.sqrt(2 * tolerance) / max(abs(rate), 1e-300))
+
+    def at(t_new):  # the root at t_new from the predictor, or why there is none
+        guess = y + rate * (t_new - t)
+        found = _slaved_root(scene, guess, t_new)
+        if found is not None:
+            return (found, guess, None) if found[1] >= SLAVE_EXIT else (None, guess, 2)
+        r = host.ratio(np.float64(guess), np.float64(t_new))
+        inside = host.r_grow < r < host.r_recede
+        if inside and _slaved_values(scene, guess, t_new)[3] < SLAVE_EXIT:
+            return None, guess, 2
+        return None, guess, 0 if r < 1 else 1
+
+    while t < t_to:
+        t_next = min(t + max(dt, 1e-13 * span), t_to)
+        if j < len(later) and ts[later[j]] <= t_next:
+            t_next = float(ts[later[j]])
+        # a kink's own values are those of the history's next segment: t_to is reached
+        # from its left (h = 0 moves there; `place` solves it anew on the right)
+        left = t_next == t_to and t_to < float(scene.knots_t[-1])
+        found, guess, which = at(np.nextafter(t_to, -np.inf) if left else t_next)
+        short = (t_next - t) * abs(rate) <= tolerance or t_next - t <= 1e-13 * span
+        if found is None and not short:  # the predictor may have led Newton astray
+            dt = 0.25 * (t_next - t)
+            continue
+        if found is None:  # bisect the crossing between t (on h = 0) and t_next
+            lo, hi = t, t_next
+            while hi - lo > 1e-13 * span:
+                mid = 0.5 * (lo + hi)
+                found, _, why = at(mid)
+                if found is None:
+                    hi, which = mid, why
+                else:
+                    lo, (y, _, rate), t = mid, found, mid
+            return lo, y, which, samples, steps
+        err = abs(found[0] - guess)
+        if err > 4 * tolerance and t_next - t > 1e-13 * span:
+            dt = 0.25 * (t_next - t)  # rejected: too long for the Newton start
+            continue
+        if j < len(later) and t_next == ts[later[j]]:
+            samples[int(later[j])] = found[0]
+            j += 1
+        t, (y, _, rate) = t_next, found
+        steps += 1
+        grow = 0.9 * math.sqrt(tolerance / max(err, 1e-300))  # the predictor's error ∝ dt²
+        dt = max(dt, 1e-13 * span) * min(4.0, max(0.25, grow))
+    return t, y, None, samples, steps
+
+
 def _fold_point(scene, y, t, target):
     """Newton in (ln a, t) for ``r = target``, ``∂r/∂ln a = 0`` near ``(y, t)``."""
     y, t = jnp.asarray(y), jnp.asarray(t)
@@ -631,15 +787,19 @@ class _Piece:
     mode: str
     t0: float
     t1: float
-    start: str  # "initial" (relaxed JKR root at t0), "root" (on mode's branch), "continue"
+    start: str  # "initial" (relaxed JKR root at t0), "root" (on mode's branch), "continue",
+    # "slaved" (on h = 0)
     y0: float
-    end: str  # "end" of the history, "event" (condition ``which``), "fold" (exact fold)
+    end: str  # "end" of the history, "event" (condition ``which``), "fold" (exact fold),
+    # "switch" (to or from slaved, at a time kept in the replay: both rates agree there)
     which: int
     then: str  # what follows: "move" (same edge), "separate"
     t_tail: float  # slow pieces: start of the final run integrated in r (NaN: none)
     t_run: float = math.nan  # where it ran away (`RUNAWAY`): not integrated in time after
     t_settle: float = math.nan  # a slow start too fast to resolve, run in r (`_settle`)
     r_settle: float = math.nan  # to this ratio, reached at t_settle
+    y1: float = math.nan  # ln a at t1 (a slaved piece's end, replayed on h = 0 there)
+    margin: float = 0.0  # a fast piece's hand-back margin (`SLAVED_MARGIN`)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -993,18 +1153,28 @@ def _simulate(scene, setting, n_save, rtol, atol, max_steps):
         events.append((t, "snap-off" if receding else "jump-in", a, math.exp(y_new)))
         return place(t, y_new, branch)
 
-    def place(t, y, mode):
+    def place(t, y, mode, margin=0.0):
         """Start ``mode`` at (t, y), or the mode the edge actually takes there.
 
         Returns ``(mode, y, start)`` with start "root" when y was solved on the mode's
-        branch, "continue" when the edge carries on from y.
+        branch, "continue" when the edge carries on from y.  ``margin``: a fast branch
+        entered from slaved hands back only below (1 − margin) of the band's end speed.
         """
         if mode == SLOW:  # strictly inside the band, so that both events can fire
             r = _at(scene, y, t)["ratio"]
             lo, hi = targets[FAST_GROWING] * (1 + 1e-9), targets[FAST_RECEDING] * (1 - 1e-9)
             if not lo < r < hi:
                 y = _project(scene, y, t, min(max(r, lo), hi))[0]
+            if _slaved_values(scene, y, t)[3] >= SLAVE_ENTER:  # too stiff to integrate: slaved
+                slaved = _slaved_root(scene, y, t)
+                if slaved is not None:
+                    return SLAVED, slaved[0], "slaved"
             return SLOW, y, "continue"
+        if mode == SLAVED:  # onto h = 0 (re-placed at a kink of the history)
+            slaved = _slaved_root(scene, y, t)
+            if slaved is not None and slaved[1] >= SLAVE_EXIT:
+                return SLAVED, slaved[0], "slaved"
+            return place(t, y, SLOW)
         y_on, slope, miss = _project(scene, y, t, targets[mode])
         if not (slope > FOLD_SLOPE * targets[mode] and miss < 1e-6 * targets[mode]):
             return jump(t, y, mode)
@@ -1012,12 +1182,15 @@ def _simulate(scene, setting, n_save, rtol, atol, max_steps):
         # the segment integrates the right-hand side (evaluated at the kink itself, a
         # branch that stops there would be re-entered for ever)
         t_probe = min(t + 1e-9 * (t_end - float(times[0])), t_end)
-        still_fast = _at(scene, y_on, t_probe)["conditions"][mode] > 0
-        if not still_fast.all():  # slower than the band's edge speed: the kinetics ODE
+        conditions = _at(scene, y_on, t_probe)["conditions"][mode]
+        if mode != QUASI_STATIC:
+            conditions[1] += margin * (host.v_grow if mode == FAST_GROWING else host.v_recede)
+        if not (conditions > 0).all():  # slower than the band's edge speed: the kinetics ODE
             return place(t, y_on, SLOW)
         return mode, y_on, "root"
 
-    t, steps, stalled = float(times[0]), 0, 0
+    host = _host(scene)
+    t, steps, stalled, margin = float(times[0]), 0, 0, 0.0
     if setting.control == "displacement" and values[0] < 0:
         mode, y, start = SEPARATED, None, None
     else:
@@ -1047,7 +1220,7 @@ def _simulate(scene, setting, n_save, rtol, atol, max_steps):
                 start = "root"  # (replay: the contact radius is a root of r = r_grow)
             continue
         history = t_end - float(times[0])
-        piece = dict(mode=mode, t0=t, start=start, y0=y, which=-1, t_tail=math.nan)
+        piece = dict(mode=mode, t0=t, start=start, y0=y, which=-1, t_tail=math.nan, margin=margin)
         t_from, y_from, immediate = t, y, False
         if mode == SLOW:  # faster than the history's time resolves: in r, not in t
             pace, approach = _pace(scene, y, t, lanes)
@@ -1063,12 +1236,30 @@ def _simulate(scene, setting, n_save, rtol, atol, max_steps):
                 steps += int(run_steps)
                 t_from, y_from = max(float(t_e), t), float(y_e)
                 piece.update(t_settle=t_from, r_settle=float(r_e))
-        if immediate:  # a runaway from the start: no time to integrate
+        t_to = t_end
+        if mode == SLAVED:  # to the next kink of the history, where h = 0 moves at once
+            t_to = float(min(times[times > t], default=t_end))
+        if mode == SLAVED:  # along h = 0: root solves, no time integration
+            t_stop, y_stop, which, on_h, run_steps = _slaved_run(
+                scene, t, y, t_to, ts, SLAVED_TOLERANCE
+            )
+            steps += run_steps
+            inside = np.fromiter(on_h, int, len(on_h))
+            y_samples[inside] = np.fromiter(on_h.values(), float, len(on_h))
+            mode_samples[inside] = mode
+            if t in ts:  # (the start itself is a sample)
+                y_samples[ts == t], mode_samples[ts == t] = y, mode
+            segments.append((mode, t, t_stop))
+            event = which is not None
+        elif immediate:  # a runaway from the start: no time to integrate
             t_stop, y_stop, event = t, y, True
             segments.append((mode, t, t_stop))
         else:
-            at = (as_array(t_from), as_array(y_from), as_array(t_end))  # traced: no recompiles
-            sol = _segment(scene, mode, *at, ts_lanes, *tolerances, max_steps)
+            at = (as_array(t_from), as_array(y_from), as_array(t_to))  # traced: no recompiles
+            armed = mode != SLOW or _slaved_values(scene, y_from, t_from)[3] < SLAVE_ENTER
+            sol = _segment(
+                scene, mode, *at, ts_lanes, *tolerances, max_steps, armed=armed, margin=margin
+            )
             # the outcome's message read on the host: comparing the results on the device
             # compiled two one-operation programs in every process's first cycle
             outcome = dfx.RESULTS[sol.result]
@@ -1090,57 +1281,73 @@ def _simulate(scene, setting, n_save, rtol, atol, max_steps):
             mode_samples[span] = mode
             segments.append((mode, t, t_stop))
             event = bool(sol.event_mask)
-        piece.update(t1=t_stop)
-        if not event or t_stop >= t_end:
+        piece.update(t1=t_stop, y1=y_stop)
+        if mode == SLAVED and t_stop < t_end:  # continuous handovers (replayed as such)
+            end = "switch"
+            if which is None:  # at a kink of the history: h = 0 moved, placed anew
+                new = place(t_stop, y_stop, SLAVED)
+            elif which == 2:  # relaxes slowly enough again: the kinetics ODE
+                new = place(t_stop, y_stop, SLOW)
+            else:  # h = 0 reached the band's end: the fast branch there
+                branch = FAST_GROWING if which == 0 else FAST_RECEDING
+                new = place(t_stop, y_stop, branch, margin=SLAVED_MARGIN)
+        elif not event or t_stop >= t_end:
             plan.append(_Piece(**piece, end="end", then="move"))
             break
-        stop = _at(scene, y_stop, t_stop)
-        at_stop = stop["conditions"][mode]
-        if mode == SLOW:
-            fastest = min(_pace(scene, y_stop, t_stop, lanes))
-            at_stop = np.append(at_stop, 0.0 if immediate else 1.0 - RUNAWAY * history * fastest)
-        which = int(np.argmin(at_stop))
-        end = "event"
-        if mode == SLOW:
-            runaway = which == 2  # the rest of its run is integrated in r
-            if runaway:
-                branch, which = (FAST_GROWING, 0) if stop["ratio"] < 1.0 else (FAST_RECEDING, 1)
-            else:
-                branch = FAST_GROWING if which == 0 else FAST_RECEDING
-            # where the last, monotone run towards the band's end began (the replay's
-            # tail in r starts there)
-            t_tail = math.nan
-            if not immediate:
-                steps_at = np.asarray(t_steps), np.asarray(y_steps)
-                t_tail = _tail_start(scene, *steps_at, targets[branch], lanes)
-            piece.update(t_tail=t_tail)
-            if runaway:
-                run = _runaway_tail(
-                    scene, as_array(y_stop), as_array(t_stop), as_array(targets[branch]),
-                    *tolerances, max_steps,
-                )  # fmt: skip
-                t_e, y_e, solved, run_steps = (np.asarray(x) for x in run)
-                if not bool(solved):
-                    raise RuntimeError(
-                        f"the edge running away at t = {show(t_stop)} did not reach the end of "
-                        f"the slow band within max_steps = {max_steps} steps of its run in r"
-                    )
-                steps += int(run_steps)
-                # samples inside the run (about RUNAWAY of the history) keep its start
-                inside = (ts > t_stop) & (ts <= float(t_e))
-                y_samples[inside], mode_samples[inside] = y_stop, mode
-                piece.update(t_tail=t_stop if math.isnan(t_tail) else t_tail, t_run=t_stop)
-                t_stop, y_stop = max(float(t_e), t_stop), float(y_e)
-                segments[-1] = (mode, t, t_stop)
-            new = place(t_stop, y_stop, branch)
-        elif which == 0:  # fold of a fast branch: locate it exactly, then jump or separate
-            y_f, t_f = _fold_point(scene, y_stop, t_stop, targets[mode])
-            if abs(t_f - t_stop) < 1e-3 * (t_end - float(times[0])):
-                y_stop, t_stop, end = y_f, t_f, "fold"
-            new = jump(t_stop, y_stop, mode)
-        else:  # the branch slowed to the band's edge speed: back to the kinetics ODE
-            new = place(t_stop, y_stop, SLOW)
-        piece.update(t1=t_stop, which=which)
+        else:
+            stop = _at(scene, y_stop, t_stop)
+            at_stop = stop["conditions"][mode]
+            if mode == SLOW:
+                fastest = min(_pace(scene, y_stop, t_stop, lanes))
+                at_stop = np.append(
+                    at_stop, 0.0 if immediate else 1.0 - RUNAWAY * history * fastest
+                )
+                stiffness = _slaved_values(scene, y_stop, t_stop)[3]
+                at_stop = np.append(at_stop, 1.0 - stiffness / SLAVE_ENTER)
+            which = int(np.argmin(at_stop))
+            end = "event"
+            if mode == SLOW and which == 3:  # too stiff to integrate on: slaved from here
+                new, end = place(t_stop, y_stop, SLAVED), "switch"
+            elif mode == SLOW:
+                runaway = which == 2  # the rest of its run is integrated in r
+                if runaway:
+                    branch, which = (FAST_GROWING, 0) if stop["ratio"] < 1.0 else (FAST_RECEDING, 1)
+                else:
+                    branch = FAST_GROWING if which == 0 else FAST_RECEDING
+                # where the last, monotone run towards the band's end began (the replay's
+                # tail in r starts there)
+                t_tail = math.nan
+                if not immediate:
+                    steps_at = np.asarray(t_steps), np.asarray(y_steps)
+                    t_tail = _tail_start(scene, *steps_at, targets[branch], lanes)
+                piece.update(t_tail=t_tail)
+                if runaway:
+                    run = _runaway_tail(
+                        scene, as_array(y_stop), as_array(t_stop), as_array(targets[branch]),
+                        *tolerances, max_steps,
+                    )  # fmt: skip
+                    t_e, y_e, solved, run_steps = (np.asarray(x) for x in run)
+                    if not bool(solved):
+                        raise RuntimeError(
+                            f"the edge running away at t = {show(t_stop)} did not reach the end of "
+                            f"the slow band within max_steps = {max_steps} steps of its run in r"
+                        )
+                    steps += int(run_steps)
+                    # samples inside the run (about RUNAWAY of the history) keep its start
+                    inside = (ts > t_stop) & (ts <= float(t_e))
+                    y_samples[inside], mode_samples[inside] = y_stop, mode
+                    piece.update(t_tail=t_stop if math.isnan(t_tail) else t_tail, t_run=t_stop)
+                    t_stop, y_stop = max(float(t_e), t_stop), float(y_e)
+                    segments[-1] = (mode, t, t_stop)
+                new = place(t_stop, y_stop, branch)
+            elif which == 0:  # fold of a fast branch: locate it exactly, then jump or separate
+                y_f, t_f = _fold_point(scene, y_stop, t_stop, targets[mode])
+                if abs(t_f - t_stop) < 1e-3 * (t_end - float(times[0])):
+                    y_stop, t_stop, end = y_f, t_f, "fold"
+                new = jump(t_stop, y_stop, mode)
+            else:  # the branch slowed to the band's edge speed: back to the kinetics ODE
+                new = place(t_stop, y_stop, SLOW)
+        piece.update(t1=t_stop, which=-1 if which is None else which)
         then = "separate" if new[0] == SEPARATED else "move"
         plan.append(_Piece(**piece, end=end, then=then))
         # Bounded work: segments that barely advance (an edge chattering between the
@@ -1156,6 +1363,11 @@ def _simulate(scene, setting, n_save, rtol, atol, max_steps):
                 "history beyond the model's range, e.g. a penetration of metres); a larger "
                 "fast_tolerance may help"
             )
+        # a fast branch entered from slaved at the band's end, where the edge speed it
+        # asks for is the end's within rounding, hands back to slaved with a margin
+        margin = (
+            SLAVED_MARGIN if mode == SLAVED and new[0] in (FAST_GROWING, FAST_RECEDING) else 0.0
+        )
         (mode, y, start), t = new, t_stop
     else:
         raise RuntimeError(f"the cycle needed more than {MAX_SEGMENTS} segments")
@@ -1272,6 +1484,13 @@ def _fold_on(scene, y, t, target):
 _fold_step = fast_jit(_fold_on)
 
 
+def _on_slaved(scene, y, t):
+    """One Newton step onto ``h = 0`` (`_Scene.slaved_gap`) from a point on it: its
+    value is that point, its derivative the implicit one."""
+    h, h_y = jax.value_and_grad(scene.slaved_gap)(y, t)
+    return y - h / jax.lax.stop_gradient(h_y)
+
+
 class _ReplayNumbers(eqx.Module):
     """The numbers of a simulated cycle that `replay` repeats (traced: a new cycle of
     the same structure reuses the compiled replay)."""
@@ -1286,6 +1505,7 @@ class _ReplayNumbers(eqx.Module):
     atol: jax.Array
     time: jax.Array  # samples
     contact: jax.Array  # bool: radius > 0 at the sample
+    ln_radius: jax.Array  # the simulation's ln a at the samples (0 out of contact)
     t0: jax.Array  # per piece
     t1: jax.Array
     y0: jax.Array
@@ -1293,6 +1513,8 @@ class _ReplayNumbers(eqx.Module):
     t_run: jax.Array
     t_settle: jax.Array
     r_settle: jax.Array
+    y1: jax.Array
+    margin: jax.Array
     pull_index: jax.Array  # "sample": the sample of the pull-off force
     pull_t: jax.Array  # "branch": where the minimum was refined
     pull_y: jax.Array
@@ -1328,7 +1550,7 @@ def _replay_numbers(result) -> _ReplayNumbers:
     rtol, atol, _ = result._solver
     per_piece = [
         f64([getattr(p, name) for p in plan])
-        for name in ("t0", "t1", "y0", "t_tail", "t_run", "t_settle", "r_settle")
+        for name in ("t0", "t1", "y0", "t_tail", "t_run", "t_settle", "r_settle", "y1", "margin")
     ]
     sample = pull[1] if pull[0] == "sample" else 0
     t_min, y_min = (pull[1], pull[2]) if pull[0] == "branch" else (0.0, 0.0)
@@ -1336,10 +1558,14 @@ def _replay_numbers(result) -> _ReplayNumbers:
     # replay of a nearby n_save reuses the compiled one
     time = _sample_lanes(result.time)
     contact = np.concatenate([result.radius > 0, np.zeros(time.size - result.time.size, bool)])
+    with np.errstate(divide="ignore"):
+        ln_radius = np.where(
+            contact, np.log(np.pad(result.radius, (0, contact.size - result.radius.size))), 0.0
+        )
     return _ReplayNumbers(
         f64(setting.times), f64(setting.values), f64(setting.R), f64(setting.w),
         f64(setting.length), f64(setting.fast_tolerance), f64(rtol), f64(atol),
-        f64(time), jnp.asarray(contact), *per_piece,
+        f64(time), jnp.asarray(contact), f64(ln_radius), *per_piece,
         jnp.asarray(sample), f64(t_min), f64(y_min),
     )  # fmt: skip
 
@@ -1414,7 +1640,7 @@ def _replay(model, numbers: _ReplayNumbers, key: tuple):
     separation, separated, seen = jnp.asarray(jnp.nan), True, False
     ok = jnp.asarray(True)  # every integration of the replay succeeded
     for i, (mode, start, end, which, then, has_tail, runaway, settle) in enumerate(plan):
-        rate = scene.slow_rate if mode == SLOW else scene.branch_rate
+        rate = _rate(scene, mode)
         t0, t1, y_start = n.t0[i], n.t1[i], n.y0[i]
         if start == "initial":
             y_s = _on_branch(scene, y_start, t0, 1.0)
@@ -1424,9 +1650,21 @@ def _replay(model, numbers: _ReplayNumbers, key: tuple):
                 t_s = t0
             branch = FAST_GROWING if mode == SLOW else mode
             y_s = _on_branch(scene, y_start, t_s, targets[branch])
+        elif start == "slaved":  # solved on h = 0 where the last piece left the edge
+            t_s = t0 if separated else t_s  # (or at a contact, at a time the history fixes)
+            y_s = _on_slaved(scene, y_start, t_s)
         if settle:  # the fast start, run in r to where the simulation left it
             t_s, y_s, solved, _ = _tail(scene, y_s, t_s, n.r_settle[i], rtol, atol, max_steps)
             ok = ok & solved
+        if mode == SLAVED:  # on h = 0: its samples and end, each a root there
+            span = (ts >= t0) & (ts <= t1)
+            on_h = jax.vmap(functools.partial(_on_slaved, scene))
+            y = jnp.where(span, on_h(jnp.where(span, n.ln_radius, y_s), ts), y)
+            t_s, y_s = t1, _on_slaved(scene, n.y1[i], t1)
+            separated = False
+            if end != "switch":
+                break
+            continue
         t_from = n.t_settle[i] if settle else t0
         y0 = y_s - rate(y_s, t_s) * (t_s - t_from)  # the start time's sensitivity
         tail = end == "event" and mode == SLOW and has_tail
@@ -1438,7 +1676,7 @@ def _replay(model, numbers: _ReplayNumbers, key: tuple):
         ok = ok & (sol.result == dfx.RESULTS.successful)
         y_saved, y_last = sol.ys[:2]
         span = (ts >= t0) & (ts <= t1)
-        if mode != SLOW:
+        if mode in targets:
             onto = functools.partial(_on_branch, scene, target=targets[mode])
             y_saved = jax.vmap(onto)(y_saved, ts)
         y = jnp.where(span, y_saved, y)
@@ -1448,7 +1686,8 @@ def _replay(model, numbers: _ReplayNumbers, key: tuple):
             t_e, y_e, solved, _ = _tail(scene, sol.ys[2][0], t_x, target, rtol, atol, max_steps)
             ok = ok & solved
         elif end == "event":
-            condition = functools.partial(_events(scene, mode)[which], args=None)
+            args = (True, n.margin[i])
+            condition = functools.partial(_events(scene, mode)[which], args=args)
             c = condition(t1, y1)
             slope = jax.grad(condition, argnums=(0, 1))(t1, y1)
             dc_dt = jax.lax.stop_gradient(slope[0] + slope[1] * rate(y1, t1))
@@ -1456,6 +1695,8 @@ def _replay(model, numbers: _ReplayNumbers, key: tuple):
             y_e = y1 + jax.lax.stop_gradient(rate(y1, t1)) * (t_e - t1)
         elif end == "fold":
             y_e, t_e = _fold_on(scene, y1, t1, targets[mode])
+        elif end == "switch":  # to or from slaved: both rates agree there, t1 is kept
+            t_e, y_e = t1, y1
         else:
             break
         separated = then == "separate"

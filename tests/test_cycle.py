@@ -366,7 +366,7 @@ def test_a_penetration_of_metres_stops_with_a_reason_in_bounded_time():
 def test_the_host_side_scene_is_the_scenes_algebra_and_its_gradient(control, history):
     """The simulation builds its scene and reads r, its slopes, the branch rate, force,
     penetration, the event conditions and (through one kinetics program) the slow rate
-    on the host (`_HostScene`, slopes written out); they are the scene's own
+    and the slaved edge's stiffness on the host (`_HostScene`, slopes written out); they are the scene's own
     definitions (`_Scene` traced, slopes by `jax.grad`) at random points, at the
     history's knots (where the right-hand slope is taken), outside the history and
     where the radius is clipped."""
@@ -393,7 +393,7 @@ def test_the_host_side_scene_is_the_scenes_algebra_and_its_gradient(control, his
     def reference(y, t):
         r_y, r_t = scene.slopes(y, t)
         conditions = {
-            m: jax.numpy.stack([c(t, y, None) for c in _cycle._events(scene, m)])
+            m: jax.numpy.stack([c(t, y, (True, 0.0)) for c in _cycle._events(scene, m)])
             for m in (_cycle.SLOW, _cycle.FAST_RECEDING, _cycle.FAST_GROWING, _cycle.QUASI_STATIC)
         }
         a = jax.numpy.exp(y)
@@ -405,6 +405,8 @@ def test_the_host_side_scene_is_the_scenes_algebra_and_its_gradient(control, his
 
     with jax.numpy_dtype_promotion("standard"):
         want = jax.jit(jax.vmap(reference))(y, t)
+    want_stiff = want["conditions"][_cycle.SLOW][:, -1]
+    want["conditions"][_cycle.SLOW] = want["conditions"][_cycle.SLOW][:, :-1]
     for i in range(y.size):
         got = host.point(y[i], t[i])
         for name in ("ratio", "r_y", "r_t", "branch_rate", "force"):
@@ -414,6 +416,9 @@ def test_the_host_side_scene_is_the_scenes_algebra_and_its_gradient(control, his
                 span = times[-1] - times[0]
                 runaway = 1.0 - _cycle.RUNAWAY * span * min(_cycle._pace(scene, y[i], t[i], 64))
                 c = np.append(c, runaway)
+                # the stiffness: one program's (h, its slopes) against the vmapped grad's
+                stiff = 1.0 - _cycle._slaved_values(scene, y[i], t[i])[3] / _cycle.SLAVE_ENTER
+                assert stiff == pytest.approx(float(want_stiff[i]), rel=1e-9, abs=1e-300)
             np.testing.assert_allclose(c, np.asarray(want["conditions"][mode][i]), rtol=1e-12)
     # the root scan's ratios along a line of radii, and the samples of a run of points
     np.testing.assert_allclose(host.ratio(y, t), np.asarray(want["ratio"]), rtol=1e-13)
