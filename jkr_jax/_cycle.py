@@ -23,6 +23,12 @@ Tsit5, the history's kinks as step-size jump points; events end each segment):
   carry the load: the edge jumps, at fixed far field, to the nearest stable radius on
   the branch (inward: snap-off; outward: jump-in) or, when none exists inward, the
   contact separates (pull-off);
+* ``slaved``: a slow edge that relaxes onto the rate its drive asks for far faster than
+  the drive changes (after `SLAVE_BUDGET` steps, or a run of segments that barely
+  advance, where its stiffness is above `SLAVE_ENTER`) sits where
+  ``h = (d ln a/dt)_slow − (d ln a/dt)_branch = 0`` (`_Scene.slaved_gap`), to first
+  order in 1/stiffness: ln a is then a root at each time, marched by root solves (the
+  edge pinned near a band's end, or sliding along it);
 * ``quasi-static``: when the whole band lies within ``f`` of ``w`` (``k`` close to 1)
   the edge follows relaxed JKR, ``r = 1``;
 * ``separated``: under displacement control contact is made again (jump-in on the fast
@@ -82,11 +88,15 @@ STALL_LIMIT = 200  # segments in a row that barely advance: the cycle is stuck
 # time, to the band end; a start that fast and slowing down, until half as fast
 RUNAWAY = 1e-6
 R_FIRST_STEP = 1e-3  # the first step of an integration in r moves ln a by this much
-# a slow edge whose relaxation rate −∂h/∂ln a (`_Scene.slaved_gap`) times the history's
-# segment (`_Scene.stiffness`) exceeds SLAVE_ENTER follows h = 0 (``slaved``) until it
-# falls below SLAVE_EXIT: the lag it neglects is ~1/stiffness of r's change
+# a slow segment pauses after SLAVE_BUDGET steps, or starts after SLAVE_CHATTER segments
+# in a row that barely advanced; if there the edge's relaxation rate −∂h/∂ln a
+# (`_Scene.slaved_gap`) times the history's segment (`_Scene.stiffness`) is at least
+# SLAVE_ENTER, it follows h = 0 (``slaved``) until that falls below SLAVE_EXIT (the lag
+# it neglects is ~1/stiffness of r's change), or ∂ln r/∂ln a below SLAVE_FOLD (a fold)
 SLAVE_ENTER, SLAVE_EXIT = 1e4, 1e3
-SLAVE_FOLD = 1e-2  # nor where ∂ln r/∂ln a falls below this (near a fold of the branch)
+SLAVE_BUDGET = 500
+SLAVE_CHATTER = 4
+SLAVE_FOLD = 1e-2
 SLAVED_TOLERANCE = 1e-4  # |predictor − root| in ln a that sizes the slaved march's steps
 # a fast branch entered from slaved (where h = 0 reaches the band's end) returns to the
 # band below (1 − SLAVED_MARGIN) of its end speed: there the two agree within rounding
@@ -231,21 +241,18 @@ def _events(scene: _Scene, mode: str):
     def fold(t, y, args, **kw):
         return scene.slopes(y, t)[0] - FOLD_SLOPE * scene.ratio(y, t)
 
-    def slowed_receding(t, y, args, **kw):  # args: (armed, margin) (`_segment`)
-        return -scene.branch_rate(y, t) * jnp.exp(y) - scene.v_recede * (1 - args[1])
+    def slowed_receding(t, y, args, **kw):  # args: the hand-back margin (`_segment`)
+        return -scene.branch_rate(y, t) * jnp.exp(y) - scene.v_recede * (1 - args)
 
     def slowed_growing(t, y, args, **kw):
-        return scene.branch_rate(y, t) * jnp.exp(y) - scene.v_grow * (1 - args[1])
+        return scene.branch_rate(y, t) * jnp.exp(y) - scene.v_grow * (1 - args)
 
     def runaway(t, y, args, **kw):  # fast, and at the band's end before the far field moves
         pace = jnp.minimum(jnp.abs(scene.slow_rate(y, t)), scene.approach_rate(y, t))
         return 1.0 - RUNAWAY * scene.span() * pace
 
-    def stiff(t, y, args, **kw):  # armed: a slow segment that starts stiff is not
-        return jnp.where(args[0], 1.0 - scene.stiffness(y, t) / SLAVE_ENTER, 1.0)
-
     return {
-        SLOW: [below_grow, above_recede, runaway, stiff],
+        SLOW: [below_grow, above_recede, runaway],
         FAST_RECEDING: [fold, slowed_receding],
         FAST_GROWING: [fold, slowed_growing],
         QUASI_STATIC: [fold],
@@ -260,16 +267,14 @@ def _rate(scene, mode):
 @fast_jit
 def _segment(
     scene: _Scene, mode: str, t0, y0, t1, ts, rtol, atol, max_steps: int, events=True, at=None,
-    adjoint=None, armed=True, margin=0.0,
+    adjoint=None, margin=0.0,
 ):  # fmt: skip
     """Integrate one segment from ``(t0, y0)`` until ``t1`` or (with events) the first
     event.  Without events it is the differentiable replay of a known segment; ``at``
     (a time) adds the solution there as a third output (dense output of the same
     solve).  The tolerances are arrays (traced), so that changing them does not
     recompile.  ``adjoint``: diffrax's (`dfx.ForwardMode` for the replay, which is
-    differentiated in forward mode only).  ``armed`` (traced): whether a slow segment
-    stops where its edge becomes stiff (not when it starts so, with no h = 0 to follow:
-    its other events would never fire); ``margin`` (traced): a fast branch ends below
+    differentiated in forward mode only).  ``margin`` (traced): a fast branch ends below
     (1 − margin) of the band's end speed (`SLAVED_MARGIN`)."""
     rate = _rate(scene, mode)
     conditions = _events(scene, mode)
@@ -302,7 +307,7 @@ def _segment(
         ),
         stepsize_controller=dfx.PIDController(rtol=rtol, atol=atol, jump_ts=scene.knots_t),
         event=event,
-        args=(jnp.asarray(armed), jnp.asarray(margin)),
+        args=jnp.asarray(margin),
         max_steps=max_steps,
         throw=False,
         **({} if adjoint is None else {"adjoint": adjoint}),
@@ -657,8 +662,8 @@ def _slaved_values(scene, y, t):
 
 def _slaved_root(scene, y, t):
     """Damped Newton in ln a onto ``h = 0`` (`_Scene.slaved_gap`) at fixed t, from y,
-    strictly inside the slow band: ``(ln a, stiffness, d ln a/dt along h = 0)`` there,
-    or None (no root in the band, or h does not fall with ln a)."""
+    strictly inside the slow band: ``(ln a, stiffness, d ln a/dt along h = 0, ∂h/∂ln a)``
+    there, or None (no root in the band, or h does not fall with ln a)."""
     host = _host(scene)
     lo, hi = host.r_grow * (1 + 1e-12), host.r_recede * (1 - 1e-12)
     r = host.ratio(np.float64(y), np.float64(t))
@@ -673,9 +678,8 @@ def _slaved_root(scene, y, t):
         step = -h / h_y
         if abs(step) <= 4 * np.spacing(abs(y)):  # converged: h at its rounding floor,
             rate = -h_t / h_y  # and a root (not one the damping pinned at the band's end)
-            return (
-                (y, stiffness, rate) if abs(h) <= SLAVED_MARGIN * abs(rate) + 1e-9 / span else None
-            )
+            found = abs(h) <= SLAVED_MARGIN * abs(rate) + 1e-9 / span
+            return (y, stiffness, rate, h_y) if found else None
         for _ in range(60):  # halve the step until it stays in the band and h shrinks
             y_new = y + step
             if lo < host.ratio(np.float64(y_new), np.float64(t)) < hi:
@@ -698,14 +702,15 @@ def _slaved_run(scene, t0, y0, t_to, ts, tolerance):
 
     Returns ``(t_stop, y_stop, which, samples, steps)``: which is None at t_to, 0 or 1
     where h = 0 reaches the growing or receding end of the band, 2 where the edge
-    stops being stiff; samples maps sample indices to ln a.
+    stops being stiff; samples maps sample indices to ``(ln a, ∂h/∂ln a)``.
     """
     span = float(scene.knots_t[-1] - scene.knots_t[0])
     host = _host(scene)
     found = _slaved_root(scene, y0, t0)
     if found is None:  # (placed on h = 0 by `place`: only rounding separates them)
-        found = (y0, _slaved_values(scene, y0, t0)[3], 0.0)
-    t, (y, _, rate) = t0, found
+        h, h_y, _, stiffness = _slaved_values(scene, y0, t0)
+        found = (y0, stiffness, 0.0, h_y)
+    t, (y, _, rate, _) = t0, found
     later = np.nonzero((ts > t0) & (ts <= t_to))[0]
     samples, steps, j = {}, 0, 0
     dt = min(t_to - t0, math.sqrt(2 * tolerance) / max(abs(rate), 1e-300))
@@ -741,16 +746,16 @@ def _slaved_run(scene, t0, y0, t_to, ts, tolerance):
                 if found is None:
                     hi, which = mid, why
                 else:
-                    lo, (y, _, rate), t = mid, found, mid
+                    lo, (y, _, rate, _), t = mid, found, mid
             return lo, y, which, samples, steps
         err = abs(found[0] - guess)
         if err > 4 * tolerance and t_next - t > 1e-13 * span:
             dt = 0.25 * (t_next - t)  # rejected: too long for the Newton start
             continue
         if j < len(later) and t_next == ts[later[j]]:
-            samples[int(later[j])] = found[0]
+            samples[int(later[j])] = found[0], found[3]
             j += 1
-        t, (y, _, rate) = t_next, found
+        t, (y, _, rate, _) = t_next, found
         steps += 1
         grow = 0.9 * math.sqrt(tolerance / max(err, 1e-300))  # the predictor's error ∝ dt²
         dt = max(dt, 1e-13 * span) * min(4.0, max(0.25, grow))
@@ -799,6 +804,8 @@ class _Piece:
     t_settle: float = math.nan  # a slow start too fast to resolve, run in r (`_settle`)
     r_settle: float = math.nan  # to this ratio, reached at t_settle
     y1: float = math.nan  # ln a at t1 (a slaved piece's end, replayed on h = 0 there)
+    h_y0: float = 1.0  # a slaved piece's ∂h/∂ln a at its start and end (`_on_slaved`)
+    h_y1: float = 1.0
     margin: float = 0.0  # a fast piece's hand-back margin (`SLAVED_MARGIN`)
 
 
@@ -852,6 +859,7 @@ class CycleResult:
     _plan: tuple = dataclasses.field(repr=False)
     _pull_off_at: tuple = dataclasses.field(repr=False)
     _solver: tuple = dataclasses.field(repr=False)
+    _slaved_slopes: np.ndarray = dataclasses.field(repr=False)  # ∂h/∂ln a, slaved samples
 
     def work(self) -> float:
         """The loop integral ``∫ F dδ`` (J) over the samples in contact (trapezoids).
@@ -1125,6 +1133,7 @@ def _simulate(scene, setting, n_save, rtol, atol, max_steps):
     ts_lanes = as_array(_sample_lanes(ts))
     t_end = float(times[-1])
     y_samples = np.full(n_save, np.nan)
+    h_y_samples = np.ones(n_save)  # ∂h/∂ln a at the slaved samples (`_on_slaved`)
     mode_samples = np.full(n_save, SEPARATED, dtype=object)
     events, segments, plan = [], [], []
     scale = (setting.w * setting.R**2 / float(scene.model.E_inf)) ** (1 / 3)
@@ -1165,10 +1174,6 @@ def _simulate(scene, setting, n_save, rtol, atol, max_steps):
             lo, hi = targets[FAST_GROWING] * (1 + 1e-9), targets[FAST_RECEDING] * (1 - 1e-9)
             if not lo < r < hi:
                 y = _project(scene, y, t, min(max(r, lo), hi))[0]
-            if _slaved_values(scene, y, t)[3] >= SLAVE_ENTER:  # too stiff to integrate: slaved
-                slaved = _slaved_root(scene, y, t)
-                if slaved is not None:
-                    return SLAVED, slaved[0], "slaved"
             return SLOW, y, "continue"
         if mode == SLAVED:  # onto h = 0 (re-placed at a kink of the history)
             slaved = _slaved_root(scene, y, t)
@@ -1190,7 +1195,7 @@ def _simulate(scene, setting, n_save, rtol, atol, max_steps):
         return mode, y_on, "root"
 
     host = _host(scene)
-    t, steps, stalled, margin = float(times[0]), 0, 0, 0.0
+    t, steps, stalled, margin, slow_steps = float(times[0]), 0, 0, 0.0, 0
     if setting.control == "displacement" and values[0] < 0:
         mode, y, start = SEPARATED, None, None
     else:
@@ -1220,8 +1225,13 @@ def _simulate(scene, setting, n_save, rtol, atol, max_steps):
                 start = "root"  # (replay: the contact radius is a root of r = r_grow)
             continue
         history = t_end - float(times[0])
+        if mode == SLOW and stalled >= SLAVE_CHATTER:  # bouncing at a band's end: stiff?
+            if _slaved_values(scene, y, t)[3] >= SLAVE_ENTER:
+                slaved = _slaved_root(scene, y, t)
+                if slaved is not None:
+                    mode, y, start = SLAVED, slaved[0], "slaved"
         piece = dict(mode=mode, t0=t, start=start, y0=y, which=-1, t_tail=math.nan, margin=margin)
-        t_from, y_from, immediate = t, y, False
+        t_from, y_from, immediate, paused = t, y, False, False
         if mode == SLOW:  # faster than the history's time resolves: in r, not in t
             pace, approach = _pace(scene, y, t, lanes)
             immediate = RUNAWAY * history * min(pace, approach) >= 1.0
@@ -1245,10 +1255,13 @@ def _simulate(scene, setting, n_save, rtol, atol, max_steps):
             )
             steps += run_steps
             inside = np.fromiter(on_h, int, len(on_h))
-            y_samples[inside] = np.fromiter(on_h.values(), float, len(on_h))
+            y_samples[inside], h_y_samples[inside] = np.reshape(list(on_h.values()), (-1, 2)).T
             mode_samples[inside] = mode
+            h_y0 = _slaved_values(scene, y, t)[1]
             if t in ts:  # (the start itself is a sample)
-                y_samples[ts == t], mode_samples[ts == t] = y, mode
+                y_samples[ts == t], mode_samples[ts == t], h_y_samples[ts == t] = y, mode, h_y0
+            t_h = np.nextafter(t_stop, -np.inf) if which is None and t_stop < t_end else t_stop
+            piece.update(h_y0=h_y0, h_y1=_slaved_values(scene, y_stop, t_h)[1])
             segments.append((mode, t, t_stop))
             event = which is not None
         elif immediate:  # a runaway from the start: no time to integrate
@@ -1256,19 +1269,30 @@ def _simulate(scene, setting, n_save, rtol, atol, max_steps):
             segments.append((mode, t, t_stop))
         else:
             at = (as_array(t_from), as_array(y_from), as_array(t_to))  # traced: no recompiles
-            armed = mode != SLOW or _slaved_values(scene, y_from, t_from)[3] < SLAVE_ENTER
             sol = _segment(
-                scene, mode, *at, ts_lanes, *tolerances, max_steps, armed=armed, margin=margin
+                scene,
+                mode,
+                *at,
+                ts_lanes,
+                *tolerances,
+                min(max_steps, SLAVE_BUDGET) if mode == SLOW else max_steps,
+                margin=as_array(np.float64(margin)),  # traced: no recompiles
             )
             # the outcome's message read on the host: comparing the results on the device
             # compiled two one-operation programs in every process's first cycle
             outcome = dfx.RESULTS[sol.result]
-            if outcome == dfx.RESULTS[dfx.RESULTS.max_steps_reached]:
+            out_of_steps = outcome == dfx.RESULTS[dfx.RESULTS.max_steps_reached]
+            slow_steps = (slow_steps if start == "paused" else 0) + int(
+                sol.stats["num_accepted_steps"]
+            )
+            paused = out_of_steps and mode == SLOW and slow_steps < max_steps
+            if out_of_steps and not paused:
                 raise RuntimeError(
                     f"a {mode} segment from t = {show(t)} needed more than max_steps = "
                     f"{max_steps} steps; raise max_steps or fast_tolerance"
                 )
-            if outcome != dfx.RESULTS[dfx.RESULTS.successful] and not bool(sol.event_mask):
+            failed = outcome != dfx.RESULTS[dfx.RESULTS.successful]
+            if failed and not paused and not bool(sol.event_mask):
                 raise RuntimeError(
                     f"a {mode} segment from t = {show(t)} failed ({outcome}): the edge "
                     "kinetics could not be integrated there"
@@ -1282,7 +1306,13 @@ def _simulate(scene, setting, n_save, rtol, atol, max_steps):
             segments.append((mode, t, t_stop))
             event = bool(sol.event_mask)
         piece.update(t1=t_stop, y1=y_stop)
-        if mode == SLAVED and t_stop < t_end:  # continuous handovers (replayed as such)
+        if paused:  # a slow edge that took SLAVE_BUDGET steps: stiff (slaved), or more
+            end, new, which = "switch", (SLOW, y_stop, "paused"), None
+            if _slaved_values(scene, y_stop, t_stop)[3] >= SLAVE_ENTER:
+                slaved = _slaved_root(scene, y_stop, t_stop)
+                if slaved is not None:
+                    new = SLAVED, slaved[0], "slaved"
+        elif mode == SLAVED and t_stop < t_end:  # continuous handovers (replayed as such)
             end = "switch"
             if which is None:  # at a kink of the history: h = 0 moved, placed anew
                 new = place(t_stop, y_stop, SLAVED)
@@ -1302,13 +1332,9 @@ def _simulate(scene, setting, n_save, rtol, atol, max_steps):
                 at_stop = np.append(
                     at_stop, 0.0 if immediate else 1.0 - RUNAWAY * history * fastest
                 )
-                stiffness = _slaved_values(scene, y_stop, t_stop)[3]
-                at_stop = np.append(at_stop, 1.0 - stiffness / SLAVE_ENTER)
             which = int(np.argmin(at_stop))
             end = "event"
-            if mode == SLOW and which == 3:  # too stiff to integrate on: slaved from here
-                new, end = place(t_stop, y_stop, SLAVED), "switch"
-            elif mode == SLOW:
+            if mode == SLOW:
                 runaway = which == 2  # the rest of its run is integrated in r
                 if runaway:
                     branch, which = (FAST_GROWING, 0) if stop["ratio"] < 1.0 else (FAST_RECEDING, 1)
@@ -1373,12 +1399,12 @@ def _simulate(scene, setting, n_save, rtol, atol, max_steps):
         raise RuntimeError(f"the cycle needed more than {MAX_SEGMENTS} segments")
     return _assemble(
         scene, setting, targets, ts, y_samples, mode_samples, events, segments, plan,
-        separation, steps, (rtol, atol, max_steps),
+        separation, steps, (rtol, atol, max_steps), h_y_samples,
     )  # fmt: skip
 
 
 def _assemble(scene, setting, targets, ts, y, modes, events, segments, plan, separation,
-              steps, solver):  # fmt: skip
+              steps, solver, h_y):  # fmt: skip
     contact = np.isfinite(y) & (modes != SEPARATED)
     fast = np.isin(modes, list(targets))
     y = np.where(contact, y, 0.0)
@@ -1422,6 +1448,7 @@ def _assemble(scene, setting, targets, ts, y, modes, events, segments, plan, sep
         _plan=tuple(plan),
         _pull_off_at=pull_off_at,
         _solver=solver,
+        _slaved_slopes=h_y,
     )
 
 
@@ -1484,11 +1511,12 @@ def _fold_on(scene, y, t, target):
 _fold_step = fast_jit(_fold_on)
 
 
-def _on_slaved(scene, y, t):
-    """One Newton step onto ``h = 0`` (`_Scene.slaved_gap`) from a point on it: its
-    value is that point, its derivative the implicit one."""
-    h, h_y = jax.value_and_grad(scene.slaved_gap)(y, t)
-    return y - h / jax.lax.stop_gradient(h_y)
+def _on_slaved(scene, y, t, h_y):
+    """One Newton step onto ``h = 0`` (`_Scene.slaved_gap`) from a point on it, with
+    the slope ``h_y = ∂h/∂ln a`` the simulation found there: its value is that point,
+    its derivative the implicit one (``−∂h/∂h_y``; the slope a number, so the replay
+    never differentiates through a derivative of the kinetics)."""
+    return y - scene.slaved_gap(y, t) / h_y
 
 
 class _ReplayNumbers(eqx.Module):
@@ -1506,6 +1534,7 @@ class _ReplayNumbers(eqx.Module):
     time: jax.Array  # samples
     contact: jax.Array  # bool: radius > 0 at the sample
     ln_radius: jax.Array  # the simulation's ln a at the samples (0 out of contact)
+    h_y: jax.Array  # its ∂h/∂ln a at the slaved samples (1 elsewhere)
     t0: jax.Array  # per piece
     t1: jax.Array
     y0: jax.Array
@@ -1514,6 +1543,8 @@ class _ReplayNumbers(eqx.Module):
     t_settle: jax.Array
     r_settle: jax.Array
     y1: jax.Array
+    h_y0: jax.Array
+    h_y1: jax.Array
     margin: jax.Array
     pull_index: jax.Array  # "sample": the sample of the pull-off force
     pull_t: jax.Array  # "branch": where the minimum was refined
@@ -1550,7 +1581,19 @@ def _replay_numbers(result) -> _ReplayNumbers:
     rtol, atol, _ = result._solver
     per_piece = [
         f64([getattr(p, name) for p in plan])
-        for name in ("t0", "t1", "y0", "t_tail", "t_run", "t_settle", "r_settle", "y1", "margin")
+        for name in (
+            "t0",
+            "t1",
+            "y0",
+            "t_tail",
+            "t_run",
+            "t_settle",
+            "r_settle",
+            "y1",
+            "h_y0",
+            "h_y1",
+            "margin",
+        )  # fmt: skip
     ]
     sample = pull[1] if pull[0] == "sample" else 0
     t_min, y_min = (pull[1], pull[2]) if pull[0] == "branch" else (0.0, 0.0)
@@ -1565,7 +1608,9 @@ def _replay_numbers(result) -> _ReplayNumbers:
     return _ReplayNumbers(
         f64(setting.times), f64(setting.values), f64(setting.R), f64(setting.w),
         f64(setting.length), f64(setting.fast_tolerance), f64(rtol), f64(atol),
-        f64(time), jnp.asarray(contact), f64(ln_radius), *per_piece,
+        f64(time), jnp.asarray(contact), f64(ln_radius),
+        f64(np.pad(result._slaved_slopes, (0, time.size - result.time.size), constant_values=1.0)),
+        *per_piece,
         jnp.asarray(sample), f64(t_min), f64(y_min),
     )  # fmt: skip
 
@@ -1652,15 +1697,17 @@ def _replay(model, numbers: _ReplayNumbers, key: tuple):
             y_s = _on_branch(scene, y_start, t_s, targets[branch])
         elif start == "slaved":  # solved on h = 0 where the last piece left the edge
             t_s = t0 if separated else t_s  # (or at a contact, at a time the history fixes)
-            y_s = _on_slaved(scene, y_start, t_s)
+            y_s = _on_slaved(scene, y_start, t_s, n.h_y0[i])
         if settle:  # the fast start, run in r to where the simulation left it
             t_s, y_s, solved, _ = _tail(scene, y_s, t_s, n.r_settle[i], rtol, atol, max_steps)
             ok = ok & solved
         if mode == SLAVED:  # on h = 0: its samples and end, each a root there
             span = (ts >= t0) & (ts <= t1)
             on_h = jax.vmap(functools.partial(_on_slaved, scene))
-            y = jnp.where(span, on_h(jnp.where(span, n.ln_radius, y_s), ts), y)
-            t_s, y_s = t1, _on_slaved(scene, n.y1[i], t1)
+            y = jnp.where(span, on_h(jnp.where(span, n.ln_radius, y_s), ts, n.h_y), y)
+            # a kink's end is h = 0 of the segment before it (`_slaved_run`)
+            t_h = jnp.nextafter(t1, -jnp.inf) if which == -1 and end == "switch" else t1
+            t_s, y_s = t1, _on_slaved(scene, n.y1[i], t_h, n.h_y1[i])
             separated = False
             if end != "switch":
                 break
@@ -1686,8 +1733,7 @@ def _replay(model, numbers: _ReplayNumbers, key: tuple):
             t_e, y_e, solved, _ = _tail(scene, sol.ys[2][0], t_x, target, rtol, atol, max_steps)
             ok = ok & solved
         elif end == "event":
-            args = (True, n.margin[i])
-            condition = functools.partial(_events(scene, mode)[which], args=args)
+            condition = functools.partial(_events(scene, mode)[which], args=n.margin[i])
             c = condition(t1, y1)
             slope = jax.grad(condition, argnums=(0, 1))(t1, y1)
             dc_dt = jax.lax.stop_gradient(slope[0] + slope[1] * rate(y1, t1))

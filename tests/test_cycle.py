@@ -355,19 +355,73 @@ def test_a_history_of_picoseconds_runs_and_separates_at_the_fast_limit():
     assert res.separation_force == pytest.approx(fast, rel=1e-5)
 
 
-def test_a_penetration_of_metres_stops_with_a_reason_in_bounded_time():
-    # once did not return in 280 s: the edge chatters at the end of the slow band
-    with pytest.raises(RuntimeError, match="stopped making progress .* penetration of metres"):
-        cycle(jj.ThreeElement(**MATERIAL), ([0.0, 4.0, 6.0, 10.0], [-1e-6, 1.0, 1.0, -2.0]),
-              "displacement")  # fmt: skip
+METRES = [0.0, 4.0, 6.0, 10.0], [-1e-6, 1.0, 1.0, -2.0]  # a penetration of metres
+
+
+def test_a_penetration_of_metres_slides_at_the_growing_band_end_and_replays():
+    """Driven at the growing band's end speed (sliding), the edge sits within 1e-9 of
+    its end, where the slow kinetics is stiffest (-∂(d ln a/dt)/∂ ln a ≈ 1e9 /s): it
+    once chattered between the band and the fast branch and stopped ("stopped making
+    progress", at 1.4 ms).  Slaved (h = 0), it rides the band's end to the hold, and
+    the replay repeats it."""
+    model = jj.ThreeElement(**MATERIAL)
+    res = cycle(model, METRES, "displacement")
+    assert [e[1] for e in res.events] == ["contact", "separation"]
+    loading = (res.time > 0.01) & (res.time < METRES[0][1])
+    assert set(res.mode[loading]) == {"slaved"}
+    # G at the growing end k w (1 + f) within what a stiff, fast edge lags: 5e-3
+    k = MATERIAL["k"]
+    assert np.all((res.G[loading] > k * W * (1 + 1e-4)) & (res.G[loading] < k * W * 1.01))
+    trace = res.replay(model)
+    inside = res.radius > 0
+    np.testing.assert_allclose(np.asarray(trace.radius)[inside], res.radius[inside], rtol=1e-9)
+    assert float(trace.pull_off_force) == pytest.approx(res.pull_off_force, rel=1e-5)
+
+
+def test_a_slaved_radius_has_the_implicit_derivative_of_its_root():
+    """The replay's slaved samples are one Newton step onto h = 0 with the slope the
+    simulation found (`_on_slaved`): its derivative in the material is the root's, by
+    central differences of the simulation's own root solve (`_slaved_root`), at a point
+    of the sliding cycle (k) and of a stiff hold (T)."""
+    import equinox as eqx
+
+    from jkr_jax import _cycle
+
+    def scene_of(model):
+        setting = _cycle._Setting(
+            tuple(METRES[0]), tuple(METRES[1]), "displacement", R, W, EPS_INF, False, 1e-4,
+            False,
+        )  # fmt: skip
+        return _cycle._scene(model, setting, lanes=64), setting
+
+    model = jj.ThreeElement(**MATERIAL)
+    scene, setting = scene_of(model)
+    for t in (0.5, 3.0):
+        y0 = _cycle._stable_root(scene, t, float(scene.r_grow) * 1.0001, math.log(1e-3), True)
+        y, _, _, h_y = _cycle._slaved_root(scene, y0, t)
+        for name, h in (("k", 1e-6), ("T", 1e-3)):  # (T moves the root little: a wide step)
+
+            def root(x):
+                m = eqx.tree_at(lambda m: getattr(m, name), model, x)
+                return _cycle._slaved_root(scene_of(m)[0], y, t)[0]
+
+            x = float(getattr(model, name))
+            fd = (root(x * (1 + h)) - root(x * (1 - h))) / (2 * h * x)
+
+            def replayed(x):
+                m = eqx.tree_at(lambda m: getattr(m, name), model, x)
+                return _cycle._on_slaved(_cycle._scene(m, setting), y, t, h_y)
+
+            tangent = jax.jvp(replayed, (jax.numpy.asarray(x),), (jax.numpy.asarray(1.0),))[1]
+            assert float(tangent) == pytest.approx(fd, rel=1e-5, abs=3e-11), (t, name)
 
 
 @pytest.mark.parametrize("control, history", [("displacement", APPROACH), ("load", LOADING)])
 def test_the_host_side_scene_is_the_scenes_algebra_and_its_gradient(control, history):
     """The simulation builds its scene and reads r, its slopes, the branch rate, force,
     penetration, the event conditions and (through one kinetics program) the slow rate
-    and the slaved edge's stiffness on the host (`_HostScene`, slopes written out); they are the scene's own
-    definitions (`_Scene` traced, slopes by `jax.grad`) at random points, at the
+    and the slaved edge's stiffness on the host (`_HostScene`, slopes written out); they
+    are the scene's own definitions (`_Scene` traced, slopes by `jax.grad`) at random points, at the
     history's knots (where the right-hand slope is taken), outside the history and
     where the radius is clipped."""
     import equinox as eqx
@@ -393,7 +447,7 @@ def test_the_host_side_scene_is_the_scenes_algebra_and_its_gradient(control, his
     def reference(y, t):
         r_y, r_t = scene.slopes(y, t)
         conditions = {
-            m: jax.numpy.stack([c(t, y, (True, 0.0)) for c in _cycle._events(scene, m)])
+            m: jax.numpy.stack([c(t, y, 0.0) for c in _cycle._events(scene, m)])
             for m in (_cycle.SLOW, _cycle.FAST_RECEDING, _cycle.FAST_GROWING, _cycle.QUASI_STATIC)
         }
         a = jax.numpy.exp(y)
@@ -401,12 +455,12 @@ def test_the_host_side_scene_is_the_scenes_algebra_and_its_gradient(control, his
             ratio=scene.ratio(y, t), r_y=r_y, r_t=r_t, branch_rate=scene.branch_rate(y, t),
             force=scene.force(a, t), penetration=scene.penetration(a, t),
             slow_rate=scene.slow_rate(y, t), conditions=conditions,
+            gap=scene.slaved_gap(y, t), gap_y=jax.grad(scene.slaved_gap)(y, t),
+            stiffness=scene.stiffness(y, t),
         )  # fmt: skip
 
     with jax.numpy_dtype_promotion("standard"):
         want = jax.jit(jax.vmap(reference))(y, t)
-    want_stiff = want["conditions"][_cycle.SLOW][:, -1]
-    want["conditions"][_cycle.SLOW] = want["conditions"][_cycle.SLOW][:, :-1]
     for i in range(y.size):
         got = host.point(y[i], t[i])
         for name in ("ratio", "r_y", "r_t", "branch_rate", "force"):
@@ -416,9 +470,11 @@ def test_the_host_side_scene_is_the_scenes_algebra_and_its_gradient(control, his
                 span = times[-1] - times[0]
                 runaway = 1.0 - _cycle.RUNAWAY * span * min(_cycle._pace(scene, y[i], t[i], 64))
                 c = np.append(c, runaway)
-                # the stiffness: one program's (h, its slopes) against the vmapped grad's
-                stiff = 1.0 - _cycle._slaved_values(scene, y[i], t[i])[3] / _cycle.SLAVE_ENTER
-                assert stiff == pytest.approx(float(want_stiff[i]), rel=1e-9, abs=1e-300)
+                # the slaved edge's gap h, its slope and stiffness, read by one program
+                h, h_y, _, stiffness = _cycle._slaved_values(scene, y[i], t[i])
+                assert h == pytest.approx(float(want["gap"][i]), rel=1e-9, abs=1e-300)
+                assert h_y == pytest.approx(float(want["gap_y"][i]), rel=1e-9, abs=1e-300)
+                assert stiffness == pytest.approx(float(want["stiffness"][i]), rel=1e-9)
             np.testing.assert_allclose(c, np.asarray(want["conditions"][mode][i]), rtol=1e-12)
     # the root scan's ratios along a line of radii, and the samples of a run of points
     np.testing.assert_allclose(host.ratio(y, t), np.asarray(want["ratio"]), rtol=1e-13)
