@@ -93,7 +93,7 @@ R_FIRST_STEP = 1e-3  # the first step of an integration in r moves ln a by this 
 # (`_Scene.slaved_gap`) times the history's segment (`_Scene.stiffness`) is at least
 # SLAVE_ENTER, it follows h = 0 (``slaved``) until that falls below SLAVE_EXIT (the lag
 # it neglects is ~1/stiffness of r's change), or ∂ln r/∂ln a below SLAVE_FOLD (a fold)
-SLAVE_ENTER, SLAVE_EXIT = 1e4, 1e3
+SLAVE_ENTER, SLAVE_EXIT = 1e5, 1e4
 SLAVE_BUDGET = 500
 SLAVE_CHATTER = 4
 SLAVE_FOLD = 1e-2
@@ -1385,9 +1385,9 @@ def _simulate(scene, setting, n_save, rtol, atol, max_steps):
                 f"the cycle stopped making progress at t = {t_stop!r} s: {stalled} segments "
                 f"in a row ({', '.join(sorted({p.mode for p in plan[-stalled:]}))}) each "
                 "advanced less than 1e-7 of the history; the far field drives the edge at "
-                "the end of the slow band (a loading far faster than the kinetics, or a "
-                "history beyond the model's range, e.g. a penetration of metres); a larger "
-                "fast_tolerance may help"
+                "the end of the slow band and could be neither integrated nor slaved "
+                "there (a loading far faster than the kinetics, or a history beyond the "
+                "model's range); a larger fast_tolerance may help"
             )
         # a fast branch entered from slaved at the band's end, where the edge speed it
         # asks for is the end's within rounding, hands back to slaved with a margin
