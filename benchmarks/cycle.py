@@ -19,8 +19,14 @@ hold-and-retract; 300 modes over 40 decades, k = 1e-8), a three-element solid wi
 k = 1e-8, two broad log-normal bands (k = 1e-4), the modified power law on the
 boundary-element mapping of Maghami et al. (2024) (`benchmarks/bem.py`'s, at α = 60.09
 and μ = 3: R = 27, w = E∞* = 1, ε∞ = 1.208, δ from α down by
-D = α + 12 (π² R)^{1/3} k^{−2/3} at |r_u|), and the power law of issue 12, item 6b; each
-with the defaults against the tight reference.
+D = α + 12 (π² R)^{1/3} k^{−2/3} at |r_u|; and its slowest run, an edge pinned near its
+fast branch), a penetration of metres (sliding at the growing band's end) and the power
+law of issue 12, item 6b; each with the defaults against the tight reference.  Where the
+default run slaved a stiff slow edge (``slaved`` pieces), ``slaved_rel_err`` is its
+pull-off against the same knobs with every slow edge integrated (``integrated_seconds``;
+NaN where that does not complete): the slaving's own error.  The tight reference
+integrates every slow edge too (``integrated_reference``), except where only slaving
+completes (sliding), where it is slaved at the tight knobs.
 
     python benchmarks/cycle.py --section broad   # only that section, merged in
 
@@ -28,6 +34,8 @@ Writes ``benchmarks/results/cycle.csv`` and ``cycle.md``.
 """
 
 import argparse
+import contextlib
+import dataclasses
 import math
 import os
 import sys
@@ -40,6 +48,7 @@ sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
 import jkr_jax as jj  # noqa: E402
 from benchmarks import bem  # noqa: E402
 from benchmarks._common import machine_description, print_row, write_results  # noqa: E402
+from jkr_jax import _cycle  # noqa: E402
 
 jax.config.update("jax_enable_x64", True)
 
@@ -105,6 +114,13 @@ BROAD = {  # name: (model, times, values, scene)
     "MPL k 0.1 n 0.2, BEM r_u -1e4": lambda: _bem(0.1, 0.2, -1e4),
     "MPL k 0.1 n 0.6, BEM r_u -1": lambda: _bem(0.1, 0.6, -1.0),
     "MPL k 1e-4 n 0.8, BEM r_u -1": lambda: _bem(1e-4, 0.8, -1.0),
+    "MPL k 0.1 n 0.9, BEM r_u -1e7 (pinned edge)": lambda: _bem(0.1, 0.9, -1e7, 55.74, 3.24),
+    "three-element k 0.1, a penetration of metres (sliding)": lambda: (
+        MATERIAL,
+        [0.0, 4.0, 6.0, 10.0],
+        [-1e-6, 1.0, 1.0, -2.0],
+        dict(R=R, w=W, eps_inf=EPS_INF),
+    ),
     "power law k 0.1 n 0.2, item 6b": lambda: (
         jj.PowerLaw(0.1, 1.0, 0.2),
         [0.0, 0.03],
@@ -112,6 +128,17 @@ BROAD = {  # name: (model, times, values, scene)
         dict(R=27.0, w=1.0, eps_inf=1.2),
     ),
 }
+
+
+@contextlib.contextmanager
+def _integrated():
+    """Every slow edge integrated, none slaved (the slaving's own error: against this)."""
+    saved = _cycle.SLAVE_BUDGET, _cycle.SLAVE_CHATTER
+    _cycle.SLAVE_BUDGET = _cycle.SLAVE_CHATTER = 10**9
+    try:
+        yield
+    finally:
+        _cycle.SLAVE_BUDGET, _cycle.SLAVE_CHATTER = saved
 
 
 def _timed_cycle(model, times, values, scene, knobs):
@@ -126,16 +153,40 @@ def broad_rows(quick):
         case = make()
         res, first = _timed_cycle(*case, DEFAULT)
         res, seconds = _timed_cycle(*case, DEFAULT)
-        reference, _ = _timed_cycle(*case, REFERENCE)
+        try:  # the reference integrates every slow edge (slaving is an approximation)
+            with _integrated():
+                reference, _ = _timed_cycle(*case, REFERENCE)
+            integrated_reference = True
+        except RuntimeError:  # (an edge that only slaving carries: sliding)
+            integrated_reference = False
+            try:
+                reference, _ = _timed_cycle(*case, REFERENCE)
+            except RuntimeError as error:  # no tight reference at all
+                print(f"  reference: {str(error)[:120]}")
+                reference = None
         row = dict(section="broad", case=name, steps=res.steps, first_seconds=first)
+        row["integrated_reference"] = integrated_reference
         row["seconds"] = seconds
         row["pull_off"] = res.pull_off_force
+        if reference is None:
+            reference = dataclasses.replace(res, pull_off_force=math.nan, separation_force=None)
         row["pull_off_rel_err"] = abs(res.pull_off_force / reference.pull_off_force - 1)
         if res.separation_force is not None and reference.separation_force is not None:
             row["separation_rel_err"] = abs(res.separation_force / reference.separation_force - 1)
         row["in_r"] = sum(
             math.isfinite(p.t_run) + math.isfinite(p.t_settle) for p in res._plan
         )  # runaways and settling starts integrated in r
+        row["slaved"] = sum(p.mode == _cycle.SLAVED for p in res._plan)
+        if row["slaved"]:  # the same knobs, integrated throughout (where that completes)
+            try:
+                with _integrated():
+                    plain, plain_seconds = _timed_cycle(*case, DEFAULT)
+                row["integrated_seconds"] = plain_seconds
+                row["slaved_rel_err"] = abs(res.pull_off_force / plain.pull_off_force - 1)
+            except RuntimeError as error:
+                row["integrated_seconds"] = math.nan
+                row["slaved_rel_err"] = math.nan
+                print(f"  integrated: {str(error)[:120]}")
         print_row(row)
         rows.append(row)
     return rows
