@@ -693,6 +693,15 @@ def _slaved_root(scene, y, t):
     return None
 
 
+def _slaved_start(scene, y, t):
+    """``(SLAVED, ln a on h = 0, "slaved")`` for a slow edge at (t, y) whose stiffness
+    is at least `SLAVE_ENTER` and whose h = 0 has a root in the band, else None."""
+    if _slaved_values(scene, y, t)[3] < SLAVE_ENTER:
+        return None
+    slaved = _slaved_root(scene, y, t)
+    return None if slaved is None else (SLAVED, slaved[0], "slaved")
+
+
 def _slaved_run(scene, t0, y0, t_to, ts, tolerance):
     """March a slaved edge along ``h = 0`` from ``(t0, y0)`` (on it) to ``t_to``:
     an Euler predictor along ``−∂_t h/∂_y h``, Newton back onto h = 0, steps sized so
@@ -1226,10 +1235,7 @@ def _simulate(scene, setting, n_save, rtol, atol, max_steps):
             continue
         history = t_end - float(times[0])
         if mode == SLOW and stalled >= SLAVE_CHATTER:  # bouncing at a band's end: stiff?
-            if _slaved_values(scene, y, t)[3] >= SLAVE_ENTER:
-                slaved = _slaved_root(scene, y, t)
-                if slaved is not None:
-                    mode, y, start = SLAVED, slaved[0], "slaved"
+            mode, y, start = _slaved_start(scene, y, t) or (mode, y, start)
         piece = dict(mode=mode, t0=t, start=start, y0=y, which=-1, t_tail=math.nan, margin=margin)
         t_from, y_from, immediate, paused = t, y, False, False
         if mode == SLOW:  # faster than the history's time resolves: in r, not in t
@@ -1307,11 +1313,8 @@ def _simulate(scene, setting, n_save, rtol, atol, max_steps):
             event = bool(sol.event_mask)
         piece.update(t1=t_stop, y1=y_stop)
         if paused:  # a slow edge that took SLAVE_BUDGET steps: stiff (slaved), or more
-            end, new, which = "switch", (SLOW, y_stop, "paused"), None
-            if _slaved_values(scene, y_stop, t_stop)[3] >= SLAVE_ENTER:
-                slaved = _slaved_root(scene, y_stop, t_stop)
-                if slaved is not None:
-                    new = SLAVED, slaved[0], "slaved"
+            end, which = "switch", None
+            new = _slaved_start(scene, y_stop, t_stop) or (SLOW, y_stop, "paused")
         elif mode == SLAVED and t_stop < t_end:  # continuous handovers (replayed as such)
             end = "switch"
             if which is None:  # at a kink of the history: h = 0 moved, placed anew
