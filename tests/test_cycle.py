@@ -5,6 +5,7 @@ import math
 import jax
 import numpy as np
 import pytest
+from cycle_reference import cycle_reference
 
 import jkr_jax as jj
 
@@ -107,6 +108,40 @@ def test_hysteresis_grows_with_rate_and_vanishes_at_low_rates(approach_cycles):
     assert 1 < splits[0] < splits[1] < splits[2]
     # the elastic instabilities (jump-in, separation) dissipate even at vanishing rates
     assert 0 < areas[0] < areas[1] < areas[2]
+
+
+def assert_matches_the_radau_reference(res, c, tau, history):
+    """Pull-off, separation and the force record against `cycle_reference` (scipy's
+    Radau on the same kinetics, written without the library): within 1e-5, where a
+    10 % error in the edge speed moves the pull-off by ~1e-2 (`benchmarks.mutations`)."""
+    ref = cycle_reference(c, tau, E=E, R=R, w=W, eps_inf=EPS_INF, times=history[0],
+                          values=history[1], f=1e-4, sample_times=res.time)  # fmt: skip
+    assert [e[1] for e in res.events] == ["contact", "separation"]
+    assert ref["separation"] is not None
+    assert res.events[-1][0] == pytest.approx(ref["separation"][0], rel=1e-6)
+    assert res.pull_off_force == pytest.approx(ref["pull_off"], rel=1e-5)
+    assert res.separation_force == pytest.approx(ref["separation"][1], rel=1e-5)
+    scale = np.max(np.abs(ref["force"]))
+    np.testing.assert_allclose(res.force, ref["force"], rtol=0, atol=1e-5 * scale)
+    np.testing.assert_allclose(res.radius, ref["radius"], rtol=1e-5, atol=1e-12)
+
+
+@pytest.mark.parametrize("slowness", [10.0, 1.0, 0.1])
+def test_pull_off_and_separation_match_an_independent_radau_solve(approach_cycles, slowness):
+    """Three loading rates, each with a hold: the three-element solid."""
+    history = scaled(APPROACH, slowness)
+    assert_matches_the_radau_reference(approach_cycles[slowness], [0.9], [1.0], history)
+
+
+@pytest.mark.slow
+def test_a_twenty_mode_spectrum_matches_an_independent_radau_solve():
+    """Twenty modes over ten decades, k = 1e-3: the edge settles after contact and
+    runs away at retraction faster than t resolves (both integrated in r)."""
+    tau = np.logspace(-4.0, 6.0, 20)
+    c = tau**-0.15
+    c = (1 - 1e-3) * c / c.sum()
+    res = cycle(jj.Prony(c=c, tau=tau, E_inf=E), APPROACH, "displacement")
+    assert_matches_the_radau_reference(res, list(c), list(tau), APPROACH)
 
 
 def test_faster_retraction_pulls_harder():
