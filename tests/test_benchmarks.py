@@ -1,28 +1,46 @@
 import csv
 import os
 import sys
+import time
 
 import numpy as np
+import pytest
 
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", "benchmarks"))
 from benchmarks import forward  # noqa: E402
 
 
+@pytest.mark.slow
+def _timed_run(fn, *args):
+    """Run a benchmark; the wall time of the whole run bounds every time it reports."""
+    start = time.perf_counter()
+    fn(*args)
+    return time.perf_counter() - start
+
+
 def test_quick_benchmark_runs_and_writes_well_formed_results(tmp_path):
-    forward.main(["--quick", "--out", str(tmp_path)])
+    wall = _timed_run(forward.main, ["--quick", "--out", str(tmp_path)])
     with open(tmp_path / "forward.csv") as handle:
         rows = list(csv.DictReader(handle))
     sections = {r["section"] for r in rows}
     assert sections == {"sweep", "gradient", "knob"}
-    for r in rows:
-        assert float(r["seconds"]) > 0
+    for r in rows:  # each timed call lies inside the run (a unit slip would not)
+        assert 0 < float(r["seconds"]) < wall
     sweeps = [r for r in rows if r["section"] == "sweep"]
+    for r in sweeps:
+        assert float(r["per_point_s"]) * int(r["n"]) == pytest.approx(float(r["seconds"]))
     assert len(sweeps) == 4
     # the reported accuracy is measured, and good
     assert max(float(r["max_rel_err"]) for r in sweeps) < 1e-4
     # speed ratios are measured and reported, not asserted (a loaded machine can flip them)
-    assert all(float(r["speedup_vs_scipy"]) > 0 for r in sweeps if r["dtype"] == "float64")
+    for r in (r for r in sweeps if r["dtype"] == "float64"):  # the ratio of its two columns
+        ratio = float(r["scipy_per_point_s"]) / float(r["per_point_s"])
+        assert float(r["speedup_vs_scipy"]) == pytest.approx(ratio, rel=1e-9)
+        assert float(r["scipy_per_point_s"]) * 2 < wall  # scipy timed on >= 2 points
+    for r in (r for r in rows if r["section"] == "gradient"):
+        ratio = float(r["seconds"]) / float(r["forward_s"])
+        assert float(r["grad_over_forward"]) == pytest.approx(ratio, rel=1e-9)
     defaults = [r for r in rows if r.get("default") == "True"]
     assert len(defaults) == 5 and np.all([float(r["max_rel_err"]) < 1e-8 for r in defaults])
     assert (tmp_path / "forward.md").read_text().startswith("# Forward-model benchmark")
@@ -32,10 +50,11 @@ def test_quick_benchmark_runs_and_writes_well_formed_results(tmp_path):
     assert "closed form (exact kernels)" in knobs
 
 
+@pytest.mark.slow
 def test_quick_fit_benchmark_runs_and_compares_with_scipy(tmp_path):
     from benchmarks import fit as fit_benchmark
 
-    fit_benchmark.main(["--quick", "--out", str(tmp_path)])
+    wall = _timed_run(fit_benchmark.main, ["--quick", "--out", str(tmp_path)])
     with open(tmp_path / "fit.csv") as handle:
         rows = list(csv.DictReader(handle))
     assert {r["section"] for r in rows} == {"fit", "baseline"}
@@ -45,10 +64,13 @@ def test_quick_fit_benchmark_runs_and_compares_with_scipy(tmp_path):
     # the scipy baseline solves the very same problem: it lands on the same answer
     for r in (r for r in rows if r["section"] == "baseline"):
         assert abs(float(r["psi_err"]) - float(fits["lam fixed"]["psi_err"])) < 0.01
-        assert float(r["time_ratio"]) > 0
+        ratio = float(r["seconds"]) / float(fits["lam fixed"]["seconds"])
+        assert float(r["time_ratio"]) == pytest.approx(ratio, rel=1e-9)
+        assert 0 < float(r["seconds"]) < wall
     assert (tmp_path / "fit.md").read_text().startswith("# Inverse-fit benchmark")
 
 
+@pytest.mark.slow
 def test_quick_throughput_through_the_entry_point_writes_results_and_a_report(tmp_path):
     import runpy
 
@@ -57,7 +79,7 @@ def test_quick_throughput_through_the_entry_point_writes_results_and_a_report(tm
     argv = sys.argv
     sys.argv = ["benchmarks", "--quick", "--only", "throughput", "--out", str(tmp_path)]
     try:
-        runpy.run_module("benchmarks", run_name="__main__")
+        wall = _timed_run(runpy.run_module, "benchmarks", None, "__main__")
     finally:
         sys.argv = argv
     with open(tmp_path / "throughput.csv") as handle:
@@ -73,15 +95,23 @@ def test_quick_throughput_through_the_entry_point_writes_results_and_a_report(tm
     assert {r["model"] for r in tables} >= {"PowerLaw", "LogNormal2x192", "Prony64"}
     for r in tables:  # the table meets its tolerance; its speed-up is reported, not asserted
         assert float(r["max_rel_err"]) < 10 * float(r["rtol"])
-        assert float(r["speedup"]) > 0
+        ratio = float(r["exact_per_velocity_us"]) / float(r["per_velocity_us"])
+        assert float(r["speedup"]) == pytest.approx(ratio, rel=1e-9)
     sweeps = [r for r in rows if r["section"] == "throughput"]
     assert {r["model"] for r in sweeps} == {"ThreeElement", "Prony16", "LogNormal2x192", "PowerLaw"}
     for r in sweeps:
-        assert float(r["seconds"]) > 0 and float(r["buffers_MB"]) > 0
+        n = int(r["n"])
+        assert 0 < float(r["seconds"]) < wall
+        assert float(r["per_point_s"]) * n == pytest.approx(float(r["seconds"]))
+        # at least the velocities in and G_eff out, 8 bytes each
+        assert float(r["buffers_MB"]) >= 2 * 8 * min(n, int(r["chunk"])) / 1e6
         if r["model"] in ("ThreeElement", "Prony16"):  # the NumPy baseline computes the same G
             assert float(r["numpy_vs_jax_max_rel_diff"]) < 1e-10
-            assert float(r["speedup_vs_scipy"]) > 0
-    assert all(float(r["grad_over_forward"]) > 0 for r in rows if r["section"] == "gradient")
+            ratio = float(r["scipy_per_point_s"]) / float(r["per_point_s"])
+            assert float(r["speedup_vs_scipy"]) == pytest.approx(ratio, rel=1e-9)
+    for r in (r for r in rows if r["section"] == "gradient"):
+        ratio = float(r["gradient_s"]) / float(r["forward_s"])
+        assert float(r["grad_over_forward"]) == pytest.approx(ratio, rel=1e-9)
     png = (tmp_path / "throughput.png").read_bytes()
     assert png[:8] == b"\x89PNG\r\n\x1a\n"
     text = report.section(str(tmp_path))
@@ -92,12 +122,12 @@ def test_quick_throughput_through_the_entry_point_writes_results_and_a_report(tm
 def test_quick_rheology_benchmark_fits_and_interconverts_accurately(tmp_path):
     from benchmarks import rheology
 
-    rheology.main(["--quick", "--out", str(tmp_path)])
+    wall = _timed_run(rheology.main, ["--quick", "--out", str(tmp_path)])
     with open(tmp_path / "rheology.csv") as handle:
         rows = list(csv.DictReader(handle))
     ours = next(r for r in rows if r["tool"] == "jkr_jax.fit_rheology")
     assert float(ours["storage_err"]) < 0.03 and float(ours["loss_err"]) < 0.05
-    assert float(ours["seconds"]) > 0
+    assert 0 < float(ours["seconds"]) < wall
     trips = [r for r in rows if r["section"] == "interconversion"]
     assert len(trips) == 2 and all(float(r["round_trip_err"]) < 1e-10 for r in trips)
 

@@ -32,6 +32,7 @@ def demo_run(tmp_path_factory):
     return code, buffer.getvalue(), out
 
 
+@pytest.mark.slow
 def test_demo_fits_the_bundled_data_and_writes_every_file(demo_run):
     code, stdout, out = demo_run
     assert code == 0

@@ -106,8 +106,13 @@ def test_simulate_writes_the_cycle_and_its_hysteresis(tmp_path, capsys):
     assert pull_off == pytest.approx(1e3 * res.pull_off_force, rel=1e-4)
     # viscoelastic: more tensile than the relaxed JKR pull-off, dissipative loop
     assert res.pull_off_force < -1.5 * np.pi * 0.04 * 2e-3
-    work = float(printed.split("dissipated work")[1].split()[0])
-    assert work > 0
+    work = float(printed.split("dissipated work")[1].split()[0])  # nJ
+    c = written["radius"] > 0
+    inside = c[1:] & c[:-1]  # ∫ F dδ of the written record, over intervals in contact
+    f, d = written["force"], written["penetration"]
+    loop = np.sum((0.5 * (f[1:] + f[:-1]) * np.diff(d))[inside])
+    assert work == pytest.approx(1e9 * loop, rel=1e-4)
+    assert loop > 0  # dissipative: the loop runs clockwise in (δ, F)
     assert "separation" in printed
     assert_png(tmp_path / "cycle.png")
 

@@ -77,6 +77,7 @@ def test_rheology_command_writes_a_model_plots_and_a_card(tmp_path, capsys):
     assert columns(sweep)["g_eff_receding"].size == 3
 
 
+@pytest.mark.slow
 def test_master_command_shifts_the_bundled_sweeps(tmp_path, capsys):
     out = tmp_path / "MASTER.csv"
     args = ["master", str(data.path("dma_sweeps.csv")), "--T-ref", "20", "--out", str(out)]
@@ -98,6 +99,7 @@ def test_master_command_shifts_the_bundled_sweeps(tmp_path, capsys):
     assert "jkr-jax master" in capsys.readouterr().err
 
 
+@pytest.mark.slow
 def test_fit_with_rheology_is_the_joint_fit(tmp_path, capsys):
     out = tmp_path / "J.json"
     args = ["fit", str(data.path("adhesion.csv")), "--rheology", str(data.path("dma.csv"))]
@@ -110,6 +112,7 @@ def test_fit_with_rheology_is_the_joint_fit(tmp_path, capsys):
     assert saved.data["rheology_chi2"] > 0
 
 
+@pytest.mark.slow
 def test_fit_shifts_adhesion_data_measured_at_several_temperatures(tmp_path, capsys):
     """The bundled G(V) points as if measured at 0, 20 and 40 °C: shifted, they are the demo's."""
     table = io.read_adhesion(data.path("adhesion.csv"))

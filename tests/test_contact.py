@@ -84,6 +84,7 @@ def test_flat_punch_displacement_spans_sqrt_k_to_one_over_sqrt_k():
     assert np.all(np.isinf(np.asarray(rest.dwell_time)))
 
 
+@pytest.mark.slow
 def test_force_gradients_with_respect_to_the_spectrum():
     def force(params):
         k, log_T = params

@@ -393,6 +393,7 @@ def test_a_history_of_picoseconds_runs_and_separates_at_the_fast_limit():
 METRES = [0.0, 4.0, 6.0, 10.0], [-1e-6, 1.0, 1.0, -2.0]  # a penetration of metres
 
 
+@pytest.mark.slow
 def test_a_penetration_of_metres_slides_at_the_growing_band_end_and_replays():
     """Driven at the growing band's end speed (sliding), the edge sits within 1e-9 of
     its end, where the slow kinetics is stiffest (-∂(d ln a/dt)/∂ ln a ≈ 1e9 /s): it
@@ -413,6 +414,7 @@ def test_a_penetration_of_metres_slides_at_the_growing_band_end_and_replays():
     assert float(trace.pull_off_force) == pytest.approx(res.pull_off_force, rel=1e-5)
 
 
+@pytest.mark.slow
 def test_a_slaved_radius_has_the_implicit_derivative_of_its_root():
     """The replay's slaved samples are one Newton step onto h = 0 with the slope the
     simulation found (`_on_slaved`): its derivative in the material is the root's, by
@@ -533,6 +535,7 @@ def broad_cycle():
     return cycle(broad_spectrum(), APPROACH, "displacement")
 
 
+@pytest.mark.slow
 def test_a_broad_spectrum_cycle_completes_and_matches_a_tight_reference(broad_cycle):
     # failed before with "a slow segment from t = 0.571 needed more than max_steps":
     # after contact the edge is placed where the band's end moves at 1e19 m/s, and
@@ -552,6 +555,7 @@ def test_a_broad_spectrum_cycle_completes_and_matches_a_tight_reference(broad_cy
     assert relaxed < -res.pull_off_force < relaxed / 1e-5
 
 
+@pytest.mark.slow
 def test_the_replay_of_a_broad_spectrum_cycle_has_the_gradient_of_resimulation(broad_cycle):
     """Through the settled start and the runaway (both integrated in r): the pull-off's
     derivative in the spectrum's time scale, by the replay's forward-mode Jacobian and

@@ -58,6 +58,7 @@ def fit_mixed(model, V, seed, **kw):
     return jj.fit(V, G, contact, **kw)
 
 
+@pytest.mark.slow
 def test_three_element_reaching_both_plateaus_gives_back_k_T_and_w():
     PROGRESS.clear()
     with warnings.catch_warnings():
@@ -105,6 +106,7 @@ def test_three_mode_prony_over_eight_decades_gives_back_the_creep_function():
     assert r.lam == r.scan["lam"][np.argmax(r.scan["log_evidence"])]
 
 
+@pytest.mark.slow
 def test_a_fixed_lam_gcv_or_another_grid_reuses_the_compiled_fit(monkeypatch):
     """λ's rule and grid are data of the compiled fit (its grid padded to a bucket):
     switching from the default scan to a fixed λ, to GCV or to another grid of at most
@@ -223,6 +225,7 @@ def test_a_round_that_finds_no_step_ends_the_fit_instead_of_repeating_itself():
     assert abs(strict.w - fixed.w) < 1e-3 * fixed.w_sd
 
 
+@pytest.mark.slow
 def test_k_is_held_at_its_floor_where_the_weights_would_sum_to_one():
     """Far along Σe^z the fitted k = 1 − Σc would round to 0 (an invalid Prony: the
     eager model raised, and every dwell-time solve failed); the fit holds k at
@@ -374,6 +377,7 @@ print(json.dumps(out))
 """
 
 
+@pytest.mark.slow
 def test_fit_many_shards_a_batch_over_host_devices_and_matches_single_fits():
     flags = f"{os.environ.get('XLA_FLAGS', '')} --xla_force_host_platform_device_count=4"
     env = {**os.environ, "XLA_FLAGS": flags.strip()}

@@ -220,7 +220,7 @@ def test_output_set_writes_all_or_nothing(tmp_path):
     with io.OutputSet([a, b]):
         io.write_table(a, {"x": [1.0]})
         io.write_atomically(b, b"png")
-        assert sorted(os.listdir(tmp_path)) != ["a.csv", "b.png"]  # staged, not yet there
+        assert not {"a.csv", "b.png"} & set(os.listdir(tmp_path))  # staged, not yet there
     assert sorted(os.listdir(tmp_path)) == ["a.csv", "b.png"]
     with pytest.raises(FileExistsError, match=r"a.csv exists; pass --force"):
         io.OutputSet([a])

@@ -103,6 +103,7 @@ def test_a_refinement_that_runs_out_of_steps_says_so():
     assert not m.converged and m.steps == 10
 
 
+@pytest.mark.slow
 def test_free_shifts_are_smooth_and_monotone_on_noisy_data():
     from jkr_jax import data, io
 
@@ -123,6 +124,7 @@ def test_free_shifts_are_smooth_and_monotone_on_noisy_data():
         m.log_shift(45.0)
 
 
+@pytest.mark.slow
 def test_an_arrhenius_refinement_of_the_bundled_sweeps_converges():
     """An Arrhenius law on sweeps that follow WLF fits less well but must still converge
     (Levenberg–Marquardt ran out of its 2 000 steps here and on every subset tried; the

@@ -154,6 +154,7 @@ def _pb_of_the_gamma_law(k, n, nu):
         return float(mp.findroot(residual, (g0, 1.01 * g0), solver="secant", tol=1e-22))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("n", [0.1, 0.3, 1.0, 2.0])
 def test_modified_power_law_persson_brener_is_exact_for_fast_cracks(n):
     """Up to ν̂ = 1e20: fast cracks see the lower tail of Gamma(n) (mass ~ s^n).  The

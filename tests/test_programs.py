@@ -47,6 +47,7 @@ def _counting(monkeypatch):
     return traces
 
 
+@pytest.mark.slow
 def test_a_stored_fit_is_the_plain_fit_and_runs_again_without_tracing(store, monkeypatch):
     plain = jj.fit(*data(), **KW)  # no store yet: the plain compiled call
     assert not store.exists()
@@ -97,6 +98,7 @@ def test_without_jaxlibs_lapack_hook_the_store_is_off(store, monkeypatch):
     assert not store.exists()
 
 
+@pytest.mark.slow
 def test_a_fresh_process_runs_the_stored_programs(store):
     """A fresh process has not lowered any linear algebra, which is where jaxlib
     binds its LAPACK kernels: a loaded program must not depend on that."""

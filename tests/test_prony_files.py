@@ -130,6 +130,7 @@ def test_bad_files_name_the_line(tmp_path, name, text, kwargs, match):
         io.read_prony(path, **kwargs)
 
 
+@pytest.mark.slow
 def test_sweep_and_simulate_take_a_card(tmp_path, capsys):
     card = tmp_path / "rubber.inp"
     io.write_prony(SERIES, card, format="abaqus")
@@ -148,4 +149,7 @@ def test_sweep_and_simulate_take_a_card(tmp_path, capsys):
     table = tmp_path / "cycle.csv"
     sim = ["simulate", "--model", str(bare), "--instantaneous", "3e6", "--samples", "40"]
     assert main([*sim, "--out", str(table), "--quiet"]) == 0
-    assert columns(table)["force"].size > 0
+    cycle = columns(table)
+    assert cycle["force"].size == 40
+    # a JKR cycle of the card's material: compressive under load, tensile before separation
+    assert np.nanmax(cycle["force"]) > 0 > np.nanmin(cycle["force"])

@@ -143,6 +143,7 @@ def test_a_window_short_of_the_rubbery_plateau_is_flagged():
     assert not res.identified["E_inf"] and not res.identified["k"]
 
 
+@pytest.mark.slow
 def test_rheometer_data_pin_k_that_slow_adhesion_data_leave_free():
     V = np.logspace(-8, -5, 30)  # dwell times 0.1-100 s: the fast plateau is never reached
     G = _adhesion(V, seed=0)

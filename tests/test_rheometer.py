@@ -376,6 +376,7 @@ def _fd_check(f, x, tangent, rtol):
     np.testing.assert_allclose(jnp.vdot(vjp, tangent), jnp.vdot(ct, jvp), rtol=1e-10)
 
 
+@pytest.mark.slow
 def test_gradients_through_the_interconversion_match_finite_differences():
     m = _spread(12, 12, seed=6, k=0.05)
     c, tau = m.c, m.tau
@@ -482,6 +483,7 @@ def _power_law_reference(omega, k, T, n):
     return complex(k + mp.quad(g, points) + mp.quadosc(g, [half, mp.inf], omega=omega))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("n", [0.5, 1.0, 2.0])
 def test_fourier_quadrature_matches_mpmath_for_power_law(n):
     law = jj.PowerLaw(0.01, 1.0, n)

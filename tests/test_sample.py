@@ -5,6 +5,7 @@ that fire on a multimodal target, reproducibility; and `fit(..., uncertainty="sa
 import dataclasses
 import os
 import sys
+import time
 
 import jax.numpy as jnp
 import numpy as np
@@ -242,6 +243,7 @@ def _log_psi_jacobian(fit, theta, t):
     )
 
 
+@pytest.mark.slow
 def test_fit_with_sampling_exposes_draws_and_takes_bands_from_them(sampled_fit):
     plain, sampled = sampled_fit
     post = sampled.samples
@@ -291,6 +293,7 @@ def test_fit_with_sampling_exposes_draws_and_takes_bands_from_them(sampled_fit):
     assert np.all(g.lower < g.value) and np.all(g.value < g.upper)
 
 
+@pytest.mark.slow
 def test_the_held_directions_carry_the_laplace_spread(sampled_fit):
     """With every direction held (a tiny ``subspace_sd``) and λ fixed, each draw is the
     fit's θ̂ plus an exact draw of its Laplace posterior: the draws' spread of ln ψ
@@ -372,6 +375,7 @@ def test_k_stays_between_0_and_1_where_the_data_do_not_fix_it(sampled_fit):
     assert abs(np.log(float(truth.k) / fit.k)) < 2 * fit.k_sd / fit.k
 
 
+@pytest.mark.slow
 def test_the_lambda_marginal_is_the_scan_evidence_and_smooth_across_nodes(sampled_fit):
     """λ's Laplace marginal along the scan's path of minima equals the scan's evidence
     at every scanned λ (up to a constant), and its slope in ln λ does not jump at a
@@ -428,18 +432,29 @@ def test_command_line_takes_uncertainty_and_seed():
         cli.build_parser().parse_args(["demo", "--uncertainty", "bootstrap"])
 
 
+@pytest.mark.slow
 def test_quick_sampling_benchmark_writes_cost_and_coverage(tmp_path):
     import sampling
 
     # one section at a time (each run once): the second keeps the first's rows
+    start = time.perf_counter()
     rows = sampling.main(["--quick", "--out", str(tmp_path), "--sections", "cost"])
+    wall = time.perf_counter() - start
     assert (tmp_path / "sampling.csv").exists() and (tmp_path / "sampling.md").exists()
     cost = [r for r in rows if r["section"] == "cost"]
-    assert len(cost) == 1 and cost[0]["s_per_1000"] > 0 and cost[0]["ess_min"] > 0
+    assert len(cost) == 1
+    (c,) = cost
+    assert 0 < c["sample_s"] < wall  # timed inside the run
+    # the cost per 1 000 effective draws of the slower named coordinate, and the
+    # smallest effective size over every coordinate is at most the named ones'
+    slowest = min(c["ess_ln_w"], c["ess_ln_k"])
+    assert c["s_per_1000"] == pytest.approx(1000.0 * c["sample_s"] / slowest, rel=1e-12)
+    assert 0 < c["ess_min"] <= slowest
     rows = sampling.main(["--quick", "--out", str(tmp_path), "--sections", "coverage"])
     cover = {r["band"]: r for r in rows if r["section"] == "coverage"}
     assert set(cover) == {"bias-aware", "sample", "sample-plain"}
-    assert all(0.0 <= r["pointwise"] <= 1.0 for r in cover.values())
+    # the same draws' band widened by the bias term covers at least as much
+    assert cover["sample"]["pointwise"] >= cover["sample-plain"]["pointwise"]
     # the bias term only widens the draws' band
     assert cover["sample"]["width"] >= cover["sample-plain"]["width"]
     # --sections coverage kept the cost rows already in the results file

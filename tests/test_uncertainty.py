@@ -81,6 +81,7 @@ def test_bands_carry_the_smoothing_bias_and_simultaneous_bands_contain_pointwise
     np.testing.assert_allclose(fixed.creep(t).lower, _plain_band(fixed, t).lower, rtol=1e-12)
 
 
+@pytest.mark.slow
 def test_bands_cover_the_truth_in_repeated_experiments(clean):
     """20 seeded realisations: the default 95 % band covers the truth at 85-100 % of the
     window's times on average, where the plain Laplace band of the same fits does not."""
@@ -96,6 +97,7 @@ def test_bands_cover_the_truth_in_repeated_experiments(clean):
     assert statistics.mean(plain) < statistics.mean(default) - 0.05
 
 
+@pytest.mark.slow
 def test_coverage_benchmark_runs_and_writes_its_table(tmp_path):
     import csv
 
@@ -105,9 +107,12 @@ def test_coverage_benchmark_runs_and_writes_its_table(tmp_path):
         rows = list(csv.DictReader(handle))
     assert [r["band"] for r in rows] == ["laplace", "bias-aware", "mse", "rbc"]
     assert [r["section"] for r in rows] == ["coverage"] * 2 + ["alternatives"] * 2
-    for r in rows:
-        assert 0.0 <= float(r["pointwise"]) <= 1.0 and float(r["width"]) > 0
+    for r in rows:  # a mean over 2 realisations of the fraction of 60 times covered
+        covered = float(r["pointwise"]) * 2 * 60
+        assert covered == pytest.approx(round(covered), abs=1e-9) and 0 <= covered <= 120
     width = {r["band"]: float(r["width"]) for r in rows}
+    point = {r["band"]: float(r["pointwise"]) for r in rows}
+    assert point["bias-aware"] >= point["laplace"]  # it contains the Laplace band
     assert width["bias-aware"] >= width["laplace"]  # the bias term only widens
     # the sandwich H⁻¹JᵀJH⁻¹ is below the Laplace H⁻¹ (JᵀJ ≤ JᵀJ + Q): with the same b²
     # the mse band is the narrower one

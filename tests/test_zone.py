@@ -193,6 +193,7 @@ def test_dugdale_differs_from_double_hertz_where_it_should():
         assert 0.005 < gap.max() < 0.1, (contact, gap.max())
 
 
+@pytest.mark.slow
 def test_gradients_through_the_dugdale_solve():
     V = jnp.asarray([1e-3, 0.1, 10.0])
 

@@ -221,8 +221,8 @@ class _ShiftFit(eqx.Module):
     log_omega: jax.Array
     group: jax.Array
     log_M: jax.Array
-    dT: jax.Array  # T − T_ref
-    inv_T: jax.Array  # 1/T − 1/T_ref in kelvin
+    dT: jax.Array  # T − T_ref (°C)
+    T_ref: jax.Array  # °C (data, not structure: another T_ref reuses the program)
     free: jax.Array  # indices of the free temperatures
     scale: jax.Array  # C2's start (WLF)
     lam: jax.Array
@@ -233,10 +233,10 @@ class _ShiftFit(eqx.Module):
 
 def _log_a(params, fit: _ShiftFit):
     s = params[fit.P :]
-    if fit.shift == "wlf":
-        return -s[0] * fit.dT / (s[1] * fit.scale + fit.dT)
+    if fit.shift == "wlf":  # the law itself, with C2 in units of its start
+        return wlf_shift(fit.dT, s[0], s[1] * fit.scale, 0.0)
     if fit.shift == "arrhenius":
-        return s[0] / (R_GAS * math.log(10.0)) * fit.inv_T
+        return arrhenius_shift(fit.dT + fit.T_ref, s[0], fit.T_ref)
     return jnp.zeros(fit.dT.shape[0], params.dtype).at[fit.free].set(s)
 
 
@@ -366,7 +366,7 @@ def fit_master_curve(
             group=jnp.asarray(group[rows]),
             log_M=f64(log_m[rows]),
             dT=f64(dT),
-            inv_T=f64(1 / (temps + KELVIN) - 1 / (T_ref + KELVIN)),
+            T_ref=f64(T_ref),
             free=jnp.asarray(np.flatnonzero(temps != T_ref)),
             scale=f64(scale),
             lam=f64(start.lam),
