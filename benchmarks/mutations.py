@@ -211,10 +211,15 @@ def _apply(dest, mutation):
 
 
 def _pytest(dest, targets, workers):
-    """Run the quick tier on ``targets`` in the copy; (passed, first failing test, s)."""
-    env = {**os.environ, "PYTHONPATH": dest, "JKR_JAX_TEST_CACHE": os.path.join(dest, ".cache")}
+    """Run the quick tier on ``targets`` in the copy; (passed, first failing test, s).
+
+    The copies share one compilation cache (an entry is keyed by the program, so a
+    mutated program never hits an unmutated one's entry).
+    """
+    cache = os.path.join(os.path.dirname(dest), "cache")
+    env = {**os.environ, "PYTHONPATH": dest, "JKR_JAX_TEST_CACHE": cache}
     cmd = [sys.executable, "-m", "pytest", "-m", "not slow", "-x", "-q", "-p", "no:cacheprovider"]
-    cmd += ["-n", str(workers)] if workers > 1 else ["-p", "no:xdist"]
+    cmd += ["-n", str(workers) if workers > 1 else "0"]
     start = time.perf_counter()
     run = subprocess.run(cmd + list(targets), cwd=dest, env=env, capture_output=True, text=True)
     seconds = time.perf_counter() - start
@@ -263,7 +268,8 @@ def main(argv=None):
             dest = os.path.join(base, mutation.name)
             _copy(dest)
             _apply(dest, mutation)
-            survived, failed, seconds = _pytest(dest, mutation.guards, 1)
+            workers = min(len(mutation.guards), args.workers)  # xdist splits by file
+            survived, failed, seconds = _pytest(dest, mutation.guards, workers)
             tier = "guards"
             if survived:
                 survived, failed, more = _pytest(dest, ["tests"], args.workers)

@@ -1,4 +1,5 @@
 import functools
+import math
 
 import jax
 import jax.numpy as jnp
@@ -170,10 +171,21 @@ def test_creep_function_approximation_agrees_at_short_dwell_times_only():
     # p is a real knob, and the growing form is E_inf phi(p t_r) / 2
     quarter = jj.g_eff_creep_approximation(model, fast, eps0=1.0, p=0.25)
     assert float(jnp.max(jnp.abs(quarter / jj.g_eff(model, fast, eps0=1.0) - 1))) > 1e-3
-    grow = jj.g_eff_creep_approximation(model, fast, eps0=1.0, contact="growing")
-    t = jj.dwell_time(model, fast, eps0=1.0)  # not the same t_r, but same order
-    assert np.all((np.asarray(grow) > 0.01) & (np.asarray(grow) < 1.0))
-    assert np.all(np.asarray(t) > 0)
+    # both forms against an independent solve of their dwell-time equation
+    # V t ψ(p t) = k ε0 (ψ = E_inf φ/2 of the three-element solid, Brent in ln t)
+    from scipy.optimize import brentq
+
+    def psi(t):
+        return 1.0 - (1.0 - 0.01) * math.exp(-t)
+
+    for V in [1e-2, 1.0, 1e3]:
+        s = brentq(lambda s: math.log(V) + s + math.log(psi(math.exp(s) / 3)) - math.log(0.01),
+                   -60.0, 60.0, xtol=1e-14)  # fmt: skip
+        expected = psi(math.exp(s) / 3)
+        grow = jj.g_eff_creep_approximation(model, V, eps0=1.0, contact="growing")
+        recede = jj.g_eff_creep_approximation(model, V, eps0=1.0)
+        assert float(grow) == pytest.approx(expected, rel=1e-9)  # E_inf φ(p t_r)/2
+        assert float(recede) == pytest.approx(1.0 / expected, rel=1e-9)  # 2/(E_inf φ(p t_r))
 
 
 # --- properties over random spectra -------------------------------------------------

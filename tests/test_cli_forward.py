@@ -4,6 +4,8 @@ Each checks the files written against the library's own functions.
 """
 
 import os
+import pathlib
+import re
 
 import numpy as np
 import pytest
@@ -172,3 +174,38 @@ def test_figures_writes_all_five_and_their_data_are_the_librarys(tmp_path, capsy
     np.testing.assert_allclose(f7["phi1_closing"], cl, rtol=1e-6)
     np.testing.assert_allclose(f7["phi0"], 1 - 0.99 / x * (1 - np.exp(-x)), rtol=1e-6)
     np.testing.assert_allclose(f7["creep_t_over_3"], 1 - 0.99 * np.exp(-t / 3), rtol=1e-12)
+
+
+@pytest.mark.slow
+def test_the_readmes_round_trip_gives_the_numbers_it_quotes(tmp_path, capsys):
+    """The README's round trip on the bundled raw JKR records, run as written: reduce
+    the three cycles, fit, simulate.  The numbers its comments quote (k, the pull-off,
+    and the truth's pull-off by the independent Radau reference) are read from the
+    README itself, so the two cannot drift apart."""
+    from cycle_reference import cycle_reference
+
+    readme = (pathlib.Path(__file__).parents[1] / "README.md").read_text()
+    block = readme.split("A newcomer's round trip")[1].split("```")[1]
+    k_quoted, k_true = re.search(r"k ≈ ([0-9.]+) \(true ([0-9.]+)\)", block).groups()
+    pull_quoted, pull_true = re.search(
+        r"pull-off (-?[0-9.]+) mN \(truth (-?[0-9.]+)\)", block
+    ).groups()
+    files = [str(data.path(f"jkr_cycle_{d}s.csv")) for d in (1, 10, 100)]
+    G, fit, cycle = (str(tmp_path / name) for name in ("jkr_G.csv", "jkr_fit.json", "cycle.csv"))
+    assert main(["reduce", "jkr", *files, "--R", "2e-3", "--E-inf", "1e6", "--out", G]) == 0
+    fitted = ["fit", G, "--eps-inf", "1e-6", "--E-inf", "1e6", "--out", fit, "--quiet"]
+    assert main(fitted) == 0
+    capsys.readouterr()
+    assert main(["simulate", "--model", fit, "--out", cycle]) == 0
+    printed = capsys.readouterr().out
+    pull_off = float(printed.split("pull-off force")[1].split()[0])  # mN
+    k = io.load_fit(fit).k
+    s = data.JKR_SETTING
+    assert float(k_true) == s["k"]
+    assert round(k, len(k_quoted.split(".")[1])) == float(k_quoted), k
+    assert round(pull_off, len(pull_quoted.split(".")[1])) == float(pull_quoted), pull_off
+    truth = cycle_reference([1 - s["k"]], [s["T"]], E=s["E_inf"], R=s["R"], w=s["w"],
+                            eps_inf=s["eps_inf"], times=[0.0, 4.0, 6.0, 10.0],
+                            values=[-1e-6, 6e-6, 6e-6, -12e-6], f=1e-4,
+                            sample_times=np.linspace(0.0, 10.0, 1000))  # fmt: skip
+    assert round(1e3 * truth["pull_off"], len(pull_true.split(".")[1])) == float(pull_true)

@@ -317,7 +317,10 @@ def test_gradient_of_the_fit_objective_matches_finite_differences():
 
     check_grads(objective, (theta,), order=1, modes=("rev",), atol=1e-5, rtol=1e-5)
     # and the Gauss–Newton gradient used for the stopping test is that same gradient
-    lin = inv.linearise(theta, 0.3, problem, cfg)
+    with _fit.x64():
+        lin = inv.linearise(theta, 0.3, problem, cfg)
+    np.testing.assert_allclose(lin.value, objective(theta), rtol=1e-10)
+    np.testing.assert_allclose(lin.grad, jax.grad(objective)(theta), rtol=1e-7, atol=1e-8)
     assert np.isfinite(lin.log_evidence) and 0 < lin.dof <= theta.size
 
 

@@ -183,14 +183,19 @@ def test_dugdale_g_eff_limits_and_dwell_equation(contact, dtype):
 
 
 def test_dugdale_differs_from_double_hertz_where_it_should():
-    # same fast and slow plateaus; in between the zones differ by a few percent
+    """Same fast and slow plateaus; in between the README's 3.2 % (receding, Dugdale
+    above) and 4.0 % (growing, Dugdale below), to the digit it quotes."""
     model = jj.ThreeElement(0.01, 1.0)
-    V = jnp.logspace(-3, 3, 13)
-    for contact in ("receding", "growing"):
+    V = jnp.logspace(-8, 4, 121)  # the peaks lie near V T/ε0 = 1e-3
+    quoted = {"receding": 3.2, "growing": -4.0}
+    for contact, percent in quoted.items():
         a = jj.g_eff(model, V, eps0=1.0, contact=contact)
         b = jj.g_eff(model, V, eps0=1.0, contact=contact, zone="dugdale")
-        gap = np.abs(np.asarray(b / a) - 1)
-        assert 0.005 < gap.max() < 0.1, (contact, gap.max())
+        gap = 100 * (np.asarray(b / a) - 1)
+        extreme = gap.max() if percent > 0 else gap.min()
+        assert round(float(extreme), 1) == percent, (contact, extreme)
+        assert np.all(np.sign(percent) * gap > -1e-4)  # one side throughout
+        assert abs(gap[0]) < 0.01 and abs(gap[-1]) < 0.01  # the plateaus agree
 
 
 @pytest.mark.slow
@@ -303,8 +308,28 @@ def test_jkr_cycle_takes_the_zone():
     dugdale = jj.jkr_cycle(model, *history, zone="dugdale", **kw)
     # the zones change the pull-off by a fraction of a per cent here (k = 0.1)
     assert 0 < abs(dugdale.pull_off_force / dh.pull_off_force - 1) < 0.01
-    # (replay keys on the zone too: `_replay_key`; its gradient was checked by hand,
-    # d pull-off/dk = 0.005598 N for Dugdale against 0.005630 N for double Hertz)
+
+
+@pytest.mark.slow
+def test_the_replay_of_a_dugdale_cycle_has_the_gradient_of_resimulation():
+    """The replay keys on the zone (`_replay_key`): d pull-off/dk of the Dugdale cycle
+    by the replay against central differences of re-simulated cycles (0.0048640 N
+    both, against 0.0048969 N for double Hertz)."""
+    import equinox as eqx
+
+    model = jj.ThreeElement(0.1, 1.0, E_inf=1e6)
+    history = ([0.0, 4.0, 6.0, 10.0], [-1e-6, 6e-6, 6e-6, -12e-6])
+    kw = dict(R=2e-3, w=0.04, eps_inf=1e-6, n_save=100, zone="dugdale")
+    res = jj.jkr_cycle(model, *history, **kw)
+    grad = jax.grad(lambda m: res.replay(m).pull_off_force)(model)
+    h = 1e-4
+
+    def pull_off(k):
+        return jj.jkr_cycle(eqx.tree_at(lambda m: m.k, model, k), *history, **kw).pull_off_force
+
+    fd = (pull_off(0.1 + h) - pull_off(0.1 - h)) / (2 * h)
+    assert float(grad.k) == pytest.approx(fd, rel=1e-4)
+    assert float(grad.k) == pytest.approx(0.0048640, rel=1e-3)
 
 
 def test_saved_zone_is_checked():
