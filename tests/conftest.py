@@ -43,6 +43,7 @@ if os.environ.get("JKR_JAX_TEST_XLA", "").lower() not in ("default", "known", "u
 
 import jax  # noqa: E402
 import jax.numpy as jnp  # noqa: E402
+import mpmath  # noqa: E402
 import pytest  # noqa: E402
 
 if _CACHE.lower() != "off":
@@ -68,3 +69,12 @@ def dtype(request):
 
 def tolerance(dtype, f64, f32):
     return f64 if jnp.dtype(dtype) == jnp.float64 else f32
+
+
+@pytest.fixture(autouse=True)
+def _mpmath_precision_is_left_alone():
+    """A test that sets ``mp.mp.dps`` changes every later test of its worker: use
+    ``mp.workdps``."""
+    before = mpmath.mp.dps
+    yield
+    assert mpmath.mp.dps == before, f"the test left mpmath at dps {mpmath.mp.dps} (was {before})"

@@ -86,12 +86,12 @@ def _pb_reference(k, T, V, a0):
 
 
 def test_three_element_matches_the_definition():
-    mp.mp.dps = 25
-    k, T, a0 = 0.1, 2.0, 3.0
-    V = np.logspace(-3, 4, 8)
-    got = np.asarray(jj.persson_brener(jj.ThreeElement(k, T), V, a0=a0))
-    want = np.array([float(_pb_reference(k, T, v, a0)) for v in V])
-    assert np.max(np.abs(got / want - 1)) < 1e-13
+    with mp.workdps(25):  # local: a global dps leaks into later tests
+        k, T, a0 = 0.1, 2.0, 3.0
+        V = np.logspace(-3, 4, 8)
+        got = np.asarray(jj.persson_brener(jj.ThreeElement(k, T), V, a0=a0))
+        want = np.array([float(_pb_reference(k, T, v, a0)) for v in V])
+        assert np.max(np.abs(got / want - 1)) < 1e-13
 
 
 def test_limits_both_dtypes(dtype):

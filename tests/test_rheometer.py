@@ -347,23 +347,23 @@ def test_a_mode_next_to_a_strong_one_keeps_its_residue():
     p = jnp.asarray([0.0, 5.0])
     w = jnp.asarray([1.0, 1e-20])
     roots, W = _roots(p, w, jnp.asarray(1.0))
-    mp.mp.dps = 60
-    weights, poles = [1, mp.mpf("1e-20")], [0, 5]
+    with mp.workdps(60):  # local: a global dps leaks into later tests
+        weights, poles = [1, mp.mpf("1e-20")], [0, 5]
 
-    def F(u):
-        return 1 + sum(wi / (1 - mp.exp(-(u - pi))) for wi, pi in zip(weights, poles))
+        def F(u):
+            return 1 + sum(wi / (1 - mp.exp(-(u - pi))) for wi, pi in zip(weights, poles))
 
-    def q(u):
-        return 1 / sum(wi / (4 * mp.sinh((u - pi) / 2) ** 2) for wi, pi in zip(weights, poles))
+        def q(u):
+            return 1 / sum(wi / (4 * mp.sinh((u - pi) / 2) ** 2) for wi, pi in zip(weights, poles))
 
-    # the weak pole's root u = 5 − a solves w/(e^a − 1) = R(a) = 1 + 1/(1 − e^{a − 5})
-    a = mp.mpf(0)
-    for _ in range(20):
-        a = mp.log(1 + weights[1] / (1 + 1 / (1 - mp.exp(a - 5))))
-    assert abs(F(5 - a)) < mp.mpf("1e-40") and 1e-21 < a < 1e-20
-    np.testing.assert_allclose(float(roots[1]), 5.0, rtol=1e-15)  # a is below 1 ulp of 5
-    np.testing.assert_allclose(float(W[1]), float(q(5 - a)), rtol=1e-12)
-    np.testing.assert_allclose(float(W[1]), float(a * a / weights[1]), rtol=1e-6)
+        # the weak pole's root u = 5 − a solves w/(e^a − 1) = R(a) = 1 + 1/(1 − e^{a − 5})
+        a = mp.mpf(0)
+        for _ in range(20):
+            a = mp.log(1 + weights[1] / (1 + 1 / (1 - mp.exp(a - 5))))
+        assert abs(F(5 - a)) < mp.mpf("1e-40") and 1e-21 < a < 1e-20
+        np.testing.assert_allclose(float(roots[1]), 5.0, rtol=1e-15)  # a is below 1 ulp of 5
+        np.testing.assert_allclose(float(W[1]), float(q(5 - a)), rtol=1e-12)
+        np.testing.assert_allclose(float(W[1]), float(a * a / weights[1]), rtol=1e-6)
 
 
 def _fd_check(f, x, tangent, rtol):
@@ -475,12 +475,12 @@ def test_relaxation_modulus_of_a_law_without_modes_by_quadrature():
 
 def _power_law_reference(omega, k, T, n):
     """``k + ∫ ψ'(t) e^{−iωt} dt`` in mpmath (split at the transition, then oscillatory)."""
-    mp.mp.dps = 30
-    f = lambda t: (1 - k) * (n / t) * (t / T) ** n / (1 + (t / T) ** n) ** 2  # noqa: E731
-    g = lambda t: f(t) * mp.exp(-1j * omega * t)  # noqa: E731
-    half = mp.pi / omega
-    points = [0] + [mp.mpf(10) ** e for e in range(-12, 1) if mp.mpf(10) ** e < half] + [half]
-    return complex(k + mp.quad(g, points) + mp.quadosc(g, [half, mp.inf], omega=omega))
+    with mp.workdps(30):  # local: a global dps leaks into later tests
+        f = lambda t: (1 - k) * (n / t) * (t / T) ** n / (1 + (t / T) ** n) ** 2  # noqa: E731
+        g = lambda t: f(t) * mp.exp(-1j * omega * t)  # noqa: E731
+        half = mp.pi / omega
+        points = [0] + [mp.mpf(10) ** e for e in range(-12, 1) if mp.mpf(10) ** e < half] + [half]
+        return complex(k + mp.quad(g, points) + mp.quadosc(g, [half, mp.inf], omega=omega))
 
 
 @pytest.mark.slow

@@ -36,21 +36,21 @@ def _integral_mp(f, zone):
 @pytest.mark.parametrize("zone", ZONES, ids=ZONE_IDS)
 @pytest.mark.parametrize("kind", ZONE_KINDS)
 def test_weights_integrate_to_one_and_rules_agree(zone, kind):
-    mp.mp.dps = 30
-    total = _integral_mp(lambda u: _weight_mp(zone, kind, u), zone)
-    assert abs(total - 1) < 1e-15  # tanh-sinh at the inverse square root: ~1e-17
-    assert abs(zone.weight_integral(kind, 1.0) - 1.0) < 1e-15
-    u, w = TimeQuadrature().rule(kind, zone)
-    assert np.all((u > 0) & (u < 1))
-    assert abs(w.sum() - 1.0) < 1e-13
-    # the host weights are the mpmath ones
-    for v in (1e-9, 0.3, 0.9, 0.999):
-        want = float(_weight_mp(zone, kind, mp.mpf(v)))
-        assert abs(float(zone.weight(kind, v)) / want - 1) < 1e-12
-    # the sliver integral next to u = 0 is exact
-    a = 1e-7
-    want = float(mp.quad(lambda s: _weight_mp(zone, kind, s), [0, a]))
-    assert abs(zone.weight_integral(kind, a) / want - 1) < 1e-12
+    with mp.workdps(30):  # local: a global dps leaks into later tests
+        total = _integral_mp(lambda u: _weight_mp(zone, kind, u), zone)
+        assert abs(total - 1) < 1e-15  # tanh-sinh at the inverse square root: ~1e-17
+        assert abs(zone.weight_integral(kind, 1.0) - 1.0) < 1e-15
+        u, w = TimeQuadrature().rule(kind, zone)
+        assert np.all((u > 0) & (u < 1))
+        assert abs(w.sum() - 1.0) < 1e-13
+        # the host weights are the mpmath ones
+        for v in (1e-9, 0.3, 0.9, 0.999):
+            want = float(_weight_mp(zone, kind, mp.mpf(v)))
+            assert abs(float(zone.weight(kind, v)) / want - 1) < 1e-12
+        # the sliver integral next to u = 0 is exact
+        a = 1e-7
+        want = float(mp.quad(lambda s: _weight_mp(zone, kind, s), [0, a]))
+        assert abs(zone.weight_integral(kind, a) / want - 1) < 1e-12
 
 
 @pytest.mark.parametrize(
@@ -60,24 +60,24 @@ def test_weights_integrate_to_one_and_rules_agree(zone, kind):
 )
 def test_mean_lags_give_the_short_time_limits(zone, means):
     # φ_F(t) ≈ φ(<u>_F t) at short times: the first moments of the weights
-    mp.mp.dps = 30
-    for kind, mean in zip(ZONE_KINDS, means):
-        got = _integral_mp(lambda u: u * _weight_mp(zone, kind, u), zone)
-        assert abs(got - mean) < 1e-15, (kind, got)
-    # and the identity W_cl = 2 W_0 − W_op
-    u = np.linspace(0.01, 0.99, 9)
-    assert np.allclose(
-        zone.weight("closing", u), 2 * zone.weight("coupling", u) - zone.weight("opening", u)
-    )
+    with mp.workdps(30):  # local: a global dps leaks into later tests
+        for kind, mean in zip(ZONE_KINDS, means):
+            got = _integral_mp(lambda u: u * _weight_mp(zone, kind, u), zone)
+            assert abs(got - mean) < 1e-15, (kind, got)
+        # and the identity W_cl = 2 W_0 − W_op
+        u = np.linspace(0.01, 0.99, 9)
+        assert np.allclose(
+            zone.weight("closing", u), 2 * zone.weight("coupling", u) - zone.weight("opening", u)
+        )
 
 
 def test_dugdale_overshoot_is_the_negative_part_of_the_closing_weight():
-    mp.mp.dps = 30
-    zone = jj.Dugdale()
-    root = mp.findroot(lambda u: _weight_mp(zone, "closing", u), 0.3)
-    want = -mp.quad(lambda u: _weight_mp(zone, "closing", u), [0, root])
-    assert abs(zone.overshoot - float(want)) < 1e-13
-    assert jj.DoubleHertz().overshoot == 0.0
+    with mp.workdps(30):  # local: a global dps leaks into later tests
+        zone = jj.Dugdale()
+        root = mp.findroot(lambda u: _weight_mp(zone, "closing", u), 0.3)
+        want = -mp.quad(lambda u: _weight_mp(zone, "closing", u), [0, root])
+        assert abs(zone.overshoot - float(want)) < 1e-13
+        assert jj.DoubleHertz().overshoot == 0.0
 
 
 def _dugdale_mp(kind, x):
@@ -102,11 +102,11 @@ _X = np.concatenate([np.logspace(-12, 12, 13), [0.5, 0.999, 1.001, 3.0, 39.99, 4
 @functools.cache
 def _references(kind):
     """``1 − K`` at `_X` from the definition and from the closed forms (mpmath)."""
-    mp.mp.dps = 25
-    return tuple(
-        np.array([float(reference(kind, mp.mpf(float(v)))) for v in _X])
-        for reference in (_dugdale_mp, _dugdale_closed_mp)
-    )
+    with mp.workdps(25):  # local: a global dps leaks into later tests
+        return tuple(
+            np.array([float(reference(kind, mp.mpf(float(v)))) for v in _X])
+            for reference in (_dugdale_mp, _dugdale_closed_mp)
+        )
 
 
 @pytest.mark.parametrize("kind", ZONE_KINDS)
