@@ -1,4 +1,5 @@
-"""Every notebook in notebooks/ runs top to bottom without an error (nbclient)."""
+"""Every notebook in notebooks/ runs top to bottom without an error (nbclient), and
+asserts the numbers it shows in a final *Checks* cell."""
 
 import pathlib
 
@@ -17,6 +18,10 @@ def test_the_five_notebooks_are_there():
         "rheometer_to_adhesion.ipynb",
         "theories.ipynb",
     }
+    for path in NOTEBOOKS:  # each ends by asserting its key numbers
+        nb = nbformat.read(path, as_version=4)
+        last = [c for c in nb.cells if c.cell_type == "code"][-1]
+        assert last.source.count("assert ") >= 3, path.name
 
 
 @pytest.mark.slow
