@@ -135,9 +135,9 @@ MUTATIONS = (
     Mutation(
         "wlf-start",
         "jkr_jax/_rheometer/_shift.py",
-        "        shift_params0 = np.array(_regress_wlf(dT, log_a0))\n",
-        "        shift_params0 = np.array([8.86, max(101.6, float(-dT.min()) + 10.0)])\n",
-        "the WLF start regression skipped (universal constants)",
+        "        C2 = intercept * C1 * -1.0\n",
+        "        C2 = intercept * C1\n",
+        "a sign slip in the WLF start regression (C2 = -C1 × intercept)",
         ("tests/test_master_curve.py",),
     ),
     Mutation(
@@ -224,10 +224,11 @@ def _pytest(dest, targets, workers):
     run = subprocess.run(cmd + list(targets), cwd=dest, env=env, capture_output=True, text=True)
     seconds = time.perf_counter() - start
     failed = re.findall(r"^(?:FAILED|ERROR) (\S+)", run.stdout, re.MULTILINE)
-    if run.returncode not in (0, 1, 5):  # 5: nothing selected
+    # -x under xdist ends a failing run as "interrupted" (status 2): failures were found
+    if run.returncode not in (0, 1, 5) and not failed:  # 5: nothing selected
         tail = "\n".join((run.stdout + run.stderr).splitlines()[-15:])
         raise SystemExit(f"pytest could not run in {dest} (status {run.returncode}):\n{tail}")
-    return run.returncode != 1, (failed[0] if failed else ""), seconds
+    return not failed and run.returncode in (0, 5), (failed[0] if failed else ""), seconds
 
 
 def _check_import(dest):

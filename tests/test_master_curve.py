@@ -36,6 +36,32 @@ def test_wlf_and_arrhenius_laws():
         jj.wlf_shift([0.0, -90.0], C1, C2, T_REF)
 
 
+FAR_C1, FAR_C2 = 16.0, 200.0  # 1.8 and 2 times the universal constants (8.86, 101.6)
+
+
+def test_the_wlf_start_is_the_regression_of_the_shifts_not_the_universal_constants():
+    """On exact WLF shifts the start of the refinement is the truth itself (the
+    universal constants are only its fallback)."""
+    from jkr_jax._rheometer import _shift
+
+    dT = TEMPS - T_REF
+    exact = jj.wlf_shift(TEMPS, FAR_C1, FAR_C2, T_REF)
+    np.testing.assert_allclose(_shift._regress_wlf(dT, exact), (FAR_C1, FAR_C2), rtol=1e-9)
+
+
+@pytest.mark.slow
+def test_wlf_constants_far_from_the_universal_ones_are_recovered():
+    """Sweeps of C1 = 16, C2 = 200 (2 % noise): the refinement ends at the truth, not
+    at the universal constants it falls back to (C1 16.34 ± 0.17, C2 203.0 ± 1.6)."""
+    T, omega, S, L = _sweeps(lambda t: jj.wlf_shift(t, FAR_C1, FAR_C2, T_REF))
+    m = jj.fit_master_curve(T, omega, S, L, T_ref=T_REF, shift="wlf")
+    assert m.converged
+    np.testing.assert_allclose([m.C1, m.C2], [FAR_C1, FAR_C2], rtol=0.03)
+    assert abs(m.C1 - FAR_C1) < 3 * m.C1_sd and abs(m.C2 - FAR_C2) < 3 * m.C2_sd
+    truth = jj.wlf_shift(m.temperatures, FAR_C1, FAR_C2, T_REF)
+    np.testing.assert_allclose(m.log_aT, truth, atol=0.05)
+
+
 def test_master_curve_recovers_wlf_constants():
     """The bundled sweeps (7 temperatures, WLF of `data.DMA_SETTING`, 2 % noise)."""
     from jkr_jax import data, io

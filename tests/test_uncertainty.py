@@ -83,7 +83,7 @@ def test_bands_carry_the_smoothing_bias_and_simultaneous_bands_contain_pointwise
 
 @pytest.mark.slow
 def test_bands_cover_the_truth_in_repeated_experiments(clean):
-    """20 seeded realisations: the default 95 % band covers the truth at 85-100 % of the
+    """20 seeded realisations: the default 95 % band covers the truth at 85-98 % of the
     window's times on average, where the plain Laplace band of the same fits does not."""
     rng = np.random.default_rng(2026)
     default, plain = [], []
@@ -93,7 +93,7 @@ def test_bands_cover_the_truth_in_repeated_experiments(clean):
         psi = np.asarray(TRUTH.normalised(jnp.asarray(t)))
         for band, out in ((result.creep(t), default), (_plain_band(result, t), plain)):
             out.append(np.mean((band.lower <= psi) & (psi <= band.upper)))
-    assert 0.85 <= statistics.mean(default) <= 1.0
+    assert 0.85 <= statistics.mean(default) <= 0.98
     assert statistics.mean(plain) < statistics.mean(default) - 0.05
 
 
@@ -118,3 +118,43 @@ def test_coverage_benchmark_runs_and_writes_its_table(tmp_path):
     # the mse band is the narrower one
     assert width["mse"] < width["bias-aware"]
     assert (tmp_path / "uncertainty.md").read_text().startswith("# Coverage of the fit's bands")
+
+
+def _scaled(band, factor):
+    """The band with its log half-widths times ``factor`` (about the same centre)."""
+    return band.value * (band.lower / band.value) ** factor, band.value * (
+        band.upper / band.value
+    ) ** factor
+
+
+@pytest.mark.slow
+def test_bands_are_calibrated_from_both_sides():
+    """A truth the bands resolve (3 modes; ``benchmarks/uncertainty.py``: 0.941 over 50
+    realisations): over 20 seeded realisations the default 95 % band covers the truth
+    at 0.90-0.98 of the window's times (measured 0.945), the same band 1.5× wider
+    over-covers (0.996) and 1.5× narrower under-covers (0.675), so a band mis-sized by
+    half fails; and the bias term widens the plain Laplace band by 8.7 % on average
+    (at most 25 %), not by a factor."""
+    truth = uncertainty.TRUTHS["3-mode"]()
+    V_all, G0, contact = uncertainty.clean_data(truth)
+    rng = np.random.default_rng(2026)
+    cover = {1 / 1.5: [], 1.0: [], 1.5: []}
+    widening = []
+    for _ in range(20):
+        G = G0 * (1.0 + NOISE * rng.standard_normal(G0.size))
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", jj.IdentifiabilityWarning)
+            result = jj.fit(V_all, G, contact, sigma=NOISE * G0, eps_inf=EPS_INF)
+        t = np.logspace(*np.log10(result.dwell_window), 60)
+        psi = np.asarray(truth.normalised(jnp.asarray(t)))
+        band, plain = result.creep(t), _plain_band(result, t)
+        for factor, out in cover.items():
+            lower, upper = _scaled(band, factor)
+            out.append(np.mean((lower <= psi) & (psi <= upper)))
+        widening.append(
+            np.mean(np.log(band.upper / band.lower) / np.log(plain.upper / plain.lower))
+        )
+    mean = {factor: statistics.mean(v) for factor, v in cover.items()}
+    assert 0.90 <= mean[1.0] <= 0.98, mean
+    assert mean[1.5] > 0.98 and mean[1 / 1.5] < 0.90, mean
+    assert min(widening) >= 1 - 1e-9 and 1.02 < statistics.mean(widening) < 1.25, widening
