@@ -2,6 +2,7 @@
 
     python -m benchmarks.mutations                    # every mutation (~30 min on 2 cores)
     python -m benchmarks.mutations --only edge-speed,wlf-sign --out /tmp/mut
+    python -m benchmarks.mutations --repo OLD_WORKTREE --guards-only --out /tmp/old
 
 Each mutation replaces one exact snippet of one file in a copy of the repository (the
 package, tests and benchmarks; the snippet must occur exactly once, so a refactor
@@ -137,7 +138,7 @@ MUTATIONS = (
         "jkr_jax/_rheometer/_shift.py",
         "        C2 = intercept * C1 * -1.0\n",
         "        C2 = intercept * C1\n",
-        "a sign slip in the WLF start regression (C2 = -C1 × intercept)",
+        "a sign slip in the WLF start regression (C2 = +C1 × intercept)",
         ("tests/test_master_curve.py",),
     ),
     Mutation(
@@ -183,9 +184,9 @@ MUTATIONS = (
 )
 
 
-def _copy(dest):
+def _copy(dest, root=ROOT):
     for name in COPIED:
-        src = os.path.join(ROOT, name)
+        src = os.path.join(root, name)
         if os.path.isdir(src):
             shutil.copytree(
                 src,
@@ -247,6 +248,12 @@ def main(argv=None):
     parser.add_argument("--only", help="comma-separated mutation names")
     parser.add_argument("--out", default=os.path.join(ROOT, "benchmarks", "results"))
     parser.add_argument("--workers", type=int, default=2, help="xdist workers, whole tier")
+    parser.add_argument(
+        "--repo", default=ROOT, help="the checkout to copy (e.g. a worktree of an older commit)"
+    )
+    parser.add_argument(
+        "--guards-only", action="store_true", help="do not fall back to the whole quick tier"
+    )
     args = parser.parse_args(argv)
     chosen = MUTATIONS
     if args.only:
@@ -258,7 +265,7 @@ def main(argv=None):
     rows = []
     with tempfile.TemporaryDirectory(prefix="jkr-mutations-") as base:
         clean = os.path.join(base, "clean")
-        _copy(clean)
+        _copy(clean, args.repo)
         _check_import(clean)
         guards = sorted({g for m in chosen for g in m.guards})
         ok, failed, seconds = _pytest(clean, guards, args.workers)
@@ -267,12 +274,12 @@ def main(argv=None):
         print(f"baseline: the guards pass on the unmutated copy ({seconds:.0f} s)", flush=True)
         for mutation in chosen:
             dest = os.path.join(base, mutation.name)
-            _copy(dest)
+            _copy(dest, args.repo)
             _apply(dest, mutation)
             workers = min(len(mutation.guards), args.workers)  # xdist splits by file
             survived, failed, seconds = _pytest(dest, mutation.guards, workers)
             tier = "guards"
-            if survived:
+            if survived and not args.guards_only:
                 survived, failed, more = _pytest(dest, ["tests"], args.workers)
                 seconds, tier = seconds + more, "quick tier"
             rows.append(
