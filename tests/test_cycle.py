@@ -113,7 +113,8 @@ def test_hysteresis_grows_with_rate_and_vanishes_at_low_rates(approach_cycles):
 def assert_matches_the_radau_reference(res, c, tau, history):
     """Pull-off, separation and the force record against `cycle_reference` (scipy's
     Radau on the same kinetics, written without the library): within 1e-5, where a
-    10 % error in the edge speed moves the pull-off by ~1e-2 (`benchmarks.mutations`)."""
+    10 % error in the edge speed moves the pull-off by 2.1 % and the separation force
+    by 4.7 % (`APPROACH`; `benchmarks.mutations`)."""
     ref = cycle_reference(c, tau, E=E, R=R, w=W, eps_inf=EPS_INF, times=history[0],
                           values=history[1], f=1e-4, sample_times=res.time)  # fmt: skip
     assert [e[1] for e in res.events] == ["contact", "separation"]
