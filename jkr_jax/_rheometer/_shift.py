@@ -335,7 +335,7 @@ def fit_master_curve(
     if shift == "wlf":
         shift_params0 = np.array(_regress_wlf(dT, log_a0))
     elif shift == "arrhenius":
-        x = 1 / (temps + KELVIN) - 1 / (T_ref + KELVIN)
+        x = arrhenius_shift(temps, R_GAS * math.log(10.0), T_ref)  # 1/T − 1/T_ref (K)
         slope = float(np.dot(x, log_a0) / np.dot(x, x))
         shift_params0 = np.array([max(slope, 1e-3) * R_GAS * math.log(10.0)])
     else:
