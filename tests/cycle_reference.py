@@ -28,32 +28,28 @@ _SERIES = {  # K(x) = Σ_m s_m (−x)^m
 }
 
 
+def _direct(kind, x, xp):
+    """K(x) in closed form (``xp``: `math` for a scalar, NumPy for an array)."""
+    em = xp.expm1(-x)
+    if kind == "coupling":
+        return -em / x
+    if kind == "opening":
+        return 2 * (x + em) / x**2
+    return 2 * (-em - x * xp.exp(-x)) / x**2
+
+
 def kernel(kind, x):
     """K(x) of exponential modes (array x): ``coupling``, ``opening`` or ``closing``."""
     x = np.asarray(x, float)
     small = x < _SERIES_BELOW
-    xs = np.where(small, x, 0.0)
-    series = np.polynomial.polynomial.polyval(-xs, _SERIES[kind])
-    xl = np.where(small, 1.0, x)
-    em = np.expm1(-xl)
-    if kind == "coupling":
-        direct = -em / xl
-    elif kind == "opening":
-        direct = 2 * (xl + em) / xl**2
-    else:
-        direct = 2 * (-em - xl * np.exp(-xl)) / xl**2
-    return np.where(small, series, direct)
+    series = np.polynomial.polynomial.polyval(-np.where(small, x, 0.0), _SERIES[kind])
+    return np.where(small, series, _direct(kind, np.where(small, 1.0, x), np))
 
 
 def _kernel_scalar(kind, x):
     if x < _SERIES_BELOW:
         return math.fsum(s * (-x) ** m for m, s in enumerate(_SERIES[kind]))
-    em = math.expm1(-x)
-    if kind == "coupling":
-        return -em / x
-    if kind == "opening":
-        return 2 * (x + em) / x**2
-    return 2 * (-em - x * math.exp(-x)) / x**2
+    return _direct(kind, x, math)
 
 
 def psi(kind, c, tau, t):
