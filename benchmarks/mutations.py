@@ -167,7 +167,7 @@ MUTATIONS = (
     ),
     Mutation(
         "unit-mpa",
-        "jkr_jax/io.py",
+        "jkr_jax/_files/_csv.py",
         '"modulus": {"Pa": 1.0, "kPa": 1e3, "MPa": 1e6, "GPa": 1e9}',
         '"modulus": {"Pa": 1.0, "kPa": 1e3, "MPa": 1e3, "GPa": 1e9}',
         "MPa read as kPa in a column's unit",
@@ -175,7 +175,7 @@ MUTATIONS = (
     ),
     Mutation(
         "abaqus-tau-column",
-        "jkr_jax/_rheometer/_files.py",
+        "jkr_jax/_files/_prony.py",
         'tau = _number(fields[2], path, line_no, "tau_i")',
         'tau = _number(fields[1], path, line_no, "tau_i")',
         "an Abaqus Prony line's k_i read as tau_i",

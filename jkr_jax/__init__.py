@@ -42,7 +42,6 @@ from ._functionals import phi, phi0, phi1_closing, phi1_opening
 from ._inverse import IdentifiabilityWarning
 from ._kinetics import GROWING, JUMP_IN, RECEDING, REST, SNAP_OFF, EdgeKinetics, edge_kinetics
 from ._persson import persson_brener
-from ._programs import keep_compiled_programs
 from ._quadrature import FourierQuadrature, TimeQuadrature
 from ._reduce import AdhesionData, ReductionWarning, local_slope, reduce_jkr, reduce_peel
 from ._rheometer import (
@@ -63,6 +62,7 @@ from ._rheometer import (
     storage_modulus,
     wlf_shift,
 )
+from ._runtime._programs import keep_compiled_programs
 from ._sample import Posterior, Sampling
 from ._table import Tabulated, dwell_time_range, tabulate
 from ._zone import AbstractZone, DoubleHertz, Dugdale

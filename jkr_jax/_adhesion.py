@@ -21,20 +21,11 @@ from jaxtyping import Array, ArrayLike, Bool, Float
 from ._creep import AbstractCreep, mode_padded
 from ._dwell import PRESOLVE_FROM, SolverConfig, _compliance, converged, solve_log_dwell
 from ._functionals import DEFAULT_QUADRATURE, normalised_functional
-from ._misc import (
-    broadcast_or_raise,
-    cast_floats,
-    check_positive,
-    check_representable,
-    common_float_dtype,
-    is_concrete,
-    padded_lanes,
-    show,
-    traced,
-    unpadded,
-)
 from ._quadrature import TimeQuadrature
-from ._xla import fast_jit
+from ._runtime._arrays import cast_floats, common_float_dtype, is_concrete, traced
+from ._runtime._buckets import padded_lanes, unpadded
+from ._runtime._checks import broadcast_or_raise, check_positive, check_representable, show
+from ._runtime._xla import fast_jit
 from ._zone import DOUBLE_HERTZ, AbstractZone, check_zone
 
 CONTACTS = {"receding": "opening", "growing": "closing"}

@@ -20,10 +20,11 @@ import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
 from . import _inverse as inv
-from ._fit import FitResult, _issue, fit_defaults, prepare, rescaled, solve_scaled, x64
-from ._misc import show
+from ._fit import FitResult, _issue, fit_defaults, prepare, rescaled, solve_scaled
 from ._reduce import AdhesionData
-from ._xla import fast_jit
+from ._runtime._arrays import x64
+from ._runtime._checks import show
+from ._runtime._xla import fast_jit
 
 _FIT_OPTIONS = fit_defaults()
 _PER_SPECIMEN = ("sigma", "eps_inf", "sigma0", "E_inf", "w_init", "k_init", "tau")

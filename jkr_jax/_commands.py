@@ -14,8 +14,8 @@ import threading
 import warnings
 from types import SimpleNamespace
 
-from ._misc import show
-from ._xla import fast_options
+from ._runtime._checks import show
+from ._runtime._xla import fast_options
 
 DEMO_DATA = "adhesion.csv"
 
@@ -27,7 +27,7 @@ class UserError(ValueError):
 # ---------------------------------------------------------------------- helpers
 def compile_flags(flags: str, jaxlib_version: str, setting: str) -> str | None:
     """``XLA_FLAGS`` for a command's process, or None to leave them as they are: each
-    fast-compiling CPU flag (`jkr_jax._xla.FAST_CPU_COMPILE`, measured there) that the
+    fast-compiling CPU flag (`jkr_jax._runtime._xla.FAST_CPU_COMPILE`, measured there) that the
     user's flags do not set, unless ``setting`` (``$JKR_JAX_XLA``) is ``default`` or this
     jaxlib is not known to have them.  The command line is a process of its own, so it
     sets them for the whole process; library calls get them per program."""
@@ -71,7 +71,7 @@ def _setup_jax():
                     jax.config.update("jax_compilation_cache_dir", cache)
                     jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
                 # and the fit's compiled programs themselves: a warm run skips tracing
-                from jkr_jax import _programs
+                from jkr_jax._runtime import _programs
 
                 _programs.keep_compiled_programs(os.path.join(cache, "programs"))
     return jax

@@ -24,8 +24,8 @@ from jaxtyping import Array, ArrayLike, Bool, Float
 from ._adhesion import DEFAULT_MAX_STEPS, edge_response
 from ._creep import AbstractCreep
 from ._functionals import DEFAULT_QUADRATURE
-from ._misc import check_positive, show
 from ._quadrature import TimeQuadrature
+from ._runtime._checks import check_positive, show
 from ._zone import DOUBLE_HERTZ, AbstractZone
 
 PI = jnp.pi

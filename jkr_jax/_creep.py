@@ -26,15 +26,10 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, ArrayLike, Float
 
-from ._misc import (
-    as_array,
-    check_constraints,
-    host_or_traced,
-    is_concrete,
-    positive_finite,
-    zero_padded_modes,
-)
 from ._quadrature import composite, normal_rule
+from ._runtime._arrays import as_array, host_or_traced, is_concrete
+from ._runtime._buckets import zero_padded_modes
+from ._runtime._checks import check_constraints, positive_finite
 
 _asarray = as_array
 
@@ -205,7 +200,7 @@ class Prony(AbstractExponentialCreep):
 
 def mode_padded(model):
     """An eager `Prony` with its modes padded to `mode_bucket` by zero-weight copies of
-    its last mode (`jkr_jax._misc.zero_padded_modes`): the same material (a mode of
+    its last mode (`jkr_jax._runtime._buckets.zero_padded_modes`): the same material (a mode of
     weight 0 adds exactly 0; values agree to 1 ulp), so that eager calls for materials
     of nearby mode counts share one compiled program (a few padded modes run as fast;
     a new mode count would compile `g_eff` anew).  Anything else, or a traced Prony, is

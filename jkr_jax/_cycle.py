@@ -56,17 +56,10 @@ import optimistix as optx
 from ._adhesion import validate_model_and_length
 from ._creep import AbstractCreep
 from ._kinetics import GROWING, RECEDING, REST, edge_kinetics
-from ._misc import (
-    as_array,
-    check_finite,
-    check_positive,
-    host_or_traced,
-    lane_bucket,
-    mode_bucket,
-    show,
-    unpadded,
-)
-from ._xla import fast_jit
+from ._runtime._arrays import as_array, host_or_traced
+from ._runtime._buckets import lane_bucket, mode_bucket, unpadded
+from ._runtime._checks import check_finite, check_positive, show
+from ._runtime._xla import fast_jit
 from ._zone import DOUBLE_HERTZ, AbstractZone, check_zone
 
 CONTROLS = ("displacement", "load")
@@ -893,7 +886,7 @@ class CycleResult:
         Jacobian in forward mode, one tangent per model parameter), and reverse mode
         only transposes that Jacobian.  The outputs are float64 arrays.
         """
-        from ._fit import x64
+        from ._runtime._arrays import x64
 
         with x64():
             numbers, key = _replay_numbers(self), _replay_key(self)
@@ -1111,7 +1104,7 @@ def jkr_cycle(
             )
     if isinstance(max_steps, bool) or not isinstance(max_steps, int | np.integer) or max_steps < 1:
         raise ValueError(f"max_steps must be a positive integer, got {show(max_steps)}")
-    from ._fit import x64
+    from ._runtime._arrays import x64
 
     with x64():
         model = _in_float64(model)
@@ -1624,7 +1617,7 @@ def _differentiable_replay(model, numbers: _ReplayNumbers, key: tuple) -> CycleT
     forward-mode Jacobian applied to the input tangent.  Reverse mode (``jax.grad``
     outside an x64 context) then transposes a matrix product, never diffrax's loop,
     whose transposition would be traced outside the float64 context."""
-    from ._fit import x64
+    from ._runtime._arrays import x64
 
     dynamic, static = eqx.partition(model, eqx.is_inexact_array)
 

@@ -38,8 +38,8 @@ from ._functionals import (
     normalised_with_slope,
     normalised_with_two_slopes,
 )
-from ._misc import cast_floats
 from ._quadrature import TimeQuadrature
+from ._runtime._arrays import cast_floats
 from ._zone import DOUBLE_HERTZ, AbstractZone
 
 

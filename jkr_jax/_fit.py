@@ -6,7 +6,6 @@ the host, builds the problem, runs it in float64 and wraps the answer in a
 `FitResult` that knows its uncertainty.
 """
 
-import contextlib
 import dataclasses
 import inspect
 import math
@@ -21,31 +20,16 @@ from jaxtyping import ArrayLike, Float
 from . import _inverse as inv
 from ._creep import Prony
 from ._inverse import IdentifiabilityWarning
-from ._misc import as_array, check_positive, mode_bucket, show
-from ._programs import stored
+from ._runtime._arrays import as_array, x64
+from ._runtime._buckets import mode_bucket
+from ._runtime._checks import check_positive, show
+from ._runtime._programs import stored
+from ._runtime._xla import fast_jit
 from ._sample import sample_posterior, sampling_setting
-from ._xla import fast_jit
 from ._zone import DOUBLE_HERTZ, AbstractZone, check_zone
 
 DEFAULT_LAM_GRID = tuple(float(x) for x in np.logspace(4.0, -6.0, 21))
 _Z95 = 1.959963984540054
-
-
-@contextlib.contextmanager
-def x64():
-    """Context in which JAX computes in float64 (the global flags are left alone).
-
-    Type promotion is also set to "standard" inside it: optax's L-BFGS mixes
-    integer widths, which a caller's "strict" promotion would reject.
-    """
-    if callable(getattr(jax, "enable_x64", None)):
-        enable = jax.enable_x64(True)
-    else:  # older JAX
-        from jax.experimental import enable_x64
-
-        enable = enable_x64()
-    with enable, jax.numpy_dtype_promotion("standard"):
-        yield
 
 
 class Band(NamedTuple):

@@ -21,19 +21,12 @@ from jaxtyping import Array, ArrayLike, Float
 
 from ._creep import AbstractCreep, AbstractExponentialCreep, _safe_log, mode_padded
 from ._kernels import complement_kernel, crack_complements, log_float_max, log_x_max
-from ._misc import (
-    cast_floats,
-    check_positive,
-    common_float_dtype,
-    is_concrete,
-    padded_lanes,
-    show,
-    traced,
-    unpadded,
-)
 from ._quadrature import TimeQuadrature
+from ._runtime._arrays import cast_floats, common_float_dtype, is_concrete, traced
+from ._runtime._buckets import padded_lanes, unpadded
+from ._runtime._checks import check_positive, show
+from ._runtime._xla import fast_jit
 from ._table import Tabulated, tabulated_functional
-from ._xla import fast_jit
 from ._zone import DOUBLE_HERTZ, AbstractZone, check_zone
 
 DEFAULT_QUADRATURE = TimeQuadrature()

@@ -72,8 +72,8 @@ from jaxtyping import Array, Bool, Float
 from ._adhesion import edge_mixed
 from ._creep import Prony
 from ._linesearch import wolfe_step
-from ._misc import check_positive
-from ._programs import skeleton, stored
+from ._runtime._checks import check_positive
+from ._runtime._programs import skeleton, stored
 from ._zone import DOUBLE_HERTZ, AbstractZone
 
 _LABELS = {"receding": False, "growing": True}

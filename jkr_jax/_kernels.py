@@ -33,7 +33,7 @@ import math
 
 import jax.numpy as jnp
 
-from ._misc import show
+from ._runtime._checks import show
 
 _SERIES_TERMS = 18  # alternating series on [0, 1): term 18 is < 1e-17 of the sum
 

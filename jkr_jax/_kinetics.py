@@ -28,9 +28,10 @@ from ._adhesion import validate_model_and_length
 from ._creep import AbstractCreep
 from ._functionals import DEFAULT_QUADRATURE, normalised_crack, normalised_functional
 from ._kernels import log_float_max
-from ._misc import cast_floats, check_positive, common_float_dtype
 from ._quadrature import TimeQuadrature
-from ._xla import fast_jit
+from ._runtime._arrays import cast_floats, common_float_dtype
+from ._runtime._checks import check_positive
+from ._runtime._xla import fast_jit
 from ._zone import DOUBLE_HERTZ, AbstractZone, check_zone
 
 REST, GROWING, RECEDING, JUMP_IN, SNAP_OFF = 0, 1, -1, 2, -2

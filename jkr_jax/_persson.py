@@ -31,7 +31,7 @@ from jaxtyping import Array, ArrayLike, Float
 from ._adhesion import DEFAULT_MAX_STEPS, _checked, _respond
 from ._creep import AbstractCreep, AbstractExponentialCreep
 from ._functionals import DEFAULT_QUADRATURE
-from ._misc import check_positive, show
+from ._runtime._checks import check_positive, show
 from ._zone import AbstractZone
 
 

@@ -19,7 +19,7 @@ import math
 
 import numpy as np
 
-from ._misc import show
+from ._runtime._checks import show
 
 
 @functools.cache

@@ -21,7 +21,7 @@ import warnings
 
 import numpy as np
 
-from ._misc import BadValueError, check_finite, check_positive, show
+from ._runtime._checks import BadValueError, check_finite, check_positive, show
 
 CONTACT_LABELS = ("receding", "growing")
 

@@ -38,8 +38,8 @@ import jax.numpy as jnp
 import numpy as np
 
 from . import _inverse as inv
-from ._misc import show
-from ._xla import fast_jit
+from ._runtime._checks import show
+from ._runtime._xla import fast_jit
 
 RHAT_LIMIT = 1.01  # Vehtari et al. (2021): chains agree
 ESS_MIN = 400  # effective draws of every coordinate, all chains together
@@ -583,7 +583,7 @@ def sample_posterior(solution, problem, cfg, sampling: Sampling) -> Posterior:
     """
     import time
 
-    from ._fit import x64
+    from ._runtime._arrays import x64
 
     start = time.perf_counter()
     cfg = dataclasses.replace(cfg, callback=None)

@@ -32,9 +32,10 @@ from jaxtyping import Array
 
 from ._chebyshev import chebyshev_matrices, clenshaw, derivative_matrix
 from ._creep import AbstractCreep, _modulus_ratio_constraint
-from ._misc import cast_floats, check_positive, common_float_dtype, is_concrete, show, traced
 from ._quadrature import TimeQuadrature
-from ._xla import fast_jit
+from ._runtime._arrays import cast_floats, common_float_dtype, is_concrete, traced
+from ._runtime._checks import check_positive, show
+from ._runtime._xla import fast_jit
 from ._zone import DOUBLE_HERTZ, AbstractZone, check_zone
 
 KINDS = ("creep", "coupling", "opening", "closing")

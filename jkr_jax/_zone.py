@@ -45,7 +45,7 @@ import numpy as np
 
 from ._chebyshev import chebyshev_matrices, clenshaw
 from ._kernels import complement_kernel
-from ._misc import show
+from ._runtime._checks import show
 
 ZONE_KINDS = ("coupling", "opening", "closing")
 

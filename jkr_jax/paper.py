@@ -22,9 +22,9 @@ import numpy as np
 
 from ._adhesion import edge_response, g_eff_creep_approximation
 from ._creep import ThreeElement
-from ._fit import x64
 from ._functionals import phi, phi0, phi1_closing, phi1_opening
-from ._misc import show
+from ._runtime._arrays import x64
+from ._runtime._checks import show
 
 TITLES = {
     3: "Cohesive zone size (Fig_Cohesive_Zone_Size)",

@@ -19,14 +19,14 @@ if _CACHE.lower() != "off":
 # velocities for three model families, both contacts), and LLVM's optimisation level
 # 1 takes another 15-20 % off the larger programs at the same run times, and without
 # XLA's tree-reduction rewriter the fit's program compiles another 25 % faster (the
-# command line's flags and measurements, `jkr_jax._xla.FAST_CPU_COMPILE`), so the tests
-# use the same flags process-wide (library calls get them per program, `jkr_jax._xla`;
+# command line's flags and measurements, `jkr_jax._runtime._xla.FAST_CPU_COMPILE`), so the tests
+# use the same flags process-wide (library calls get them per program, `jkr_jax._runtime._xla`;
 # with them in XLA_FLAGS those leave the programs alone).  An XLA flag this jaxlib does not know
 # aborts the process, so the flags are probed once in a child process (the verdict is
 # inherited by the xdist workers and by the processes the tests start).
 # JKR_JAX_TEST_XLA=default skips them.
 # (importing the package starts no XLA backend: the flags still take effect)
-from jkr_jax._xla import FAST_CPU_COMPILE  # noqa: E402
+from jkr_jax._runtime._xla import FAST_CPU_COMPILE  # noqa: E402
 
 _FAST_COMPILE = " ".join(f"--{name}={value}" for name, value in FAST_CPU_COMPILE)
 if os.environ.get("JKR_JAX_TEST_XLA", "").lower() not in ("default", "known", "unknown"):

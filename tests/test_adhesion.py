@@ -612,7 +612,7 @@ def test_a_new_length_or_time_value_reuses_the_compiled_program(call, name):
 
 
 def test_lane_buckets_bound_the_padding():
-    from jkr_jax._misc import lane_bucket
+    from jkr_jax._runtime._buckets import lane_bucket
 
     sizes = np.unique(np.geomspace(1, 3e6, 400).astype(int))
     buckets = np.array([lane_bucket(int(n)) for n in sizes])

@@ -223,7 +223,7 @@ def test_unknown_functional_kind():
 
 
 def test_eager_functionals_pad_to_lane_buckets_and_keep_shape_dtype_and_values():
-    """Eager φ, φ0, φ1 are padded like the edge solve (`_misc.lane_bucket`): the
+    """Eager φ, φ0, φ1 are padded like the edge solve (`_runtime._buckets.lane_bucket`): the
     values are those of the exact shape, bit for bit, and so are shape and dtype."""
     from jkr_jax import _functionals
 

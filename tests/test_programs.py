@@ -1,4 +1,4 @@
-"""The store of compiled programs (`jkr_jax._programs`): the command line's warm start."""
+"""The store of compiled programs (`jkr_jax._runtime._programs`): the command line's warm start."""
 
 import json
 import os
@@ -11,8 +11,9 @@ import numpy as np
 import pytest
 
 import jkr_jax as jj
-from jkr_jax import _fit, _programs
+from jkr_jax import _fit
 from jkr_jax import _inverse as inv
+from jkr_jax._runtime import _programs
 
 EPS_INF = 1e-6
 V = np.logspace(-7, 3, 16)
@@ -110,7 +111,8 @@ def test_a_fresh_process_runs_the_stored_programs(store):
         import numpy as np
         sys.path.insert(0, {os.path.dirname(__file__)!r})
         import jkr_jax as jj
-        from jkr_jax import _programs, _inverse as inv
+        from jkr_jax import _inverse as inv
+        from jkr_jax._runtime import _programs
         from test_programs import KW, data
         _programs.source_digest = lambda: {_programs.source_digest()!r}
         traces = []

@@ -1,4 +1,4 @@
-"""Per-program XLA settings (`jkr_jax._xla`): library calls compile with the fast CPU
+"""Per-program XLA settings (`jkr_jax._runtime._xla`): library calls compile with the fast CPU
 options where the process's ``XLA_FLAGS`` leave them unset, give the plain program's
 results, and keep working under every transformation."""
 
@@ -9,7 +9,7 @@ import sys
 
 import pytest
 
-from jkr_jax._xla import FAST_CPU_COMPILE, fast_options
+from jkr_jax._runtime._xla import FAST_CPU_COMPILE, fast_options
 
 # A user's process: no XLA flags of ours (the tests set them process-wide, where the
 # library then leaves its programs alone), so `fast_jit` compiles with the options.
@@ -17,7 +17,7 @@ _CHILD = r"""
 import json
 import jax, jax.numpy as jnp
 import jkr_jax as jj
-from jkr_jax import _xla
+from jkr_jax._runtime import _xla
 
 jax.config.update("jax_enable_x64", True)
 out = {"options": _xla.compiler_options()}

@@ -36,11 +36,11 @@ from .._fit import (
     optimiser_note,
     scan_table,
     solve_scaled,
-    x64,
 )
-from .._misc import check_positive, show
-from .._programs import stored
-from .._xla import fast_jit
+from .._runtime._arrays import x64
+from .._runtime._checks import check_positive, show
+from .._runtime._programs import stored
+from .._runtime._xla import fast_jit
 from ._interconvert import creep_to_relaxation
 from ._moduli import angular_frequency_host, reduced_factor
 

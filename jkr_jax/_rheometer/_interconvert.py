@@ -38,9 +38,9 @@ import numpy as np
 from jaxtyping import Array, Float
 
 from .._creep import AbstractCreep, AbstractExponentialCreep, Prony, mode_padded
-from .._misc import without_padded_modes
-from .._programs import stored
-from .._xla import fast_jit
+from .._runtime._buckets import without_padded_modes
+from .._runtime._programs import stored
+from .._runtime._xla import fast_jit
 from ._moduli import RelaxationProny, reduced_factor, relaxation_padded
 
 _LOG2 = float(np.log(2.0))

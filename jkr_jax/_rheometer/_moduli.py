@@ -30,21 +30,11 @@ import numpy as np
 from jaxtyping import Array, ArrayLike, Complex, Float
 
 from .._creep import AbstractCreep, AbstractExponentialCreep, mode_padded
-from .._misc import (
-    as_array,
-    check_constraints,
-    check_positive,
-    common_float_dtype,
-    is_concrete,
-    padded_lanes,
-    positive_finite,
-    show,
-    traced,
-    unpadded,
-    zero_padded_modes,
-)
 from .._quadrature import FourierQuadrature
-from .._xla import fast_jit
+from .._runtime._arrays import as_array, common_float_dtype, is_concrete, traced
+from .._runtime._buckets import padded_lanes, unpadded, zero_padded_modes
+from .._runtime._checks import check_constraints, check_positive, positive_finite, show
+from .._runtime._xla import fast_jit
 
 MODULI = ("E", "G", "reduced")
 DEFAULT_FOURIER = FourierQuadrature()
@@ -281,7 +271,7 @@ def _fourier_relaxation(model: AbstractCreep, log_t, quadrature: FourierQuadratu
 
 
 def relaxation_padded(relaxation: RelaxationProny) -> RelaxationProny:
-    """An eager `RelaxationProny` with its modes padded to `jkr_jax._misc.mode_bucket`
+    """An eager `RelaxationProny` with its modes padded to `jkr_jax._runtime._buckets.mode_bucket`
     by zero-strength copies of its last mode (the same material, as `mode_padded`
     pads a creep `Prony`), so that eager calls for series of nearby mode counts share
     one compiled program.  A traced series is returned as it is."""
@@ -338,7 +328,7 @@ def _response(model, omega, hz: bool, factor, quadrature: FourierQuadrature, par
 
 def _respond(part, model, omega, frequency, modulus, poisson, quadrature):
     """`_response` at the frequencies given by name, in their shape.  Eager calls are
-    padded to lane buckets (`jkr_jax._misc.lane_bucket`), so calls of nearby sizes
+    padded to lane buckets (`jkr_jax._runtime._buckets.lane_bucket`), so calls of nearby sizes
     share one compiled program: op by op, a first storage modulus compiled 23 programs
     of one operation each (0.86 s for a 3-mode Prony at 200 frequencies on 2 cores),
     and 18 again for each new number of frequencies (0.65 s); now 0.15 s, and 0.08 s

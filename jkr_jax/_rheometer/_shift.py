@@ -26,10 +26,10 @@ import jax.numpy as jnp
 import numpy as np
 
 from .. import _inverse as inv
-from .._fit import x64
 from .._inverse import IdentifiabilityWarning
-from .._misc import check_finite, is_concrete, show
-from .._xla import fast_jit
+from .._runtime._arrays import is_concrete, x64
+from .._runtime._checks import check_finite, show
+from .._runtime._xla import fast_jit
 from ._fit import RheologyFit, fit_rheology, rheology_columns
 
 R_GAS = 8.314462618  # J/(mol K)

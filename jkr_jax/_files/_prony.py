@@ -28,13 +28,24 @@ import re
 
 import numpy as np
 
-from .. import io
-from .._misc import show
-from ._moduli import RelaxationProny, check_modulus
+from .._rheometer._moduli import RelaxationProny, check_modulus
+from .._runtime._checks import show
+from ._atomic import write_atomically
+from ._csv import (
+    csv_rows,
+    read_text,
+    units_row,
+)
 
 FORMATS = ("csv", "ansys", "abaqus")
+
+
 _TIME = ("tau", "tau_i")
+
+
 _ABSOLUTE = {"E_i": "E", "G_i": "G"}
+
+
 _NORMALISED = ("g_i", "alpha_i")
 
 
@@ -93,13 +104,10 @@ def _series(path, line_of, strengths, times, *, normalised, modulus, poisson, E_
     return RelaxationProny(E_inf, strengths, times, modulus=modulus, poisson=poisson)
 
 
-# ---------------------------------------------------------------------- CSV tables
-
-
 def read_prony_table(path, *, modulus=None, poisson=0.5, E_inf=None, E_0=None):
     """A `RelaxationProny` from a CSV table (see the module notes for the columns)."""
     path = os.fspath(path)
-    header_line, header, body = io._csv_rows(path, io._read_text(path))
+    header_line, header, body = csv_rows(path, read_text(path))
     if header_line is None:
         raise ValueError(f"{path}: no header row (expected tau and E_i, G_i or g_i)")
     time = next((n for n in _TIME if n in header), None)
@@ -116,7 +124,7 @@ def read_prony_table(path, *, modulus=None, poisson=0.5, E_inf=None, E_0=None):
     modulus = modulus or kind
     check_modulus(modulus, poisson)
     units = {time: "time", strength: "dimensionless" if normalised else "modulus"}
-    factors, body = io._units_row(path, header, body, units)
+    factors, body = units_row(path, header, body, units)
     j_t, j_s = header.index(time), header.index(strength)
     terms, lines, long_term = [], [], None
     for line, row in body:
@@ -166,11 +174,8 @@ def prony_table_text(relax: RelaxationProny) -> str:
     return "\n".join(rows) + "\n"
 
 
-# ---------------------------------------------------------------------- FE cards
-
-
 def _lines(path):
-    return io._read_text(path).splitlines()
+    return read_text(path).splitlines()
 
 
 def _fields(text):
@@ -358,7 +363,7 @@ _SNIFF = (
 
 def prony_format(path) -> str:
     """``"abaqus"``, ``"ansys"`` or ``"csv"``: what a Prony file is, from its content."""
-    text = io._read_text(os.fspath(path))
+    text = read_text(os.fspath(path))
     for name, pattern in _SNIFF:
         if pattern.search(text):
             return name
@@ -405,115 +410,4 @@ def write_prony(
     if not isinstance(relax, RelaxationProny):
         raise TypeError(f"write_prony needs a RelaxationProny, got {type(relax).__name__}")
     head = "".join(f"{_COMMENT[format]} {line}\n" for line in comments)
-    io.write_atomically(os.fspath(path), head + texts[format](relax), force=force)
-
-
-# ---------------------------------------------------------------------- DMA tables
-
-_DMA_FREQUENCY = {"f": "frequency", "frequency": "frequency", "omega": "angular frequency"}
-_DMA_STORAGE = {"E_stor": "E", "G_stor": "G", "storage": None, "E'": "E", "G'": "G"}
-_DMA_LOSS = {"E_loss": "E", "G_loss": "G", "loss": None, "E''": "E", "G''": "G"}
-_DMA_TEMPERATURE = ("T", "temperature")
-
-
-def _dma_column(path, header, names, what):
-    found = [n for n in names if n in header]
-    if not found:
-        raise ValueError(
-            f"{path}: no {what} column (one of {', '.join(names)}); the header has "
-            f"{', '.join(header)}"
-        )
-    if len(found) > 1:
-        raise ValueError(f"{path}: two {what} columns ({', '.join(found)}); keep one")
-    return found[0]
-
-
-def read_dma(path, *, modulus=None) -> dict:
-    """DMA data from a CSV table: ``{"omega", "storage", "loss", "temperature", "modulus",
-    "sigma_storage", "sigma_loss", "lines"}`` (SI units; temperature in °C or None).
-
-    Columns: a frequency ``f`` / ``frequency`` (Hz) or ``omega`` (rad/s); storage
-    ``E_stor`` / ``G_stor`` / ``E'`` / ``G'`` / ``storage`` and loss ``E_loss`` /
-    ``G_loss`` / ``E''`` / ``G''`` / ``loss`` (Pa; the name sets the kind of modulus,
-    else ``modulus``, default ``"E"``); optional ``T`` / ``temperature`` (°C; a units
-    row may say ``K``), ``sigma_storage``, ``sigma_loss``; other columns (pyvisco's
-    ``Set``) are ignored.  An optional units row under the header as pyvisco writes
-    (``Hz``, ``rad/s``, ``Pa`` … ``GPa``, ``C``).  Within one temperature the
-    frequencies must increase.  Errors name the file, line and column.
-    """
-    path = os.fspath(path)
-    header = io.table_header(path)
-    freq = _dma_column(path, header, list(_DMA_FREQUENCY), "frequency")
-    storage = _dma_column(path, header, list(_DMA_STORAGE), "storage modulus")
-    loss = _dma_column(path, header, list(_DMA_LOSS), "loss modulus")
-    temperature = next((n for n in _DMA_TEMPERATURE if n in header), None)
-    kinds = {_DMA_STORAGE[storage], _DMA_LOSS[loss]} - {None}
-    if len(kinds) > 1:
-        raise ValueError(f"{path}: columns {storage} and {loss} are of different moduli")
-    kind = kinds.pop() if kinds else None
-    if modulus is not None and kind is not None and modulus != kind:
-        raise ValueError(f"{path}: columns {storage}, {loss} hold {kind} moduli, not {modulus!r}")
-    modulus = modulus or kind or "E"
-    units = {freq: _DMA_FREQUENCY[freq], storage: "modulus", loss: "modulus"}
-    for name in ("sigma_storage", "sigma_loss"):
-        units[name] = "modulus"
-    kelvin = False
-    if temperature is not None:
-        _, _, body = io._csv_rows(path, io._read_text(path))
-        if body and not any(io._is_number(c.strip()) for c in body[0][1] if c.strip()):
-            j = header.index(temperature)
-            kelvin = j < len(body[0][1]) and body[0][1][j].strip() == "K"
-        if not kelvin:
-            units[temperature] = "temperature"
-    numeric = [freq, storage, loss] + ([temperature] if temperature else [])
-    numeric += ["sigma_storage", "sigma_loss"]
-    table = io.read_table(
-        path, numeric, optional={"sigma_storage", "sigma_loss"},
-        units={n: u for n, u in units.items() if n in header and not (kelvin and n == temperature)},
-    )  # fmt: skip
-    lines = table["_lines"]
-    for name in (freq, storage, loss, "sigma_storage", "sigma_loss"):
-        if table.get(name) is not None:
-            io._require_positive(path, table, name)
-    omega = table[freq] * (2 * math.pi if _DMA_FREQUENCY[freq] == "frequency" else 1.0)
-    T = None
-    if temperature is not None:
-        T = table[temperature] - (KELVIN_OFFSET if kelvin else 0.0)
-    groups = np.zeros(omega.size) if T is None else T
-    for value in np.unique(groups):
-        idx = np.flatnonzero(groups == value)
-        bad = np.flatnonzero(np.diff(omega[idx]) <= 0)
-        if bad.size:
-            i = int(idx[bad[0] + 1])
-            where = "" if T is None else f" at T = {value:g}"
-            raise ValueError(
-                f"{path}, line {lines[i]}, column {show(freq)}: frequencies must increase"
-                f"{where}; {table[freq][i]:.6g} follows {table[freq][idx[bad[0]]]:.6g} "
-                "(sort each sweep by frequency)"
-            )
-    if (table["sigma_storage"] is None) != (table["sigma_loss"] is None):
-        raise ValueError(f"{path}: give both sigma_storage and sigma_loss columns, or neither")
-    return {
-        "omega": omega,
-        "storage": table[storage],
-        "loss": table[loss],
-        "temperature": T,
-        "modulus": modulus,
-        "sigma_storage": table["sigma_storage"],
-        "sigma_loss": table["sigma_loss"],
-        "lines": lines,
-    }
-
-
-KELVIN_OFFSET = 273.15
-
-
-def dma_table_text(columns: dict, comments=()) -> str:
-    """CSV of DMA data with a units row (pyvisco's layout): f Hz, moduli Pa, T C."""
-    names = list(columns)
-    units = {"f": "Hz", "omega": "rad/s", "T": "C", "Set": "-", "T_measured": "C"}
-    rows = [f"# {c}" for c in comments]
-    rows += [",".join(names), ",".join(units.get(n, "Pa") for n in names)]
-    for i in range(len(columns[names[0]])):
-        rows.append(",".join(repr(float(columns[n][i])) for n in names))
-    return "\n".join(rows) + "\n"
+    write_atomically(os.fspath(path), head + texts[format](relax), force=force)

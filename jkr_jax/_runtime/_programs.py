@@ -39,6 +39,7 @@ import typing
 import equinox as eqx
 import jax
 
+from .._files._atomic import write_atomically
 from ._xla import compiler_options, fast_jit
 
 _MAGIC = b"jkr_jax compiled program 1\n"
@@ -222,7 +223,6 @@ def _compile(fn, static, treedef, leaves, out_tree, path: pathlib.Path):
     """
     from jax.experimental import serialize_executable
 
-    from . import io
 
     traced = []
 
@@ -244,7 +244,7 @@ def _compile(fn, static, treedef, leaves, out_tree, path: pathlib.Path):
             blob, _, _ = serialize_executable.serialize(compiled)
             header = json.dumps({"inputs": len(leaves), "outputs": out_tree.num_leaves})
             path.parent.mkdir(parents=True, exist_ok=True)
-            io.write_atomically(path, _MAGIC + header.encode() + b"\n" + blob, force=True)
+            write_atomically(path, _MAGIC + header.encode() + b"\n" + blob, force=True)
             _prune(path.parent)
     return compiled
 
