@@ -44,27 +44,22 @@ from ._kinetics import GROWING, JUMP_IN, RECEDING, REST, SNAP_OFF, EdgeKinetics,
 from ._persson import persson_brener
 from ._quadrature import FourierQuadrature, TimeQuadrature
 from ._reduce import AdhesionData, ReductionWarning, local_slope, reduce_jkr, reduce_peel
-from ._rheometer import (
-    MasterCurve,
+from ._rheometer._fit import RheologyFit, fit_rheology
+from ._rheometer._interconvert import creep_to_relaxation, relaxation_modulus, relaxation_to_creep
+from ._rheometer._moduli import (
     RelaxationProny,
-    RheologyFit,
-    arrhenius_shift,
     complex_compliance,
     complex_modulus,
-    creep_to_relaxation,
-    fit_master_curve,
-    fit_rheology,
     loss_modulus,
     loss_tangent,
     reduced_factor,
-    relaxation_modulus,
-    relaxation_to_creep,
     storage_modulus,
-    wlf_shift,
 )
+from ._rheometer._shift import MasterCurve, arrhenius_shift, fit_master_curve, wlf_shift
 from ._runtime._programs import keep_compiled_programs
 from ._sample import Posterior, Sampling
-from ._table import Tabulated, dwell_time_range, tabulate
+from ._table import Tabulated
+from ._tabulate import dwell_time_range, tabulate
 from ._zone import AbstractZone, DoubleHertz, Dugdale
 
 __all__ = [

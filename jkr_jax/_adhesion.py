@@ -19,7 +19,7 @@ import numpy as np
 from jaxtyping import Array, ArrayLike, Bool, Float
 
 from ._creep import AbstractCreep, mode_padded
-from ._dwell import PRESOLVE_FROM, SolverConfig, _compliance, converged, solve_log_dwell
+from ._dwell import PRESOLVE_FROM, SolverConfig, converged, crack_compliance, solve_log_dwell
 from ._functionals import DEFAULT_QUADRATURE, normalised_functional
 from ._quadrature import TimeQuadrature
 from ._runtime._arrays import cast_floats, common_float_dtype, is_concrete, traced
@@ -173,7 +173,7 @@ def _prepare(model, V, length, relaxed):
     return model, V, length, ok
 
 
-def _checked(response, what, field):
+def checked_field(response, what, field):
     """``field`` of ``response`` for a public function named ``what``.
 
     Eagerly (flags concrete) raise for invalid lanes, then for unconverged ones, and
@@ -224,13 +224,13 @@ def _edge_core(
     two_over_E = 2.0 / model.E_inf
     coupling = jnp.broadcast_to(two_over_E, sigma.shape)  # receding: 2/E_inf
     if cfg.crack == "creep":  # appendix B: psi(p t_r) in place of psi1
-        psi = _compliance(cfg, model, log_t_r)
+        psi = crack_compliance(cfg, model, log_t_r)
         g = 1.0 / psi if contact == "receding" else psi
     elif cfg.crack == "opening":  # Eq_Effective_Adhesion_Receding, phi1op(inf) = 2/E_inf
-        g = scale if cfg.psi1_at_root else 1.0 / _compliance(cfg, model, log_t_r)
+        g = scale if cfg.psi1_at_root else 1.0 / crack_compliance(cfg, model, log_t_r)
     else:  # Eq_Effective_Adhesion_Growing, phi1cl(inf) = 2/E_inf
         psi0 = normalised_functional(model, log_t_r, "coupling", cfg.quadrature, zone=cfg.zone)
-        psi1 = 1.0 / scale if cfg.psi1_at_root else _compliance(cfg, model, log_t_r, growing)
+        psi1 = 1.0 / scale if cfg.psi1_at_root else crack_compliance(cfg, model, log_t_r, growing)
         g = psi0 * psi0 / psi1
         coupling = two_over_E * psi0
         if cfg.crack == "mixed":
@@ -277,7 +277,7 @@ def edge_mixed(
     return _edge_core(cfg, contact, model, V, traced(eps_inf), True, growing, guess)
 
 
-def _respond(
+def response_of(
     model, V, eps0, eps_inf, crack, contact, quadrature, max_steps, rtol, p=1.0, zone=DOUBLE_HERTZ
 ):
     V, length, relaxed = _validate(model, V, eps0, eps_inf, max_steps, rtol)
@@ -358,7 +358,9 @@ def edge_response(
     check ``converged``.
     """
     crack = _check_contact(contact)
-    return _respond(model, V, eps0, eps_inf, crack, contact, quadrature, max_steps, rtol, zone=zone)
+    return response_of(
+        model, V, eps0, eps_inf, crack, contact, quadrature, max_steps, rtol, zone=zone
+    )
 
 
 edge_response.__doc__ += _COMMON_DOC
@@ -390,7 +392,7 @@ def _eager(name, response_field):
             max_steps=max_steps,
             rtol=rtol,
         )
-        return _checked(response, name, response_field)
+        return checked_field(response, name, response_field)
 
     public.__name__ = public.__qualname__ = name
     return public
@@ -444,10 +446,10 @@ def dwell_time(
     if crack not in CRACKS:
         raise ValueError(f"crack must be 'opening' or 'closing', got {show(crack)}")
     contact = {v: k for k, v in CONTACTS.items()}[crack]
-    response = _respond(
+    response = response_of(
         model, V, eps0, eps_inf, crack, contact, quadrature, max_steps, rtol, zone=zone
     )
-    return _checked(response, "dwell_time", "dwell_time")
+    return checked_field(response, "dwell_time", "dwell_time")
 
 
 dwell_time.__doc__ += _COMMON_DOC
@@ -491,10 +493,10 @@ def g_eff_creep_approximation(
     _check_contact(contact)
     if not p > 0:
         raise ValueError(f"p must be positive, got {show(p)}")
-    response = _respond(
+    response = response_of(
         model, V, eps0, eps_inf, "creep", contact, quadrature, max_steps, rtol, float(p)
     )
-    return _checked(response, "g_eff_creep_approximation", "g_eff")
+    return checked_field(response, "g_eff_creep_approximation", "g_eff")
 
 
 g_eff_creep_approximation.__doc__ += _COMMON_DOC

@@ -107,7 +107,7 @@ class AbstractExponentialCreep(AbstractCreep):
         return self.k + jnp.sum(c * -jnp.expm1(-x), axis=-1)
 
 
-def _modulus_ratio_constraint(k):
+def modulus_ratio_constraint(k):
     _, v = host_or_traced(k)
     return ("k", k, (v > 0) & (v <= 1), "must lie in (0, 1]")
 
@@ -151,7 +151,7 @@ class ThreeElement(AbstractExponentialCreep):
     def constraints(self):
         return (
             *super().constraints(),
-            _modulus_ratio_constraint(self.k),
+            modulus_ratio_constraint(self.k),
             positive_finite("T", self.T),
         )
 
@@ -349,7 +349,7 @@ class ModifiedPowerLaw(AbstractExponentialCreep):
     def constraints(self):
         return (
             *super().constraints(),
-            _modulus_ratio_constraint(self.k),
+            modulus_ratio_constraint(self.k),
             positive_finite("tau0", self.tau0),
             positive_finite("n", self.n),
             _shape_constraint(self.n),
@@ -380,7 +380,7 @@ def _gamma_rule(order: int, log_s_min: float):
     return composite(order, np.concatenate([coarse, fine[1:]]))
 
 
-def _safe_log(t):
+def safe_log(t):
     """``log t`` with ``log 0 = -inf`` and a zero (not NaN) derivative at ``t = 0``."""
     positive = t > 0
     return jnp.where(positive, jnp.log(jnp.where(positive, t, 1.0)), -jnp.inf)
@@ -410,7 +410,7 @@ class PowerLaw(AbstractCreep):
     E_inf: Array = eqx.field(converter=_asarray, default=1.0)
 
     def normalised(self, t):
-        z = self.n * (_safe_log(jnp.asarray(t)) - jnp.log(self.T))
+        z = self.n * (safe_log(jnp.asarray(t)) - jnp.log(self.T))
         return self.k + (1.0 - self.k) * jax.nn.sigmoid(z)
 
     def _parameters(self):
@@ -419,7 +419,7 @@ class PowerLaw(AbstractCreep):
     def constraints(self):
         return (
             *super().constraints(),
-            _modulus_ratio_constraint(self.k),
+            modulus_ratio_constraint(self.k),
             positive_finite("T", self.T),
             positive_finite("n", self.n),
         )
@@ -458,4 +458,11 @@ class CreepFunction(AbstractCreep):
         return self.fn(jnp.asarray(t), self.params)
 
     def constraints(self):
-        return (*super().constraints(), _modulus_ratio_constraint(self.k))
+        return (*super().constraints(), modulus_ratio_constraint(self.k))
+
+
+def mode_response(log_omega, log_time):
+    """``(1/(1 + x²), x/(1 + x²))`` of ``x = ωτ`` from the logs, for any magnitudes."""
+    y = log_omega[..., None] + log_time
+    e = jnp.exp(-jnp.abs(y))
+    return jax.nn.sigmoid(-2.0 * y), e / (1.0 + e * e)

@@ -106,14 +106,14 @@ def _per_crack(functional, cfg: SolverConfig, model, log_t, growing, **kwargs):
     return jax.tree.map(lambda c, o: jnp.where(growing, c, o), closing, opening)
 
 
-def _compliance(cfg: SolverConfig, model, log_t, growing=None):
+def crack_compliance(cfg: SolverConfig, model, log_t, growing=None):
     return _per_crack(normalised_functional, cfg, model, log_t, growing)
 
 
 def _residual(cfg, model, sigma, log_L, growing=None):
     """``f(σ) = σ + ln ψ1(L e^σ)``; its implicit derivatives give the tangents."""
     tiny = jnp.finfo(sigma.dtype).tiny  # keeps an invalid model (traced) NaN-free
-    return sigma + jnp.log(jnp.maximum(_compliance(cfg, model, log_L + sigma, growing), tiny))
+    return sigma + jnp.log(jnp.maximum(crack_compliance(cfg, model, log_L + sigma, growing), tiny))
 
 
 def _tolerance(cfg, sigma, log_L):

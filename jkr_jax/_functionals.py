@@ -19,7 +19,7 @@ import jax
 import jax.numpy as jnp
 from jaxtyping import Array, ArrayLike, Float
 
-from ._creep import AbstractCreep, AbstractExponentialCreep, _safe_log, mode_padded
+from ._creep import AbstractCreep, AbstractExponentialCreep, mode_padded, safe_log
 from ._kernels import complement_kernel, crack_complements, log_float_max, log_x_max
 from ._quadrature import TimeQuadrature
 from ._runtime._arrays import cast_floats, common_float_dtype, is_concrete, traced
@@ -193,7 +193,7 @@ def _evaluate(kind, model, t, quadrature, zone=DOUBLE_HERTZ):
 def _evaluate_core(kind, model, t, quadrature, zone):
     dtype = common_float_dtype(model, t)
     model, t = cast_floats((model, t), dtype)
-    psi = normalised_functional(model, _safe_log(t), kind, quadrature, zone=zone)
+    psi = normalised_functional(model, safe_log(t), kind, quadrature, zone=zone)
     return (2.0 / model.E_inf) * psi
 
 

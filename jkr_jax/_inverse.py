@@ -70,7 +70,7 @@ import optax
 from jaxtyping import Array, Bool, Float
 
 from ._adhesion import edge_mixed
-from ._creep import Prony
+from ._creep import Prony, mode_response
 from ._linesearch import wolfe_step
 from ._runtime._checks import check_positive
 from ._runtime._programs import skeleton, stored
@@ -327,7 +327,6 @@ def log_moduli(theta, problem: Problem, cfg: FitConfig, log_omega):
     ``a = k + Σ c_i/(1 + x_i²)``, ``b = Σ c_i x_i/(1 + x_i²)``, ``x = ωτ``, so
     ``M′ = (E∞*/f) a/(a² + b²)`` and ``M″ = (E∞*/f) b/(a² + b²)``.
     """
-    from ._rheometer._moduli import mode_response
 
     _, c, log_k, log_tau = spectrum(theta, problem, cfg)
     real, imag = mode_response(log_omega, log_tau)

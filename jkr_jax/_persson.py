@@ -28,7 +28,7 @@ from typing import ClassVar
 import jax.numpy as jnp
 from jaxtyping import Array, ArrayLike, Float
 
-from ._adhesion import DEFAULT_MAX_STEPS, _checked, _respond
+from ._adhesion import DEFAULT_MAX_STEPS, checked_field, response_of
 from ._creep import AbstractCreep, AbstractExponentialCreep
 from ._functionals import DEFAULT_QUADRATURE
 from ._runtime._checks import check_positive, show
@@ -98,8 +98,8 @@ def persson_brener(
         )
     check_positive("a0", a0)
     eps_inf = jnp.asarray(a0) / (2.0 * math.pi)
-    response = _respond(
+    response = response_of(
         model, V, None, eps_inf, "opening", "receding", DEFAULT_QUADRATURE, max_steps, rtol,
         zone=PERSSON_BRENER,
     )  # fmt: skip
-    return _checked(response, "persson_brener", "g_eff")
+    return checked_field(response, "persson_brener", "g_eff")

@@ -32,16 +32,28 @@ to first order; zero-weight and coincident modes give zero-strength modes at the
 pole.
 """
 
+import math
+
 import jax
 import jax.numpy as jnp
 import numpy as np
-from jaxtyping import Array, Float
+from jaxtyping import Array, ArrayLike, Float
 
 from .._creep import AbstractCreep, AbstractExponentialCreep, Prony, mode_padded
-from .._runtime._buckets import without_padded_modes
+from .._quadrature import FourierQuadrature
+from .._runtime._arrays import as_array, common_float_dtype, is_concrete
+from .._runtime._buckets import padded_lanes, unpadded, without_padded_modes
+from .._runtime._checks import check_positive
 from .._runtime._programs import stored
 from .._runtime._xla import fast_jit
-from ._moduli import RelaxationProny, reduced_factor, relaxation_padded
+from ._moduli import (
+    DEFAULT_FOURIER,
+    RelaxationProny,
+    as_creep_or_relaxation,
+    fourier_compliance,
+    reduced_factor,
+    relaxation_padded,
+)
 
 _LOG2 = float(np.log(2.0))
 
@@ -214,3 +226,88 @@ def relaxation_to_creep(relaxation: RelaxationProny) -> Prony:
         extra = padded.E.shape[0] - relaxation.E.shape[0]
         c, tau = without_padded_modes(c, tau, extra, np.asarray(padded.rho)[-1])
     return Prony(c=c, tau=tau, E_inf=E_inf)
+
+
+@fast_jit
+def _fourier_relaxations(model: AbstractCreep, log_t, quadrature: FourierQuadrature):
+    """`_fourier_relaxation` at each ln t of a 1-D array."""
+    return jax.vmap(lambda lt: _fourier_relaxation(model, lt, quadrature))(log_t)
+
+
+def _fourier_relaxation(model: AbstractCreep, log_t, quadrature: FourierQuadrature):
+    """``M(t)/E∞*`` of a law without modes (one t), from its storage modulus:
+
+    ``M(t)/E∞* = 1 + (2/π) ∫_0^∞ f(x) sin(x)/x dx``,  ``f(x) = Re(1/(E∞* J*(x/t))) − 1``,
+
+    with the same split as `FourierQuadrature` (log panels below x = π, one panel per
+    period, then the integration-by-parts tail ``−g(X) + g″(X)``, ``g = f/x``, with g″
+    by a central difference).
+    """
+    dtype = log_t.dtype
+    log_x, w_log, x, w_x, end = (jnp.asarray(a, dtype) for a in quadrature.rule())
+
+    def f(xx):  # normalised storage modulus at ω = x/t, less its relaxed value
+        a, b = fourier_compliance(model, jnp.log(xx) - log_t, quadrature)
+        return a / (a * a + b * b) - 1.0
+
+    f_all = jax.vmap(f)
+    xs = jnp.exp(log_x)
+    head = jnp.sum(w_log * f_all(xs) * jnp.sin(xs))  # ∫ f sin(x)/x dx = ∫ f sin x d ln x
+    mid = jnp.sum(w_x * f_all(x) * jnp.sin(x) / x)
+
+    # x >= X: −g(X) + g″(X) − …, g = f/x; g″ by a central difference over ±π (its error,
+    # ~(π/X)² of a term already ~X⁻² of the total, is far below the rule's; no nested AD)
+    X = jnp.asarray(end, dtype)  # cos X = −1, sin X = 0
+    step = jnp.asarray(math.pi, dtype)
+    points = X + jnp.stack([-step, jnp.zeros((), dtype), step])
+    g_m, g_0, g_p = f_all(points) / points
+    tail = -g_0 + (g_p - 2.0 * g_0 + g_m) / (step * step)
+    return 1.0 + (2.0 / math.pi) * (head + mid + tail)
+
+
+def relaxation_modulus(
+    model,
+    t: Float[ArrayLike, "..."],
+    *,
+    modulus: str = "E",
+    poisson: float = 0.5,
+    quadrature: FourierQuadrature = DEFAULT_FOURIER,
+) -> Float[Array, "..."]:
+    """Relaxation modulus ``M(t)`` of kind ``modulus`` (Young's by default).
+
+    Exact for exponential creep models (through `creep_to_relaxation`, the exact
+    interconversion) and for a `RelaxationProny`.  For creep laws without modes
+    (`PowerLaw`, `CreepFunction`) it is the sine transform of the storage modulus,
+    ``M(t) = M∞ + (2/π) ∫ (M′(ω) − M∞) sin(ωt)/ω dω``, by `FourierQuadrature` over the
+    `FourierQuadrature` compliance (``docs/theory.md`` §11): about 2.8 million
+    evaluations of ψ′ per time (t > 0, finite), accurate to ~1e-8 relative for smooth laws.
+    """
+
+    model = as_creep_or_relaxation(model)
+    if isinstance(model, AbstractCreep) and not isinstance(model, AbstractExponentialCreep):
+        if is_concrete(t):
+            check_positive("t", t)
+        dtype = common_float_dtype(model, t)
+        log_t = jnp.log(jnp.asarray(t, dtype))
+        values = _fourier_relaxations(model, log_t.ravel(), quadrature)
+        scale = model.E_inf / reduced_factor(modulus, poisson)
+        return scale * values.reshape(log_t.shape)
+    if isinstance(model, AbstractCreep):
+        model = relaxation_padded(creep_to_relaxation(model, modulus=modulus, poisson=poisson))
+    else:  # padded first: the change of modulus's products compile per shape too
+        model = relaxation_padded(model).in_modulus(modulus, poisson)
+    dtype = common_float_dtype(model)  # the series' own (a Python-number M∞ does not vote)
+    if is_concrete(t):
+        check_positive("t", t, allow_zero=True, allow_inf=True)
+    if not is_concrete(model, t):
+        return model.relaxation(jnp.asarray(t, dtype))
+    # eager: one compiled program per lane and mode bucket (op by op, every new number
+    # of times or of modes compiled four programs, 0.2 s)
+    (lanes,), n, shape = padded_lanes(np.asarray(t, dtype))
+    out = _relaxation_at(model, as_array(lanes, dtype))
+    return out if n is None else unpadded(out, n, shape)
+
+
+@fast_jit
+def _relaxation_at(relaxation: RelaxationProny, t):
+    return relaxation.relaxation(t)

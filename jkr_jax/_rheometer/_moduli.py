@@ -29,7 +29,7 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, ArrayLike, Complex, Float
 
-from .._creep import AbstractCreep, AbstractExponentialCreep, mode_padded
+from .._creep import AbstractCreep, AbstractExponentialCreep, mode_padded, mode_response
 from .._quadrature import FourierQuadrature
 from .._runtime._arrays import as_array, common_float_dtype, is_concrete, traced
 from .._runtime._buckets import padded_lanes, unpadded, zero_padded_modes
@@ -80,13 +80,6 @@ def angular_frequency_host(omega, frequency) -> np.ndarray:
     float64 (host-side data preparation)."""
     value, factor = _chosen_frequency(omega, frequency)
     return np.asarray(value, np.float64) * factor
-
-
-def mode_response(log_omega, log_time):
-    """``(1/(1 + x²), x/(1 + x²))`` of ``x = ωτ`` from the logs, for any magnitudes."""
-    y = log_omega[..., None] + log_time
-    e = jnp.exp(-jnp.abs(y))
-    return jax.nn.sigmoid(-2.0 * y), e / (1.0 + e * e)
 
 
 class RelaxationProny(eqx.Module):
@@ -193,17 +186,11 @@ def _creep_compliance_normalised(model: AbstractCreep, log_omega, quadrature):
 # relaxation modulus took 18 s, now under 3 s, compiling included).
 @fast_jit
 def _fourier_compliances(model: AbstractCreep, log_omega, quadrature: FourierQuadrature):
-    """`_fourier_compliance` at each ln ω of a 1-D array."""
-    return jax.vmap(lambda lw: _fourier_compliance(model, lw, quadrature))(log_omega)
+    """`fourier_compliance` at each ln ω of a 1-D array."""
+    return jax.vmap(lambda lw: fourier_compliance(model, lw, quadrature))(log_omega)
 
 
-@fast_jit
-def _fourier_relaxations(model: AbstractCreep, log_t, quadrature: FourierQuadrature):
-    """`_fourier_relaxation` at each ln t of a 1-D array."""
-    return jax.vmap(lambda lt: _fourier_relaxation(model, lt, quadrature))(log_t)
-
-
-def _fourier_compliance(model: AbstractCreep, log_omega, quadrature: FourierQuadrature):
+def fourier_compliance(model: AbstractCreep, log_omega, quadrature: FourierQuadrature):
     """``E∞* J*(ω) = k + ∫_0^∞ ψ'(t) e^{−iωt} dt`` by `FourierQuadrature` (one ω)."""
     dtype = log_omega.dtype
     log_x, w_log, x, w_x, end = (jnp.asarray(a, dtype) for a in quadrature.rule())
@@ -239,37 +226,6 @@ def _fourier_compliance(model: AbstractCreep, log_omega, quadrature: FourierQuad
     return storage, loss
 
 
-def _fourier_relaxation(model: AbstractCreep, log_t, quadrature: FourierQuadrature):
-    """``M(t)/E∞*`` of a law without modes (one t), from its storage modulus:
-
-    ``M(t)/E∞* = 1 + (2/π) ∫_0^∞ f(x) sin(x)/x dx``,  ``f(x) = Re(1/(E∞* J*(x/t))) − 1``,
-
-    with the same split as `FourierQuadrature` (log panels below x = π, one panel per
-    period, then the integration-by-parts tail ``−g(X) + g″(X)``, ``g = f/x``, with g″
-    by a central difference).
-    """
-    dtype = log_t.dtype
-    log_x, w_log, x, w_x, end = (jnp.asarray(a, dtype) for a in quadrature.rule())
-
-    def f(xx):  # normalised storage modulus at ω = x/t, less its relaxed value
-        a, b = _fourier_compliance(model, jnp.log(xx) - log_t, quadrature)
-        return a / (a * a + b * b) - 1.0
-
-    f_all = jax.vmap(f)
-    xs = jnp.exp(log_x)
-    head = jnp.sum(w_log * f_all(xs) * jnp.sin(xs))  # ∫ f sin(x)/x dx = ∫ f sin x d ln x
-    mid = jnp.sum(w_x * f_all(x) * jnp.sin(x) / x)
-
-    # x >= X: −g(X) + g″(X) − …, g = f/x; g″ by a central difference over ±π (its error,
-    # ~(π/X)² of a term already ~X⁻² of the total, is far below the rule's; no nested AD)
-    X = jnp.asarray(end, dtype)  # cos X = −1, sin X = 0
-    step = jnp.asarray(math.pi, dtype)
-    points = X + jnp.stack([-step, jnp.zeros((), dtype), step])
-    g_m, g_0, g_p = f_all(points) / points
-    tail = -g_0 + (g_p - 2.0 * g_0 + g_m) / (step * step)
-    return 1.0 + (2.0 / math.pi) * (head + mid + tail)
-
-
 def relaxation_padded(relaxation: RelaxationProny) -> RelaxationProny:
     """An eager `RelaxationProny` with its modes padded to `jkr_jax._runtime._buckets.mode_bucket`
     by zero-strength copies of its last mode (the same material, as `mode_padded`
@@ -291,7 +247,7 @@ def padded_material(model):
     return mode_padded(model)
 
 
-def _as_creep_or_relaxation(model):
+def as_creep_or_relaxation(model):
     if isinstance(model, (AbstractCreep, RelaxationProny)):
         return model
     raise TypeError(
@@ -333,7 +289,7 @@ def _respond(part, model, omega, frequency, modulus, poisson, quadrature):
     of one operation each (0.86 s for a 3-mode Prony at 200 frequencies on 2 cores),
     and 18 again for each new number of frequencies (0.65 s); now 0.15 s, and 0.08 s
     for a size in another bucket."""
-    model = _as_creep_or_relaxation(model)
+    model = as_creep_or_relaxation(model)
     factor = reduced_factor(modulus, poisson)
     if isinstance(model, RelaxationProny):
         factor = reduced_factor(model.modulus, model.poisson) / factor
@@ -418,52 +374,3 @@ def loss_modulus(model, omega=None, **kwargs) -> Float[Array, "..."]:
 def loss_tangent(model, omega=None, **kwargs) -> Float[Array, "..."]:
     """Loss tangent ``tan δ = M″/M′ = J″/J′`` (independent of the kind of modulus)."""
     return _part("tangent", model, omega, **kwargs)
-
-
-def relaxation_modulus(
-    model,
-    t: Float[ArrayLike, "..."],
-    *,
-    modulus: str = "E",
-    poisson: float = 0.5,
-    quadrature: FourierQuadrature = DEFAULT_FOURIER,
-) -> Float[Array, "..."]:
-    """Relaxation modulus ``M(t)`` of kind ``modulus`` (Young's by default).
-
-    Exact for exponential creep models (through `creep_to_relaxation`, the exact
-    interconversion) and for a `RelaxationProny`.  For creep laws without modes
-    (`PowerLaw`, `CreepFunction`) it is the sine transform of the storage modulus,
-    ``M(t) = M∞ + (2/π) ∫ (M′(ω) − M∞) sin(ωt)/ω dω``, by `FourierQuadrature` over the
-    `FourierQuadrature` compliance (``docs/theory.md`` §11): about 2.8 million
-    evaluations of ψ′ per time (t > 0, finite), accurate to ~1e-8 relative for smooth laws.
-    """
-    from ._interconvert import creep_to_relaxation
-
-    model = _as_creep_or_relaxation(model)
-    if isinstance(model, AbstractCreep) and not isinstance(model, AbstractExponentialCreep):
-        if is_concrete(t):
-            check_positive("t", t)
-        dtype = common_float_dtype(model, t)
-        log_t = jnp.log(jnp.asarray(t, dtype))
-        values = _fourier_relaxations(model, log_t.ravel(), quadrature)
-        scale = model.E_inf / reduced_factor(modulus, poisson)
-        return scale * values.reshape(log_t.shape)
-    if isinstance(model, AbstractCreep):
-        model = relaxation_padded(creep_to_relaxation(model, modulus=modulus, poisson=poisson))
-    else:  # padded first: the change of modulus's products compile per shape too
-        model = relaxation_padded(model).in_modulus(modulus, poisson)
-    dtype = common_float_dtype(model)  # the series' own (a Python-number M∞ does not vote)
-    if is_concrete(t):
-        check_positive("t", t, allow_zero=True, allow_inf=True)
-    if not is_concrete(model, t):
-        return model.relaxation(jnp.asarray(t, dtype))
-    # eager: one compiled program per lane and mode bucket (op by op, every new number
-    # of times or of modes compiled four programs, 0.2 s)
-    (lanes,), n, shape = padded_lanes(np.asarray(t, dtype))
-    out = _relaxation_at(model, as_array(lanes, dtype))
-    return out if n is None else unpadded(out, n, shape)
-
-
-@fast_jit
-def _relaxation_at(relaxation: RelaxationProny, t):
-    return relaxation.relaxation(t)

@@ -223,7 +223,6 @@ def _compile(fn, static, treedef, leaves, out_tree, path: pathlib.Path):
     """
     from jax.experimental import serialize_executable
 
-
     traced = []
 
     def flat(*xs):
