@@ -43,7 +43,7 @@ from uncertainty import EPS_INF, NOISE, TRUTHS, clean_data, measure, summary_of 
 
 import jkr_jax as jj  # noqa: E402
 from jkr_jax import _fit  # noqa: E402
-from jkr_jax._sample import sample_posterior  # noqa: E402
+from jkr_jax._inverse._sample import sample_posterior  # noqa: E402
 
 RESULTS = os.path.join(os.path.dirname(__file__), "results")
 # --quick's sampler (a smoke test, short and shallow): five chains, so two λ nodes,

@@ -37,9 +37,10 @@ from ._creep import (
     Prony,
     ThreeElement,
 )
-from ._fit import Band, FitResult, fit
+from ._fit import FitResult, fit
 from ._functionals import phi, phi0, phi1_closing, phi1_opening
-from ._inverse import IdentifiabilityWarning
+from ._inverse import Band, IdentifiabilityWarning
+from ._inverse._sample import Posterior, Sampling
 from ._kinetics import GROWING, JUMP_IN, RECEDING, REST, SNAP_OFF, EdgeKinetics, edge_kinetics
 from ._persson import persson_brener
 from ._quadrature import FourierQuadrature, TimeQuadrature
@@ -57,7 +58,6 @@ from ._rheometer._moduli import (
 )
 from ._rheometer._shift import MasterCurve, arrhenius_shift, fit_master_curve, wlf_shift
 from ._runtime._programs import keep_compiled_programs
-from ._sample import Posterior, Sampling
 from ._table import Tabulated
 from ._tabulate import dwell_time_range, tabulate
 from ._zone import AbstractZone, DoubleHertz, Dugdale

@@ -20,7 +20,8 @@ import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
 from . import _inverse as inv
-from ._fit import FitResult, _issue, fit_defaults, prepare, rescaled, solve_scaled
+from ._fit import FitResult, fit_defaults, prepare, rescaled
+from ._inverse import issue_warnings, solve_scaled
 from ._reduce import AdhesionData
 from ._runtime._arrays import x64
 from ._runtime._checks import show
@@ -172,5 +173,5 @@ def fit_many(
             problem = jax.tree.map(take, stacked)
             results.append(FitResult(solution, problem, cfg, p.data, rescaled(p, problem)))
     for result in results:
-        _issue(result)
+        issue_warnings(result)
     return results

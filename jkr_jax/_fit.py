@@ -9,138 +9,49 @@ the host, builds the problem, runs it in float64 and wraps the answer in a
 import dataclasses
 import inspect
 import math
-import warnings
 from typing import NamedTuple
 
 import jax
-import jax.numpy as jnp
 import numpy as np
 from jaxtyping import ArrayLike, Float
 
 from . import _inverse as inv
-from ._creep import Prony
-from ._inverse import IdentifiabilityWarning
+from ._inverse._host import (
+    DEFAULT_LAM_GRID,
+    MODES_PER_DECADE,
+    NOISE_GUESS,
+    check_optimiser_knobs,
+    default_window,
+    rule_and_lams,
+    solve_scaled,
+)
+from ._inverse._results import (
+    Band,
+    bias_of,
+    creep_band,
+    fitted_prony,
+    issue_warnings,
+    log_band,
+    optimiser_note,
+    posterior_curve,
+    sample_band,
+    scan_table,
+    value_and_jacobian,
+)
+from ._inverse._sample import sample_posterior, sampling_setting
+from ._rheometer._fit import (
+    plateaus_reached,
+    rheology_columns,
+    rheology_guess,
+    rheology_problem_fields,
+)
+from ._rheometer._moduli import reduced_factor
+from ._rheometer._shift import MasterCurve, shift_function
 from ._runtime._arrays import as_array, x64
-from ._runtime._buckets import mode_bucket
 from ._runtime._checks import check_positive, show
 from ._runtime._programs import stored
 from ._runtime._xla import fast_jit
-from ._sample import sample_posterior, sampling_setting
 from ._zone import DOUBLE_HERTZ, AbstractZone, check_zone
-
-DEFAULT_LAM_GRID = tuple(float(x) for x in np.logspace(4.0, -6.0, 21))
-_Z95 = 1.959963984540054
-
-
-class Band(NamedTuple):
-    """A curve with its pointwise credible band (the delta method, in log space)."""
-
-    value: np.ndarray
-    lower: np.ndarray
-    upper: np.ndarray
-
-
-def _z(level):
-    if not 0.0 < level < 1.0:
-        raise ValueError(f"level must lie in (0, 1), got {show(level)}")
-    from statistics import NormalDist
-
-    return NormalDist().inv_cdf(0.5 + 0.5 * level)
-
-
-SUP_DRAWS = 4000  # Gaussian draws that set a simultaneous band's multiplier
-
-
-def sup_multiplier(jac, cov, level, draws=SUP_DRAWS, seed=0):
-    """``c`` with ``P(max_t |jᵀδ|/sd(t) <= c) = level`` for ``δ ~ N(0, Cov)``: the
-    simultaneous band's multiplier of the pointwise standard deviations (Monte Carlo,
-    seeded: the same band on every call; ``c >= z`` of the pointwise band).
-
-    Curves are compared over the given points only, so the multiplier holds for
-    that grid (a denser grid of the same range changes it little: neighbouring
-    points of a smooth curve move together)."""
-    jac = np.asarray(jac).reshape(-1, np.shape(jac)[-1])
-    sd = np.sqrt(np.maximum(np.einsum("ti,ij,tj->t", jac, cov, jac), 0.0))
-    keep = sd > 1e-12 * max(float(sd.max(initial=0.0)), 1e-300)  # ψ ≡ 1 moves nowhere
-    if not keep.any():
-        return _z(level)
-    values, vectors = np.linalg.eigh(0.5 * (cov + cov.T))
-    root = vectors * np.sqrt(np.maximum(values, 0.0))  # Cov = root rootᵀ
-    eps = np.random.default_rng(seed).standard_normal((draws, root.shape[1]))
-    deviations = (eps @ root.T) @ jac[keep].T / sd[keep]  # (draws, points)
-    return max(float(np.quantile(np.max(np.abs(deviations), axis=1), level)), _z(level))
-
-
-def _log_band(log_value, jac, cov, level, bias=None, simultaneous=False):
-    """Band of ``exp(f)`` with ``f`` linearised: ``f ± c sqrt(jᵀ Cov j + b²)``, ``b`` the
-    estimated smoothing bias of f (`bias_of`; none when not given), ``c = z`` of the
-    level (pointwise) or `sup_multiplier` (``simultaneous``: the whole curve at once)."""
-    var = np.maximum(np.einsum("...i,ij,...j->...", jac, cov, jac), 0.0)
-    sd = np.sqrt(var if bias is None else var + np.square(bias))
-    z = sup_multiplier(jac, cov, level) if simultaneous else _z(level)
-    return Band(np.exp(log_value), np.exp(log_value - z * sd), np.exp(log_value + z * sd))
-
-
-def sample_band(log_value, log_draws, level, simultaneous=False, bias=None) -> Band:
-    """Band of ``exp(f)`` from posterior draws of f (draws, points): the draws'
-    quantiles (pointwise), or ``exp(m ± c s)`` with m, s the draws' median and standard
-    deviation and c the ``level`` quantile of their largest standardised deviation
-    (``simultaneous``; widened where needed to hold the pointwise band).  With the
-    estimated smoothing ``bias`` b of f (`bias_of`), each edge's distance from m
-    becomes ``sqrt(d² + (c b)²)`` (c = z pointwise), as the Laplace band's
-    ``c sqrt(σ² + b²)``: the posterior holds the spread of the regularised estimate,
-    not its bias.  The value is the fit's curve ``exp(log_value)``."""
-    z = _z(level)  # checks the level
-    lower, upper = np.quantile(log_draws, [0.5 - 0.5 * level, 0.5 + 0.5 * level], axis=0)
-    m = np.median(log_draws, axis=0)
-    c = z
-    if simultaneous:
-        sd = np.std(log_draws, axis=0)
-        keep = sd > 1e-12 * max(float(sd.max(initial=0.0)), 1e-300)
-        c = 0.0
-        if keep.any():
-            deviation = np.max(np.abs(log_draws[:, keep] - m[keep]) / sd[keep], axis=1)
-            c = float(np.quantile(deviation, level))
-        # a skewed marginal can put a pointwise quantile outside m ± c sd: the band for
-        # the whole curve must hold each point's band too
-        lower, upper = np.minimum(lower, m - c * sd), np.maximum(upper, m + c * sd)
-        c = max(c, z)
-    if bias is not None:
-        b = c * np.asarray(bias)
-        lower = m - np.sqrt(np.square(m - lower) + np.square(b))
-        upper = m + np.sqrt(np.square(upper - m) + np.square(b))
-    return Band(np.exp(log_value), np.exp(lower), np.exp(upper))
-
-
-BAND_DRAWS = 1000  # posterior draws a sampled band is computed from (evenly thinned)
-
-
-def posterior_curve(samples, values_of, jacobian_at) -> np.ndarray:
-    """Posterior draws of a curve f, shape (draws, points), from a `Posterior`: f at
-    the chains' draws of θ plus the held directions' Laplace part linearised at the
-    chain's θ̂(λ), ``f(θ) + J_f(θ̂(λ)) δ`` (`Posterior.held`).
-
-    ``values_of(thetas)`` gives f of a batch of θ (m, points), ``jacobian_at(θ)`` its
-    Jacobian (points, P), evaluated once per λ node.  Linearised where the chain
-    stands, not at the fit's θ̂: a held direction of sd ~ 100 in z moves modes that are
-    alive at one λ and dead at another (measured on the three-element study, 10 fits:
-    linearised at θ̂ the band was 2–5× the Laplace band's width, at each chain's θ̂(λ)
-    as wide as it, 0.029 against 0.028).
-    """
-    theta, held, chain = samples.thinned(BAND_DRAWS)
-    values = np.array(values_of(jnp.asarray(theta)), dtype=np.float64)
-    node = np.asarray(samples.node_of)[chain]
-    for j in np.unique(node):
-        first = int(np.flatnonzero(np.asarray(samples.node_of) == j)[0])  # chains of a
-        jac = np.asarray(jacobian_at(jnp.asarray(samples.centre[first])))  # node share it
-        values[node == j] += held[node == j] @ jac.T
-    return values
-
-
-@fast_jit
-def _log_psi_draws(thetas, problem, cfg, t):
-    f = lambda th: jnp.log(inv.model_of(th, problem, cfg).normalised(t))  # noqa: E731
-    return jax.lax.map(f, thetas, batch_size=64)
 
 
 @fast_jit
@@ -149,105 +60,15 @@ def _log_g_draws(thetas, problem, cfg, log_V, growing):
     return jax.lax.map(f, thetas, batch_size=16)
 
 
-@jax.jit
-def fitted_prony(c, log_tau, E_inf) -> Prony:
-    """The fitted `Prony` of a solution, made in one compiled call: its weights and times
-    are valid by construction, and its checks run eagerly would each compile a
-    one-operation program first."""
-    return Prony(c=c, tau=jnp.exp(log_tau), E_inf=E_inf)
-
-
-def _value_and_jacobian(f, theta):
-    return f(theta), jax.jacfwd(f)(theta)
-
-
 # Compiled once per data shape (and cacheable on disk: no host callback inside).
 @stored("log_g_and_jacobian", lambda: (0, 0))
 def _log_g_and_jacobian(theta, problem, cfg, log_V, growing):
-    return _value_and_jacobian(lambda th: inv.edge(th, problem, cfg, log_V, growing)[0], theta)
-
-
-@stored("log_psi_and_jacobian", lambda: (0, 0))
-def _log_psi_and_jacobian(theta, problem, cfg, t):
-    return _value_and_jacobian(
-        lambda th: jnp.log(inv.model_of(th, problem, cfg).normalised(t)), theta
-    )
-
-
-def optimiser_note(minimum: inv.Minimum, problem: inv.Problem, edge_ok: bool = True):
-    """The warning of a fit whose optimiser (or dwell-time solves) did not converge at
-    the chosen λ, else None.  Unconverged before ``max_rounds``: a round found no step
-    (`_inverse.minimise`), and more rounds cannot help."""
-    if bool(minimum.converged) and edge_ok:
-        return None
-    rounds = int(minimum.rounds)
-    ran = (
-        f"{rounds} rounds of L-BFGS ({int(minimum.iterations)} iterations; Newton step "
-        f"{float(minimum.linear.newton_step):.2g} standard deviations)"
-    )
-    if not bool(minimum.converged) and rounds < int(np.asarray(problem.max_rounds).flat[0]):
-        return (
-            f"the optimiser stopped after {ran}: its last round found no step that lowers "
-            "the objective (by more than ftol), so more rounds cannot help; loosen gtol if "
-            "that Newton step is small enough, else try other starts (n_starts, w_init, "
-            "k_init)"
-        )
-    return (
-        f"the optimiser did not meet its stopping criterion in {ran}; raise max_rounds or max_iter"
-    )
-
-
-def scan_table(problem, solution) -> dict:
-    """The λ scan of a solution: ``lam, rss, penalty, dof, gcv, log_evidence`` arrays."""
-    fields = ("rss", "penalty", "dof", "gcv", "log_evidence")
-    n = inv.scanned_lams(problem)  # the rest only pad the grid to its bucket
-    return {"lam": np.asarray(problem.lams)[:n]} | {
-        f: np.asarray(getattr(solution.scan, f))[:n] for f in fields
-    }
-
-
-def bias_of(f, theta, theta_under, value):
-    """Estimated smoothing bias of ``value = f(θ)``: ``f(θ_under) − f(θ)``, the change
-    from the chosen λ to the undersmoothed one (`_inverse.UNDERSMOOTH`); None when they
-    coincide (λ fixed, or the grid's smallest λ chosen)."""
-    if np.array_equal(np.asarray(theta), np.asarray(theta_under)):
-        return None
-    # f returns (value, Jacobian): the band's own compiled program, so the second point
-    # costs one more call and no compilation
-    return np.asarray(f(theta_under)[0]) - np.asarray(value)
-
-
-def creep_band(
-    theta, problem, cfg, covariance, t, level, theta_under=None, simultaneous=False, samples=None
-) -> Band:
-    """ψ(t) of a fitted θ with its delta-method band in ln ψ, the upper edge capped at 1;
-    with ``theta_under`` the band also carries the smoothing bias (`bias_of`); with a
-    `Posterior` ``samples`` it is their draws' (`posterior_curve`, `sample_band`)."""
-    t = np.asarray(t, dtype=np.float64)
-    check_positive("t", t, allow_zero=True)
-    cfg = dataclasses.replace(cfg, callback=None)
-    with x64():
-        f = lambda th: _log_psi_and_jacobian(th, problem, cfg, t)  # noqa: E731
-        value, jac = f(theta)
-        bias = None if theta_under is None else bias_of(f, theta, theta_under, value)
-        if samples is not None:
-            flat_t = t.reshape(-1)
-            flat = posterior_curve(
-                samples,
-                lambda ths: _log_psi_draws(ths, problem, cfg, flat_t),
-                lambda th: _log_psi_and_jacobian(th, problem, cfg, flat_t)[1],
-            )
-            bias = None if bias is None else np.asarray(bias).reshape(-1)
-            band = sample_band(np.asarray(value).reshape(-1), flat, level, simultaneous, bias)
-            band = Band(*(x.reshape(t.shape) for x in band))
-            return band._replace(upper=np.minimum(band.upper, 1.0))
-    band = _log_band(np.asarray(value), np.asarray(jac), covariance, level, bias, simultaneous)
-    return band._replace(upper=np.minimum(band.upper, 1.0))
+    return value_and_jacobian(lambda th: inv.edge(th, problem, cfg, log_V, growing)[0], theta)
 
 
 @stored("weights_and_jacobian", lambda: (0, 0))
 def _weights_and_jacobian(theta, problem, cfg):
-    return _value_and_jacobian(lambda th: inv.model_of(th, problem, cfg).c, theta)
+    return value_and_jacobian(lambda th: inv.model_of(th, problem, cfg).c, theta)
 
 
 @fast_jit
@@ -431,8 +252,6 @@ class FitResult:
         fast_reach, slow_reach = reach(fast, 1.0), reach(slow, 0.0)
         glassy = False  # rheometer data reaching the glassy plateau fix k directly
         if self._cfg.rheology:
-            from ._rheometer._fit import plateaus_reached
-
             glassy = plateaus_reached(self.theta, self._problem, self._cfg)[1]
         k_ok = (fast_reach >= REACH or glassy) and self.k_sd <= 0.25 * self.k
         w_ok = slow_reach <= 1.0 - REACH and self.w_sd <= 0.1 * self.w
@@ -473,7 +292,7 @@ class FitResult:
                 )[:, :n]
                 return sample_band(np.asarray(value)[:n], draws, level, simultaneous, bias)
         value, jac = np.asarray(value)[:n], np.asarray(jac)[:n]
-        return _log_band(value, jac, self.covariance, level, bias, simultaneous)
+        return log_band(value, jac, self.covariance, level, bias, simultaneous)
 
     def g_eff(self, V, contact="receding", level: float = 0.95, simultaneous: bool = False) -> Band:
         """Fitted ``G(V) = w g_eff(V)`` (units of the data) with its credible band.
@@ -572,38 +391,8 @@ class Prepared(NamedTuple):
     points: tuple | None = None  # (log_V, log_G, inv_s) per point when the rows are bins
 
 
-def _rule_and_lams(lam, lam_grid, known_noise):
-    if isinstance(lam, str):
-        if lam not in ("auto", "gcv", "evidence"):
-            raise ValueError(
-                f"lam must be 'auto', 'gcv', 'evidence' or a number >= 0, got {show(lam)}"
-            )
-        rule = "evidence" if lam == "auto" else lam
-        grid = np.asarray(lam_grid, dtype=np.float64).reshape(-1)
-        if grid.size < 2:
-            raise ValueError(f"lam_grid needs at least 2 values to choose from, got {grid.size}")
-        check_positive("lam_grid", grid)
-        return rule, np.sort(grid)[::-1]  # descending: smooth first, then warm starts
-    lam = float(lam)
-    check_positive("lam", lam, allow_zero=True)
-    return "fixed", np.array([lam])
-
-
-def check_optimiser_knobs(max_iter, max_rounds, patience, memory, ridge, gtol, ftol):
-    """The optimiser's settings: positive integers and positive numbers, or a ValueError."""
-    ints = {"max_iter": max_iter, "max_rounds": max_rounds, "patience": patience}
-    for name, value in {**ints, "memory": memory}.items():
-        if not isinstance(value, int) or isinstance(value, bool) or value < 1:
-            raise ValueError(f"{name} must be a positive integer, got {show(value)}")
-    for name, value in (("ridge", ridge), ("gtol", gtol), ("ftol", ftol)):
-        check_positive(name, value)
-
-
 def _rheology_part(rheology, rheology_sigma, weight, modulus, poisson, known_noise):
     """The rheometer points of a joint fit, checked (None without them)."""
-    from ._rheometer._fit import rheology_columns, rheology_guess, rheology_problem_fields
-    from ._rheometer._moduli import reduced_factor
-
     if rheology is None:
         return None
     if not (isinstance(rheology, (tuple, list)) and len(rheology) == 3):
@@ -645,50 +434,6 @@ def _tau_grid(tau, V, eps_inf0, modes_per_decade, margin_decades, n_modes, dma=N
     elif not isinstance(n_modes, int) or n_modes < 1:
         raise ValueError(f"n_modes must be a positive integer, got {show(n_modes)}")
     return np.logspace(lo, hi, n_modes)
-
-
-def default_window(lo: float, hi: float, modes_per_decade: float) -> tuple:
-    """``(lo, hi, n)`` of a default grid over ``[lo, hi]`` (log10 of time) at
-    ``modes_per_decade``: the ``n`` modes it needs (at least 3), then widened at the
-    same spacing to `mode_bucket` modes, half the extra modes beyond each end, so that
-    datasets whose windows differ by a few modes share one compiled fit."""
-    needed = max(3, math.ceil((hi - lo) * modes_per_decade) + 1)
-    n = mode_bucket(needed)
-    spacing, extra = (hi - lo) / (needed - 1), n - needed
-    return lo - spacing * (extra // 2), hi + spacing * (extra - extra // 2), n
-
-
-# 4 per decade: at 3 a single-mode material's sharp knee is represented about 3 %
-# off, several standard deviations of typical data, and its 95 % bands covered 88 %
-# of the truth (`benchmarks/uncertainty.py`; 95 % at 4).
-MODES_PER_DECADE = 4.0
-
-NOISE_GUESS = 0.03  # relative noise of G assumed before it is estimated
-
-
-def solve_scaled(solve, problem, cfg):
-    """Solve; without given σ, rescale the residuals by the estimated noise and re-solve.
-
-    Residuals must be in units of their noise for the priors (ridge, λ grid) to
-    mean the same thing whatever the noise level: without σ they start in units
-    of `NOISE_GUESS` and are rescaled by the estimate ``sqrt(RSS/(N − γ))`` until
-    it agrees with the scale used within a factor 2 (at most two re-solves, no
-    recompilation).  Works for one problem or a batch.
-    """
-    solution = solve(problem, cfg)
-    for _ in range(2):  # with σ given the noise is 1: nothing to rescale
-        factor = np.sqrt(np.asarray(solution.noise))
-        if np.all((factor >= 0.5) & (factor <= 2.0)):
-            break
-        factor = jnp.asarray(factor, problem.inv_s.dtype)
-        inv_s = problem.inv_s / factor[..., None]
-        within = problem.rss_within / factor**2
-        problem = dataclasses.replace(problem, inv_s=inv_s, rss_within=within)
-        if cfg.rheology:
-            inv_s_M = problem.inv_s_M / factor[..., None, None]
-            problem = dataclasses.replace(problem, inv_s_M=inv_s_M)
-        solution = solve(problem, cfg)
-    return problem, solution
 
 
 _START_FACTORS = ((1.0, 1.0), (1.0, 0.1), (1.0, 5.0), (0.8, 0.01), (1.25, 0.3), (0.9, 3.0))
@@ -781,7 +526,7 @@ def prepare(
     grid = _tau_grid(tau, V, eps0, modes_per_decade, margin_decades, n_modes, dma)
     M = grid.size
     P = 1 + M * (2 if free_tau else 1) + (dma is not None)
-    rule, lams = _rule_and_lams(lam, lam_grid, known_noise)
+    rule, lams = rule_and_lams(lam, lam_grid, known_noise)
     n_points = n + (0 if dma is None else 2 * dma["omega"].size)
     if rule == "fixed" and lams[0] == 0 and n_points < P:
         raise ValueError(
@@ -859,13 +604,6 @@ def rescaled(prepared: Prepared, problem: inv.Problem):
     log_V, log_G, inv_s = prepared.points
     factor = float(np.asarray(problem.inv_s)[..., 0] / np.asarray(prepared.problem.inv_s)[0])
     return log_V, log_G, inv_s * factor
-
-
-def _issue(result):
-    for note in result.warnings:
-        runtime = note.startswith(("the optimiser", "the posterior sampler")) or "NUTS" in note
-        category = RuntimeWarning if runtime else IdentifiabilityWarning
-        warnings.warn(note, category, stacklevel=3)
 
 
 def fit(
@@ -1038,8 +776,6 @@ def fit(
     options = {k: v for k, v in locals().items() if k not in ("V", "G", "contact")}
     temperature, shift = options.pop("temperature"), options.pop("shift")
     sampling = sampling_setting(options.pop("uncertainty"))
-    from ._rheometer._shift import MasterCurve, shift_function
-
     if isinstance(rheology, MasterCurve):
         shift = rheology if shift is None and temperature is not None else shift
         options["rheology"] = rheology.master
@@ -1058,7 +794,7 @@ def fit(
         if sampling is not None:
             result._attach(sample_posterior(solution, problem, prepared.cfg, sampling))
     result.log_aT = log_aT
-    _issue(result)
+    issue_warnings(result)
     return result
 
 

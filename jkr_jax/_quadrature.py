@@ -20,6 +20,7 @@ import math
 import numpy as np
 
 from ._runtime._checks import show
+from ._zone import DOUBLE_HERTZ
 
 
 @functools.cache
@@ -94,7 +95,7 @@ class TimeQuadrature:
         """Nodes ``u`` in (0, 1) and weights for the functional ``kind`` of ``zone``
         (a `jkr_jax.DoubleHertz` (default) or `jkr_jax.Dugdale` cohesive zone; float64)."""
         if zone is None:
-            from ._zone import DOUBLE_HERTZ as zone
+            zone = DOUBLE_HERTZ
         return _time_rule(self.order, self.panels_per_decade, self.decades, kind, zone)
 
 

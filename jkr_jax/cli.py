@@ -40,7 +40,7 @@ from ._commands import (
 )
 from ._commands_rheometer import master_command, rheology_command
 from ._commands_theories import compare
-from ._fit import MODES_PER_DECADE
+from ._inverse import MODES_PER_DECADE
 from ._runtime._checks import show
 
 

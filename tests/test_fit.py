@@ -19,6 +19,8 @@ from jax.test_util import check_grads
 import jkr_jax as jj
 from jkr_jax import _fit
 from jkr_jax import _inverse as inv
+from jkr_jax._runtime._arrays import x64
+from jkr_jax._runtime._buckets import mode_bucket
 
 EPS_INF = 1e-6
 W = 0.05
@@ -38,7 +40,7 @@ def synthetic(model, V, seed, contacts=("receding", "growing"), noise=NOISE, w=W
     rng = np.random.default_rng(seed)
     Vs, Gs, labels = [], [], []
     for contact in contacts:
-        with _fit.x64():  # float64 data also where the global flag is off
+        with x64():  # float64 data also where the global flag is off
             g = np.asarray(jj.g_eff(model, jnp.asarray(V), eps_inf=EPS_INF, contact=contact))
         Vs.append(V)
         Gs.append(w * g * (1 + noise * rng.standard_normal(V.size)))
@@ -179,7 +181,7 @@ def test_a_specimen_measured_over_a_slightly_wider_window_reuses_the_compiled_fi
     assert traces == []
     for r, needed in zip(fits, (45, 47)):  # ceil(11 or 11.5 decades x 4) + 1
         log_tau = np.log10(np.asarray(r.model.tau))
-        assert log_tau.size == _fit.mode_bucket(needed) == 48
+        assert log_tau.size == mode_bucket(needed) == 48
         lo = np.log10(EPS_INF / r.V.max()) - 1.5
         hi = np.log10(EPS_INF / r.V.min()) + 1.5
         spacing = (hi - lo) / (needed - 1)
@@ -196,7 +198,7 @@ def test_a_specimen_measured_over_a_slightly_wider_window_reuses_the_compiled_fi
 
 
 def test_mode_buckets_round_up_to_few_sizes():
-    sizes = [_fit.mode_bucket(n) for n in range(1, 200)]
+    sizes = [mode_bucket(n) for n in range(1, 200)]
     assert all(b >= n for n, b in zip(range(1, 200), sizes)) and sizes == sorted(sizes)
     assert sorted(set(sizes[:64])) == list(range(4, 65, 4))  # at most 3 modes more
     assert sorted(set(sizes[64:128])) == list(range(72, 129, 8))
@@ -312,12 +314,12 @@ def test_gradient_of_the_fit_objective_matches_finite_differences():
 
     @jax.jit
     def objective(th):
-        with _fit.x64():
+        with x64():
             return inv.objective(th, 0.3, problem, cfg)
 
     check_grads(objective, (theta,), order=1, modes=("rev",), atol=1e-5, rtol=1e-5)
     # and the Gauss–Newton gradient used for the stopping test is that same gradient
-    with _fit.x64():
+    with x64():
         lin = inv.linearise(theta, 0.3, problem, cfg)
     np.testing.assert_allclose(lin.value, objective(theta), rtol=1e-10)
     np.testing.assert_allclose(lin.grad, jax.grad(objective)(theta), rtol=1e-7, atol=1e-8)

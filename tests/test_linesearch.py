@@ -5,7 +5,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from jkr_jax._linesearch import CURVATURE, DECREASE, wolfe_step
+from jkr_jax._inverse._linesearch import CURVATURE, DECREASE, wolfe_step
 
 
 def rosenbrock(x):

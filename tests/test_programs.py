@@ -11,9 +11,9 @@ import numpy as np
 import pytest
 
 import jkr_jax as jj
-from jkr_jax import _fit
 from jkr_jax import _inverse as inv
 from jkr_jax._runtime import _programs
+from jkr_jax._runtime._arrays import x64
 
 EPS_INF = 1e-6
 V = np.logspace(-7, 3, 16)
@@ -21,7 +21,7 @@ V = np.logspace(-7, 3, 16)
 
 def data():
     rng = np.random.default_rng(0)
-    with _fit.x64():
+    with x64():
         g = np.asarray(jj.g_eff(jj.ThreeElement(0.1, 1e-3), V, eps_inf=EPS_INF))
     G = 0.05 * g * (1 + 0.02 * rng.standard_normal(V.size))
     return V, G, "receding"

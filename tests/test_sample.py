@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 import jkr_jax as jj
-from jkr_jax import _sample
+from jkr_jax._inverse import _sample
 
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", "benchmarks"))
 

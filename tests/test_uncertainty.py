@@ -16,7 +16,6 @@ import numpy as np
 import pytest
 
 import jkr_jax as jj
-from jkr_jax import _fit
 from jkr_jax import _inverse as inv
 
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", "benchmarks"))
@@ -48,16 +47,16 @@ def test_sup_multiplier_matches_independent_and_identical_points():
     from statistics import NormalDist
 
     T, level = 20, 0.95
-    c = _fit.sup_multiplier(np.eye(T), np.eye(T), level)
+    c = inv.sup_multiplier(np.eye(T), np.eye(T), level)
     exact = NormalDist().inv_cdf(0.5 * (1.0 + level ** (1.0 / T)))  # max of T independent |N|
     assert c == pytest.approx(exact, rel=0.03)
-    assert c == _fit.sup_multiplier(np.eye(T), np.eye(T), level)  # seeded: the same band
-    one = _fit.sup_multiplier(np.ones((T, 1)), np.eye(1), level)  # one curve moving as one
+    assert c == inv.sup_multiplier(np.eye(T), np.eye(T), level)  # seeded: the same band
+    one = inv.sup_multiplier(np.ones((T, 1)), np.eye(1), level)  # one curve moving as one
     assert one == pytest.approx(NormalDist().inv_cdf(0.975), rel=0.03)
     assert one >= NormalDist().inv_cdf(0.975)  # never narrower than the pointwise band
     # points the parameters do not move (ψ = 1 beyond every mode) are left out
     jac = np.vstack([np.eye(T), np.zeros((5, T))])
-    assert _fit.sup_multiplier(jac, np.eye(T), level) == pytest.approx(c)
+    assert inv.sup_multiplier(jac, np.eye(T), level) == pytest.approx(c)
 
 
 def test_bands_carry_the_smoothing_bias_and_simultaneous_bands_contain_pointwise(clean):

@@ -20,22 +20,22 @@ import numpy as np
 from jaxtyping import ArrayLike, Float
 
 from .. import _inverse as inv
-from .._fit import (
+from .._inverse import (
     DEFAULT_LAM_GRID,
     NOISE_GUESS,
     Band,
-    _issue,
-    _log_band,
-    _rule_and_lams,
-    _value_and_jacobian,
     bias_of,
     check_optimiser_knobs,
     creep_band,
     default_window,
     fitted_prony,
+    issue_warnings,
+    log_band,
     optimiser_note,
+    rule_and_lams,
     scan_table,
     solve_scaled,
+    value_and_jacobian,
 )
 from .._runtime._arrays import x64
 from .._runtime._checks import check_positive, show
@@ -47,7 +47,7 @@ from ._moduli import angular_frequency_host, reduced_factor
 
 @stored("log_moduli_and_jacobian", lambda: (0, 0))
 def _log_moduli_and_jacobian(theta, problem, cfg, log_omega):
-    return _value_and_jacobian(lambda th: inv.log_moduli(th, problem, cfg, log_omega), theta)
+    return value_and_jacobian(lambda th: inv.log_moduli(th, problem, cfg, log_omega), theta)
 
 
 @fast_jit
@@ -57,7 +57,7 @@ def _log_modulus_and_k(theta, problem, cfg):
 
 @stored("log_modulus_and_k_gradients", lambda: (0, 0))
 def _log_modulus_and_k_gradients(theta, problem, cfg):
-    return _value_and_jacobian(lambda th: _log_modulus_and_k(th, problem, cfg), theta)
+    return value_and_jacobian(lambda th: _log_modulus_and_k(th, problem, cfg), theta)
 
 
 # A plateau counts as reached within the data when the fitted loss tangent at that end
@@ -230,7 +230,7 @@ class RheologyFit:
             bias = bias_of(f, self._solution.theta, self._theta_under, value)
         value, jac = np.asarray(value)[:, column], np.asarray(jac)[:, column]
         bias = None if bias is None else bias[:, column]
-        band = _log_band(value, jac, self.covariance, level, bias, simultaneous)
+        band = log_band(value, jac, self.covariance, level, bias, simultaneous)
         return Band(*(x.reshape(omega.shape) for x in band))
 
     def storage_modulus(self, omega, level: float = 0.95, simultaneous: bool = False) -> Band:
@@ -340,7 +340,7 @@ def fit_rheology(
         lo, hi, n = tau_window(omega, modes_per_decade, margin_decades, n_modes)
         grid = np.logspace(lo, hi, n)
     M = grid.size
-    rule, lams = _rule_and_lams(lam, lam_grid, known)
+    rule, lams = rule_and_lams(lam, lam_grid, known)
     if rule != "fixed" and M < 3:
         raise ValueError(f"smoothness regularisation needs at least 3 modes, got {M}")
     if not isinstance(n_starts, int) or n_starts < 1:
@@ -390,5 +390,5 @@ def fit_rheology(
         problem = jax.device_put(problem)
         problem, solution = solve_scaled(inv.solve_jit, problem, cfg)
         result = RheologyFit(solution, problem, cfg, (omega, storage, loss, modulus, poisson))
-    _issue(result)
+    issue_warnings(result)
     return result

@@ -245,8 +245,8 @@ def _residuals(params, fit: _ShiftFit):
     shifted = fit.log_omega + math.log(10.0) * _log_a(params, fit)[fit.group]
     model = inv.log_moduli(theta, fit.problem, fit.cfg, shifted)
     data = ((model - fit.log_M) * fit.problem.inv_s_M).reshape(-1)
-    L = jnp.asarray(inv._smoothness_matrix(fit.problem.log_tau.shape[0], fit.P), theta.dtype)
-    block = inv._spectrum_block(fit.P, fit.cfg)
+    L = jnp.asarray(inv.smoothness_matrix(fit.problem.log_tau.shape[0], fit.P), theta.dtype)
+    block = inv.spectrum_block(fit.P, fit.cfg)
     prior = [
         jnp.sqrt(fit.lam) * (L @ theta),
         jnp.sqrt(fit.problem.ridge) * theta[block],

@@ -37,9 +37,12 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from . import _inverse as inv
-from ._runtime._checks import show
-from ._runtime._xla import fast_jit
+from .._runtime._arrays import x64
+from .._runtime._checks import show
+from .._runtime._xla import fast_jit
+from ._objective import log_odds, prior_precision, residuals, smoothness_eigenvalues
+from ._optimiser import normal_equations
+from ._problem import FitConfig, Problem, rule_of
 
 RHAT_LIMIT = 1.01  # Vehtari et al. (2021): chains agree
 ESS_MIN = 400  # effective draws of every coordinate, all chains together
@@ -222,7 +225,7 @@ class Target(eqx.Module):
     """What the fit's log posterior needs besides θ and λ: the problem and the
     eigenvalues of ΔᵀΔ on the spectrum block (for ``ln det Q(λ)``)."""
 
-    problem: inv.Problem
+    problem: Problem
     eig: jax.Array  # eigenvalues of (ΔᵀΔ)[block, block]
     m: jax.Array  # size of the spectrum block (the prior's rank)
 
@@ -243,21 +246,21 @@ def lam_range(lams, log_evidence) -> np.ndarray:
     return np.array([lams[keep].min(), lams[keep].max()])
 
 
-def target_of(problem: inv.Problem, cfg: inv.FitConfig, P: int) -> Target:
-    eig = inv.smoothness_eigenvalues(problem.log_tau.shape[0], P, cfg)
+def target_of(problem: Problem, cfg: FitConfig, P: int) -> Target:
+    eig = smoothness_eigenvalues(problem.log_tau.shape[0], P, cfg)
     f64 = lambda x: jnp.asarray(x, jnp.float64)  # noqa: E731
     return Target(problem, f64(eig), f64(eig.size))
 
 
-def _misfit(rss, theta, log_lam, target: Target, cfg: inv.FitConfig):
+def _misfit(rss, theta, log_lam, target: Target, cfg: FitConfig):
     """``(RSS + θᵀQ(λ)θ, Q(λ))`` at θ, from the residuals' ``rss = rᵀr``."""
-    _, Q = inv.prior_precision(jnp.exp(log_lam), target.problem, theta.shape[0], theta.dtype, cfg)
+    _, Q = prior_precision(jnp.exp(log_lam), target.problem, theta.shape[0], theta.dtype, cfg)
     return rss + target.problem.rss_within + theta @ (Q @ theta), Q
 
 
-def log_posterior(theta, log_lam, target: Target, cfg: inv.FitConfig):
+def log_posterior(theta, log_lam, target: Target, cfg: FitConfig):
     """``ln p(θ, ln λ | data)`` up to a constant (ln λ's prior uniform on its range)."""
-    r = inv.residuals(theta, target.problem, cfg)
+    r = residuals(theta, target.problem, cfg)
     total = _misfit(r @ r, theta, log_lam, target, cfg)[0]
     log_det = jnp.sum(jnp.log(jnp.exp(log_lam) * target.eig + target.problem.ridge))
     unknown = -0.5 * (target.problem.n_data + target.m) * jnp.log(total)
@@ -266,11 +269,11 @@ def log_posterior(theta, log_lam, target: Target, cfg: inv.FitConfig):
     return jnp.where(jnp.isfinite(value), value, -jnp.inf)
 
 
-def hessian(theta, log_lam, target: Target, cfg: inv.FitConfig):
+def hessian(theta, log_lam, target: Target, cfg: FitConfig):
     """Gauss–Newton Hessian of ``−ln p(θ | λ, data)`` at θ: ``(JᵀJ + Q(λ))/s²``, with
     s² = 1 for a known σ and the noise level the marginal's curvature implies,
     ``(RSS + θᵀQθ)/(n + m)``, without."""
-    ne = inv.normal_equations(theta, target.problem, cfg)  # its rss: no second pass
+    ne = normal_equations(theta, target.problem, cfg)  # its rss: no second pass
     total, Q = _misfit(ne.rss, theta, log_lam, target, cfg)
     noise = jnp.where(target.problem.known_noise, 1.0, total / (target.problem.n_data + target.m))
     return (ne.jtj + Q) / noise
@@ -583,12 +586,10 @@ def sample_posterior(solution, problem, cfg, sampling: Sampling) -> Posterior:
     """
     import time
 
-    from ._runtime._arrays import x64
-
     start = time.perf_counter()
     cfg = dataclasses.replace(cfg, callback=None)
     P = np.asarray(solution.theta).size
-    sample_lam = inv.rule_of(problem) != "fixed"
+    sample_lam = rule_of(problem) != "fixed"
     node_of = chain_nodes(sampling.chains, sample_lam)
     with x64():
         lams = np.asarray(problem.lams)
@@ -713,7 +714,7 @@ def _held(eta, chain, problem, cfg):
     """The held directions' Laplace displacement of each draw (chains, draws, P) from
     unit-Gaussian ``eta``, and the gradient of `_inverse.log_odds` at each chain's θ̂(λ)
     (chains, P)."""
-    odds = lambda th: inv.log_odds(th, problem, cfg)  # noqa: E731
+    odds = lambda th: log_odds(th, problem, cfg)  # noqa: E731
     per_draw = jax.vmap(lambda c, e: c.held_displacement(e), in_axes=(None, 0))
     return jax.vmap(per_draw)(chain, eta), jax.vmap(jax.grad(odds))(chain.centre)
 
@@ -724,7 +725,7 @@ def _mapped(xs, chain, problem, cfg):
 
     def one(xi, c):
         theta = c.theta(xi)
-        return theta, inv.log_odds(theta, problem, cfg)
+        return theta, log_odds(theta, problem, cfg)
 
     per_draw = jax.vmap(one, in_axes=(0, None))
     return jax.vmap(per_draw)(xs, chain)
