@@ -47,6 +47,7 @@ from ._files._json import (
     save_fit,
     save_model,
     save_rheology,
+    zone_of,
 )
 from ._files._prony import (
     FORMATS,
@@ -97,4 +98,5 @@ __all__ = [
     "write_atomically",
     "write_prony",
     "write_table",
+    "zone_of",
 ]

@@ -12,7 +12,7 @@ from files import assert_png, columns
 
 import jkr_jax as jj
 from jkr_jax import data, io
-from jkr_jax._commands import compile_flags
+from jkr_jax._commands._shared import compile_flags
 from jkr_jax.cli import build_parser, main
 
 FIT_FILES = ["fit.json", "fit_adhesion.csv", "fit_creep.csv"] + [
@@ -260,12 +260,12 @@ def test_the_command_line_compiles_with_the_classic_cpu_emitters_where_jaxlib_ha
 def test_the_emitter_flag_is_set_only_before_jax_starts_its_backends(monkeypatch):
     from jax._src import xla_bridge
 
-    from jkr_jax import _commands
+    from jkr_jax._commands import _shared
 
     for started, flags in ((True, None), (False, f"{EMITTERS} {LEVEL} {TREE}")):
         monkeypatch.delenv("XLA_FLAGS", raising=False)
         monkeypatch.delenv("JKR_JAX_XLA", raising=False)
         monkeypatch.setattr(xla_bridge, "backends_are_initialized", lambda s=started: s)
         monkeypatch.setattr("importlib.metadata.version", lambda name: "0.10.2")
-        _commands._fast_compile()
+        _shared.fast_compile()
         assert os.environ.get("XLA_FLAGS") == flags

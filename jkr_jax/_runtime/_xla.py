@@ -20,7 +20,7 @@ fresh processes) are in the bodies of the commits that set these options (73ea5f
 dd9bf0d, 60d95a1; `git log -- jkr_jax/_xla.py`).
 
 The command line is a process of its own and sets them as ``XLA_FLAGS``
-(`jkr_jax._commands.compile_flags`), as do the tests (``tests/conftest.py``).  Library
+(`jkr_jax._commands._shared.compile_flags`), as do the tests (``tests/conftest.py``).  Library
 calls get them per program instead (`fast_jit`, and the stored programs of
 `jkr_jax._runtime._programs`), through ``jax.jit``'s ``compiler_options``: a user's process keeps
 its own XLA flags, and a flag the user's ``XLA_FLAGS`` sets is left as the user set it.

@@ -5,37 +5,27 @@ from __future__ import annotations
 
 import os
 
-from ._commands import UserError, _notes, _outputs, _setup_jax, _stages, _table
+from ._shared import (
+    UserError,
+    fit_knobs,
+    output_set,
+    output_stem,
+    printed_notes,
+    read_dma_for,
+    rheometer_arguments,
+    setup_jax,
+    stage_progress,
+    text_table,
+)
 
 CARD_FORMATS = {".inp": "abaqus", ".mac": "ansys", ".ans": "ansys", ".csv": "csv"}
-
-
-def _stem(out, suffix, example):
-    stem = out[: -len(suffix)] if out.lower().endswith(suffix) else out
-    if out.endswith(("/", os.sep)) or os.path.isdir(out) or not os.path.basename(stem):
-        raise UserError(f"--out {out} is a folder or has no file name; give e.g. {example}")
-    return stem
-
-
-def read_dma_for(path, modulus):
-    """DMA data of a command: one temperature (or none), the kind of modulus settled."""
-    from jkr_jax import io
-
-    table = io.read_dma(path, modulus=modulus)
-    T = table["temperature"]
-    if T is not None and len(set(T.tolist())) > 1:
-        raise UserError(
-            f"{path} holds sweeps at {len(set(T.tolist()))} temperatures: shift them onto "
-            "one master curve first (jkr-jax master DATA --T-ref T --out MASTER.csv)"
-        )
-    return table
 
 
 def rheology_command(args) -> int:
     import jkr_jax as jj
     from jkr_jax import io, plot
 
-    stem = _stem(args.out, ".json", "R.json")
+    stem = output_stem(args.out, ".json", "R.json")
     outputs = {"json": stem + ".json", "png": stem + ".png"}
     if args.card is not None:
         kind = CARD_FORMATS.get(os.path.splitext(args.card)[1].lower())
@@ -44,13 +34,13 @@ def rheology_command(args) -> int:
                 f"--card {args.card}: name it .inp (Abaqus), .mac (ANSYS) or .csv (table)"
             )
         outputs["card"] = args.card
-    files = _outputs(outputs.values(), args.force)
+    files = output_set(outputs.values(), args.force)
     table = read_dma_for(args.data, args.modulus)
-    _setup_jax()
+    setup_jax()
     poisson = 0.5 if args.poisson is None else args.poisson
     stages = ["rheology: lambda scan, L-BFGS, Laplace covariance", "rheology: files and plots"]
     in_summary = set()
-    with files, _stages(args, stages) as next_stage, _notes(in_summary):
+    with files, stage_progress(args, stages) as next_stage, printed_notes(in_summary):
         result = jj.fit_rheology(
             table["omega"],
             table["storage"],
@@ -105,7 +95,7 @@ def _rheology_summary(result) -> str:
     big = E >= 0.01 * E.max()
     rows = [(f"{r:.3g}", f"{e:.4g}") for r, e in zip(rho[big], E[big])]
     lines += ["", f"relaxation spectrum ({E.size} modes; those >= 1 % of the largest):"]
-    lines.append(_table(rows, ["rho (s)", f"{m}_i (Pa)"]))
+    lines.append(text_table(rows, ["rho (s)", f"{m}_i (Pa)"]))
     for note in result.warnings:
         lines.append(f"note: {note}")
     return "\n".join(lines)
@@ -117,16 +107,16 @@ def master_command(args) -> int:
     import jkr_jax as jj
     from jkr_jax import io, plot
 
-    stem = _stem(args.out, ".csv", "MASTER.csv")
+    stem = output_stem(args.out, ".csv", "MASTER.csv")
     outputs = {"csv": stem + ".csv", "shift": stem + "_shift.csv", "png": stem + ".png"}
-    files = _outputs(outputs.values(), args.force)
+    files = output_set(outputs.values(), args.force)
     table = io.read_dma(args.data, modulus=args.modulus)
     if table["temperature"] is None:
         raise UserError(f"{args.data}: no temperature column (T or temperature, °C)")
-    _setup_jax()
+    setup_jax()
     poisson = 0.5 if args.poisson is None else args.poisson
     stages = ["master: pairwise shifts, spectrum, joint refinement", "master: files and plots"]
-    with files, _stages(args, stages) as next_stage, _notes():
+    with files, stage_progress(args, stages) as next_stage, printed_notes():
         curve = jj.fit_master_curve(
             table["temperature"],
             table["omega"],
@@ -169,7 +159,7 @@ def master_command(args) -> int:
         for T, a, s in zip(curve.temperatures, curve.log_aT, curve.log_aT_sd)
     ]
     print(f"shift ({curve.shift}) at T_ref = {curve.T_ref:g} C: {law}")
-    print(_table(rows, ["T (C)", "log10 a_T", "sd"]))
+    print(text_table(rows, ["T (C)", "log10 a_T", "sd"]))
     print(f"master curve spectrum: {curve.rheology!r}")
     print(f"converged: {curve.converged}")
     print("\nwrote " + ", ".join(outputs.values()))
@@ -188,37 +178,39 @@ def _law(curve) -> str:
     return "free shift factors"
 
 
-def parse_shift(text):
-    """``--shift``: ``wlf:C1,C2,T_ref``, ``arrhenius:E_a,T_ref`` or a ``*_shift.csv`` of
-    ``jkr-jax master`` (its log10 a_T interpolated in T, no extrapolation)."""
-    import numpy as np
+def add_commands(sub, common) -> None:
+    """Add ``rheology`` and ``master`` to the ``jkr-jax`` subparsers ``sub``."""
+    p = sub.add_parser(
+        "rheology",
+        parents=[common],
+        help="a spectrum from DMA data -> JSON + plots",
+        description="Fit a retardation spectrum (and the relaxed modulus) to storage and "
+        "loss moduli: DATA.csv with columns f [Hz] or omega [rad/s], E_stor/E_loss (or "
+        "G_stor/G_loss, or storage/loss) [Pa], optional sigma_storage, sigma_loss; a units "
+        "row as pyvisco writes is accepted.  Writes R.json (a model for sweep/simulate "
+        "--model), R.png and, with --card, the relaxation series as an FE card.",
+    )
+    p.add_argument("data", help="the DMA CSV file (one temperature)")
+    p.add_argument("--out", required=True, metavar="R.json", help="result file")
+    p.add_argument(
+        "--card", metavar="FILE", help="also write the relaxation series: .inp, .mac or .csv"
+    )
+    rheometer_arguments(p)
+    fit_knobs(p, 3.0)
+    p.set_defaults(func=rheology_command)
 
-    from jkr_jax import io
-
-    law, _, numbers = text.partition(":")
-    if law.lower() in ("wlf", "arrhenius") and numbers:
-        try:
-            values = [float(x) for x in numbers.split(",")]
-        except ValueError:
-            raise UserError(f"--shift {text}: the constants must be numbers") from None
-        need = 3 if law.lower() == "wlf" else 2
-        if len(values) != need:
-            form = "wlf:C1,C2,T_ref" if need == 3 else "arrhenius:E_a,T_ref"
-            raise UserError(f"--shift {text}: give {form}")
-        return (law.lower(), *values)
-    table = io.read_table(text, ["T", "log_aT"])
-    T, log_a = table["T"], table["log_aT"]
-    order = np.argsort(T)
-    T, log_a = T[order], log_a[order]
-
-    def log_shift(t):
-        t = np.asarray(t, np.float64)
-        if np.any((t < T[0]) | (t > T[-1])):
-            bad = float(t[(t < T[0]) | (t > T[-1])].flat[0])
-            raise UserError(
-                f"temperature {bad:g} C lies outside the shift table {text} "
-                f"({T[0]:g} .. {T[-1]:g} C)"
-            )
-        return np.interp(t, T, log_a)
-
-    return log_shift
+    p = sub.add_parser(
+        "master",
+        parents=[common],
+        help="time-temperature superposition of DMA sweeps -> master curve",
+        description="Shift DMA sweeps at several temperatures (DATA.csv as for rheology, "
+        "with a column T [C]) onto one master curve at --T-ref.  Writes MASTER.csv (reduced "
+        "frequencies: an input of rheology and fit --rheology), MASTER_shift.csv (log10 "
+        "a_T and sd per temperature) and MASTER.png.",
+    )
+    p.add_argument("data", help="the DMA CSV file (sweeps at several temperatures)")
+    p.add_argument("--T-ref", dest="T_ref", type=float, required=True, help="reference T, C")
+    p.add_argument("--shift", choices=["wlf", "arrhenius", "free"], default="wlf")
+    p.add_argument("--out", required=True, metavar="MASTER.csv", help="master curve file")
+    rheometer_arguments(p)
+    p.set_defaults(func=master_command)

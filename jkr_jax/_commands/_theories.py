@@ -5,7 +5,16 @@ from __future__ import annotations
 import math
 import os
 
-from ._commands import UserError, _model_from_args, _outputs, _setup_jax, _table
+from ._shared import (
+    UserError,
+    model_arguments,
+    model_from_args,
+    output_set,
+    parse_points,
+    parse_positive_float,
+    setup_jax,
+    text_table,
+)
 
 
 def compare_table(model, V, *, eps_inf, a0):
@@ -33,7 +42,7 @@ def compare_table(model, V, *, eps_inf, a0):
 
 
 def compare(args) -> int:
-    _setup_jax()
+    setup_jax()
     import numpy as np
 
     from jkr_jax import io, plot
@@ -42,8 +51,8 @@ def compare(args) -> int:
         raise UserError(f"--vmin ({args.vmin}) must be below --vmax ({args.vmax})")
     stem = os.path.join(args.out, "compare")
     csv, png = stem + ".csv", stem + ".png"
-    files = _outputs([csv, png], args.force, folder=args.out)
-    model, fitted = _model_from_args(args)
+    files = output_set([csv, png], args.force, folder=args.out)
+    model, fitted = model_from_args(args)
     eps_inf = args.eps_inf or fitted.get("eps_inf") or float(model.k)  # default eps0 = 1
     a0 = args.a0 if args.a0 is not None else 2.0 * math.pi * eps_inf
     V = np.logspace(math.log10(args.vmin), math.log10(args.vmax), args.points)
@@ -57,7 +66,7 @@ def compare(args) -> int:
         f"{type(model).__name__}: receding G_eff/w under each theory, eps_inf = {eps_inf:.4g}, "
         f"Persson-Brener a0 = {a0:.4g} (2 pi eps_inf unless --a0)"
     )
-    print(_table(rows, [n.removeprefix("receding_") for n in shown]))
+    print(text_table(rows, [n.removeprefix("receding_") for n in shown]))
     comments = [
         "velocity m/s (V T/eps0 with the default three-element model); columns G_eff/w by "
         "contact and theory: double_hertz, dugdale (cohesive zones), persson_brener "
@@ -69,3 +78,35 @@ def compare(args) -> int:
         plot.theories(table, path=png, force=args.force)
     print(f"\nwrote {csv}, {png}")
     return 0
+
+
+def add_commands(sub, common) -> None:
+    """Add ``compare`` to the ``jkr-jax`` subparsers ``sub``."""
+    p = sub.add_parser(
+        "compare",
+        parents=[common],
+        help="one material's G_eff(V) under each crack-tip theory",
+        description="G_eff/w versus V for receding and growing contacts under the "
+        "double-Hertz zone (the paper), the Dugdale zone, Persson-Brener (receding) and "
+        "the creep-function approximation (p = 1/3, 1/4), for a JSON model or fit result "
+        "(--model) or a three-element solid (--k, --T).  Writes DIR/compare.csv and "
+        "DIR/compare.png.",
+    )
+    model_arguments(p, k=0.01, E_inf="reduced relaxed modulus, Pa (1)")
+    p.add_argument(
+        "--eps-inf",
+        dest="eps_inf",
+        type=parse_positive_float,
+        help="cohesive-zone size at E_inf, m (a fit result's, else k: eps0 = 1)",
+    )
+    p.add_argument(
+        "--a0",
+        type=parse_positive_float,
+        help="Persson-Brener's slow crack-tip size, m (default 2 pi eps_inf: the same "
+        "length in the dwell-time equation)",
+    )
+    p.add_argument("--vmin", type=parse_positive_float, default=1e-4, help="lowest V (1e-4)")
+    p.add_argument("--vmax", type=parse_positive_float, default=1e4, help="highest V (1e4)")
+    p.add_argument("--points", type=parse_points, default=61, help="number of velocities (61)")
+    p.add_argument("--out", default="jkr-jax-compare", help="output folder")
+    p.set_defaults(func=compare)

@@ -1,4 +1,5 @@
-"""The commands of ``jkr-jax`` (parsed by `jkr_jax.cli`): each takes the parsed arguments.
+"""The adhesion commands of ``jkr-jax``: ``demo``, ``sweep``, ``fit``, ``reduce``,
+``simulate`` and ``figures``; each takes the parsed arguments.
 
 Heavy imports (jax, the library, matplotlib) happen inside the commands, so
 ``jkr-jax --help`` is instant.
@@ -10,142 +11,35 @@ import contextlib
 import math
 import os
 import sys
-import threading
-import warnings
 from types import SimpleNamespace
 
-from ._runtime._checks import show
-from ._runtime._xla import fast_options
-
-DEMO_DATA = "adhesion.csv"
-
-
-class UserError(ValueError):
-    """A mistake in the command line or its files: reported in one line."""
-
+from .._inverse._host import MODES_PER_DECADE
+from .._runtime._checks import show
+from ._shared import (
+    DEMO_DATA,
+    UserError,
+    at_line,
+    fit_knobs,
+    model_arguments,
+    model_from_args,
+    output_set,
+    parse_float_list,
+    parse_fraction,
+    parse_points,
+    parse_positive_float,
+    parse_shift,
+    parse_steps,
+    printed_notes,
+    progress_bar,
+    read_dma_for,
+    rheometer_arguments,
+    setup_jax,
+    stage_progress,
+    text_table,
+    zone_argument,
+)
 
 # ---------------------------------------------------------------------- helpers
-def compile_flags(flags: str, jaxlib_version: str, setting: str) -> str | None:
-    """``XLA_FLAGS`` for a command's process, or None to leave them as they are: each
-    fast-compiling CPU flag (`jkr_jax._runtime._xla.FAST_CPU_COMPILE`, measured there) that the
-    user's flags do not set, unless ``setting`` (``$JKR_JAX_XLA``) is ``default`` or this
-    jaxlib is not known to have them.  The command line is a process of its own, so it
-    sets them for the whole process; library calls get them per program."""
-    added = [f"--{name}={value}" for name, value in fast_options(flags, jaxlib_version, setting)]
-    return " ".join([flags.strip(), *added]).strip() if added else None
-
-
-def _fast_compile():
-    """Give this process the fast-compiling CPU emitters (`compile_flags`) if JAX has
-    not started its backends yet (XLA reads its flags then; later they are ignored)."""
-    from importlib.metadata import PackageNotFoundError, version
-
-    from jax._src import xla_bridge
-
-    initialised = getattr(xla_bridge, "backends_are_initialized", lambda: True)
-    if initialised():
-        return
-    try:
-        jaxlib = version("jaxlib")
-    except PackageNotFoundError:
-        return
-    flags = compile_flags(
-        os.environ.get("XLA_FLAGS", ""), jaxlib, os.environ.get("JKR_JAX_XLA", "")
-    )
-    if flags is not None:
-        os.environ["XLA_FLAGS"] = flags
-
-
-def _setup_jax():
-    _fast_compile()
-    import jax
-
-    jax.config.update("jax_enable_x64", True)
-    cache = os.environ.get("JKR_JAX_CACHE", os.path.join("~", ".cache", "jkr_jax"))
-    if cache.lower() != "off":
-        cache = os.path.expanduser(cache)
-        with contextlib.suppress(OSError):
-            os.makedirs(cache, exist_ok=True)
-            if os.access(cache, os.W_OK):
-                if not os.environ.get("JAX_COMPILATION_CACHE_DIR"):  # else the user's
-                    jax.config.update("jax_compilation_cache_dir", cache)
-                    jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
-                # and the fit's compiled programs themselves: a warm run skips tracing
-                from jkr_jax._runtime import _programs
-
-                _programs.keep_compiled_programs(os.path.join(cache, "programs"))
-    return jax
-
-
-def _outputs(paths, force, folder=None):
-    """The command's files, checked before any work; written together or not at all."""
-    from jkr_jax import io
-
-    return io.OutputSet(paths, force=force, folder=folder)
-
-
-def _progress(args, **kwargs):
-    from tqdm.auto import tqdm
-
-    return tqdm(disable=args.quiet, file=sys.stderr, leave=False, **kwargs)
-
-
-@contextlib.contextmanager
-def _stages(args, names):
-    """A progress bar over the named stages of a job, its clock ticking while one runs.
-
-    (A per-iteration bar would need a host callback inside the compiled fit, and JAX
-    does not cache such a computation on disk: reruns would compile again.)
-    """
-    bar = _progress(
-        args, total=len(names), unit="stage", bar_format="{desc} {n}/{total} [{elapsed}]"
-    )
-    stop = threading.Event()
-
-    def tick():  # redraw (the elapsed time) twice a second until the job ends
-        while not stop.wait(0.5):
-            bar.refresh()
-
-    remaining, started = list(names), []
-
-    def advance():
-        if started:
-            bar.update(1)
-        if remaining:
-            started.append(remaining.pop(0))
-            bar.set_description_str(started[-1])
-
-    advance()
-    ticker = threading.Thread(target=tick, daemon=True)
-    ticker.start()
-    try:
-        yield advance
-    finally:
-        stop.set()
-        ticker.join()
-        bar.close()
-
-
-@contextlib.contextmanager
-def _notes(reported=()):
-    """Collect library warnings and print each as one ``note:`` line afterwards.
-
-    ``reported``: a collection filled in the block with messages the command reports
-    itself (a fit's identifiability notes go into its summary), not repeated here.
-    """
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always")
-        yield
-    for w in caught:
-        if str(w.message) not in reported:
-            print(f"note: {w.message}", file=sys.stderr)
-
-
-def _table(rows, header):
-    widths = [max(len(h), *(len(r[i]) for r in rows)) for i, h in enumerate(header)]
-    lines = ["  ".join(h.rjust(n) for h, n in zip(header, widths))]
-    lines += ["  ".join(c.rjust(n) for c, n in zip(r, widths)) for r in rows]
-    return "\n".join(lines)
 
 
 # ---------------------------------------------------------------------- fitting
@@ -178,12 +72,8 @@ def _run_fit(args, data, *, eps_inf, sigma0, E_inf, outputs, truth=None):
             else f"--shift needs a temperature column (C) in {args.data}"
         )
     if shift is not None:
-        from ._commands_rheometer import parse_shift
-
         kwargs |= {"temperature": data["temperature"], "shift": parse_shift(shift)}
     if getattr(args, "rheology", None) is not None:  # joint fit with rheometer data
-        from ._commands_rheometer import read_dma_for
-
         dma = read_dma_for(args.rheology, args.modulus)
         if (dma["sigma_storage"] is None) != (sigma is None):
             raise UserError(
@@ -213,7 +103,7 @@ def _run_fit(args, data, *, eps_inf, sigma0, E_inf, outputs, truth=None):
             "are per point",
             file=sys.stderr,
         )
-    with _stages(args, stages) as next_stage, _notes(in_summary):
+    with stage_progress(args, stages) as next_stage, printed_notes(in_summary):
         result = jj.fit(
             V,
             G,
@@ -344,7 +234,7 @@ def _summary(result, saved, truth):
         (f"{t:.3g}", f"{ci:.4f}", f"{si:.4f}") for t, ci, si in zip(tau[big], c[big], c_sd[big])
     ]
     lines += ["", f"spectrum ({c.size} modes; those with c >= 1 % of the largest):"]
-    lines.append(_table(rows, ["tau (s)", "c", "sd"]))
+    lines.append(text_table(rows, ["tau (s)", "c", "sd"]))
     psi = saved["psi"]
     t = np.asarray(psi["t"])
     inside = np.flatnonzero((t >= result.dwell_window[0]) & (t <= result.dwell_window[1]))
@@ -362,21 +252,21 @@ def _summary(result, saved, truth):
             row.append(f"{true_psi[i]:.4f}")
         rows.append(row)
     lines += ["", "creep function psi(t) = phi(t)/phi(inf) over the probed dwell times:"]
-    lines.append(_table(rows, header))
+    lines.append(text_table(rows, header))
     for note in result.warnings:
         lines.append(f"note: {note}")
     return "\n".join(lines)
 
 
 def demo(args) -> int:
-    jax = _setup_jax()
+    jax = setup_jax()
     import numpy as np
 
     import jkr_jax as jj
     from jkr_jax import data, io
 
     outputs = _fit_outputs(os.path.join(args.out, "fit"))
-    files = _outputs(outputs.values(), args.force, folder=args.out)
+    files = output_set(outputs.values(), args.force, folder=args.out)
     source = data.path(DEMO_DATA)
     args.data = str(source)
     print(f"jkr-jax demo: fitting the bundled dataset {DEMO_DATA}")
@@ -421,9 +311,9 @@ def fit_command(args) -> int:
         )
     outputs = _fit_outputs(stem)
     outputs["json"] = args.out if args.out.endswith(".json") else stem + ".json"
-    files = _outputs(outputs.values(), args.force)
+    files = output_set(outputs.values(), args.force)
     table = io.read_adhesion(args.data)  # errors name the file, line and column
-    _setup_jax()
+    setup_jax()
     with files:
         _run_fit(
             args,
@@ -438,56 +328,10 @@ def fit_command(args) -> int:
 
 
 # ---------------------------------------------------------------------- forward sweep
-def _is_json(path) -> bool:
-    """A JSON model (by extension, or by content when the name says nothing)."""
-    if path.lower().endswith(".json"):
-        return True
-    if os.path.splitext(path)[1].lower() in (".csv", ".inp", ".mac", ".cdb", ".txt", ".dat"):
-        return False
-    with contextlib.suppress(OSError):
-        with open(path, "rb") as handle:
-            return handle.read(64).lstrip(b"\xef\xbb\xbf \t\r\n").startswith(b"{")
-    return True  # missing: the JSON reader names the file
-
-
-def _model_from_args(args):
-    """The creep model, and ``w``, ``eps_inf`` when the JSON is a saved fit result."""
-    from jkr_jax import io
-
-    if args.model is not None and not _is_json(args.model):
-        import jkr_jax as jj
-
-        relax = io.read_prony(
-            args.model,
-            modulus=args.modulus,
-            poisson=args.poisson,
-            E_inf=args.long_term,
-            E_0=args.instantaneous,
-        )
-        model = jj.relaxation_to_creep(relax)
-        print(
-            f"{args.model}: {relax.E.size}-term relaxation Prony series ({relax.modulus} "
-            f"modulus, poisson {relax.poisson}, M_inf {float(relax.E_inf):.6g} Pa) -> creep "
-            f"Prony, E_inf* {float(model.E_inf):.6g} Pa, k {float(model.k):.4g}"
-        )
-        return model, {}
-    if args.model is not None:
-        spec = io.read_json(args.model)
-        model = io.model_from_dict(spec, where=args.model)  # checks every field
-        fitted = {}
-        if spec.get("format") == io.FIT_FORMAT:
-            fitted = {"w": float(spec["w"]), "eps_inf": float(spec["eps_inf"])}
-            fitted["zone"] = io.zone_of(spec, where=args.model)
-        return model, fitted
-    import jkr_jax as jj
-
-    if not 0 < args.k <= 1:
-        raise UserError(f"--k must lie in (0, 1], got {args.k}")
-    return jj.ThreeElement(k=args.k, T=args.T, E_inf=args.E_inf if args.E_inf else 1.0), {}
 
 
 def sweep(args) -> int:
-    _setup_jax()
+    setup_jax()
     import numpy as np
 
     import jkr_jax as jj
@@ -501,8 +345,8 @@ def sweep(args) -> int:
     files = contextlib.nullcontext()
     if args.out:
         png = os.path.splitext(args.out)[0] + ".png"
-        files = _outputs([args.out, png], args.force)
-    model, fitted = _model_from_args(args)
+        files = output_set([args.out, png], args.force)
+    model, fitted = model_from_args(args)
     if args.eps0 is None and args.eps_inf is None and "eps_inf" in fitted:
         args.eps_inf = fitted["eps_inf"]  # a fit result knows its length scale
     length = {"eps_inf": args.eps_inf} if args.eps_inf is not None else {"eps0": args.eps0 or 1.0}
@@ -510,7 +354,7 @@ def sweep(args) -> int:
     V = np.logspace(math.log10(args.vmin), math.log10(args.vmax), args.points)
     table = {"velocity": V}
     chunk = 4096
-    with _progress(args, total=2 * V.size, desc="sweep", unit="V") as bar:
+    with progress_bar(args, total=2 * V.size, desc="sweep", unit="V") as bar:
         for contact in ("receding", "growing"):
             parts = []
             for start in range(0, V.size, chunk):
@@ -538,7 +382,7 @@ def sweep(args) -> int:
     )
     step = max(1, V.size // 40)
     rows = [[f"{table[n][i]:.6g}" for n in shown] for i in range(0, V.size, step)]
-    print(_table(rows, shown))
+    print(text_table(rows, shown))
     if args.out:
         units = (
             "velocity m/s (or eps/T units with the default eps0 = 1); g_eff = G_eff/w; "
@@ -563,7 +407,7 @@ def reduce_command(args) -> int:
     import jkr_jax as jj
     from jkr_jax import io
 
-    files = _outputs([args.out], args.force)
+    files = output_set([args.out], args.force)
     if args.kind == "jkr":
         if args.R is None or args.E_inf is None:
             raise UserError("reduce jkr needs --R METRES and --E-inf PA")
@@ -577,7 +421,7 @@ def reduce_command(args) -> int:
                     f"{path}, line {t['_lines'][i]}: negative radius {show(t['radius'][i])}"
                 )
             try:
-                with _notes():
+                with printed_notes():
                     parts.append(
                         jj.reduce_jkr(
                             t["time"][moving],
@@ -589,7 +433,7 @@ def reduce_command(args) -> int:
                         )
                     )
             except ValueError as error:
-                raise UserError(_at_line(path, error, t["_lines"][moving])) from None
+                raise UserError(at_line(path, error, t["_lines"][moving])) from None
         velocity = np.concatenate([p.velocity for p in parts])
         G = np.concatenate([p.G for p in parts])
         contact = np.concatenate([p.contact for p in parts])
@@ -618,7 +462,7 @@ def reduce_command(args) -> int:
                 arm_modulus=args.arm_modulus,
             )
         except ValueError as error:
-            raise UserError(_at_line(path, error, t["_lines"])) from None
+            raise UserError(at_line(path, error, t["_lines"])) from None
         velocity, G, contact = d.velocity, d.G, d.contact
         note = f"reduced from {path}: peel at {args.angle} deg, width {args.width} m"
     if len(G) == 0:
@@ -639,31 +483,19 @@ def reduce_command(args) -> int:
     return 0
 
 
-def _at_line(path, error, lines):
-    """A library error about sample ``i`` of a column, as the file line it came from."""
-    index = getattr(error, "index", None)
-    name = getattr(error, "name", None)
-    if index is not None and name is not None and len(index) == 1 and index[0] < len(lines):
-        value = getattr(error, "value", None)
-        detail = str(error).split("; ", 1)[0]  # the rule, without "got name[i] = ..."
-        shown = "" if value is None else f": got {value!r}"
-        return f"{path}, line {lines[index[0]]}, column {name!r}: {detail}{shown}"
-    return f"{path}: {error}"
-
-
 # ---------------------------------------------------------------------- simulate
 def simulate(args) -> int:
-    _setup_jax()
+    setup_jax()
     import numpy as np
 
     import jkr_jax as jj
     from jkr_jax import io, plot
 
     png = os.path.splitext(args.out)[0] + ".png"
-    files = _outputs([args.out, png], args.force)
+    files = output_set([args.out, png], args.force)
     if args.E_inf is None:
         args.E_inf = 1e6
-    model, fitted = _model_from_args(args)
+    model, fitted = model_from_args(args)
     for name, default in (("w", 0.04), ("eps_inf", 1e-6), ("zone", "double-hertz")):
         if getattr(args, name) is None:  # a fit result gives its own
             setattr(args, name, fitted.get(name, default))
@@ -676,7 +508,7 @@ def simulate(args) -> int:
         values = [0.0, 2e-3, 2e-3, -3e-3]
     if len(times) != len(values):
         raise UserError(f"--times has {len(times)} values but --values has {len(values)}")
-    with _progress(args, total=1, desc="simulate", unit="cycle") as bar:
+    with progress_bar(args, total=1, desc="simulate", unit="cycle") as bar:
         res = jj.jkr_cycle(
             model,
             times,
@@ -730,7 +562,7 @@ def simulate(args) -> int:
 
 # ---------------------------------------------------------------------- figures
 def figures(args) -> int:
-    _setup_jax()
+    setup_jax()
     from jkr_jax import io, paper, plot
 
     if not 0 < args.k <= 1:
@@ -738,8 +570,8 @@ def figures(args) -> int:
     names = {n: os.path.join(args.out, f"figure_{n}") for n in paper.FIGURES}
     paths = [p + ext for p in names.values() for ext in (".png", ".csv")]
     written = []
-    with _outputs(paths, args.force, folder=args.out):
-        for number in _progress(args, iterable=list(paper.FIGURES), desc="figures", unit="fig"):
+    with output_set(paths, args.force, folder=args.out):
+        for number in progress_bar(args, iterable=list(paper.FIGURES), desc="figures", unit="fig"):
             data = paper.figure_data(number, k=args.k, points=args.points)
             comment = (
                 f"Barthel & Fretigny 2009, Fig. {number}: {paper.TITLES[number]}; k = {args.k}"
@@ -753,3 +585,180 @@ def figures(args) -> int:
         )
     )
     return 0
+
+
+def add_commands(sub, common) -> None:
+    """Add the adhesion commands to the ``jkr-jax`` subparsers ``sub``."""
+    p = sub.add_parser(
+        "demo",
+        parents=[common],
+        help="fit the bundled dataset (main job)",
+        description="Fit w, k and a retardation spectrum to the bundled G(V) "
+        "dataset; print a summary and write fit.json, fit_adhesion.csv, "
+        "fit_creep.csv and three PNG plots to --out.",
+    )
+    p.add_argument("--out", default="jkr-jax-demo", help="output folder (default ./jkr-jax-demo)")
+    fit_knobs(p, MODES_PER_DECADE)
+    p.set_defaults(func=demo)
+
+    p = sub.add_parser(
+        "sweep",
+        parents=[common],
+        help="forward model: G_eff etc. versus V",
+        description="G_eff/w, dwell time, zone size and coupling versus V for "
+        "receding and growing contacts.  The model is a JSON file (--model) or "
+        "a three-element solid (--k, --T); without --eps-inf, eps0 = 1 so V is "
+        "in units of eps0/T.",
+    )
+    model_arguments(p, k=0.01, E_inf="reduced relaxed modulus, Pa (1)")
+    p.add_argument(
+        "--eps0", type=parse_positive_float, help="cohesive-zone size at E_0, m (default 1)"
+    )
+    p.add_argument(
+        "--eps-inf",
+        dest="eps_inf",
+        type=parse_positive_float,
+        help="cohesive-zone size at E_inf, m (a fit result's by default)",
+    )
+    p.add_argument("--vmin", type=parse_positive_float, default=1e-4, help="lowest V (1e-4)")
+    p.add_argument("--vmax", type=parse_positive_float, default=1e4, help="highest V (1e4)")
+    p.add_argument("--points", type=parse_points, default=17, help="number of velocities (17)")
+    zone_argument(p, "a fit result's, else double-hertz")
+    p.add_argument("--out", metavar="CSV", help="write every column here (and a .png beside it)")
+    p.set_defaults(func=sweep)
+
+    p = sub.add_parser(
+        "fit",
+        parents=[common],
+        help="fit a G(V) CSV",
+        description="Fit w and a retardation spectrum to DATA.csv (columns "
+        "velocity [m/s], G [J/m^2], contact [receding|growing], optional sigma "
+        "[J/m^2]).  Writes RESULT.json and, beside it, RESULT_adhesion.csv, "
+        "RESULT_creep.csv and RESULT_{adhesion,creep,spectrum}.png.",
+    )
+    p.add_argument("data", help="the G(V) CSV file")
+    p.add_argument(
+        "--eps-inf",
+        dest="eps_inf",
+        type=parse_positive_float,
+        help="cohesive-zone size at the relaxed modulus, m",
+    )
+    p.add_argument("--sigma0", type=parse_positive_float, help="cohesive stress, Pa (with --E-inf)")
+    p.add_argument(
+        "--E-inf", dest="E_inf", type=parse_positive_float, help="reduced relaxed modulus, Pa"
+    )
+    p.add_argument("--out", required=True, metavar="RESULT.json", help="result file")
+    p.add_argument(
+        "--rheology",
+        metavar="DMA.csv",
+        help="joint fit: storage and loss moduli of the same material (one temperature)",
+    )
+    p.add_argument(
+        "--shift",
+        metavar="LAW",
+        help="data with a temperature column [C]: reduce V to V a_T at T_ref with "
+        "wlf:C1,C2,T_ref, arrhenius:E_a,T_ref or the MASTER_shift.csv of jkr-jax master",
+    )
+    p.add_argument(
+        "--rheology-weight",
+        dest="rheology_weight",
+        type=parse_positive_float,
+        default=1.0,
+        help="weight of the rheometer residuals in the joint fit (1)",
+    )
+    rheometer_arguments(p)
+    zone_argument(p)
+    fit_knobs(p, MODES_PER_DECADE)
+    p.set_defaults(func=fit_command)
+
+    p = sub.add_parser(
+        "reduce",
+        parents=[common],
+        help="raw JKR or peel record -> G(V) CSV",
+        description="jkr: CSV files with columns time [s], radius [m], force "
+        "[N] (one per test; rows with radius 0 are out of contact and skipped) "
+        "-> G(V) by the JKR energy release rate with E_inf and R.  peel: a CSV "
+        "of force [N] with velocity or crosshead_speed [m/s] -> G = F(1-cos "
+        "theta)/b.",
+    )
+    p.add_argument("kind", choices=["jkr", "peel"])
+    p.add_argument("raw", nargs="+", help="raw CSV file(s)")
+    p.add_argument("--out", required=True, metavar="CSV", help="G(V) CSV to write")
+    p.add_argument("--R", type=parse_positive_float, help="jkr: sphere radius, m")
+    p.add_argument(
+        "--E-inf", dest="E_inf", type=parse_positive_float, help="jkr: reduced relaxed modulus, Pa"
+    )
+    p.add_argument("--window", type=int, default=15, help="jkr: Savitzky-Golay window (15)")
+    p.add_argument("--angle", type=parse_positive_float, help="peel: angle, degrees")
+    p.add_argument("--width", type=parse_positive_float, help="peel: strip width, m")
+    p.add_argument(
+        "--arm-thickness", type=parse_positive_float, help="peel: elastic-arm thickness, m"
+    )
+    p.add_argument("--arm-modulus", type=parse_positive_float, help="peel: elastic-arm modulus, Pa")
+    p.set_defaults(func=reduce_command)
+
+    p = sub.add_parser(
+        "simulate",
+        parents=[common],
+        help="a viscoelastic JKR cycle -> CSV + plot",
+        description="Simulate a JKR loading-unloading cycle under a piecewise-"
+        "linear penetration (or load) history.  Defaults: the bundled "
+        "three-element material (k 0.1, T 1 s, E_inf 1 MPa), R 2 mm, w 0.04 J/m^2, "
+        "eps_inf 1 um, approach to 6 um, hold, retract to -12 um in 10 s.",
+    )
+    model_arguments(p, k=0.1, E_inf="reduced relaxed modulus, Pa (1e6)")
+    p.add_argument("--R", type=parse_positive_float, default=2e-3, help="sphere radius, m (2e-3)")
+    p.add_argument(
+        "--w", type=parse_positive_float, help="adhesion energy, J/m^2 (0.04, or a fit result's)"
+    )
+    p.add_argument(
+        "--eps-inf",
+        dest="eps_inf",
+        type=parse_positive_float,
+        help="cohesive-zone size at E_inf, m (1e-6, or a fit result's)",
+    )
+    p.add_argument("--control", choices=["displacement", "load"], default="displacement")
+    p.add_argument("--times", type=parse_float_list, help="history knots, s, comma separated")
+    p.add_argument(
+        "--values",
+        type=parse_float_list,
+        help="penetration (m) or force (N) at the knots, comma separated; write --values=-1e-6,... "
+        "when the first is negative",
+    )
+    p.add_argument("--samples", type=parse_points, default=1000, help="saved samples (1000)")
+    p.add_argument(
+        "--fast-tolerance",
+        dest="fast_tolerance",
+        type=parse_fraction,
+        default=1e-4,
+        help="G within this fraction of its fast limit puts the edge on its fast branch (1e-4)",
+    )
+    p.add_argument(
+        "--rtol",
+        type=parse_fraction,
+        default=1e-8,
+        help="relative step tolerance on ln a (1e-8; atol is 1e-2 rtol)",
+    )
+    p.add_argument(
+        "--max-steps",
+        dest="max_steps",
+        type=parse_steps,
+        default=20_000,
+        help="ODE step budget per segment (20000)",
+    )
+    zone_argument(p, "a fit result's, else double-hertz")
+    p.add_argument("--out", default="cycle.csv", help="CSV to write (and a .png beside it)")
+    p.set_defaults(func=simulate)
+
+    p = sub.add_parser(
+        "figures",
+        parents=[common],
+        help="the paper's figures 3-7",
+        description="Reproduce figures 3-7 of Barthel & Fretigny 2009 (cohesive "
+        "zone size, dwell time, coupling, effective adhesion with the product "
+        "rule, effective compliances) as figure_N.png with figure_N.csv.",
+    )
+    p.add_argument("--out", default="jkr-jax-figures", help="output folder")
+    p.add_argument("--k", type=parse_positive_float, default=0.01, help="E_inf/E_0 (0.01)")
+    p.add_argument("--points", type=parse_points, default=121, help="points per curve (121)")
+    p.set_defaults(func=figures)
