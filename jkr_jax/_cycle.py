@@ -56,7 +56,7 @@ import optimistix as optx
 from ._adhesion import validate_model_and_length
 from ._creep import AbstractCreep
 from ._kinetics import GROWING, RECEDING, REST, edge_kinetics
-from ._runtime._arrays import as_array, host_or_traced
+from ._runtime._arrays import as_array, host_or_traced, x64
 from ._runtime._buckets import lane_bucket, mode_bucket, unpadded
 from ._runtime._checks import check_finite, check_positive, show
 from ._runtime._xla import fast_jit
@@ -886,8 +886,6 @@ class CycleResult:
         Jacobian in forward mode, one tangent per model parameter), and reverse mode
         only transposes that Jacobian.  The outputs are float64 arrays.
         """
-        from ._runtime._arrays import x64
-
         with x64():
             numbers, key = _replay_numbers(self), _replay_key(self)
         trace = _differentiable_replay(model, numbers, key)
@@ -1104,8 +1102,6 @@ def jkr_cycle(
             )
     if isinstance(max_steps, bool) or not isinstance(max_steps, int | np.integer) or max_steps < 1:
         raise ValueError(f"max_steps must be a positive integer, got {show(max_steps)}")
-    from ._runtime._arrays import x64
-
     with x64():
         model = _in_float64(model)
         k, f = float(model.k), fast_tolerance
@@ -1617,8 +1613,6 @@ def _differentiable_replay(model, numbers: _ReplayNumbers, key: tuple) -> CycleT
     forward-mode Jacobian applied to the input tangent.  Reverse mode (``jax.grad``
     outside an x64 context) then transposes a matrix product, never diffrax's loop,
     whose transposition would be traced outside the float64 context."""
-    from ._runtime._arrays import x64
-
     dynamic, static = eqx.partition(model, eqx.is_inexact_array)
 
     def run(leaves):

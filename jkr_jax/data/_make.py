@@ -9,14 +9,14 @@ import os
 import jax
 import numpy as np
 
+import jkr_jax as jj
+
 from .. import io
 from . import DATASETS, DMA_SETTING, JKR_SETTING, PEEL_SETTING, TRUTH
 
 
 def adhesion_table(seed: int = 0) -> dict:
     """The G(V) points of ``adhesion.csv``."""
-    import jkr_jax as jj
-
     truth = jj.Prony(c=np.asarray(TRUTH["c"]), tau=np.asarray(TRUTH["tau"]))
     V = np.logspace(-7, 1, 20)
     rng = np.random.default_rng(seed)
@@ -32,8 +32,6 @@ def adhesion_table(seed: int = 0) -> dict:
 
 
 def peel_table(seed: int = 0) -> dict:
-    import jkr_jax as jj
-
     truth = jj.Prony(c=np.asarray(TRUTH["c"]), tau=np.asarray(TRUTH["tau"]))
     v = np.logspace(-7, -1, 13)
     one_minus_cos = 1.0 - np.cos(np.deg2rad(PEEL_SETTING["angle"]))
@@ -45,8 +43,6 @@ def peel_table(seed: int = 0) -> dict:
 
 
 def jkr_table(duration: float, seed: int = 0) -> dict:
-    import jkr_jax as jj
-
     s = JKR_SETTING
     material = jj.ThreeElement(k=s["k"], T=s["T"], E_inf=s["E_inf"])
     times = [0.0, 0.4 * duration, 0.6 * duration, duration]
@@ -62,15 +58,11 @@ def jkr_table(duration: float, seed: int = 0) -> dict:
 
 
 def _truth():
-    import jkr_jax as jj
-
     return jj.Prony(c=np.asarray(TRUTH["c"]), tau=np.asarray(TRUTH["tau"]), E_inf=TRUTH["E_inf"])
 
 
 def _moduli(omega, rng, clean=None):
     """Noisy storage and loss moduli (2 %); the clean ones are appended to ``clean``."""
-    import jkr_jax as jj
-
     out = []
     for fn in (jj.storage_modulus, jj.loss_modulus):
         exact = np.asarray(fn(_truth(), omega, modulus="E", poisson=DMA_SETTING["poisson"]))
@@ -96,8 +88,6 @@ def dma_table(seed: int = 0) -> dict:
 
 def dma_sweeps_table(seed: int = 0) -> dict:
     """The sweeps of ``dma_sweeps.csv``: measured at T, the master curve at omega a_T."""
-    import jkr_jax as jj
-
     rng = np.random.default_rng(seed)
     f = np.logspace(-2, 2, 21)
     s = DMA_SETTING
@@ -147,8 +137,6 @@ def rheometer_text(name: str) -> str:
 
 
 def write_rheometer_files(out, force):
-    import jkr_jax as jj
-
     for name in ("dma.csv", "dma_sweeps.csv"):
         io.write_atomically(os.path.join(out, name), rheometer_text(name), force=force)
         print("wrote", name)
