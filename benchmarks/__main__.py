@@ -6,8 +6,8 @@ knobs), bem (the cycle against boundary-element pull-off runs), rheology (DMA fi
 against pyvisco, interconversion, joint fit), theories (cost per velocity of each
 crack-tip theory, the Dugdale time quadrature), uncertainty (coverage of the fit's
 bands).  The full run takes about 45 minutes on 2 cores and, writing to
-``benchmarks/results/``, regenerates the README's Performance section; ``--quick`` is a
-smoke run (small sizes) into ``--out`` that leaves the README alone.
+``benchmarks/results/``, regenerates the measured block of ``docs/performance.md``; ``--quick`` is a
+smoke run (small sizes) into ``--out`` that leaves the page alone.
 """
 
 import argparse
@@ -42,8 +42,8 @@ def main(argv=None):
         module.main((["--quick"] if args.quick else []) + ["--out", out])
         print(f"===== {name}: {time.perf_counter() - t0:.0f} s", flush=True)
     if not args.quick and os.path.abspath(out) == os.path.abspath(report.RESULTS):
-        report.update_readme()
-        print("updated the Performance section of README.md")
+        report.update_page()
+        print("updated docs/performance.md")
 
 
 if __name__ == "__main__":

@@ -31,7 +31,16 @@ except ImportError:  # run as a script
     from _common import machine_description, write_results
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-COPIED = ("jkr_jax", "tests", "benchmarks", "pyproject.toml", "README.md", "notebooks")
+COPIED = (
+    "jkr_jax",
+    "tests",
+    "benchmarks",
+    "pyproject.toml",
+    "README.md",
+    "notebooks",
+    "docs",
+    "mkdocs.yml",
+)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -191,7 +200,7 @@ def _copy(dest, root=ROOT):
             shutil.copytree(
                 src,
                 os.path.join(dest, name),
-                ignore=shutil.ignore_patterns("__pycache__", "results", "*.egg-info"),
+                ignore=shutil.ignore_patterns("__pycache__", "*.egg-info"),
             )
         else:
             shutil.copy2(src, dest)

@@ -1,6 +1,7 @@
-"""The README's Performance section, made from the committed results (not typed by hand).
+"""The measured block of the site's Performance page (``docs/performance.md``), made
+from the committed results (not typed by hand).
 
-``python -m benchmarks`` calls `update_readme` after a full run; ``python
+``python -m benchmarks`` calls `update_page` after a full run; ``python
 benchmarks/report.py`` redoes it from whatever is in ``benchmarks/results/``.
 """
 
@@ -11,7 +12,7 @@ import tempfile
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 RESULTS = os.path.join(HERE, "results")
-README = os.path.join(HERE, "..", "README.md")
+PAGE = os.path.join(HERE, "..", "docs", "performance.md")
 START, END = "<!-- performance:start -->", "<!-- performance:end -->"
 
 
@@ -180,9 +181,9 @@ def section(results=RESULTS) -> str:
     lines += _theories_lines(results)
     lines += _bem_lines(results)
     lines += [
-        "![speed against accuracy](benchmarks/results/pareto.png)",
+        "![speed against accuracy](results/pareto.png)",
         "",
-        "![throughput](benchmarks/results/throughput.png)",
+        "![throughput](results/throughput.png)",
         "",
         END,
     ]
@@ -385,11 +386,11 @@ def _bem_lines(results=RESULTS) -> list:
             + "; ".join(f"k = {k:g}: {min(v):.2f}–{max(v):.2f}" for k, v in sorted(by_k.items()))
             + ".",
         ]
-    lines += ["", "![JKR cycle against boundary elements](benchmarks/results/bem.png)", ""]
+    lines += ["", "![JKR cycle against boundary elements](results/bem.png)", ""]
     return lines
 
 
-def update_readme(readme=README, results=RESULTS) -> None:
+def update_page(readme=PAGE, results=RESULTS) -> None:
     with open(readme) as handle:
         text = handle.read()
     if START not in text or END not in text:
@@ -405,5 +406,5 @@ def update_readme(readme=README, results=RESULTS) -> None:
 
 
 if __name__ == "__main__":
-    update_readme(*sys.argv[1:2])
-    print("updated the Performance section of README.md")
+    update_page(*sys.argv[1:2])
+    print("updated docs/performance.md")

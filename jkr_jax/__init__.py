@@ -142,7 +142,7 @@ __all__ = [
 ]
 
 # Imported on first use (PEP 562): the JKR cycle needs diffrax and optimistix, which
-# cost every `import jkr_jax` (and every command line run) 0.2-0.5 s (measured).
+# would slow every `import jkr_jax` and every command line run.
 _LAZY = {"CycleResult": "._cycle", "CycleTrace": "._cycle", "jkr_cycle": "._cycle"}
 
 

@@ -67,9 +67,8 @@ class SolverConfig(NamedTuple):
 
 
 # Where ``presolve`` is None, float64 solves of at least this many lanes pre-solve in
-# float32.  Measured on 2 CPU cores (three-element and 16-mode Prony, both contacts):
-# the pre-solve costs 0.3-0.5 s more compilation; 40-256 lanes run equally fast either
-# way, 4096 lanes 1.0-1.6x faster with it.
+# float32: the pre-solve makes the program larger to compile, and pays only for large
+# batches (``benchmarks/throughput.py``).
 PRESOLVE_FROM = 1024
 
 

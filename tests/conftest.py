@@ -67,10 +67,6 @@ def dtype(request):
     return request.param
 
 
-def tolerance(dtype, f64, f32):
-    return f64 if jnp.dtype(dtype) == jnp.float64 else f32
-
-
 @pytest.fixture(autouse=True)
 def _mpmath_precision_is_left_alone():
     """A test that sets ``mp.mp.dps`` changes every later test of its worker: use

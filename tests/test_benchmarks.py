@@ -234,7 +234,7 @@ def test_the_readme_performance_block_is_what_the_report_makes_of_the_results():
     once: joint-fit times of 10.2/1.56 s in the README against 7.01/0.709 s measured)."""
     import report
 
-    with open(report.README) as handle:
+    with open(report.PAGE) as handle:
         readme = handle.read()
     block = readme[readme.index(report.START) : readme.index(report.END) + len(report.END)]
     assert block == report.section(), "run python benchmarks/report.py"

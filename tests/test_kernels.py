@@ -3,7 +3,7 @@ import jax.numpy as jnp
 import mpmath as mp
 import numpy as np
 import pytest
-from conftest import tolerance
+from helpers import tolerance
 from reference import complement
 
 from jkr_jax._kernels import KINDS, complement_kernel, crack_complements

@@ -1,4 +1,4 @@
-"""The strong-Wolfe line search of the fit's L-BFGS (`jkr_jax._linesearch`)."""
+"""The strong-Wolfe line search of the fit's L-BFGS (`jkr_jax._inverse._linesearch`)."""
 
 import jax
 import jax.numpy as jnp

@@ -5,7 +5,7 @@ import jax.numpy as jnp
 import mpmath as mp
 import numpy as np
 import pytest
-from conftest import tolerance
+from helpers import tolerance
 from jax.test_util import check_grads
 
 import jkr_jax as jj

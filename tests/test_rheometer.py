@@ -8,7 +8,7 @@ import mpmath as mp
 import numpy as np
 import pytest
 import scipy.integrate
-from conftest import tolerance
+from helpers import tolerance
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 

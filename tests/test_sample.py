@@ -1,4 +1,4 @@
-"""The posterior sampler (`jkr_jax._sample`): exactness on a Gaussian toy, diagnostics
+"""The posterior sampler (`jkr_jax._inverse._sample`): exactness on a Gaussian toy, diagnostics
 that fire on a multimodal target, reproducibility; and `fit(..., uncertainty="sample")`.
 """
 

@@ -72,9 +72,8 @@ def model_of(theta, problem: Problem, cfg: FitConfig) -> Prony:
 
 # The fit's solves pre-solve in float32 (then polish in float64) only for batches of at
 # least this many points: the pre-solve doubles the compiled program, and it pays only
-# where the arithmetic, not the fixed overhead, dominates the run time.  (Measured for
-# the fit's solves, which also run in every gradient; forward calls follow the rule of
-# `_dwell.PRESOLVE_FROM`, measured for them.)
+# where the arithmetic, not the fixed overhead, dominates the run time (the fit's
+# solves also run in every gradient; forward calls follow `_dwell.PRESOLVE_FROM`).
 PRESOLVE_FROM = 256
 
 

@@ -250,10 +250,7 @@ def _lbfgs(fun, xi0, value0, grad0, dwell0, limit, problem: Problem, cfg: FitCon
     later value and gradient is the line search's, carried to the next iteration, so
     the objective's gradient appears once in the compiled program.  (``optax.lbfgs``'s
     zoom line search holds it twice, one copy in each branch of its ``lax.cond``
-    between widening and zooming.  Measured on the bundled demo's fit, cache off, 2
-    cores, alternating runs: lowered program of one minimisation 7 807 -> 7 402 lines,
-    its XLA time 5.7–6.4 -> 5.1–5.5 s; the whole fit's 10 239 -> 9 835 lines, its XLA
-    time within the machine's noise (6.3–7.5 s either way); the fit itself 1.3 -> 1.1 s.)
+    between widening and zooming: a larger program to compile, and a slower fit.)
 
     Each search's dwell-time solves start from the dwell times at its base point
     (`edge`'s warm start): the cold solve's bracket evaluations and first Newton steps

@@ -105,10 +105,8 @@ def _path(problem: Problem, cfg: FitConfig) -> tuple[Minimum, AtData]:
     The model at the points of the chosen minimum is carried along (the entry the
     rule's first maximum picks, `_choice_key`), not stacked per λ, and not computed
     again afterwards: each linearisation has it from its Jacobian pass, and a second
-    evaluation compiled the dwell-time solve once more (the bundled demo's fit,
-    alternating runs on 2 cores: its program 9 791 -> 8 405 lines, XLA's compile
-    4.5–4.6 -> 3.9–4.1 s; a fit of rheometer data alone now compiles no dwell-time
-    solve at all).
+    evaluation would compile the dwell-time solve once more (a fit of rheometer data
+    alone compiles no dwell-time solve at all).
     """
     starts, lams = problem.starts, problem.lams
     S, P = starts.shape

@@ -111,10 +111,10 @@ class Problem(eqx.Module):
 
 # How λ is chosen: the largest log evidence, the smallest GCV, or the one λ given.  The
 # rule and the scanned grid are data of the `Problem` (its λ padded to a bucket), so a
-# fit with a fixed λ, with GCV or on another grid reuses the compiled default fit:
-# before, each of them compiled the solve again (6.4-6.7 s on 2 cores).
+# fit with a fixed λ, with GCV or on another grid reuses the compiled default fit
+# instead of compiling the solve again.
 RULES = ("evidence", "gcv", "fixed")
-LAM_BUCKET = 21  # the length of `_fit.DEFAULT_LAM_GRID`
+LAM_BUCKET = 21  # the length of `DEFAULT_LAM_GRID` (`_inverse._host`)
 
 
 def lam_bucket(n: int) -> int:

@@ -115,9 +115,8 @@ def posterior_curve(samples, values_of, jacobian_at) -> np.ndarray:
     ``values_of(thetas)`` gives f of a batch of θ (m, points), ``jacobian_at(θ)`` its
     Jacobian (points, P), evaluated once per λ node.  Linearised where the chain
     stands, not at the fit's θ̂: a held direction of sd ~ 100 in z moves modes that are
-    alive at one λ and dead at another (measured on the three-element study, 10 fits:
-    linearised at θ̂ the band was 2–5× the Laplace band's width, at each chain's θ̂(λ)
-    as wide as it, 0.029 against 0.028).
+    alive at one λ and dead at another, and linearised at the fit's θ̂ the band comes
+    out several times wider than the Laplace band (``benchmarks/sampling.py``).
     """
     theta, held, chain = samples.thinned(BAND_DRAWS)
     values = np.array(values_of(jnp.asarray(theta)), dtype=np.float64)

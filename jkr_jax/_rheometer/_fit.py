@@ -315,7 +315,7 @@ def fit_rheology(
     lam, lam_grid, tau, n_modes, modes_per_decade, margin_decades, free_tau, ridge
         As `fit`; the default grid spans ``[1/ω_max, 1/ω_min]`` widened by one decade
         on each side, three modes per decade, then to a bucketed mode count at the
-        same spacing (a multiple of 4 up to 64 modes, `jkr_jax._fit.mode_bucket`), so
+        same spacing (a multiple of 4 up to 64 modes, `jkr_jax._runtime._buckets.mode_bucket`), so
         that sweeps over slightly different frequency ranges share one compiled fit.
     n_starts, max_iter, max_rounds, gtol, ftol, patience, memory, callback
         Optimiser settings, as `fit`.

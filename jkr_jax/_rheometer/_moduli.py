@@ -285,10 +285,8 @@ def _response(model, omega, hz: bool, factor, quadrature: FourierQuadrature, par
 def _respond(part, model, omega, frequency, modulus, poisson, quadrature):
     """`_response` at the frequencies given by name, in their shape.  Eager calls are
     padded to lane buckets (`jkr_jax._runtime._buckets.lane_bucket`), so calls of nearby sizes
-    share one compiled program: op by op, a first storage modulus compiled 23 programs
-    of one operation each (0.86 s for a 3-mode Prony at 200 frequencies on 2 cores),
-    and 18 again for each new number of frequencies (0.65 s); now 0.15 s, and 0.08 s
-    for a size in another bucket."""
+    share one compiled program (op by op, each new number of frequencies would compile
+    a program per operation)."""
     model = as_creep_or_relaxation(model)
     factor = reduced_factor(modulus, poisson)
     if isinstance(model, RelaxationProny):

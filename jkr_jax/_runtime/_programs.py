@@ -2,8 +2,8 @@
 
 JAX's persistent compilation cache spares a new process XLA's work, not JAX's: before
 it can look a program up, the process traces the function and lowers it to StableHLO,
-because the cache's key is the lowered module.  For the fit's solve that is about a
-second and a half on 2 cores, a third of a warm ``jkr-jax demo``.  `stored` keeps the
+because the cache's key is the lowered module: for the fit's solve, a large part of a
+warm ``jkr-jax demo`` (``benchmarks/compile.py``).  `stored` keeps the
 compiled executable itself (`jax.experimental.serialize_executable`) in a folder,
 under a key computed without tracing anything: the function's name, its static
 settings, the structure, shapes and dtypes of its array arguments, the versions of
@@ -56,10 +56,10 @@ def keep_compiled_programs(folder: str | os.PathLike | None) -> None:
     A new Python process (a restarted notebook kernel, a script run again) then loads
     the compiled `fit` (its solve, the band Jacobians) and the rheometer fit's programs
     instead of tracing and compiling them again: with JAX's persistent compilation
-    cache alone it still traces and lowers them (2.2–2.7 s for the bundled demo's fit
-    and its bands on 2 cores).  The command line keeps them in ``programs/`` of its cache
-    (``~/.cache/jkr_jax``).  Results are those of the plain compiled call; a call under
-    a JAX transformation or with a ``callback`` does not use the folder.
+    cache alone it still traces and lowers them.  The command line keeps them in
+    ``programs/`` of its cache (``~/.cache/jkr_jax``).  Results are those of the plain
+    compiled call; a call under a JAX transformation or with a ``callback`` does not use
+    the folder.
 
     Parameters
     ----------

@@ -1,32 +1,23 @@
 """XLA's compile settings for this library's programs on the CPU.
 
-XLA's classic CPU emitters compile this library's programs 30-45 % faster than the
-fusion emitters XLA uses by default, with the same results and run times.  LLVM's
-optimisation level 1 instead of XLA's 2 takes another 15-20 % off at the same run
-times and bit-identical forward results (a fit's optimiser takes other steps in the
-last bits and ends within its tolerance).  Level 0 compiles faster still but runs 4-5
-times slower, so the first fit gains nothing.
-
-XLA's CPU pipeline also rewrites every reduction of more than 32 elements into a
-reduce-window of 32 and a reduce of the partial results (its ``tree_reduction_rewriter``
-pass), two kernels that fuse with nothing: the default fit's program held 70 of them,
-the sums over its modes in every functional and derivative.  Without the pass the sums
-fuse with the terms they add, and the fit compiles and runs faster (the exact PowerLaw
-quadrature runs a few per cent slower).  The sums are then sequential instead of in
-blocks of 32: forward results change in the last bits where more than 32 terms are
-summed (1e-15 relative for a 64-mode Prony), a fit's optimiser takes other steps in
-the last bits and ends within its tolerance.  The measurements (2 cores, alternating
-fresh processes) are in the bodies of the commits that set these options (73ea5fc,
-dd9bf0d, 60d95a1; `git log -- jkr_jax/_xla.py`).
+Three options (`FAST_CPU_COMPILE`): XLA's classic CPU emitters instead of its fusion
+emitters, LLVM's optimisation level 1 instead of 2, and no ``tree_reduction_rewriter``
+pass (which splits every reduction of more than 32 elements into two kernels that fuse
+with nothing: the sums over a spectrum's modes).  Together they make this library's
+programs compile faster at the same run times.  Forward results are the same up to the
+order of summation (last bits where more than 32 terms are summed); a fit's optimiser
+may take other steps in the last bits and ends within its tolerance.  Why each option
+was chosen, with the measurements, is in the bodies of the commits that set them
+(``git log -- jkr_jax/_runtime/_xla.py jkr_jax/_xla.py``).
 
 The command line is a process of its own and sets them as ``XLA_FLAGS``
-(`jkr_jax._commands._shared.compile_flags`), as do the tests (``tests/conftest.py``).  Library
-calls get them per program instead (`fast_jit`, and the stored programs of
-`jkr_jax._runtime._programs`), through ``jax.jit``'s ``compiler_options``: a user's process keeps
-its own XLA flags, and a flag the user's ``XLA_FLAGS`` sets is left as the user set it.
-``JKR_JAX_XLA=default`` turns them all off.  XLA rejects an option it does not know, so they
-are given only to jaxlib releases known to have them (0.6 introduced the emitters flag;
-0.10 is the newest checked), and only on the CPU.
+(`jkr_jax._commands._shared.compile_flags`), as do the tests (``tests/conftest.py``).
+Library calls get them per program instead (`fast_jit`, and the stored programs of
+`jkr_jax._runtime._programs`), through ``jax.jit``'s ``compiler_options``: a user's
+process keeps its own XLA flags, and a flag the user's ``XLA_FLAGS`` sets is left as the
+user set it.  ``JKR_JAX_XLA=default`` turns them all off.  XLA rejects an option it does
+not know, so they are given only to jaxlib releases known to have them
+(`FAST_CPU_COMPILE_JAXLIB`), and only on the CPU.
 """
 
 import functools
