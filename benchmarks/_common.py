@@ -136,3 +136,18 @@ def machine_description():
         f"Python {platform.python_version()}, jax {jax.__version__} "
         f"({jax.devices()[0].platform}), numpy {np.__version__}."
     )
+
+
+def knobs(**options) -> dict:
+    """`fit` keywords from flat ones: the benchmarks' tables name a grid density or a
+    start count as a knob; `fit` takes them in its knob objects."""
+    import jkr_jax as jj
+    from jkr_jax._inverse._knobs import GRID_FIELDS, OPTIMISER_FIELDS
+
+    grid = {k: options.pop(k) for k in list(options) if k in GRID_FIELDS}
+    optimiser = {k: options.pop(k) for k in list(options) if k in OPTIMISER_FIELDS}
+    if grid:
+        options["grid"] = jj.SpectrumGrid(**grid)
+    if optimiser:
+        options["optimiser"] = jj.Optimiser(**optimiser)
+    return options

@@ -98,7 +98,16 @@ def _case_fit(n):
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             jj.fit(V2, G2, contact2, sigma=sigma2, eps_inf=1e-6, E_inf=1e6)
-            jj.fit(V2, G2, contact2, sigma=sigma2, eps_inf=1e-6, E_inf=1e6, lam=0.3, gtol=3e-3)
+            jj.fit(
+                V2,
+                G2,
+                contact2,
+                sigma=sigma2,
+                eps_inf=1e-6,
+                E_inf=1e6,
+                lam=0.3,
+                optimiser=jj.Optimiser(gtol=3e-3),
+            )
 
     return [first, first, other]
 
@@ -197,8 +206,12 @@ def _case_second(change):
             lambda: jj.fit(V, G, contact, **kw),
         ),
         "callback": (
-            lambda: jj.fit(V, G, contact, sigma=sigma, callback=lambda *a: None, **kw),
-            lambda: jj.fit(V, G, contact, sigma=sigma, callback=lambda *a: None, **kw),
+            lambda: jj.fit(
+                V, G, contact, sigma=sigma, **kw, optimiser=jj.Optimiser(callback=lambda *a: None)
+            ),
+            lambda: jj.fit(
+                V, G, contact, sigma=sigma, **kw, optimiser=jj.Optimiser(callback=lambda *a: None)
+            ),
         ),
         "dma points": (
             lambda: jj.fit_rheology(dma["omega"], dma["storage"], dma["loss"]),
@@ -331,13 +344,14 @@ def compile_breakdown():
 
     from jkr_jax import _fit
     from jkr_jax import _inverse as inv
+    from jkr_jax._runtime._arrays import x64
 
     jax.config.update("jax_enable_x64", True)
     V, G, contact, sigma = _fit_data(40)
     options = _fit.fit_defaults() | {"eps_inf": 1e-6, "E_inf": 1e6, "sigma": sigma}
     prepared = _fit.prepare(V, G, contact, **options)
     rows = []
-    with _fit.x64():
+    with x64():
         for name, fn, args in (
             ("fit: residuals", lambda p: inv.residuals(p.starts[0], p, prepared.cfg), None),
             ("fit: whole solve", lambda p: inv.solve(p, prepared.cfg), None),

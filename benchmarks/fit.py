@@ -47,11 +47,18 @@ import numpy as np  # noqa: E402
 from scipy import optimize  # noqa: E402
 
 sys.path.insert(0, os.path.dirname(__file__))
-from _common import machine_description, median_time, print_row, write_results  # noqa: E402
+from _common import (  # noqa: E402
+    knobs,
+    machine_description,
+    median_time,
+    print_row,
+    write_results,
+)
 
 import jkr_jax as jj  # noqa: E402
 from jkr_jax import _fit  # noqa: E402
 from jkr_jax import _inverse as inv  # noqa: E402
+from jkr_jax._runtime._arrays import x64  # noqa: E402
 
 RESULTS = os.path.join(os.path.dirname(__file__), "results")
 SECTIONS = ("fit", "batch", "knob", "size", "large")
@@ -63,7 +70,7 @@ def dataset(seed, n_per_side=20):
     rng = np.random.default_rng(seed)
     V = np.logspace(-7, 1, n_per_side)
     Vs, Gs, labels = [], [], []
-    with _fit.x64():
+    with x64():
         for contact in ("receding", "growing"):
             g = np.asarray(jj.g_eff(TRUTH, jnp.asarray(V), eps_inf=EPS_INF, contact=contact))
             Vs.append(V)
@@ -75,7 +82,7 @@ def dataset(seed, n_per_side=20):
 
 def errors(w, model, window):
     t = np.logspace(np.log10(window[0]), np.log10(window[1]), 60)
-    with _fit.x64():
+    with x64():
         psi = np.asarray(model.normalised(jnp.asarray(t)))
         truth = np.asarray(TRUTH.normalised(jnp.asarray(t)))
     return float(np.max(np.abs(psi / truth - 1))), abs(w / W - 1)
@@ -84,10 +91,10 @@ def errors(w, model, window):
 def run_fit(data, repeats, **kw):
     V, G, contact, sigma = data
     t0 = time.perf_counter()
-    jj.fit(V, G, contact, sigma=sigma, eps_inf=EPS_INF, **kw)
+    jj.fit(V, G, contact, sigma=sigma, eps_inf=EPS_INF, **knobs(**kw))
     first = time.perf_counter() - t0
     seconds, r = median_time(
-        lambda: jj.fit(V, G, contact, sigma=sigma, eps_inf=EPS_INF, **kw), repeats
+        lambda: jj.fit(V, G, contact, sigma=sigma, eps_inf=EPS_INF, **knobs(**kw)), repeats
     )
     return first, seconds, r
 
@@ -140,9 +147,9 @@ def scipy_benchmarks(rows, data, lam, ours_seconds, repeats):
     prepared = _fit.prepare(V, G, contact, **opts)
     problem, cfg = prepared.problem, prepared.cfg
     P = problem.starts.shape[1]
-    with _fit.x64():
+    with x64():
         L, Q = inv.prior_precision(problem.lams[0], problem, P, jnp.float64, cfg)
-        root_Q = jnp.linalg.cholesky(inv._regularised(Q)).T  # θᵀQθ = |root_Q θ|²
+        root_Q = jnp.linalg.cholesky(inv.with_ridge(Q)).T  # θᵀQθ = |root_Q θ|²
 
         @jax.jit
         def stacked(theta):
@@ -153,11 +160,11 @@ def scipy_benchmarks(rows, data, lam, ours_seconds, repeats):
         stacked(start), jac(start)  # compile
 
         def residual(theta):
-            with _fit.x64():
+            with x64():
                 return np.asarray(stacked(jnp.asarray(theta)))
 
         def jacobian(theta):
-            with _fit.x64():
+            with x64():
                 return np.asarray(jac(jnp.asarray(theta)))
 
         for label, jac_arg in (("scipy 2-point", "2-point"), ("scipy + JAX jacobian", jacobian)):
@@ -180,7 +187,7 @@ def scipy_benchmarks(rows, data, lam, ours_seconds, repeats):
 
 def batch_benchmarks(rows, n_specimens):
     sets = [dataset(1000 + i) for i in range(n_specimens)]
-    kw = {"eps_inf": EPS_INF, "n_modes": 16}
+    kw = knobs(eps_inf=EPS_INF, n_modes=16)
     jj.fit_many(sets, **kw)  # compile (the batch shape is part of the compiled program)
     t0 = time.perf_counter()
     many = jj.fit_many(sets, **kw)
@@ -205,7 +212,7 @@ def knob_benchmarks(rows, data, densities, repeats):
         psi_err, w_err = errors(r.w, r.model, r.dwell_window)
         t = np.logspace(*np.log10(r.dwell_window), 40)
         band = r.creep(t)
-        with _fit.x64():
+        with x64():
             truth = np.asarray(TRUTH.normalised(jnp.asarray(t)))
         cover = float(np.mean((band.lower <= truth) & (truth <= band.upper)))
         rows.append(

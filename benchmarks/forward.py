@@ -179,7 +179,11 @@ def knob_benchmarks(rows, n, quick=False):
             err = float(
                 np.max(np.abs(np.asarray(jj.phi1_opening(model, t, quadrature=quad)) / want - 1))
             )
-            fn = jax.jit(lambda m, V, q=quad: jj.edge_response(m, V, eps0=1.0, quadrature=q).g_eff)
+            fn = jax.jit(
+                lambda m, V, q=quad: (
+                    jj.edge_response(m, V, eps0=1.0, solver=jj.DwellSolver(quadrature=q)).g_eff
+                )
+            )
             _, secs = timed(fn, model, V, repeats=3)
             row = dict(
                 section="knob",
@@ -219,9 +223,15 @@ def knob_benchmarks(rows, n, quick=False):
         print_row(row)
     # root-solve steps: error against a 40-step solve, k = 1e-4
     model = jj.ThreeElement(1e-4, 1.0)
-    ref = np.asarray(jj.edge_response(model, V, eps0=1.0, max_steps=40).g_eff)
+    ref = np.asarray(
+        jj.edge_response(model, V, eps0=1.0, solver=jj.DwellSolver(max_steps=40)).g_eff
+    )
     for steps in (2, 16) if quick else (2, 3, 4, 6, 16):
-        fn = jax.jit(lambda m, V, s=steps: jj.edge_response(m, V, eps0=1.0, max_steps=s).g_eff)
+        fn = jax.jit(
+            lambda m, V, s=steps: (
+                jj.edge_response(m, V, eps0=1.0, solver=jj.DwellSolver(max_steps=s)).g_eff
+            )
+        )
         _, secs = timed(fn, model, V, repeats=3)
         err = float(np.max(np.abs(np.asarray(fn(model, V)) / ref - 1)))
         row = dict(
@@ -245,7 +255,11 @@ def more_knob_benchmarks(rows, n, quick=False):
     pick = np.linspace(0, n - 1, 5 if quick else 15).astype(int)
     ref = mp_g_eff(model, np.asarray(V)[pick], "receding")
     for rtol in (1e-4, 1e-12) if quick else (1e-3, 1e-5, 1e-8, 1e-11, None):
-        fn = jax.jit(lambda m, V, r=rtol: jj.edge_response(m, V, eps0=1.0, rtol=r).g_eff)
+        fn = jax.jit(
+            lambda m, V, r=rtol: (
+                jj.edge_response(m, V, eps0=1.0, solver=jj.DwellSolver(rtol=r)).g_eff
+            )
+        )
         _, secs = timed(fn, model, V, repeats=5)
         err = float(np.max(np.abs(np.asarray(fn(model, V))[pick] / ref - 1)))
         row = dict(
@@ -270,7 +284,7 @@ def more_knob_benchmarks(rows, n, quick=False):
         for o in ((8, 12) if quick else (4, 8, 12, 16))
     ]
     for label, m, quad in cases:
-        kw = {} if quad is None else {"quadrature": quad}
+        kw = {} if quad is None else {"solver": jj.DwellSolver(quadrature=quad)}
         fn = jax.jit(lambda m, V, kw=kw: jj.edge_response(m, V, eps0=1.0, **kw).g_eff)
         _, secs = timed(fn, m, V, repeats=5)
         err = float(np.max(np.abs(np.asarray(fn(m, V))[pick] / ref - 1)))

@@ -77,7 +77,9 @@ def dma_fit(rows, n, repeats):
     def ours():
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            return jj.fit_rheology(omega, *noisy, n_modes=n_modes, margin_decades=0.5)
+            return jj.fit_rheology(
+                omega, *noisy, grid=jj.SpectrumGrid(n_modes=n_modes, margin_decades=0.5)
+            )
 
     t0 = time.perf_counter()
     result = ours()
@@ -174,10 +176,18 @@ def joint(rows, repeats):
 
     def fit():
         return jj.fit(
-            adhesion["velocity"], adhesion["G"], adhesion["contact"], sigma=adhesion["sigma"],
-            eps_inf=1e-6, rheology=(dma["omega"], dma["storage"], dma["loss"]),
-            rheology_sigma=(dma["sigma_storage"], dma["sigma_loss"]),
-        )  # fmt: skip
+            adhesion["velocity"],
+            adhesion["G"],
+            adhesion["contact"],
+            sigma=adhesion["sigma"],
+            eps_inf=1e-6,
+            rheology=jj.RheologyData(
+                dma["omega"],
+                dma["storage"],
+                dma["loss"],
+                sigma=(dma["sigma_storage"], dma["sigma_loss"]),
+            ),
+        )
 
     t0 = time.perf_counter()
     fit()

@@ -38,11 +38,11 @@ import jax
 import numpy as np
 
 sys.path.insert(0, os.path.dirname(__file__))
-from _common import machine_description, print_row, write_results  # noqa: E402
+from _common import knobs, machine_description, print_row, write_results  # noqa: E402
 from uncertainty import EPS_INF, NOISE, TRUTHS, clean_data, measure, summary_of  # noqa: E402
 
 import jkr_jax as jj  # noqa: E402
-from jkr_jax import _fit  # noqa: E402
+from jkr_jax import _inverse as inv  # noqa: E402
 from jkr_jax._inverse._sample import sample_posterior  # noqa: E402
 
 RESULTS = os.path.join(os.path.dirname(__file__), "results")
@@ -57,7 +57,7 @@ def _noisy_fit(truth_name, rng, **fit_kw):
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         t0 = time.perf_counter()
-        result = jj.fit(V_all, G, contact, sigma=NOISE * G0, eps_inf=EPS_INF, **fit_kw)
+        result = jj.fit(V_all, G, contact, sigma=NOISE * G0, eps_inf=EPS_INF, **knobs(**fit_kw))
     return result, time.perf_counter() - t0
 
 
@@ -141,7 +141,7 @@ def main(argv=None):
     n = args.realisations or (2 if args.quick else 10)
     sampling = jj.Sampling()
     rows = []
-    grids = (_fit.MODES_PER_DECADE,) if args.quick else (_fit.MODES_PER_DECADE, 3.0)
+    grids = (inv.MODES_PER_DECADE,) if args.quick else (inv.MODES_PER_DECADE, 3.0)
     for per_decade in grids if "cost" in sections else ():
         rows += cost(per_decade, QUICK if args.quick else sampling)
     for name in names if "coverage" in sections else ():

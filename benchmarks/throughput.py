@@ -194,7 +194,11 @@ def quadrature_cost(rows, n, orders=(4, 8, 12, 16)):
     model, V = jj.PowerLaw(0.01, 1.0, 0.5), jnp.logspace(-6, 6, n)
     for order in orders:
         quad = jj.TimeQuadrature(order=order)
-        fn = jax.jit(lambda m, V, q=quad: jj.edge_response(m, V, eps0=1.0, quadrature=q).g_eff)
+        fn = jax.jit(
+            lambda m, V, q=quad: (
+                jj.edge_response(m, V, eps0=1.0, solver=jj.DwellSolver(quadrature=q)).g_eff
+            )
+        )
         _, secs = timed(fn, model, V, repeats=5)
         row = dict(section="quadrature", model="PowerLaw", n=n, nodes=quad.size, seconds=secs)
         rows.append(row)

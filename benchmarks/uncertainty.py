@@ -51,11 +51,11 @@ import jax.numpy as jnp
 import numpy as np
 
 sys.path.insert(0, os.path.dirname(__file__))
-from _common import machine_description, print_row, write_results  # noqa: E402
+from _common import knobs, machine_description, print_row, write_results  # noqa: E402
 
 import jkr_jax as jj  # noqa: E402
-from jkr_jax import _fit  # noqa: E402
 from jkr_jax import _inverse as inv  # noqa: E402
+from jkr_jax._runtime._arrays import x64  # noqa: E402
 
 RESULTS = os.path.join(os.path.dirname(__file__), "results")
 EPS_INF, W, NOISE, LEVEL = 5e-10, 0.05, 0.03, 0.95
@@ -78,7 +78,7 @@ ALTERNATIVES = ("mse", "rbc")
 
 def clean_data(truth):
     """Noise-free ``(V, G, contact)`` of a truth: 30 receding + 30 growing points."""
-    with _fit.x64():
+    with x64():
         g = [np.asarray(jj.g_eff(truth, jnp.asarray(V), eps_inf=EPS_INF, contact=c))
              for c in ("receding", "growing")]  # fmt: skip
     contact = np.array(["receding"] * V.size + ["growing"] * V.size)
@@ -90,9 +90,9 @@ def band_of(result, t, kind):
     Laplace band at the chosen λ that `fit` gave before issue 16 (``laplace``)."""
     s = result._solution
     if kind == "laplace":
-        return _fit.creep_band(s.theta, result._problem, result._cfg, result.covariance, t, LEVEL)
+        return inv.creep_band(s.theta, result._problem, result._cfg, result.covariance, t, LEVEL)
     if kind == "sample-plain":  # the posterior draws' quantiles alone, without the bias
-        return _fit.creep_band(
+        return inv.creep_band(
             s.theta, result._problem, result._cfg, result.covariance, t, LEVEL,
             samples=result.samples,
         )  # fmt: skip
@@ -105,29 +105,29 @@ def _alternative(result, t, kind):
     multiplier of the sd, and the centre and sd of ln w and ln k."""
     s, problem, cfg = result._solution, result._problem, result._cfg
     t = jnp.asarray(t)
-    with _fit.x64():
+    with x64():
         theta, under = jnp.asarray(s.theta), jnp.asarray(s.theta_under)
         log_k = lambda th: inv.spectrum(th, problem, cfg)[2]  # noqa: E731
         # JᵀJ of the weighted residuals, as the fit's Hessian has it
         gauss_newton = lambda th: inv.normal_equations(th, problem, cfg).jtj  # noqa: E731
-        f, J = map(np.asarray, _fit._log_psi_and_jacobian(theta, problem, cfg, t))
+        f, J = map(np.asarray, inv.log_psi_and_jacobian(theta, problem, cfg, t))
         if kind == "mse":
-            fu = np.asarray(_fit._log_psi_and_jacobian(under, problem, cfg, t)[0])
+            fu = np.asarray(inv.log_psi_and_jacobian(under, problem, cfg, t)[0])
             jtj, C = np.asarray(gauss_newton(theta)), result.covariance
             S = C @ jtj @ C / result.noise  # the sandwich: the spread of θ̂ under noise
             g = np.asarray(jax.grad(log_k)(theta))
             var = np.einsum("ij,jk,ik->i", J, S, J) + (fu - f) ** 2
             bw, bk = float(under[0] - theta[0]), float(log_k(under) - log_k(theta))
             sw, sk = np.sqrt(S[0, 0] + bw**2), np.sqrt(g @ S @ g + bk**2)
-            c = _fit.sup_multiplier(J, S, LEVEL)
+            c = inv.sup_multiplier(J, S, LEVEL)
             return f, np.sqrt(var), c, float(theta[0]), sw, float(log_k(theta)), sk
-        fu, Ju = map(np.asarray, _fit._log_psi_and_jacobian(under, problem, cfg, t))
+        fu, Ju = map(np.asarray, inv.log_psi_and_jacobian(under, problem, cfg, t))
         jtj = gauss_newton(under)
         Q = inv.prior_precision(s.lam_under, problem, theta.size, theta.dtype, cfg)[1]
-        Cu = result.noise * np.linalg.inv(np.asarray(inv._regularised(jtj + Q)))
+        Cu = result.noise * np.linalg.inv(np.asarray(inv.with_ridge(jtj + Q)))
         g = np.asarray(jax.grad(log_k)(under))
         sd = np.sqrt(np.einsum("ij,jk,ik->i", Ju, Cu, Ju))
-        c = _fit.sup_multiplier(Ju, Cu, LEVEL)
+        c = inv.sup_multiplier(Ju, Cu, LEVEL)
         return (
             fu,
             sd,
@@ -142,10 +142,10 @@ def _alternative(result, t, kind):
 def measure_alternative(result, truth, kind):
     """`measure` for an alternative band (`ALTERNATIVES`)."""
     t = np.logspace(*np.log10(result.dwell_window), 60)
-    with _fit.x64():
+    with x64():
         psi = np.log(np.asarray(truth.normalised(jnp.asarray(t))))
     centre, sd, c, lw, sw, lk, sk = _alternative(result, t, kind)
-    z = _fit._z(LEVEL)
+    z = inv.normal_quantile(LEVEL)
     inside = np.abs(psi - centre) <= z * sd
     return dict(
         pointwise=float(inside.mean()),
@@ -160,7 +160,7 @@ def measure_alternative(result, truth, kind):
 
 def intervals(result, kind):
     """95 % intervals ``(w_lo, w_hi, k_lo, k_hi)``, in ln w and ln k."""
-    z = _fit._z(LEVEL)
+    z = inv.normal_quantile(LEVEL)
     if kind == "laplace":
         s = result._solution
         sw, sk = np.sqrt(result.covariance[0, 0]), np.sqrt(float(s.log_k_var))
@@ -176,7 +176,7 @@ def intervals(result, kind):
 
 def measure(result, truth, kind):
     t = np.logspace(*np.log10(result.dwell_window), 60)
-    with _fit.x64():
+    with x64():
         psi = np.asarray(truth.normalised(jnp.asarray(t)))
     band = band_of(result, t, kind)
     inside = (band.lower <= psi) & (psi <= band.upper)
@@ -218,7 +218,7 @@ def study(name, realisations, seed=0, alternatives=False, **fit_kw):
         t0 = time.perf_counter()
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            result = jj.fit(V_all, G, contact, sigma=NOISE * G0, eps_inf=EPS_INF, **fit_kw)
+            result = jj.fit(V_all, G, contact, sigma=NOISE * G0, eps_inf=EPS_INF, **knobs(**fit_kw))
         seconds.append(time.perf_counter() - t0)
         for kind in per_kind:
             alternative = kind in ALTERNATIVES
@@ -226,7 +226,7 @@ def study(name, realisations, seed=0, alternatives=False, **fit_kw):
                 (measure_alternative if alternative else measure)(result, truth, kind)
             )
     rows = []
-    grid = fit_kw.get("modes_per_decade", _fit.MODES_PER_DECADE)
+    grid = fit_kw.get("modes_per_decade", inv.MODES_PER_DECADE)
     for kind, ms in per_kind.items():
         section = "alternatives" if kind in ALTERNATIVES else "coverage"
         row = dict(section=section, truth=name, band=kind, per_decade=grid)

@@ -37,15 +37,17 @@ from ._creep import (
     Prony,
     ThreeElement,
 )
+from ._dwell import DwellSolver
 from ._fit import FitResult, fit
 from ._functionals import phi, phi0, phi1_closing, phi1_opening
 from ._inverse import Band, IdentifiabilityWarning
+from ._inverse._knobs import Optimiser, SpectrumGrid
 from ._inverse._sample import Posterior, Sampling
 from ._kinetics import GROWING, JUMP_IN, RECEDING, REST, SNAP_OFF, EdgeKinetics, edge_kinetics
 from ._persson import persson_brener
 from ._quadrature import FourierQuadrature, TimeQuadrature
 from ._reduce import AdhesionData, ReductionWarning, local_slope, reduce_jkr, reduce_peel
-from ._rheometer._fit import RheologyFit, fit_rheology
+from ._rheometer._fit import RheologyData, RheologyFit, fit_rheology
 from ._rheometer._interconvert import creep_to_relaxation, relaxation_modulus, relaxation_to_creep
 from ._rheometer._moduli import (
     RelaxationProny,
@@ -64,6 +66,10 @@ from ._zone import AbstractZone, DoubleHertz, Dugdale
 
 __all__ = [
     "Band",
+    "DwellSolver",
+    "Optimiser",
+    "RheologyData",
+    "SpectrumGrid",
     "FitResult",
     "IdentifiabilityWarning",
     "Posterior",

@@ -19,9 +19,18 @@ import numpy as np
 from jaxtyping import Array, ArrayLike, Bool, Float
 
 from ._creep import AbstractCreep, mode_padded
-from ._dwell import PRESOLVE_FROM, SolverConfig, converged, crack_compliance, solve_log_dwell
+from ._dwell import (
+    DEFAULT_MAX_STEPS,
+    DEFAULT_SOLVER,
+    PRESOLVE_FROM,
+    DwellSolver,
+    SolverConfig,
+    converged,
+    crack_compliance,
+    solve_log_dwell,
+    solver_of,
+)
 from ._functionals import DEFAULT_QUADRATURE, normalised_functional
-from ._quadrature import TimeQuadrature
 from ._runtime._arrays import cast_floats, common_float_dtype, is_concrete, traced
 from ._runtime._buckets import padded_lanes, unpadded
 from ._runtime._checks import broadcast_or_raise, check_positive, check_representable, show
@@ -30,7 +39,6 @@ from ._zone import DOUBLE_HERTZ, AbstractZone, check_zone
 
 CONTACTS = {"receding": "opening", "growing": "closing"}
 CRACKS = ("opening", "closing")
-DEFAULT_MAX_STEPS = 16
 
 
 class EdgeResponse(eqx.Module):
@@ -292,7 +300,23 @@ def response_of(
     return response if n is None else unpadded(response, n, shape)
 
 
-_COMMON_DOC = """
+def edge_response(
+    model: AbstractCreep,
+    V: Float[ArrayLike, "..."],
+    *,
+    eps0: Float[ArrayLike, "..."] | None = None,
+    eps_inf: Float[ArrayLike, "..."] | None = None,
+    contact: str = "receding",
+    zone: AbstractZone | str = DOUBLE_HERTZ,
+    solver: DwellSolver = DEFAULT_SOLVER,
+    **deprecated,
+) -> EdgeResponse:
+    """Dwell time, zone size, coupling and G_eff/w of a moving contact edge.
+
+    One dwell-time solve gives all the quantities of the paper's figures 3–6
+    (``docs/theory.md``: the dwell-time equation and its solution).  Never raises for a
+    failed solve: check ``converged``.
+
     Parameters
     ----------
     model
@@ -307,38 +331,43 @@ _COMMON_DOC = """
         modulus (``ε_inf = k ε0``: ``4 w E_inf*/(π σ0²)`` for the double-Hertz zone,
         ``π w E_inf*/(4 σ0²)`` for the Dugdale zone; ``zone.eps_inf(w, E_inf,
         sigma0)``).  Broadcasts against V.
+    contact
+        ``"receding"`` (peel, JKR unloading; opening crack) or ``"growing"`` (JKR
+        loading; closing crack).
     zone
         The cohesive zone (`DoubleHertz`, the paper's and the default, or `Dugdale`, or
         their names ``"double-hertz"``, ``"dugdale"``): its weights define φ0, φ1,op
         and φ1,cl; the dwell-time equation and the G_eff formulas are the same.
-    quadrature
-        Time quadrature for creep laws without exponential modes (ignored otherwise).
-    max_steps
-        Most safeguarded Newton steps per stage of the dwell-time solve (default 16).
-        The solve stops as soon as every velocity has converged: in float32 4–5
-        steps for exponential models, up to 8 for sharply curved laws; in float64 a
-        float32 solve is followed by one Halley step (``benchmarks/forward.py``).
-    rtol
-        Tolerance on the estimated error of ``ln t_r``, per unit of
-        ``1 + |ln t_r|`` (default and minimum: 4 ulp of the dtype).
+    solver
+        The solve's knobs, a `DwellSolver` (time quadrature, Newton steps, tolerance).
+    **deprecated
+        ``quadrature=``, ``max_steps=``, ``rtol=`` still work for one release, with a
+        DeprecationWarning: they are `DwellSolver` fields now.
+
+    Returns
+    -------
+    EdgeResponse
+        ``dwell_time``, ``zone_size``, ``coupling``, ``g_eff`` (G_eff/w), ``converged``
+        and ``valid``, each of V's broadcast shape.
 
     Raises
     ------
     ValueError
         For concrete bad input: V or the length non-positive, infinite or NaN, both or
         neither length given, shapes that do not broadcast, an unknown contact.
-    RuntimeError
-        Eagerly, if the root solve missed its tolerance (under ``jit`` use
-        `edge_response` and its ``converged`` flag instead).
 
-    Under ``jit``/``vmap``/``grad`` nothing can raise: lanes with invalid input
-    (NaN or non-positive V, k outside (0, 1], a negative τ, ...) return ``-1``
-    (impossible for G/w, t_r, ε and C, all positive) with a zero, finite gradient;
-    `edge_response` flags them with ``valid``.
-"""
+    Under ``jit``/``vmap``/``grad`` nothing can raise: lanes with invalid input (NaN or
+    non-positive V, k outside (0, 1], a negative τ, ...) are flagged ``valid=False``,
+    and the functions that return one field (`g_eff`, `dwell_time`, `zone_size`,
+    `coupling`) return ``-1`` there (impossible for G/w, t_r, ε and C, all positive)
+    with a zero, finite gradient.
+    """
+    crack = _check_contact(contact)
+    solver = solver_of("edge_response", solver, deprecated)
+    return response_of(model, V, eps0, eps_inf, crack, contact, *solver.knobs(), zone=zone)
 
 
-def edge_response(
+def g_eff(
     model: AbstractCreep,
     V: Float[ArrayLike, "..."],
     *,
@@ -346,83 +375,104 @@ def edge_response(
     eps_inf: Float[ArrayLike, "..."] | None = None,
     contact: str = "receding",
     zone: AbstractZone | str = DOUBLE_HERTZ,
-    quadrature: TimeQuadrature = DEFAULT_QUADRATURE,
-    max_steps: int = DEFAULT_MAX_STEPS,
-    rtol: float | None = None,
-) -> EdgeResponse:
-    """Dwell time, zone size, coupling and G_eff/w of a moving contact edge.
-
-    One dwell-time solve gives all the quantities of the paper's figures 3–6.
-    ``contact`` is ``"receding"`` (peel, JKR unloading; opening crack) or
-    ``"growing"`` (JKR loading; closing crack).  Never raises for a failed solve:
-    check ``converged``.
-    """
-    crack = _check_contact(contact)
-    return response_of(
-        model, V, eps0, eps_inf, crack, contact, quadrature, max_steps, rtol, zone=zone
-    )
-
-
-edge_response.__doc__ += _COMMON_DOC
-
-
-def _eager(name, response_field):
-    """A public function returning one field of `edge_response`, raising on failure."""
-
-    def public(
-        model: AbstractCreep,
-        V: Float[ArrayLike, "..."],
-        *,
-        eps0: Float[ArrayLike, "..."] | None = None,
-        eps_inf: Float[ArrayLike, "..."] | None = None,
-        contact: str = "receding",
-        zone: AbstractZone | str = DOUBLE_HERTZ,
-        quadrature: TimeQuadrature = DEFAULT_QUADRATURE,
-        max_steps: int = DEFAULT_MAX_STEPS,
-        rtol: float | None = None,
-    ) -> Float[Array, "..."]:
-        response = edge_response(
-            model,
-            V,
-            eps0=eps0,
-            eps_inf=eps_inf,
-            contact=contact,
-            zone=zone,
-            quadrature=quadrature,
-            max_steps=max_steps,
-            rtol=rtol,
-        )
-        return checked_field(response, name, response_field)
-
-    public.__name__ = public.__qualname__ = name
-    return public
-
-
-g_eff = _eager("g_eff", "g_eff")
-g_eff.__doc__ = (
+    solver: DwellSolver = DEFAULT_SOLVER,
+    **deprecated,
+) -> Float[Array, "..."]:
     """Effective adhesion energy ``G_eff/w`` versus contact-edge velocity.
 
     receding (Eq_Effective_Adhesion_Receding): ``φ1,op(∞)/φ1,op(t_r)``, from 1 (slow)
     to 1/k (fast); growing (Eq_Effective_Adhesion_Growing):
     ``φ0(t_r)²/(φ1,cl(∞) φ1,cl(t_r))``, from 1 (slow) to k (fast).
-"""
-    + _COMMON_DOC
-)
-zone_size = _eager("zone_size", "zone_size")
-zone_size.__doc__ = (
+
+    Parameters
+    ----------
+    model, V, eps0, eps_inf, contact, zone, solver, **deprecated
+        As `edge_response`.
+
+    Returns
+    -------
+    G_eff/w, of V's broadcast shape (``-1`` in invalid lanes under a transformation).
+
+    Raises
+    ------
+    ValueError
+        For concrete bad input (as `edge_response`).
+    RuntimeError
+        Eagerly, if the root solve missed its tolerance (under ``jit`` use
+        `edge_response` and its ``converged`` flag instead).
+    """
+    return _field("g_eff", model, V, eps0, eps_inf, contact, zone, solver, deprecated)
+
+
+def zone_size(
+    model: AbstractCreep,
+    V: Float[ArrayLike, "..."],
+    *,
+    eps0: Float[ArrayLike, "..."] | None = None,
+    eps_inf: Float[ArrayLike, "..."] | None = None,
+    contact: str = "receding",
+    zone: AbstractZone | str = DOUBLE_HERTZ,
+    solver: DwellSolver = DEFAULT_SOLVER,
+    **deprecated,
+) -> Float[Array, "..."]:
     """Cohesive-zone size ``ε(V) = (2/E_0*) ε0/φ1(t_r)``
     (Eq_Cohesive_Zone_Size_Normalized_Viscoelastic): ε0 fast, ``k ε0`` slow.
-"""
-    + _COMMON_DOC
-)
-coupling = _eager("coupling", "coupling")
-coupling.__doc__ = (
-    """Coupling coefficient ``C`` between edge stress field and far field:
-    growing ``φ0(t_r)`` (from 2/E_0* fast to 2/E_inf* slow), receding ``2/E_inf*``.
-    Divide by ``2/E_inf*`` for the paper's normalised coupling (figure 5).
-"""
-    + _COMMON_DOC
-)
+
+    Parameters
+    ----------
+    model, V, eps0, eps_inf, contact, zone, solver, **deprecated
+        As `edge_response`.
+
+    Returns
+    -------
+    ε, of V's broadcast shape, in the unit of the length given.
+
+    Raises
+    ------
+    ValueError, RuntimeError
+        As `g_eff`.
+    """
+    return _field("zone_size", model, V, eps0, eps_inf, contact, zone, solver, deprecated)
+
+
+def coupling(
+    model: AbstractCreep,
+    V: Float[ArrayLike, "..."],
+    *,
+    eps0: Float[ArrayLike, "..."] | None = None,
+    eps_inf: Float[ArrayLike, "..."] | None = None,
+    contact: str = "receding",
+    zone: AbstractZone | str = DOUBLE_HERTZ,
+    solver: DwellSolver = DEFAULT_SOLVER,
+    **deprecated,
+) -> Float[Array, "..."]:
+    """Coupling coefficient ``C`` between edge stress field and far field: growing
+    ``φ0(t_r)`` (from 2/E_0* fast to 2/E_inf* slow), receding ``2/E_inf*``.  Divide by
+    ``2/E_inf*`` for the paper's normalised coupling (figure 5).
+
+    Parameters
+    ----------
+    model, V, eps0, eps_inf, contact, zone, solver, **deprecated
+        As `edge_response`.
+
+    Returns
+    -------
+    C, of V's broadcast shape (compliance units of the model).
+
+    Raises
+    ------
+    ValueError, RuntimeError
+        As `g_eff`.
+    """
+    return _field("coupling", model, V, eps0, eps_inf, contact, zone, solver, deprecated)
+
+
+def _field(name, model, V, eps0, eps_inf, contact, zone, solver, deprecated):
+    """One field of `edge_response`, raising eagerly for a failed solve."""
+    crack = _check_contact(contact)
+    solver = solver_of(name, solver, deprecated, stacklevel=4)
+    response = response_of(model, V, eps0, eps_inf, crack, contact, *solver.knobs(), zone=zone)
+    return checked_field(response, name, name)
 
 
 def dwell_time(
@@ -433,26 +483,37 @@ def dwell_time(
     eps_inf: Float[ArrayLike, "..."] | None = None,
     crack: str = "opening",
     zone: AbstractZone | str = DOUBLE_HERTZ,
-    quadrature: TimeQuadrature = DEFAULT_QUADRATURE,
-    max_steps: int = DEFAULT_MAX_STEPS,
-    rtol: float | None = None,
+    solver: DwellSolver = DEFAULT_SOLVER,
+    **deprecated,
 ) -> Float[Array, "..."]:
     """Dwell time ``t_r`` solving ``V t_r φ1(t_r) = φ(0) ε0 = φ(∞) ε_inf``.
 
-    ``crack`` is ``"opening"`` (φ1 = φ1,op: receding contacts) or ``"closing"``
-    (φ1 = φ1,cl: growing contacts).  ``t_r`` lies in ``[ε_inf/V, ε0/V]``.
-    Derivatives (any order, forward and reverse) use the implicit function theorem.
+    ``t_r`` lies in ``[ε_inf/V, ε0/V]``.  Derivatives (any order, forward and reverse)
+    use the implicit function theorem.
+
+    Parameters
+    ----------
+    model, V, eps0, eps_inf, zone, solver, **deprecated
+        As `edge_response`.
+    crack
+        ``"opening"`` (φ1 = φ1,op: receding contacts) or ``"closing"`` (φ1 = φ1,cl:
+        growing contacts).
+
+    Returns
+    -------
+    t_r, of V's broadcast shape, in the time unit of the model.
+
+    Raises
+    ------
+    ValueError, RuntimeError
+        As `g_eff`.
     """
     if crack not in CRACKS:
         raise ValueError(f"crack must be 'opening' or 'closing', got {show(crack)}")
     contact = {v: k for k, v in CONTACTS.items()}[crack]
-    response = response_of(
-        model, V, eps0, eps_inf, crack, contact, quadrature, max_steps, rtol, zone=zone
-    )
+    solver = solver_of("dwell_time", solver, deprecated)
+    response = response_of(model, V, eps0, eps_inf, crack, contact, *solver.knobs(), zone=zone)
     return checked_field(response, "dwell_time", "dwell_time")
-
-
-dwell_time.__doc__ += _COMMON_DOC
 
 
 def g_eff_creep_approximation(
@@ -463,9 +524,8 @@ def g_eff_creep_approximation(
     eps_inf: Float[ArrayLike, "..."] | None = None,
     contact: str = "receding",
     p: float = 1.0 / 3.0,
-    quadrature: TimeQuadrature = DEFAULT_QUADRATURE,
-    max_steps: int = DEFAULT_MAX_STEPS,
-    rtol: float | None = None,
+    solver: DwellSolver = DEFAULT_SOLVER,
+    **deprecated,
 ) -> Float[Array, "..."]:
     """The literature's creep-function approximation of G_eff/w (appendix B).
 
@@ -489,14 +549,26 @@ def g_eff_creep_approximation(
     Eq_Effective_Adhesion_Growing, not because of p (``docs/theory.md``; tested).
 
     For comparison with `g_eff` (the paper's figure 6).
+
+    Parameters
+    ----------
+    model, V, eps0, eps_inf, contact, solver, **deprecated
+        As `edge_response` (there is no cohesive zone in this approximation).
+    p
+        The effective dwell time's factor, > 0.
+
+    Returns
+    -------
+    G/w, of V's broadcast shape.
+
+    Raises
+    ------
+    ValueError, RuntimeError
+        As `g_eff`.
     """
     _check_contact(contact)
     if not p > 0:
         raise ValueError(f"p must be positive, got {show(p)}")
-    response = response_of(
-        model, V, eps0, eps_inf, "creep", contact, quadrature, max_steps, rtol, float(p)
-    )
+    solver = solver_of("g_eff_creep_approximation", solver, deprecated)
+    response = response_of(model, V, eps0, eps_inf, "creep", contact, *solver.knobs(), float(p))
     return checked_field(response, "g_eff_creep_approximation", "g_eff")
-
-
-g_eff_creep_approximation.__doc__ += _COMMON_DOC

@@ -20,14 +20,14 @@ import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
 from . import _inverse as inv
-from ._fit import FitResult, fit_defaults, prepare, rescaled
+from ._fit import TOP_DEFAULTS, FitResult, fit_options, prepare, rescaled
 from ._inverse import issue_warnings, solve_scaled
+from ._inverse._knobs import Optimiser, SpectrumGrid
 from ._reduce import AdhesionData
 from ._runtime._arrays import x64
 from ._runtime._checks import show
 from ._runtime._xla import fast_jit
 
-_FIT_OPTIONS = fit_defaults()
 _PER_SPECIMEN = ("sigma", "eps_inf", "sigma0", "E_inf", "w_init", "k_init", "tau")
 
 
@@ -87,6 +87,8 @@ def fit_many(
     *,
     devices: Sequence[jax.Device] | None = None,
     batch_size: int = 1,
+    grid: SpectrumGrid | None = None,
+    optimiser: Optimiser | None = None,
     **options,
 ) -> list[FitResult]:
     """Fit many specimens in one batched, sharded solve.
@@ -105,9 +107,13 @@ def fit_many(
         Specimens each device solves at once with ``vmap`` (default 1: one after
         another, the fastest on CPUs, where a vmapped while loop runs every lane as
         long as its slowest; raise it on accelerators).
+    grid, optimiser
+        As `fit` (``Optimiser(w_init=..., k_init=...)`` may hold one value per dataset).
     **options
-        Any keyword of `fit`.  ``eps_inf``, ``sigma0``, ``E_inf``, ``w_init`` and
-        ``k_init`` may also be sequences, one value per dataset.
+        `fit`'s other keywords (``sigma``, ``eps_inf``, ``sigma0``, ``E_inf``, ``lam``,
+        ``lam_grid``, ``ridge``, ``bins_per_decade``, ``zone``); ``eps_inf``,
+        ``sigma0`` and ``E_inf`` may also be sequences, one value per dataset.  The
+        knob objects' keywords still work for one release, with a DeprecationWarning.
 
     Returns
     -------
@@ -116,11 +122,10 @@ def fit_many(
         data and grid (``n_modes`` is made common to the batch: the largest any
         specimen's window needs, unless given).
     """
-    unknown = sorted(set(options) - set(_FIT_OPTIONS))
-    if unknown:
-        raise TypeError(f"fit_many got unknown keyword(s) {unknown}; see jkr_jax.fit")
-    if options.get("rheology") is not None:
+    if options.pop("rheology", None) is not None:
         raise ValueError("fit_many does not take rheometer data; fit each specimen with fit")
+    top = {k: options.pop(k) for k in list(options) if k in TOP_DEFAULTS}
+    opts = fit_options("fit_many", top, grid, optimiser, None, options)
     datasets = list(datasets)
     if not datasets:
         raise ValueError("datasets is empty")
@@ -128,7 +133,6 @@ def fit_many(
     unpacked = [_unpack(i, d) for i, d in enumerate(datasets)]
     if len({s is None for *_, s in unpacked}) > 1:
         raise ValueError("give an uncertainty for every dataset or for none")
-    opts = {**_FIT_OPTIONS, **options}
     opts["callback"] = None  # no progress reports from a batch
     per = {k: _per_specimen(k, opts.pop(k), n) for k in _PER_SPECIMEN}
 

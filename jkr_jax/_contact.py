@@ -21,10 +21,9 @@ import equinox as eqx
 import jax.numpy as jnp
 from jaxtyping import Array, ArrayLike, Bool, Float
 
-from ._adhesion import DEFAULT_MAX_STEPS, edge_response
+from ._adhesion import edge_response
 from ._creep import AbstractCreep
-from ._functionals import DEFAULT_QUADRATURE
-from ._quadrature import TimeQuadrature
+from ._dwell import DEFAULT_SOLVER, DwellSolver, solver_of
 from ._runtime._checks import check_positive, show
 from ._zone import DOUBLE_HERTZ, AbstractZone
 
@@ -136,9 +135,8 @@ def viscoelastic_contact(
     eps0: Float[ArrayLike, "..."] | None = None,
     eps_inf: Float[ArrayLike, "..."] | None = None,
     zone: AbstractZone | str = DOUBLE_HERTZ,
-    quadrature: TimeQuadrature = DEFAULT_QUADRATURE,
-    max_steps: int = DEFAULT_MAX_STEPS,
-    rtol: float | None = None,
+    solver: DwellSolver = DEFAULT_SOLVER,
+    **deprecated,
 ) -> ContactState:
     """Penetration and force of a viscoelastic JKR contact (the paper's section 3.2).
 
@@ -159,8 +157,17 @@ def viscoelastic_contact(
         Exactly one cohesive-zone length (see `g_eff`).
     zone
         The cohesive zone (`DoubleHertz` default, `Dugdale`; see `g_eff`).
-    quadrature, max_steps, rtol
-        Knobs of the dwell-time solve (see `g_eff`).
+    solver
+        The dwell-time solve's knobs, a `DwellSolver`.
+    **deprecated
+        ``quadrature=``, ``max_steps=``, ``rtol=`` (one release, with a
+        DeprecationWarning): `DwellSolver` fields now.
+
+    Returns
+    -------
+    ContactState
+        Penetration, force, stress intensity, G_eff/w, dwell time (``inf`` at rest),
+        the direction and ``converged``, of the broadcast shape of ``a`` and ``da_dt``.
 
     Notes
     -----
@@ -168,6 +175,7 @@ def viscoelastic_contact(
     returns ``g_eff · w`` for both directions (tested), which is the paper's
     definition of the effective adhesion energy.
     """
+    solver = solver_of("viscoelastic_contact", solver, deprecated)
     check_positive("a", a)
     check_positive("R", R)
     check_positive("w", w)
@@ -176,7 +184,7 @@ def viscoelastic_contact(
     moving = speed > 0
     V = jnp.where(moving, speed, 1.0)  # dummy velocity at rest, masked below
     lengths = dict(eps0=eps0, eps_inf=eps_inf)
-    kw = dict(zone=zone, quadrature=quadrature, max_steps=max_steps, rtol=rtol, **lengths)
+    kw = dict(zone=zone, solver=solver, **lengths)
     grow = edge_response(model, V, contact="growing", **kw)
     recede = edge_response(model, V, contact="receding", **kw)
     E = model.E_inf

@@ -24,8 +24,10 @@ function theorem, ``dσ = −(∂f/∂θ · dθ) / (∂f/∂σ)``, and calls the
 its primal, so derivatives of every order (forward and reverse) are exact.
 """
 
+import dataclasses
 import functools
 import math
+import warnings
 from typing import NamedTuple
 
 import jax
@@ -33,6 +35,7 @@ import jax.numpy as jnp
 
 from ._creep import AbstractCreep, AbstractExponentialCreep
 from ._functionals import (
+    DEFAULT_QUADRATURE,
     normalised_crack,
     normalised_functional,
     normalised_with_slope,
@@ -40,7 +43,70 @@ from ._functionals import (
 )
 from ._quadrature import TimeQuadrature
 from ._runtime._arrays import cast_floats
+from ._runtime._checks import show
 from ._zone import DOUBLE_HERTZ, AbstractZone
+
+DEFAULT_MAX_STEPS = 16
+
+
+@dataclasses.dataclass(frozen=True)
+class DwellSolver:
+    """How the dwell-time equation is solved: the knobs of every edge solve (`g_eff`,
+    `edge_response`, `dwell_time`, `zone_size`, `coupling`, `viscoelastic_contact`,
+    `persson_brener`, `g_eff_creep_approximation`).
+
+    Parameters
+    ----------
+    quadrature
+        Time quadrature for creep laws without exponential modes (`PowerLaw`,
+        `CreepFunction`; ignored otherwise), a `TimeQuadrature`.
+    max_steps
+        Most safeguarded Newton steps per stage of the solve (default 16).  The solve
+        stops as soon as every velocity has converged: in float32 4–5 steps for
+        exponential models, up to 8 for sharply curved laws; in float64 a float32 solve
+        is followed by one Halley step (``benchmarks/forward.py``).
+    rtol
+        Tolerance on the estimated error of ``ln t_r``, per unit of ``1 + |ln t_r|``
+        (default and minimum: 4 ulp of the dtype).
+    """
+
+    quadrature: TimeQuadrature = DEFAULT_QUADRATURE
+    max_steps: int = DEFAULT_MAX_STEPS
+    rtol: float | None = None
+
+    def __post_init__(self):
+        if not isinstance(self.quadrature, TimeQuadrature):
+            raise TypeError(f"quadrature must be a TimeQuadrature, got {show(self.quadrature)}")
+        steps = self.max_steps
+        if not isinstance(steps, int) or isinstance(steps, bool) or steps < 1:
+            raise ValueError(f"max_steps must be a positive integer, got {show(steps)}")
+        if self.rtol is not None and not self.rtol > 0:
+            raise ValueError(f"rtol must be positive, got {show(self.rtol)}")
+
+    def knobs(self) -> tuple:
+        """``(quadrature, max_steps, rtol)``, as the solve takes them."""
+        return self.quadrature, self.max_steps, self.rtol
+
+
+DEFAULT_SOLVER = DwellSolver()
+
+
+def solver_of(function: str, solver, deprecated: dict, stacklevel: int = 3) -> DwellSolver:
+    """``solver`` with the old keywords ``quadrature=``, ``max_steps=``, ``rtol=`` of
+    ``function`` applied (one release, each with a DeprecationWarning pointing
+    ``stacklevel`` frames up: at the user's call)."""
+    if not isinstance(solver, DwellSolver):
+        raise TypeError(f"{function}: solver must be a DwellSolver, got {show(solver)}")
+    unknown = sorted(set(deprecated) - {"quadrature", "max_steps", "rtol"})
+    if unknown:
+        raise TypeError(f"{function}() got unexpected keyword argument(s) {unknown}")
+    for name in deprecated:
+        warnings.warn(
+            f"{function}({name}=...) is deprecated: pass solver=DwellSolver({name}=...)",
+            DeprecationWarning,
+            stacklevel=stacklevel,
+        )
+    return dataclasses.replace(solver, **deprecated) if deprecated else solver
 
 
 class SolverConfig(NamedTuple):

@@ -7,8 +7,8 @@ the host, builds the problem, runs it in float64 and wraps the answer in a
 """
 
 import dataclasses
-import inspect
 import math
+import warnings
 from typing import NamedTuple
 
 import jax
@@ -25,6 +25,7 @@ from ._inverse._host import (
     rule_and_lams,
     solve_scaled,
 )
+from ._inverse._knobs import Optimiser, SpectrumGrid, knob_options
 from ._inverse._results import (
     Band,
     bias_of,
@@ -40,6 +41,7 @@ from ._inverse._results import (
 )
 from ._inverse._sample import sample_posterior, sampling_setting
 from ._rheometer._fit import (
+    RheologyData,
     plateaus_reached,
     rheology_columns,
     rheology_guess,
@@ -617,32 +619,16 @@ def fit(
     E_inf: float | None = None,
     lam: str | float = "auto",
     lam_grid=DEFAULT_LAM_GRID,
-    tau: Float[ArrayLike, " M"] | None = None,
-    n_modes: int | None = None,
-    modes_per_decade: float = MODES_PER_DECADE,
-    margin_decades: float = 1.5,
-    free_tau: bool = False,
     ridge: float = 1e-6,
-    n_starts: int = 4,
-    w_init: float | None = None,
-    k_init: float | None = None,
-    max_iter: int = 50,
-    max_rounds: int = 80,
-    gtol: float = 1e-3,
-    ftol: float = 1e-13,
-    patience: int = 10,
-    memory: int | None = None,
+    grid: SpectrumGrid | None = None,
+    optimiser: Optimiser | None = None,
     bins_per_decade: float | None = None,
-    callback=None,
-    rheology=None,
-    rheology_sigma=None,
-    rheology_weight: float = 1.0,
-    modulus: str = "E",
-    poisson: float = 0.5,
+    rheology: RheologyData | MasterCurve | None = None,
     zone: AbstractZone | str = DOUBLE_HERTZ,
     temperature: Float[ArrayLike, " N"] | float | None = None,
     shift=None,
     uncertainty="laplace",
+    **deprecated,
 ) -> FitResult:
     """Fit w and a retardation spectrum to effective-adhesion data.
 
@@ -676,41 +662,19 @@ def fit(
         ``"gcv"`` (generalised cross-validation) or a fixed number ``>= 0``.
     lam_grid
         The λ values scanned (default ``10^4 … 10^-6``, two per decade).
-    tau, n_modes, modes_per_decade, margin_decades
-        The retardation-time grid: explicit, or log-spaced spanning the probed
-        window ``[eps_inf/V_max, eps_inf/V_min]`` widened by ``margin_decades`` on each
-        side, with ``n_modes`` modes or else ``modes_per_decade`` per decade
-        (defaults 4 per decade, 1.5 decades; coarser grids bias the spectrum of a
-        material with sharp features and make its bands overconfident:
-        ``benchmarks/uncertainty.py``).  Without ``n_modes`` the grid is then widened
-        at its own spacing to a bucketed mode count (`mode_bucket`: a multiple of 4 up
-        to 64 modes), so that datasets whose windows differ by less than a decade can
-        share one compiled fit.
-    free_tau
-        Also fit each time within its grid cell.
     ridge
         Weight μ of a weak Gaussian prior pulling every z (and u) to 0, i.e. each
         weight to k, so spectrum directions the data do not fix (beyond the probed
         window) stay finite.  The default 1e-6 is far below the curvature any data
         point contributes.
-    n_starts, w_init, k_init
-        Starts tried at the first λ, the best kept (the first from the heuristic
-        guess, or from ``w_init``/``k_init`` when given; the others scaled from it).
-    max_iter, max_rounds, gtol, ftol, patience, memory
-        Converged when the Newton step is below ``gtol`` standard deviations of every
-        parameter (``max |C⁻¹∇f| <= gtol`` with ``C Cᵀ`` the Gauss–Newton Hessian).
-        Each of at most ``max_rounds`` rounds refactors that Hessian and runs
-        L-BFGS with ``memory`` pairs in the whitened parameters until their
-        gradient is below ``gtol``, f changes by less than ``ftol (1 + f)`` for
-        ``patience`` iterations in a row, or ``max_iter`` iterations.  The default
-        50 × 80 refreshes the Hessian more often than the earlier 500 × 8 (the same
-        budget): on the bundled data and three synthetic sets (24–200 points, σ given
-        or not) the fit took 7–35 % less time, at equal or lower minima at the chosen
-        λ.  ``memory=None``
-        (default) keeps as many pairs as there are parameters: for a few dozen
-        parameters that costs nothing per iteration, and on the 40-point data of
-        ``benchmarks/compile.py`` the λ scan took 1282 iterations instead of the
-        2244 of 10 pairs (measured with optax's zoom line search).
+    grid
+        The retardation-time grid, a `SpectrumGrid`: by default log-spaced spanning
+        the probed window ``[eps_inf/V_max, eps_inf/V_min]`` widened by 1.5 decades on
+        each side, 4 modes per decade, then to a bucketed mode count.
+    optimiser
+        An `Optimiser`: starts (4 by default; ``w_init``, ``k_init``), the stopping
+        rule and the budget (50 L-BFGS iterations × 80 rounds), a progress
+        ``callback``.
     bins_per_decade
         Large datasets are fitted through weighted bin means: the points of each
         contact are grouped in bins of ``1/bins_per_decade`` decades of V and each
@@ -721,22 +685,14 @@ def fit(
         per decade the neglected curvature is far below any noise).  The residuals,
         χ² and dwell window are then evaluated at every point.  None (default): 20
         per decade when there are more than ``BIN_ABOVE`` points; 0: never bin.
-    callback
-        Called as ``callback(iteration, objective, grad_norm)`` from inside the
-        compiled loop (``jax.debug.callback``) to report progress.  Every callback
-        shares one compiled fit (the program calls a dispatcher), but a fit with one
-        compiles apart from a fit without, and is not kept on disk.
-    rheology, rheology_sigma, rheology_weight, modulus, poisson
-        Joint fit: ``rheology=(omega, storage, loss)`` (rad/s, Pa) of a rheometer on
-        the same material, moduli of kind ``modulus`` (``"E"`` Young's, ``"G"`` shear)
-        with Poisson ratio ``poisson``.  One spectrum then explains both: E∞* becomes
-        a fitted parameter (the last entry of θ; ``FitResult.E_inf``), the time grid
-        spans both windows, and the storage and loss residuals
-        (``FitResult.rheology_residuals``) join the adhesion ones, weighted by
-        ``rheology_weight``.  ``rheology_sigma=(sigma_storage, sigma_loss)`` (Pa) must
-        be given exactly when ``sigma`` is (else one relative noise level is
-        estimated for all).  The rheometer's plateaus pin k (and the fast modes) that
-        slow adhesion data leave free; ``identified["k"]`` then asks that k be
+    rheology
+        Joint fit: a `RheologyData` (storage and loss moduli of a rheometer on the same
+        material, their uncertainties, weight and kind) or a `MasterCurve` (its master
+        curve at T_ref).  One spectrum then explains both: E∞* becomes a fitted
+        parameter (the last entry of θ; ``FitResult.E_inf``), the time grid spans both
+        windows, and the storage and loss residuals (``FitResult.rheology_residuals``)
+        join the adhesion ones.  The rheometer's plateaus pin k (and the fast modes)
+        that slow adhesion data leave free; ``identified["k"]`` then asks that k be
         known to 25 % and, unless the adhesion data reach the fast plateau, the
         rheometer's loss tangent be down to 5 % of its peak at the highest frequency.
     zone
@@ -752,15 +708,19 @@ def fit(
         holds them, ``FitResult.log_aT`` the factors).  With ``rheology`` a
         `MasterCurve`, its law is the default.  The uncertainty of a_T is not
         propagated.
-        ``rheology`` may also be a `MasterCurve`: its master curve at T_ref.
     uncertainty
         ``"laplace"`` (default): the Laplace covariance with the smoothing bias
         (``docs/theory.md`` §14), a second's work.  ``"sample"`` or a `Sampling`:
         NUTS draws from the fit's posterior, λ integrated over its marginal posterior
         (pairs of chains at its quantiles) and, without σ, the noise level integrated
-        out, after the fit; a minute or two on 2 cores (``benchmarks/sampling.py``).
+        out, after the fit (its cost: ``benchmarks/sampling.py``).
         Poor R-hat, few effective draws or divergences are warned about
         (RuntimeWarning).
+
+    **deprecated
+        The keywords of the knob objects (``n_modes=``, ``max_iter=``,
+        ``rheology_sigma=``, ...) still work for one release, with a
+        DeprecationWarning naming their new place.
 
     Returns
     -------
@@ -773,9 +733,19 @@ def fit(
         mismatched lengths; a missing length scale; fewer points than free
         parameters with ``lam=0``; bad knobs.
     """
-    options = {k: v for k, v in locals().items() if k not in ("V", "G", "contact")}
-    temperature, shift = options.pop("temperature"), options.pop("shift")
-    sampling = sampling_setting(options.pop("uncertainty"))
+    top = {
+        "sigma": sigma,
+        "eps_inf": eps_inf,
+        "sigma0": sigma0,
+        "E_inf": E_inf,
+        "lam": lam,
+        "lam_grid": lam_grid,
+        "ridge": ridge,
+        "bins_per_decade": bins_per_decade,
+        "zone": zone,
+    }
+    options = fit_options("fit", top, grid, optimiser, rheology, deprecated)
+    sampling = sampling_setting(uncertainty)
     if isinstance(rheology, MasterCurve):
         shift = rheology if shift is None and temperature is not None else shift
         options["rheology"] = rheology.master
@@ -798,13 +768,70 @@ def fit(
     return result
 
 
+# `fit`'s options as `prepare` takes them, with its defaults: its own keywords, then
+# the fields of its knob objects (`SpectrumGrid`, `Optimiser`, `RheologyData`).
+TOP_DEFAULTS = {
+    "sigma": None,
+    "eps_inf": None,
+    "sigma0": None,
+    "E_inf": None,
+    "lam": "auto",
+    "lam_grid": DEFAULT_LAM_GRID,
+    "ridge": 1e-6,
+    "bins_per_decade": None,
+    "zone": DOUBLE_HERTZ,
+}
+GRID_DEFAULTS = {
+    "tau": None,
+    "n_modes": None,
+    "modes_per_decade": MODES_PER_DECADE,
+    "margin_decades": 1.5,
+    "free_tau": False,
+}
+OPTIMISER_DEFAULTS = {
+    "n_starts": 4,
+    "w_init": None,
+    "k_init": None,
+    "max_iter": 50,
+    "max_rounds": 80,
+    "gtol": 1e-3,
+    "ftol": 1e-13,
+    "patience": 10,
+    "memory": None,
+    "callback": None,
+}
+RHEOLOGY_DEFAULTS = {
+    "rheology": None,
+    "rheology_sigma": None,
+    "rheology_weight": 1.0,
+    "modulus": "E",
+    "poisson": 0.5,
+}
+
+
 def fit_defaults() -> dict:
-    """The keyword-only options of `fit` with their defaults (for `prepare` callers):
-    all but ``temperature`` and ``shift``, which `fit` applies to V before `prepare`,
-    and ``uncertainty``, which runs after the solve."""
-    return {
-        name: p.default
-        for name, p in inspect.signature(fit).parameters.items()
-        if p.kind is inspect.Parameter.KEYWORD_ONLY
-        and name not in ("temperature", "shift", "uncertainty")
-    }
+    """The options `prepare` takes, with `fit`'s defaults (flat: the knob objects'
+    fields by name; ``temperature``, ``shift`` and ``uncertainty`` are `fit`'s own)."""
+    return {**TOP_DEFAULTS, **GRID_DEFAULTS, **OPTIMISER_DEFAULTS, **RHEOLOGY_DEFAULTS}
+
+
+def fit_options(function, top, grid, optimiser, rheology, deprecated) -> dict:
+    """The flat options of `fit` (or `fit_many`) from its keywords ``top``, its knob
+    objects and the old flat keywords ``deprecated`` (one release, with a warning)."""
+    accepted = {*GRID_DEFAULTS, *OPTIMISER_DEFAULTS, *RHEOLOGY_DEFAULTS} - {"rheology"}
+    options = fit_defaults() | top
+    options |= knob_options(function, grid, optimiser, deprecated, accepted, stacklevel=4)
+    if isinstance(rheology, RheologyData):
+        clash = sorted(set(deprecated) & set(RHEOLOGY_DEFAULTS))
+        if clash:
+            raise TypeError(f"{function}: {clash} given both as keywords and in RheologyData")
+        options |= rheology.options()
+    elif rheology is not None and not isinstance(rheology, MasterCurve):
+        warnings.warn(
+            f"{function}(rheology=(omega, storage, loss)) is deprecated: pass "
+            "rheology=RheologyData(omega, storage, loss)",
+            DeprecationWarning,
+            stacklevel=3,
+        )
+        options["rheology"] = rheology
+    return options

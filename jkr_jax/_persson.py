@@ -28,9 +28,9 @@ from typing import ClassVar
 import jax.numpy as jnp
 from jaxtyping import Array, ArrayLike, Float
 
-from ._adhesion import DEFAULT_MAX_STEPS, checked_field, response_of
+from ._adhesion import checked_field, response_of
 from ._creep import AbstractCreep, AbstractExponentialCreep
-from ._functionals import DEFAULT_QUADRATURE
+from ._dwell import DEFAULT_SOLVER, DwellSolver, solver_of
 from ._runtime._checks import check_positive, show
 from ._zone import AbstractZone
 
@@ -66,8 +66,8 @@ def persson_brener(
     V: Float[ArrayLike, "..."],
     *,
     a0: Float[ArrayLike, "..."],
-    max_steps: int = DEFAULT_MAX_STEPS,
-    rtol: float | None = None,
+    solver: DwellSolver = DEFAULT_SOLVER,
+    **deprecated,
 ) -> Float[Array, "..."]:
     """``G_eff/w`` of a receding contact (opening crack) after Persson & Brener (2005).
 
@@ -81,8 +81,11 @@ def persson_brener(
     a0
         Process-zone size of a slow crack (same length unit as V × time); the zone
         grows as ``a = a0 G/w``.  Broadcasts against V.
-    max_steps, rtol
-        Knobs of the self-consistent solve (as for `g_eff`).
+    solver
+        Knobs of the self-consistent solve, a `DwellSolver` (its quadrature unused: the
+        model is exponential).
+    **deprecated
+        ``max_steps=``, ``rtol=`` (one release, with a DeprecationWarning).
 
     Returns
     -------
@@ -96,10 +99,10 @@ def persson_brener(
             "persson_brener needs an exponential creep model (ThreeElement, Prony, "
             f"LogNormalSpectrum, ModifiedPowerLaw), got {type(model).__name__}"
         )
+    solver = solver_of("persson_brener", solver, deprecated)
     check_positive("a0", a0)
     eps_inf = jnp.asarray(a0) / (2.0 * math.pi)
     response = response_of(
-        model, V, None, eps_inf, "opening", "receding", DEFAULT_QUADRATURE, max_steps, rtol,
-        zone=PERSSON_BRENER,
-    )  # fmt: skip
+        model, V, None, eps_inf, "opening", "receding", *solver.knobs(), zone=PERSSON_BRENER
+    )
     return checked_field(response, "persson_brener", "g_eff")

@@ -386,7 +386,7 @@ def test_bad_call_arguments_raise_clear_errors():
     with pytest.raises(ValueError, match="do not broadcast"):
         jj.g_eff(model, jnp.ones(3), eps0=jnp.ones(2))
     with pytest.raises(ValueError, match="max_steps"):
-        jj.g_eff(model, 1.0, eps0=1.0, max_steps=0)
+        jj.g_eff(model, 1.0, eps0=1.0, solver=jj.DwellSolver(max_steps=0))
     with pytest.raises(TypeError, match="creep model"):
         jj.g_eff("rubber", 1.0, eps0=1.0)
 
@@ -395,8 +395,8 @@ def test_too_few_steps_is_reported_not_returned_as_garbage():
     model = jj.ThreeElement(1e-4, 1.0)
     V = jnp.logspace(-3, 3, 7)
     with pytest.raises(RuntimeError, match="did not converge"):
-        jj.g_eff(model, V, eps0=1.0, max_steps=1)
-    r = jj.edge_response(model, V, eps0=1.0, max_steps=1)
+        jj.g_eff(model, V, eps0=1.0, solver=jj.DwellSolver(max_steps=1))
+    r = jj.edge_response(model, V, eps0=1.0, solver=jj.DwellSolver(max_steps=1))
     assert not bool(jnp.all(r.converged))
 
 
@@ -692,3 +692,32 @@ def test_eager_calls_of_nearby_sizes_share_one_compilation_and_match_the_unpadde
     assert g.shape == (2, 3, 4)
     m32 = jj.ThreeElement(k=jnp.float32(0.1), T=jnp.float32(1.0))
     assert jj.g_eff(m32, np.logspace(-3, 3, 7, dtype=np.float32), eps0=1.0).dtype == jnp.float32
+
+
+def test_the_old_solve_keywords_still_work_with_a_warning():
+    """``quadrature=``, ``max_steps=``, ``rtol=`` are `DwellSolver` fields now; for one
+    release each public edge function still takes them, with a DeprecationWarning."""
+    model = jj.ThreeElement(k=0.01, T=1.0)
+    V = np.logspace(-3, 3, 7)
+    new = jj.edge_response(model, V, eps0=1.0, solver=jj.DwellSolver(max_steps=20, rtol=1e-12))
+    for function in (jj.edge_response, jj.g_eff, jj.zone_size, jj.coupling, jj.dwell_time):
+        name = function.__name__
+        with pytest.warns(DeprecationWarning) as record:
+            old = function(model, V, eps0=1.0, max_steps=20, rtol=1e-12)
+        assert sorted(str(w.message).split(" is ")[0] for w in record) == [
+            f"{name}(max_steps=...)",
+            f"{name}(rtol=...)",
+        ]
+        field = new if name == "edge_response" else getattr(new, name)
+        np.testing.assert_array_equal(
+            np.asarray(old.g_eff if name == "edge_response" else old),
+            np.asarray(field.g_eff if name == "edge_response" else field),
+        )
+    with pytest.raises(TypeError, match="solver must be a DwellSolver"):
+        jj.g_eff(model, V, eps0=1.0, solver=jj.TimeQuadrature())
+    with pytest.raises(TypeError, match=r"unexpected keyword argument\(s\) \['max_step'\]"):
+        jj.g_eff(model, V, eps0=1.0, max_step=3)
+    with pytest.raises(TypeError, match="quadrature must be a TimeQuadrature"):
+        jj.DwellSolver(quadrature=16)
+    with pytest.raises(ValueError, match="rtol must be positive, got -1"):
+        jj.DwellSolver(rtol=-1.0)

@@ -232,7 +232,7 @@ def test_end_to_end_simulate_reduce_fit_recovers_the_creep_function(approach_cyc
     V = np.concatenate([d.velocity for d in parts])
     G = np.concatenate([d.G for d in parts])
     contact = np.concatenate([d.contact for d in parts])
-    result = jj.fit(V, G, contact, eps_inf=EPS_INF, E_inf=E, n_starts=1)
+    result = jj.fit(V, G, contact, eps_inf=EPS_INF, E_inf=E, optimiser=jj.Optimiser(n_starts=1))
     assert result.w == pytest.approx(W, rel=0.01)
     lo, hi = result.dwell_window
     t = np.geomspace(lo, hi, 25)

@@ -19,6 +19,7 @@ from jax.test_util import check_grads
 import jkr_jax as jj
 from jkr_jax import _fit
 from jkr_jax import _inverse as inv
+from jkr_jax._inverse import _path as lambda_path
 from jkr_jax._runtime._arrays import x64
 from jkr_jax._runtime._buckets import mode_bucket
 
@@ -54,10 +55,11 @@ def window(result, n=40):
     return np.logspace(np.log10(lo), np.log10(hi), n)
 
 
-def fit_mixed(model, V, seed, **kw):
+def fit_mixed(model, V, seed, **starts):
     V, G, contact, sigma = synthetic(model, V, seed)
-    kw = {"sigma": sigma, "eps_inf": EPS_INF, "n_modes": MODES, "callback": record, **kw}
-    return jj.fit(V, G, contact, **kw)
+    optimiser = jj.Optimiser(**{"callback": record, **starts})
+    grid = jj.SpectrumGrid(n_modes=MODES)
+    return jj.fit(V, G, contact, sigma=sigma, eps_inf=EPS_INF, grid=grid, optimiser=optimiser)
 
 
 @pytest.mark.slow
@@ -72,14 +74,14 @@ def test_three_element_reaching_both_plateaus_gives_back_k_T_and_w():
     assert abs(r.w / W - 1) < 0.01
     assert PROGRESS and all(np.isfinite(v) for _, v, _ in PROGRESS)  # the callback ran
     # another callback (a fresh function) reuses the compiled fit, and gets the reports
-    reports, path, traced = [], inv._path, []
-    inv._path = lambda *a: traced.append(1) or path(*a)
+    reports, path, traced = [], lambda_path._path, []
+    lambda_path._path = lambda *a: traced.append(1) or path(*a)
     try:
         again = fit_mixed(
             THREE, np.logspace(-8, 2, 20), seed=0, callback=lambda *a: reports.append(a)
         )
     finally:
-        inv._path = path
+        lambda_path._path = path
     assert traced == [] and len(reports) == len(PROGRESS) and again.w == r.w
     # the recovered model is a Prony spectrum whose normalised creep is the band's centre
     t = window(r)
@@ -116,13 +118,13 @@ def test_a_fixed_lam_gcv_or_another_grid_reuses_the_compiled_fit(monkeypatch):
     do data of one contact only (the double-Hertz fit's contacts are data too) nor data
     without σ (whether σ is known is data too)."""
     V, G, contact, sigma = synthetic(PRONY3, np.logspace(-7, 1, 20), seed=1)
-    kw = {"sigma": sigma, "eps_inf": EPS_INF, "n_modes": MODES}
+    kw = {"sigma": sigma, "eps_inf": EPS_INF, "grid": jj.SpectrumGrid(n_modes=MODES)}
     traces = []
-    path = inv._path  # called once per trace of the solve
+    path = lambda_path._path  # called once per trace of the solve
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", jj.IdentifiabilityWarning)
         auto = jj.fit(V, G, contact, **kw)
-        monkeypatch.setattr(inv, "_path", lambda *a: traces.append(1) or path(*a))
+        monkeypatch.setattr(lambda_path, "_path", lambda *a: traces.append(1) or path(*a))
         fixed = jj.fit(V, G, contact, lam=auto.lam, **kw)
         gcv = jj.fit(V, G, contact, lam="gcv", **kw)
         grid = np.logspace(3.0, -4.0, 15)
@@ -131,7 +133,7 @@ def test_a_fixed_lam_gcv_or_another_grid_reuses_the_compiled_fit(monkeypatch):
             jj.fit(V[kind], G[kind], contact[kind], **{**kw, "sigma": sigma[kind]})
             for kind in (contact == "receding", contact == "growing")
         ]
-        unknown = jj.fit(V, G, contact, eps_inf=EPS_INF, n_modes=MODES)
+        unknown = jj.fit(V, G, contact, eps_inf=EPS_INF, grid=jj.SpectrumGrid(n_modes=MODES))
     assert traces == []
     assert [set(r.growing) for r in one_kind] == [{False}, {True}]
     assert auto.relative_noise is None
@@ -167,15 +169,15 @@ def test_a_specimen_measured_over_a_slightly_wider_window_reuses_the_compiled_fi
     specimen measured half a decade further (its window needs 2 modes more) fits with
     the first one's program, on a grid that still spans its own window ± the margin at
     4 modes per decade."""
-    kw = {"eps_inf": EPS_INF, "lam": 1.0, "n_starts": 1}
+    kw = {"eps_inf": EPS_INF, "lam": 1.0, "optimiser": jj.Optimiser(n_starts=1)}
     traces = []
-    path = inv._path  # called once per trace of the solve
+    path = lambda_path._path  # called once per trace of the solve
     fits = []
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", jj.IdentifiabilityWarning)
         for lowest in (-7.0, -7.5):
             if fits:  # the second fit: count its traces
-                monkeypatch.setattr(inv, "_path", lambda *a: traces.append(1) or path(*a))
+                monkeypatch.setattr(lambda_path, "_path", lambda *a: traces.append(1) or path(*a))
             V, G, contact, sigma = synthetic(PRONY3, np.logspace(lowest, 1, 20), seed=4)
             fits.append(jj.fit(V, G, contact, sigma=sigma, **kw))
     assert traces == []
@@ -213,12 +215,16 @@ def test_a_round_that_finds_no_step_ends_the_fit_instead_of_repeating_itself():
     max_rounds (80 rounds before; 25 when only a step of exactly 0 stopped it, on data
     whose last bits differed, where 10 now)."""
     V, G, contact, sigma = synthetic(PRONY3, np.logspace(-7, 1, 20), seed=1)
-    kw = {"sigma": sigma, "eps_inf": EPS_INF, "n_modes": MODES}  # the program above
+    kw = {
+        "sigma": sigma,
+        "eps_inf": EPS_INF,
+        "grid": jj.SpectrumGrid(n_modes=MODES),
+    }  # the program above
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", jj.IdentifiabilityWarning)
         fixed = jj.fit(V, G, contact, lam=1.0, **kw)
         with pytest.warns(RuntimeWarning, match="its last round found no step"):
-            strict = jj.fit(V, G, contact, lam=1.0, gtol=1e-12, **kw)
+            strict = jj.fit(V, G, contact, lam=1.0, **kw, optimiser=jj.Optimiser(gtol=1e-12))
     assert fixed.converged and not strict.converged
     # (which of the two takes more rounds depends on the last bits: the strict one's
     # rounds each run longer)
@@ -234,7 +240,7 @@ def test_k_is_held_at_its_floor_where_the_weights_would_sum_to_one():
     `K_FLOOR`, the weights keeping their shares, so model, objective and gradient stay
     finite there, and nothing changes where k is above the floor."""
     V, G, contact, sigma = synthetic(PRONY3, np.logspace(-7, 1, 20), seed=1)
-    kw = {"sigma": sigma, "eps_inf": EPS_INF, "n_modes": MODES}
+    kw = {"sigma": sigma, "eps_inf": EPS_INF, "n_modes": MODES}  # `prepare`'s flat options
     prepared = _fit.prepare(V, G, contact, **{**_fit.fit_defaults(), **kw})
     problem, cfg = prepared.problem, prepared.cfg
     theta = problem.starts[0]
@@ -275,7 +281,7 @@ def test_identifiability_warnings_fire_when_a_plateau_is_not_reached(V, unidenti
     model = jj.ThreeElement(k=0.01, T=1.0)
     V, G, contact, sigma = synthetic(model, V, seed=2, contacts=("receding",))
     with pytest.warns(jj.IdentifiabilityWarning) as caught:
-        r = jj.fit(V, G, contact, sigma=sigma, eps_inf=EPS_INF, n_modes=MODES)
+        r = jj.fit(V, G, contact, sigma=sigma, eps_inf=EPS_INF, grid=jj.SpectrumGrid(n_modes=MODES))
     messages = " ".join(str(w.message) for w in caught)
     for name in ("k", "w"):
         assert r.identified[name] == (name not in unidentified)
@@ -293,7 +299,7 @@ def test_growing_only_data_without_sigma_and_with_sigma0_recover_w_and_the_zone_
     E_inf = 1e6
     sigma0 = np.sqrt(4 * W * E_inf / (np.pi * EPS_INF))  # so that eps_inf = EPS_INF
     V, G, contact, _ = synthetic(THREE, np.logspace(-8, 2, 20), seed=3, contacts=("growing",))
-    r = jj.fit(V, G, contact, sigma0=sigma0, E_inf=E_inf, n_modes=MODES)
+    r = jj.fit(V, G, contact, sigma0=sigma0, E_inf=E_inf, grid=jj.SpectrumGrid(n_modes=MODES))
     assert r.converged
     assert abs(r.w / W - 1) < 0.02
     assert abs(r.eps_inf / EPS_INF - 1) < 0.02
@@ -341,9 +347,9 @@ GOOD = (np.array([1e-3, 1e-2, 1e-1]), np.array([0.1, 0.2, 0.3]), "receding")
         ({"sigma": -1.0}, "sigma must be positive"),
         ({"lam": 0.0}, "3 data points cannot fix .* free parameters without regularisation"),
         ({"lam": "lcurve"}, "lam must be 'auto', 'gcv', 'evidence' or a number"),
-        ({"tau": [1.0, 0.5, 2.0]}, "tau must be strictly increasing"),
-        ({"k_init": 1.5}, r"k_init must lie in \(0, 1\)"),
-        ({"n_starts": 0}, "n_starts must be a positive integer"),
+        ({"grid": jj.SpectrumGrid(tau=[1.0, 0.5, 2.0])}, "tau must be strictly increasing"),
+        ({"optimiser": jj.Optimiser(k_init=1.5)}, r"k_init must lie in \(0, 1\)"),
+        ({"optimiser": jj.Optimiser(n_starts=0)}, "n_starts must be a positive integer"),
     ],
 )
 def test_bad_input_gets_a_clear_error(change, match):
@@ -367,7 +373,7 @@ import jkr_jax as jj
 sys.path.insert(0, sys.argv[1])
 from test_fit import PRONY3, synthetic, window
 sets = [synthetic(PRONY3, np.logspace(-7, 1, 20), seed=100 + i) for i in range(8)]
-results = jj.fit_many(sets, eps_inf=1e-6, n_modes=36)
+results = jj.fit_many(sets, eps_inf=1e-6, grid=jj.SpectrumGrid(n_modes=36))
 out = {"devices": len(jax.devices()), "x64": bool(jax.config.jax_enable_x64), "fits": []}
 for r in results:
     t = window(r, 25)
@@ -404,7 +410,9 @@ def test_fit_many_shards_a_batch_over_host_devices_and_matches_single_fits():
     assert np.median(errors) < 0.08 and max(errors) < 0.15
     # the batch gives what a single fit of the same data gives
     V, G, contact, sigma = synthetic(PRONY3, np.logspace(-7, 1, 20), seed=100)
-    single = jj.fit(V, G, contact, sigma=sigma, eps_inf=EPS_INF, n_modes=MODES)
+    single = jj.fit(
+        V, G, contact, sigma=sigma, eps_inf=EPS_INF, grid=jj.SpectrumGrid(n_modes=MODES)
+    )
     assert abs(single.w / fits[0]["w"] - 1) < 1e-6 and abs(single.k / fits[0]["k"] - 1) < 1e-4
 
 
@@ -441,7 +449,7 @@ def test_binning_splits_the_misfit_exactly_for_a_model_linear_across_each_bin():
 
 def test_binned_fit_equals_the_plain_fit_with_one_point_per_bin_and_recovers_with_few():
     V, G, contact, sigma = synthetic(PRONY3, np.logspace(-7, 1, 20), seed=1)
-    kw = {"sigma": sigma, "eps_inf": EPS_INF, "n_modes": MODES}
+    kw = {"sigma": sigma, "eps_inf": EPS_INF, "grid": jj.SpectrumGrid(n_modes=MODES)}
     plain = jj.fit(V, G, contact, bins_per_decade=0, **kw)
     single = jj.fit(V, G, contact, bins_per_decade=100.0, **kw)  # every point its own bin
     assert single.w == pytest.approx(plain.w, rel=1e-6) and single.lam == plain.lam
@@ -456,3 +464,63 @@ def test_binned_fit_equals_the_plain_fit_with_one_point_per_bin_and_recovers_wit
     assert np.max(np.abs(coarse.creep(t).value / truth - 1)) < 0.08
     with pytest.raises(ValueError, match="bins_per_decade must be"):
         jj.fit(V, G, contact, bins_per_decade=-1.0, **kw)
+
+
+def test_the_old_keywords_give_the_options_of_the_knob_objects_with_a_warning():
+    """`fit`'s knobs are objects; the flat keywords of before still work for one release,
+    each with a DeprecationWarning that names its new place."""
+    new = _fit.fit_options(
+        "fit",
+        {"lam": 1.0},
+        jj.SpectrumGrid(n_modes=8, free_tau=True),
+        jj.Optimiser(max_iter=7, w_init=0.05),
+        jj.RheologyData([1.0], [2.0], [3.0], weight=2.0, modulus="G"),
+        {},
+    )
+    old_keywords = {"n_modes": 8, "free_tau": True, "max_iter": 7, "w_init": 0.05}
+    old_keywords |= {"rheology_weight": 2.0, "modulus": "G"}
+    with pytest.warns(DeprecationWarning) as caught:
+        old = _fit.fit_options("fit", {"lam": 1.0}, None, None, ([1.0], [2.0], [3.0]), old_keywords)
+    assert new == old
+    messages = {str(w.message) for w in caught}
+    assert "fit(n_modes=...) is deprecated: pass grid=SpectrumGrid(n_modes=...)" in messages
+    assert "fit(max_iter=...) is deprecated: pass optimiser=Optimiser(max_iter=...)" in messages
+    assert (
+        "fit(rheology_weight=...) is deprecated: pass rheology=RheologyData(weight=...)" in messages
+    )
+    assert len(messages) == len(old_keywords) + 1  # and the tuple for rheology
+    assert new["n_modes"] == 8 and new["rheology_weight"] == 2.0 and new["gtol"] == 1e-3
+
+
+@pytest.mark.parametrize(
+    "call, error, match",
+    [
+        (dict(grid={"n_modes": 8}), TypeError, "grid must be a SpectrumGrid"),
+        (dict(optimiser=jj.SpectrumGrid()), TypeError, "optimiser must be an? Optimiser"),
+        (dict(grid=jj.SpectrumGrid(n_modes=8), n_modes=9), TypeError, "n_modes given both"),
+        (dict(n_mode=8), TypeError, r"unexpected keyword argument\(s\) \['n_mode'\]"),
+    ],
+)
+def test_bad_knobs_are_named(call, error, match):
+    V, G, contact, _ = synthetic(THREE, np.logspace(-6, 0, 8), seed=0)
+    with pytest.raises(error, match=match), warnings.catch_warnings():
+        warnings.simplefilter("ignore", DeprecationWarning)
+        jj.fit(V, G, contact, eps_inf=EPS_INF, **call)
+
+
+@pytest.mark.parametrize(
+    "knob, match",
+    [
+        (lambda: jj.SpectrumGrid(modes_per_decade=-1.0), "modes_per_decade must be positive"),
+        (lambda: jj.SpectrumGrid(n_modes=0), "n_modes must be a positive integer, got 0"),
+        (lambda: jj.SpectrumGrid(margin_decades=float("nan")), "margin_decades must be"),
+    ],
+)
+def test_a_bad_grid_is_refused_where_it_is_made(knob, match):
+    with pytest.raises(ValueError, match=match):
+        knob()
+
+
+def test_fit_rheology_refuses_the_adhesion_starts():
+    with pytest.raises(ValueError, match="takes no w_init or k_init"):
+        jj.fit_rheology([1.0, 2.0], [1.0, 1.0], [0.1, 0.1], optimiser=jj.Optimiser(w_init=1.0))

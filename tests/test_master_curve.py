@@ -96,6 +96,7 @@ def test_sweeps_of_another_size_reuse_the_compiled_refinement(monkeypatch):
     neither the spectrum fits nor the trust-region solve and linearisation."""
     from jkr_jax import _inverse as inv
     from jkr_jax import data, io
+    from jkr_jax._inverse import _objective as objective
 
     sweeps = io.read_dma(data.path("dma_sweeps.csv"))
     s = data.DMA_SETTING
@@ -104,7 +105,9 @@ def test_sweeps_of_another_size_reuse_the_compiled_refinement(monkeypatch):
     keep = np.ones(columns[0].size, bool)
     keep[10::20] = False
     traces, moduli = [], inv.log_moduli  # called in every trace of either solve
-    monkeypatch.setattr(inv, "log_moduli", lambda *a: traces.append(1) or moduli(*a))
+    counting = lambda *a: traces.append(1) or moduli(*a)  # noqa: E731
+    monkeypatch.setattr(inv, "log_moduli", counting)  # as the shift solve calls it
+    monkeypatch.setattr(objective, "log_moduli", counting)  # and the spectrum fit
     m = jj.fit_master_curve(*(c[keep] for c in columns), T_ref=s["T_ref"], shift="wlf")
     assert traces == []
     assert m.converged and m.omega.size == 140

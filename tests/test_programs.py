@@ -12,6 +12,7 @@ import pytest
 
 import jkr_jax as jj
 from jkr_jax import _inverse as inv
+from jkr_jax._inverse import _path as lambda_path
 from jkr_jax._runtime import _programs
 from jkr_jax._runtime._arrays import x64
 
@@ -27,7 +28,7 @@ def data():
     return V, G, "receding"
 
 
-KW = {"eps_inf": EPS_INF, "n_modes": 8, "n_starts": 2}
+KW = {"eps_inf": EPS_INF, "grid": jj.SpectrumGrid(n_modes=8), "optimiser": jj.Optimiser(n_starts=2)}
 
 
 @pytest.fixture
@@ -43,8 +44,8 @@ def store(tmp_path, monkeypatch):
 
 def _counting(monkeypatch):
     traces = []
-    path = inv._path  # called once per trace of the solve
-    monkeypatch.setattr(inv, "_path", lambda *a: traces.append(1) or path(*a))
+    path = lambda_path._path  # called once per trace of the solve
+    monkeypatch.setattr(lambda_path, "_path", lambda *a: traces.append(1) or path(*a))
     return traces
 
 
@@ -87,7 +88,7 @@ def test_a_stored_fit_is_the_plain_fit_and_runs_again_without_tracing(store, mon
         assert not solve.exists()
     # a callback is no stable setting: such a fit is the plain call, and stores nothing
     before = sorted(store.iterdir())
-    jj.fit(*data(), **KW, callback=lambda *a: None)
+    jj.fit(*data(), **{**KW, "optimiser": jj.Optimiser(n_starts=2, callback=lambda *a: None)})
     assert sorted(store.iterdir()) == before
 
 
@@ -111,13 +112,13 @@ def test_a_fresh_process_runs_the_stored_programs(store):
         import numpy as np
         sys.path.insert(0, {os.path.dirname(__file__)!r})
         import jkr_jax as jj
-        from jkr_jax import _inverse as inv
+        from jkr_jax._inverse import _path as lambda_path
         from jkr_jax._runtime import _programs
         from test_programs import KW, data
         _programs.source_digest = lambda: {_programs.source_digest()!r}
         traces = []
-        path = inv._path
-        inv._path = lambda *a: traces.append(1) or path(*a)
+        path = lambda_path._path
+        lambda_path._path = lambda *a: traces.append(1) or path(*a)
         _programs.keep_compiled_programs({str(store)!r})
         r = jj.fit(*data(), **KW)
         print(json.dumps({{"traces": len(traces), "theta": r.theta.tolist()}}))

@@ -71,13 +71,13 @@ def test_unknown_noise_is_estimated():
 def test_a_sweep_over_a_slightly_wider_range_reuses_the_compiled_fit(monkeypatch):
     """The default grid (3 per decade over [1/ω_max, 1/ω_min] ± 1 decade) is widened to
     a bucketed mode count: 43 and 44 modes needed, 44 either way, one compiled fit."""
-    from jkr_jax import _inverse as inv
+    from jkr_jax._inverse import _path as lambda_path
 
-    traces, path = [], inv._path  # called once per trace of the solve
+    traces, path = [], lambda_path._path  # called once per trace of the solve
     fits = []
     for top in (9.0, 9.3):  # the first as test_unknown_noise_is_estimated's
         if fits:  # the second fit: count its traces
-            monkeypatch.setattr(inv, "_path", lambda *a: traces.append(1) or path(*a))
+            monkeypatch.setattr(lambda_path, "_path", lambda *a: traces.append(1) or path(*a))
         omega = np.logspace(-3, top, 120)
         _, _, S, L = _dma(omega, seed=0)
         fits.append(jj.fit_rheology(omega, S, L))
@@ -96,12 +96,13 @@ def test_a_sweep_of_another_size_reuses_the_compiled_fit(monkeypatch):
     import dataclasses
 
     from jkr_jax import _inverse as inv
+    from jkr_jax._inverse import _path as lambda_path
 
-    traces, path = [], inv._path  # called once per trace of the solve
+    traces, path = [], lambda_path._path  # called once per trace of the solve
     fits = []
     for n in (120, 100):  # the first as test_unknown_noise_is_estimated's
         if fits:
-            monkeypatch.setattr(inv, "_path", lambda *a: traces.append(1) or path(*a))
+            monkeypatch.setattr(lambda_path, "_path", lambda *a: traces.append(1) or path(*a))
         omega = np.logspace(-3, 9, n)
         _, _, S, L = _dma(omega, seed=0)
         fits.append(jj.fit_rheology(omega, S, L))
@@ -151,7 +152,7 @@ def test_rheometer_data_pin_k_that_slow_adhesion_data_leave_free():
     _, _, S, L = _dma(omega, seed=2)
     with pytest.warns(jj.IdentifiabilityWarning, match="k is not identified"):
         alone = jj.fit(V, G, "receding", eps_inf=EPS, E_inf=4e6)
-    joint = jj.fit(V, G, "receding", eps_inf=EPS, rheology=(omega, S, L))
+    joint = jj.fit(V, G, "receding", eps_inf=EPS, rheology=jj.RheologyData(omega, S, L))
     assert not alone.identified["k"] and joint.identified == {"k": True, "w": True}
     np.testing.assert_allclose(joint.k, float(TRUTH.k), rtol=0.1)
     np.testing.assert_allclose(joint.E_inf, 4e6, rtol=0.03)
@@ -173,7 +174,14 @@ def test_adhesion_data_constrain_the_window_the_rheometer_misses():
         alone = jj.fit_rheology(omega, S, L)
     with pytest.warns(jj.IdentifiabilityWarning, match="k is not identified"):  # no plateau
         # on fit_rheology's grid (3 per decade): the comparison is of the data, not the grid
-        joint = jj.fit(V, G, "receding", eps_inf=EPS, rheology=(omega, S, L), modes_per_decade=3)
+        joint = jj.fit(
+            V,
+            G,
+            "receding",
+            eps_inf=EPS,
+            rheology=jj.RheologyData(omega, S, L),
+            grid=jj.SpectrumGrid(modes_per_decade=3),
+        )
     low = np.logspace(-2, 0, 5)  # where the rheometer has no data
     truth = np.asarray(jj.storage_modulus(TRUTH, jnp.asarray(low)))
     error_joint = np.max(np.abs(np.asarray(jj.storage_modulus(joint.model, low)) / truth - 1))
@@ -208,8 +216,9 @@ def test_joint_fit_needs_the_noise_of_both_parts_or_neither():
     omega = np.logspace(2, 6, 10)
     _, _, S, L = _dma(omega, seed=0)
     with pytest.raises(ValueError, match="noise of both parts"):
-        jj.fit(V, G, "receding", eps_inf=EPS, sigma=0.02 * G, rheology=(omega, S, L))
+        jj.fit(V, G, "receding", eps_inf=EPS, sigma=0.02 * G, rheology=jj.RheologyData(omega, S, L))
     with pytest.raises(ValueError, match=r"rheology must be \(omega, storage, loss\)"):
-        jj.fit(V, G, "receding", eps_inf=EPS, rheology=(omega, S))
+        with pytest.warns(DeprecationWarning, match=r"fit\(rheology=\(omega, storage, loss\)\)"):
+            jj.fit(V, G, "receding", eps_inf=EPS, rheology=(omega, S))
     with pytest.raises(ValueError, match="fit_many does not take rheometer data"):
         jj.fit_many([(V, G, "receding")], eps_inf=EPS, rheology=(omega, S, L))

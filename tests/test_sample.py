@@ -12,7 +12,9 @@ import numpy as np
 import pytest
 
 import jkr_jax as jj
+from jkr_jax import _inverse as inv
 from jkr_jax._inverse import _sample
+from jkr_jax._runtime._arrays import x64
 
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", "benchmarks"))
 
@@ -233,14 +235,12 @@ def sampled_fit():
 
 def _log_psi(fit, thetas, t):
     return np.asarray(
-        jj._fit._log_psi_draws(jnp.asarray(thetas), fit._problem, fit._cfg, jnp.asarray(t))
+        inv.log_psi_draws(jnp.asarray(thetas), fit._problem, fit._cfg, jnp.asarray(t))
     )
 
 
 def _log_psi_jacobian(fit, theta, t):
-    return np.asarray(
-        jj._fit._log_psi_and_jacobian(jnp.asarray(theta), fit._problem, fit._cfg, t)[1]
-    )
+    return np.asarray(inv.log_psi_and_jacobian(jnp.asarray(theta), fit._problem, fit._cfg, t)[1])
 
 
 @pytest.mark.slow
@@ -319,7 +319,7 @@ def test_the_held_directions_carry_the_laplace_spread(sampled_fit):
         np.testing.assert_allclose(
             post.flat_theta, np.broadcast_to(fixed.theta, post.flat_theta.shape)
         )
-        curve = jj._fit.posterior_curve(
+        curve = inv.posterior_curve(
             post,
             lambda ths: _log_psi(fixed, ths, t),
             lambda th: _log_psi_jacobian(fixed, th, t),
@@ -337,7 +337,7 @@ def test_the_held_directions_carry_the_laplace_spread(sampled_fit):
     # k's spread is linearised in its log-odds ln(1/k - 1) (`_inverse.log_odds`)
     import jax
 
-    with jj._fit.x64():
+    with x64():
         slope = np.asarray(
             jax.grad(jj._inverse.log_odds)(jnp.asarray(fixed.theta), fixed._problem, fixed._cfg)
         )
@@ -385,7 +385,7 @@ def test_the_lambda_marginal_is_the_scan_evidence_and_smooth_across_nodes(sample
     fit = sampled_fit[0]
     sol, problem = fit._solution, fit._problem
     cfg = dataclasses.replace(fit._cfg, callback=None)
-    with jj._fit.x64():
+    with x64():
         lams = _sample.lam_range(np.asarray(problem.lams), sol.scan.log_evidence)
         target = _sample.target_of(problem, cfg, fit.theta.size)
         path = _sample.path_of(sol, problem, lams)

@@ -260,9 +260,16 @@ def test_fit_recovers_data_generated_with_the_dugdale_zone(tmp_path):
     noise = np.exp(0.02 * np.random.default_rng(1).standard_normal(V.size))
     G = 0.05 * np.asarray(jj.g_eff(truth, V, eps_inf=1e-4, zone="dugdale")) * noise
     r = jj.fit(
-        V, G, "receding", eps_inf=1e-4, sigma=0.02 * G, zone="dugdale",
-        lam=1.0, n_starts=1, modes_per_decade=2.0,
-    )  # fmt: skip
+        V,
+        G,
+        "receding",
+        eps_inf=1e-4,
+        sigma=0.02 * G,
+        zone="dugdale",
+        lam=1.0,
+        grid=jj.SpectrumGrid(modes_per_decade=2.0),
+        optimiser=jj.Optimiser(n_starts=1),
+    )
     assert r.converged and r.zone == jj.Dugdale()
     assert abs(r.w - 0.05) < 3 * r.w_sd and abs(r.k - 0.05) < 3 * r.k_sd
     assert r.reduced_chi2 < 2.5

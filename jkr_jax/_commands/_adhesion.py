@@ -82,13 +82,15 @@ def _run_fit(args, data, *, eps_inf, sigma0, E_inf, outputs, truth=None):
                 f"{'has' if dma['sigma_storage'] is not None else 'has no'} sigma_storage/"
                 "sigma_loss columns"
             )
-        kwargs |= {
-            "rheology": (dma["omega"], dma["storage"], dma["loss"]),
-            "rheology_sigma": None if sigma is None else (dma["sigma_storage"], dma["sigma_loss"]),
-            "rheology_weight": args.rheology_weight,
-            "modulus": dma["modulus"],
-            "poisson": 0.5 if args.poisson is None else args.poisson,
-        }
+        kwargs["rheology"] = jj.RheologyData(
+            dma["omega"],
+            dma["storage"],
+            dma["loss"],
+            sigma=None if sigma is None else (dma["sigma_storage"], dma["sigma_loss"]),
+            weight=args.rheology_weight,
+            modulus=dma["modulus"],
+            poisson=0.5 if args.poisson is None else args.poisson,
+        )
     stages = ["fit: lambda scan, L-BFGS, Laplace covariance", "fit: bands", "fit: files and plots"]
     sampled = getattr(args, "uncertainty", "laplace") == "sample"
     if sampled:
@@ -109,9 +111,9 @@ def _run_fit(args, data, *, eps_inf, sigma0, E_inf, outputs, truth=None):
             G,
             contact,
             lam=args.lam,
-            modes_per_decade=args.modes_per_decade,
             uncertainty=jj.Sampling(seed=args.seed) if sampled else "laplace",
             **kwargs,
+            grid=jj.SpectrumGrid(modes_per_decade=args.modes_per_decade),
         )
         in_summary.update(result.warnings)
         next_stage()

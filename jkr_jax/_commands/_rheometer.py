@@ -50,7 +50,7 @@ def rheology_command(args) -> int:
             sigma_storage=table["sigma_storage"],
             sigma_loss=table["sigma_loss"],
             lam=args.lam,
-            modes_per_decade=args.modes_per_decade,
+            grid=jj.SpectrumGrid(modes_per_decade=args.modes_per_decade),
         )
         in_summary.update(result.warnings)
         next_stage()

@@ -59,8 +59,9 @@ Uncertainty
 Modules (one idea each): `_problem` (the data and settings as arrays), `_objective`
 (θ → spectrum, residuals, prior), `_optimiser` (normal equations, linearisation,
 L-BFGS at one λ), `_path` (the λ scan and `solve`), `_host` (checks and set-up on the
-host), `_results` (bands and notes), `_linesearch`, `_sample` (NUTS).  This
-``__init__`` re-exports their public names: ``from jkr_jax import _inverse as inv``.
+host), `_knobs` (`SpectrumGrid`, `Optimiser`), `_results` (bands and notes),
+`_linesearch`, `_sample` (NUTS).  This ``__init__`` re-exports their public names
+(``from jkr_jax import _inverse as inv``).
 """
 
 from ._host import DEFAULT_LAM_GRID as DEFAULT_LAM_GRID
@@ -76,6 +77,11 @@ from ._host import parse_contact as parse_contact
 from ._host import rule_and_lams as rule_and_lams
 from ._host import solve_scaled as solve_scaled
 from ._host import theta_from as theta_from
+from ._knobs import GRID_FIELDS as GRID_FIELDS
+from ._knobs import OPTIMISER_FIELDS as OPTIMISER_FIELDS
+from ._knobs import Optimiser as Optimiser
+from ._knobs import SpectrumGrid as SpectrumGrid
+from ._knobs import knob_options as knob_options
 from ._linesearch import CURVATURE as CURVATURE
 from ._linesearch import DECREASE as DECREASE
 from ._linesearch import MAX_STEPS as MAX_STEPS
@@ -118,6 +124,7 @@ from ._optimiser import pad_points as pad_points
 from ._optimiser import pad_rheometer as pad_rheometer
 from ._optimiser import rheometer_rows as rheometer_rows
 from ._optimiser import size_bucket as size_bucket
+from ._optimiser import with_ridge as with_ridge
 from ._path import SCAN_DROP as SCAN_DROP
 from ._path import UNDERSMOOTH as UNDERSMOOTH
 from ._path import Solution as Solution
@@ -146,6 +153,8 @@ from ._results import creep_band as creep_band
 from ._results import fitted_prony as fitted_prony
 from ._results import issue_warnings as issue_warnings
 from ._results import log_band as log_band
+from ._results import log_psi_and_jacobian as log_psi_and_jacobian
+from ._results import log_psi_draws as log_psi_draws
 from ._results import normal_quantile as normal_quantile
 from ._results import optimiser_note as optimiser_note
 from ._results import posterior_curve as posterior_curve

@@ -174,7 +174,7 @@ class Linearised(eqx.Module):
 PRECONDITIONER_RIDGE = 1e-6
 
 
-def _regularised(H, ridge=1e-12):
+def with_ridge(H, ridge=1e-12):
     """Ridge relative to the largest curvature: unfixed directions stay invertible."""
     scale = jnp.maximum(jnp.max(jnp.abs(jnp.diag(H))), 1.0)
     return H + ridge * scale * jnp.eye(H.shape[0], dtype=H.dtype)
@@ -189,7 +189,7 @@ def linearise(
     L, Q = prior_precision(lam, problem, theta.shape[0], theta.dtype, cfg)
     JtJ = ne.jtj
     posterior_precision = JtJ + Q
-    H = _regularised(posterior_precision)
+    H = with_ridge(posterior_precision)
     chol = jnp.linalg.cholesky(H)
     dof = jnp.trace(jax.scipy.linalg.cho_solve((chol, True), JtJ))
     n = problem.n_data.astype(theta.dtype)
@@ -206,8 +206,8 @@ def linearise(
     # (`_sample.marginal`) has none
     exact = jnp.linalg.cholesky(posterior_precision)
     logdet_H = 2.0 * jnp.sum(jnp.log(jnp.diag(exact)))
-    regularised = 2.0 * jnp.sum(jnp.log(jnp.diag(chol)))  # H not positive in floating point
-    logdet_H = jnp.where(jnp.isfinite(logdet_H), logdet_H, regularised)
+    logdet_chol = 2.0 * jnp.sum(jnp.log(jnp.diag(chol)))  # H not positive in floating point
+    logdet_H = jnp.where(jnp.isfinite(logdet_H), logdet_H, logdet_chol)
     # the flat priors (ln w, ln E∞*) drop out
     eig = jnp.asarray(smoothness_eigenvalues(problem.log_tau.shape[0], theta.shape[0], cfg))
     logdet_Q = jnp.sum(jnp.log(lam * eig.astype(theta.dtype) + problem.ridge))
@@ -216,7 +216,7 @@ def linearise(
     grad = ne.jtr + Q @ theta
     # measured in a firmer metric: a direction fixed a million times more weakly
     # than the best one counts as unfixed, not as unconverged
-    chol_pre = jnp.linalg.cholesky(_regularised(H, PRECONDITIONER_RIDGE))
+    chol_pre = jnp.linalg.cholesky(with_ridge(H, PRECONDITIONER_RIDGE))
     step = jax.scipy.linalg.solve_triangular(chol_pre, grad, lower=True)
     value = 0.5 * (ne.rss + theta @ (Q @ theta))  # `objective` from the same residuals
     newton_step = jnp.max(jnp.abs(step))
@@ -319,7 +319,7 @@ def minimise(lam, theta0, problem: Problem, cfg: FitConfig, guess=None) -> Minim
         theta, lin, rounds, total, _, _ = carry
         # a firmer ridge for the preconditioner than for the covariance: a step
         # along a direction nothing fixes stays a few units of z long
-        chol = jnp.linalg.cholesky(_regularised(lin.hessian, PRECONDITIONER_RIDGE))
+        chol = jnp.linalg.cholesky(with_ridge(lin.hessian, PRECONDITIONER_RIDGE))
         to_theta, fun = fun_at(theta, chol)
         limit = jnp.where(rounds == 0, 0, problem.max_iter)
         # at ξ = 0 (θ): f and ∂f/∂ξ = C⁻¹ ∇f from the linearisation (round 0 runs no step)

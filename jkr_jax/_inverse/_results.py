@@ -129,7 +129,7 @@ def posterior_curve(samples, values_of, jacobian_at) -> np.ndarray:
 
 
 @fast_jit
-def _log_psi_draws(thetas, problem, cfg, t):
+def log_psi_draws(thetas, problem, cfg, t):
     f = lambda th: jnp.log(model_of(th, problem, cfg).normalised(t))  # noqa: E731
     return jax.lax.map(f, thetas, batch_size=64)
 
@@ -147,7 +147,7 @@ def value_and_jacobian(f, theta):
 
 
 @stored("log_psi_and_jacobian", lambda: (0, 0))
-def _log_psi_and_jacobian(theta, problem, cfg, t):
+def log_psi_and_jacobian(theta, problem, cfg, t):
     return value_and_jacobian(lambda th: jnp.log(model_of(th, problem, cfg).normalised(t)), theta)
 
 
@@ -204,15 +204,15 @@ def creep_band(
     check_positive("t", t, allow_zero=True)
     cfg = dataclasses.replace(cfg, callback=None)
     with x64():
-        f = lambda th: _log_psi_and_jacobian(th, problem, cfg, t)  # noqa: E731
+        f = lambda th: log_psi_and_jacobian(th, problem, cfg, t)  # noqa: E731
         value, jac = f(theta)
         bias = None if theta_under is None else bias_of(f, theta, theta_under, value)
         if samples is not None:
             flat_t = t.reshape(-1)
             flat = posterior_curve(
                 samples,
-                lambda ths: _log_psi_draws(ths, problem, cfg, flat_t),
-                lambda th: _log_psi_and_jacobian(th, problem, cfg, flat_t)[1],
+                lambda ths: log_psi_draws(ths, problem, cfg, flat_t),
+                lambda th: log_psi_and_jacobian(th, problem, cfg, flat_t)[1],
             )
             bias = None if bias is None else np.asarray(bias).reshape(-1)
             band = sample_band(np.asarray(value).reshape(-1), flat, level, simultaneous, bias)

@@ -550,7 +550,7 @@ def chains_at(log_lams, path: Path, target: Target, cfg, subspace_sd) -> Chain:
     centres = np.asarray(_centres(jnp.asarray(log_lams), path))
     H = np.asarray(_hessians(jnp.asarray(centres), jnp.asarray(log_lams), target, cfg))
     e, E = np.linalg.eigh(0.5 * (H + np.swapaxes(H, 1, 2)))
-    # floored as the Laplace covariance's whisper of ridge (`_inverse._regularised`)
+    # floored as the Laplace covariance's whisper of ridge (`_inverse.with_ridge`)
     e = np.maximum(e, 1e-12 * np.max(np.abs(e), axis=1, keepdims=True) + 1e-300)
     sampled = e > subspace_sd**-2
     scale = np.where(sampled, e**-0.5, 0.0)

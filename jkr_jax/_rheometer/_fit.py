@@ -37,6 +37,7 @@ from .._inverse import (
     solve_scaled,
     value_and_jacobian,
 )
+from .._inverse._knobs import GRID_FIELDS, OPTIMISER_FIELDS, Optimiser, SpectrumGrid, knob_options
 from .._runtime._arrays import x64
 from .._runtime._checks import check_positive, show
 from .._runtime._programs import stored
@@ -282,20 +283,10 @@ def fit_rheology(
     sigma_loss: Float[ArrayLike, " R"] | float | None = None,
     lam: str | float = "auto",
     lam_grid=DEFAULT_LAM_GRID,
-    tau: Float[ArrayLike, " M"] | None = None,
-    n_modes: int | None = None,
-    modes_per_decade: float = 3.0,
-    margin_decades: float = 1.0,
-    free_tau: bool = False,
     ridge: float = 1e-6,
-    n_starts: int = 2,
-    max_iter: int = 500,
-    max_rounds: int = 8,
-    gtol: float = 1e-3,
-    ftol: float = 1e-13,
-    patience: int = 10,
-    memory: int | None = None,
-    callback=None,
+    grid: SpectrumGrid | None = None,
+    optimiser: Optimiser | None = None,
+    **deprecated,
 ) -> RheologyFit:
     """Fit a retardation spectrum (and E∞*) to storage and loss moduli from a rheometer.
 
@@ -312,13 +303,19 @@ def fit_rheology(
         Standard uncertainties of the moduli (Pa; scalars or per point), both or
         neither.  Without them one relative noise level is estimated from the
         residuals.
-    lam, lam_grid, tau, n_modes, modes_per_decade, margin_decades, free_tau, ridge
-        As `fit`; the default grid spans ``[1/ω_max, 1/ω_min]`` widened by one decade
+    lam, lam_grid, ridge
+        As `fit`.
+    grid
+        A `SpectrumGrid`; the default spans ``[1/ω_max, 1/ω_min]`` widened by one decade
         on each side, three modes per decade, then to a bucketed mode count at the
-        same spacing (a multiple of 4 up to 64 modes, `jkr_jax._runtime._buckets.mode_bucket`), so
-        that sweeps over slightly different frequency ranges share one compiled fit.
-    n_starts, max_iter, max_rounds, gtol, ftol, patience, memory, callback
-        Optimiser settings, as `fit`.
+        same spacing (a multiple of 4 up to 64 modes, `jkr_jax._runtime._buckets.mode_bucket`),
+        so that sweeps over slightly different frequency ranges share one compiled fit.
+    optimiser
+        An `Optimiser` (no ``w_init``/``k_init`` here); the defaults are 2 starts and 500
+        L-BFGS iterations × 8 rounds.
+    **deprecated
+        The knob objects' keywords (``modes_per_decade=``, ``max_iter=``, ...) still work
+        for one release, with a DeprecationWarning.
 
     Returns
     -------
@@ -326,6 +323,56 @@ def fit_rheology(
         ``.model`` (creep `Prony`, reduced moduli), ``.relaxation`` (exact relaxation
         series), bands on ``storage_modulus``, ``loss_modulus`` and ``creep``.
     """
+    if optimiser is not None and (optimiser.w_init is not None or optimiser.k_init is not None):
+        raise ValueError("fit_rheology takes no w_init or k_init (it fits no adhesion)")
+    accepted = {*GRID_FIELDS, *OPTIMISER_FIELDS} - {"w_init", "k_init"}
+    knobs = knob_options("fit_rheology", grid, optimiser, deprecated, accepted)
+    result = _fit_rheology(
+        omega,
+        storage,
+        loss,
+        frequency=frequency,
+        modulus=modulus,
+        poisson=poisson,
+        sigma_storage=sigma_storage,
+        sigma_loss=sigma_loss,
+        lam=lam,
+        lam_grid=lam_grid,
+        ridge=ridge,
+        **knobs,
+    )
+    issue_warnings(result)
+    return result
+
+
+def _fit_rheology(
+    omega: Float[ArrayLike, " R"] | None = None,
+    storage: Float[ArrayLike, " R"] | None = None,
+    loss: Float[ArrayLike, " R"] | None = None,
+    *,
+    frequency: Float[ArrayLike, " R"] | None = None,
+    modulus: str = "E",
+    poisson: float = 0.5,
+    sigma_storage: Float[ArrayLike, " R"] | float | None = None,
+    sigma_loss: Float[ArrayLike, " R"] | float | None = None,
+    lam: str | float = "auto",
+    lam_grid=DEFAULT_LAM_GRID,
+    tau: Float[ArrayLike, " M"] | None = None,
+    n_modes: int | None = None,
+    modes_per_decade: float = 3.0,
+    margin_decades: float = 1.0,
+    free_tau: bool = False,
+    ridge: float = 1e-6,
+    n_starts: int = 2,
+    max_iter: int = 500,
+    max_rounds: int = 8,
+    gtol: float = 1e-3,
+    ftol: float = 1e-13,
+    patience: int = 10,
+    memory: int | None = None,
+    callback=None,
+) -> RheologyFit:
+    """`fit_rheology` with its knobs as flat keywords."""
     if storage is None or loss is None:
         raise ValueError("fit_rheology needs storage and loss moduli")
     factor = reduced_factor(modulus, poisson)
@@ -389,6 +436,43 @@ def fit_rheology(
     with x64(), inv.reporting(callback):
         problem = jax.device_put(problem)
         problem, solution = solve_scaled(inv.solve_jit, problem, cfg)
-        result = RheologyFit(solution, problem, cfg, (omega, storage, loss, modulus, poisson))
-    issue_warnings(result)
-    return result
+        return RheologyFit(solution, problem, cfg, (omega, storage, loss, modulus, poisson))
+
+
+@dataclasses.dataclass(frozen=True)
+class RheologyData:
+    """Rheometer data of the adhesion specimen's material, for the joint fit
+    (``fit(..., rheology=RheologyData(omega, storage, loss))``).
+
+    Parameters
+    ----------
+    omega, storage, loss
+        Angular frequencies (rad/s) and the storage and loss moduli (Pa) of kind
+        ``modulus``, at one temperature (or a master curve at T_ref).
+    sigma
+        ``(sigma_storage, sigma_loss)`` (Pa), given exactly when the adhesion data's
+        ``sigma`` is (else one relative noise level is estimated for all).
+    weight
+        Weight of the storage and loss residuals next to the adhesion ones (1).
+    modulus, poisson
+        ``"E"`` (Young's, default) or ``"G"`` (shear) and ν (½): the contact theory's
+        reduced modulus is ``E* = reduced_factor(modulus, poisson) M``.
+    """
+
+    omega: ArrayLike
+    storage: ArrayLike
+    loss: ArrayLike
+    sigma: tuple | None = None
+    weight: float = 1.0
+    modulus: str = "E"
+    poisson: float = 0.5
+
+    def options(self) -> dict:
+        """The joint fit's keyword options (checked by the fit)."""
+        return {
+            "rheology": (self.omega, self.storage, self.loss),
+            "rheology_sigma": self.sigma,
+            "rheology_weight": self.weight,
+            "modulus": self.modulus,
+            "poisson": self.poisson,
+        }

@@ -27,6 +27,7 @@ import numpy as np
 
 from .. import _inverse as inv
 from .._inverse import IdentifiabilityWarning
+from .._inverse._knobs import SpectrumGrid
 from .._runtime._arrays import is_concrete, x64
 from .._runtime._checks import check_finite, show
 from .._runtime._xla import fast_jit
@@ -345,7 +346,7 @@ def fit_master_curve(
         warnings.simplefilter("ignore", IdentifiabilityWarning)
         start = fit_rheology(
             omega * 10.0 ** log_a0[group], storage, loss, modulus=modulus, poisson=poisson,
-            modes_per_decade=modes_per_decade,
+            grid=SpectrumGrid(modes_per_decade=modes_per_decade),
         )  # fmt: skip
     problem, cfg = start._problem, start._cfg
     P = start.theta.size
@@ -412,7 +413,7 @@ def fit_master_curve(
     order = np.argsort(reduced)
     master = fit_rheology(
         reduced[order], storage[order], loss[order], modulus=modulus, poisson=poisson,
-        modes_per_decade=modes_per_decade,
+        grid=SpectrumGrid(modes_per_decade=modes_per_decade),
     )  # fmt: skip
     return MasterCurve(
         temperatures=temps,
