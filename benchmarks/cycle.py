@@ -48,7 +48,7 @@ sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
 import jkr_jax as jj  # noqa: E402
 from benchmarks import bem  # noqa: E402
 from benchmarks._common import machine_description, print_row, write_results  # noqa: E402
-from jkr_jax import _cycle  # noqa: E402
+from jkr_jax._cycle import _scene, _simulation  # noqa: E402
 
 jax.config.update("jax_enable_x64", True)
 
@@ -133,12 +133,12 @@ BROAD = {  # name: (model, times, values, scene)
 @contextlib.contextmanager
 def _integrated():
     """Every slow edge integrated, none slaved (the slaving's own error: against this)."""
-    saved = _cycle.SLAVE_BUDGET, _cycle.SLAVE_CHATTER
-    _cycle.SLAVE_BUDGET = _cycle.SLAVE_CHATTER = 10**9
+    saved = _simulation.SLAVE_BUDGET, _simulation.SLAVE_CHATTER
+    _simulation.SLAVE_BUDGET = _simulation.SLAVE_CHATTER = 10**9
     try:
         yield
     finally:
-        _cycle.SLAVE_BUDGET, _cycle.SLAVE_CHATTER = saved
+        _simulation.SLAVE_BUDGET, _simulation.SLAVE_CHATTER = saved
 
 
 def _timed_cycle(model, times, values, scene, knobs):
@@ -176,7 +176,7 @@ def broad_rows(quick):
         row["in_r"] = sum(
             math.isfinite(p.t_run) + math.isfinite(p.t_settle) for p in res._plan
         )  # runaways and settling starts integrated in r
-        row["slaved"] = sum(p.mode == _cycle.SLAVED for p in res._plan)
+        row["slaved"] = sum(p.mode == _scene.SLAVED for p in res._plan)
         if row["slaved"]:  # the same knobs, integrated throughout (where that completes)
             try:
                 with _integrated():

@@ -96,7 +96,7 @@ MUTATIONS = (
     ),
     Mutation(
         "flat-punch-hertz",
-        "jkr_jax/_cycle.py",
+        "jkr_jax/_cycle/_scene.py",
         '    if control == "displacement":\n        return a * a / R - f\n',
         '    if control == "displacement":\n        return a * a / (2.0 * R) - f\n',
         "Hertz penetration a²/(2R) in the cycle's flat-punch displacement",

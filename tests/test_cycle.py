@@ -314,15 +314,15 @@ def test_the_cycle_programs_have_no_host_callbacks_so_the_compilation_cache_keep
     # times and a raising `throw=True` are such callbacks: 12 in a segment once).
     import equinox as eqx
 
-    from jkr_jax import _cycle
+    from jkr_jax._cycle import _simulation
 
-    segment, seen = _cycle._segment, []
+    segment, seen = _simulation.integrate_segment, []
 
     def spy(*args, **kwargs):  # the jaxpr of each kind of segment the simulation runs
         seen.append(eqx.filter_make_jaxpr(lambda *a: segment(*a, **kwargs))(*args)[0])
         return segment(*args, **kwargs)
 
-    monkeypatch.setattr(_cycle, "_segment", spy)
+    monkeypatch.setattr(_simulation, "integrate_segment", spy)
     model = jj.ThreeElement(**MATERIAL)
     res = cycle(model, APPROACH, "displacement")
     monkeypatch.undo()
@@ -418,37 +418,37 @@ def test_a_penetration_of_metres_slides_at_the_growing_band_end_and_replays():
 @pytest.mark.slow
 def test_a_slaved_radius_has_the_implicit_derivative_of_its_root():
     """The replay's slaved samples are one Newton step onto h = 0 with the slope the
-    simulation found (`_on_slaved`): its derivative in the material is the root's, by
-    central differences of the simulation's own root solve (`_slaved_root`), at a point
+    simulation found (`on_slaved`): its derivative in the material is the root's, by
+    central differences of the simulation's own root solve (`slaved_root`), at a point
     of the sliding cycle (k) and of a stiff hold (T)."""
     import equinox as eqx
 
-    from jkr_jax import _cycle
+    from jkr_jax._cycle import _host, _scene
 
     def scene_of(model):
-        setting = _cycle._Setting(
+        setting = _scene.Setting(
             tuple(METRES[0]), tuple(METRES[1]), "displacement", R, W, EPS_INF, False, 1e-4,
             False,
         )  # fmt: skip
-        return _cycle._scene(model, setting, lanes=64), setting
+        return _scene.scene_for(model, setting, lanes=64), setting
 
     model = jj.ThreeElement(**MATERIAL)
     scene, setting = scene_of(model)
     for t in (0.5, 3.0):
-        y0 = _cycle._stable_root(scene, t, float(scene.r_grow) * 1.0001, math.log(1e-3), True)
-        y, _, _, h_y = _cycle._slaved_root(scene, y0, t)
+        y0 = _host.stable_root(scene, t, float(scene.r_grow) * 1.0001, math.log(1e-3), True)
+        y, _, _, h_y = _host.slaved_root(scene, y0, t)
         for name, h in (("k", 1e-6), ("T", 1e-3)):  # (T moves the root little: a wide step)
 
             def root(x):
                 m = eqx.tree_at(lambda m: getattr(m, name), model, x)
-                return _cycle._slaved_root(scene_of(m)[0], y, t)[0]
+                return _host.slaved_root(scene_of(m)[0], y, t)[0]
 
             x = float(getattr(model, name))
             fd = (root(x * (1 + h)) - root(x * (1 - h))) / (2 * h * x)
 
             def replayed(x):
                 m = eqx.tree_at(lambda m: getattr(m, name), model, x)
-                return _cycle._on_slaved(_cycle._scene(m, setting), y, t, h_y)
+                return _scene.on_slaved(_scene.scene_for(m, setting), y, t, h_y)
 
             tangent = jax.jvp(replayed, (jax.numpy.asarray(x),), (jax.numpy.asarray(1.0),))[1]
             assert float(tangent) == pytest.approx(fd, rel=1e-5, abs=3e-11), (t, name)
@@ -458,24 +458,24 @@ def test_a_slaved_radius_has_the_implicit_derivative_of_its_root():
 def test_the_host_side_scene_is_the_scenes_algebra_and_its_gradient(control, history):
     """The simulation builds its scene and reads r, its slopes, the branch rate, force,
     penetration, the event conditions and (through one kinetics program) the slow rate
-    and the slaved edge's stiffness on the host (`_HostScene`, slopes written out); they
-    are the scene's own definitions (`_Scene` traced, slopes by `jax.grad`) at random points, at the
+    and the slaved edge's stiffness on the host (`HostScene`, slopes written out); they
+    are the scene's own definitions (`Scene` traced, slopes by `jax.grad`) at random points, at the
     history's knots (where the right-hand slope is taken), outside the history and
     where the radius is clipped."""
     import equinox as eqx
 
-    from jkr_jax import _cycle
+    from jkr_jax._cycle import _host, _scene
 
     times, values = history
-    setting = _cycle._Setting(
+    setting = _scene.Setting(
         tuple(times), tuple(values), control, R, W, EPS_INF, False, 1e-4, False
     )
     model = jj.ThreeElement(**MATERIAL)
-    scene = _cycle._scene(model, setting, lanes=64)
-    traced = eqx.filter_jit(_cycle._scene)(model, setting)
+    scene = _scene.scene_for(model, setting, lanes=64)
+    traced = eqx.filter_jit(_scene.scene_for)(model, setting)
     for name in ("eps_inf", "r_grow", "r_recede", "v_grow", "v_recede"):
         assert float(getattr(scene, name)) == pytest.approx(float(getattr(traced, name)), rel=1e-13)
-    host = _cycle._HostScene.of(scene)
+    host = _host.HostScene.of(scene)
     ln_scale = math.log(W * R**2 / E) / 3
     rng = np.random.default_rng(0)
     y = ln_scale + np.concatenate([rng.uniform(-3, 3, 40), [-70.0, 75.0, 0.5, -0.2]])
@@ -485,8 +485,8 @@ def test_the_host_side_scene_is_the_scenes_algebra_and_its_gradient(control, his
     def reference(y, t):
         r_y, r_t = scene.slopes(y, t)
         conditions = {
-            m: jax.numpy.stack([c(t, y, 0.0) for c in _cycle._events(scene, m)])
-            for m in (_cycle.SLOW, _cycle.FAST_RECEDING, _cycle.FAST_GROWING, _cycle.QUASI_STATIC)
+            m: jax.numpy.stack([c(t, y, 0.0) for c in _scene.event_conditions(scene, m)])
+            for m in (_scene.SLOW, _scene.FAST_RECEDING, _scene.FAST_GROWING, _scene.QUASI_STATIC)
         }
         a = jax.numpy.exp(y)
         return dict(
@@ -504,19 +504,19 @@ def test_the_host_side_scene_is_the_scenes_algebra_and_its_gradient(control, his
         for name in ("ratio", "r_y", "r_t", "branch_rate", "force"):
             assert got[name] == pytest.approx(float(want[name][i]), rel=1e-12, abs=1e-300), name
         for mode, c in got["conditions"].items():
-            if mode == _cycle.SLOW:  # the runaway condition needs the kinetics: `_pace`
+            if mode == _scene.SLOW:  # the runaway condition needs the kinetics: `slow_pace`
                 span = times[-1] - times[0]
-                runaway = 1.0 - _cycle.RUNAWAY * span * min(_cycle._pace(scene, y[i], t[i], 64))
+                runaway = 1.0 - _scene.RUNAWAY * span * min(_host.slow_pace(scene, y[i], t[i], 64))
                 c = np.append(c, runaway)
                 # the slaved edge's gap h, its slope and stiffness, read by one program
-                h, h_y, _, stiffness = _cycle._slaved_values(scene, y[i], t[i])
+                h, h_y, _, stiffness = _host.slaved_values(scene, y[i], t[i])
                 assert h == pytest.approx(float(want["gap"][i]), rel=1e-9, abs=1e-300)
                 assert h_y == pytest.approx(float(want["gap_y"][i]), rel=1e-9, abs=1e-300)
                 assert stiffness == pytest.approx(float(want["stiffness"][i]), rel=1e-9)
             np.testing.assert_allclose(c, np.asarray(want["conditions"][mode][i]), rtol=1e-12)
     # the root scan's ratios along a line of radii, and the samples of a run of points
     np.testing.assert_allclose(host.ratio(y, t), np.asarray(want["ratio"]), rtol=1e-13)
-    run = _cycle._sampled(scene, y, t, 64)
+    run = _host.sampled(scene, y, t, 64)
     for name in ("ratio", "r_y", "r_t", "branch_rate", "force", "penetration", "slow_rate"):
         np.testing.assert_allclose(run[name], np.asarray(want[name]), rtol=1e-11, err_msg=name)
 

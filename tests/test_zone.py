@@ -319,7 +319,7 @@ def test_jkr_cycle_takes_the_zone():
 
 @pytest.mark.slow
 def test_the_replay_of_a_dugdale_cycle_has_the_gradient_of_resimulation():
-    """The replay keys on the zone (`_replay_key`): d pull-off/dk of the Dugdale cycle
+    """The replay keys on the zone (`replay_key`): d pull-off/dk of the Dugdale cycle
     by the replay against central differences of re-simulated cycles (0.0048640 N
     both, against 0.0048969 N for double Hertz)."""
     import equinox as eqx
