@@ -32,14 +32,9 @@ def test_bundled_dma_files_read_back_the_truth():
     [
         ("f,E_stor,E_loss\nHz,MPa,MPa\n1,2,-0.1\n", r"line 3, column 'E_loss': must be positive"),
         ("f,E_stor,E_loss\n1,2,nan\n2,3,1\n", r"line 2, column 'E_loss': not finite"),
-        ("f,E_stor,E_loss\nHz,psi,MPa\n1,2,0.1\n", r"line 2, column 'E_stor': unknown unit 'psi'"),
-        ("f,E_stor,E_loss\n2,2,0.1\n1,3,0.1\n", r"line 3, column 'f': frequencies must increase"),
-        (
-            "f,E_stor,E_loss,T\n1,2,0.1,20\n2,3,0.1,20\n1,2,0.1,0\n0.5,2,0.1,0\n",
-            r"line 5, column 'f': frequencies must increase at T = 0",
-        ),
+        ("f,E_stor,E_loss\nHz,bar,MPa\n1,2,0.1\n", r"line 2, column 'E_stor': unknown unit 'bar'"),
         ("f,E_stor,G_loss\n1,2,0.1\n", "of different moduli"),
-        ("freq,E_stor,E_loss\n1,2,0.1\n", "no frequency column"),
+        ("frq,E_stor,E_loss\n1,2,0.1\n", "no frequency column"),
         ("f,E_stor,E_loss,sigma_storage\n1,2,0.1,0.1\n2,2,0.1,0.1\n", "both sigma_storage"),
         ("f,E_stor\n1,2\n", "no loss modulus column"),
     ],
@@ -49,6 +44,19 @@ def test_bad_dma_tables_name_file_line_and_column(tmp_path, text, match):
     path.write_text(text)
     with pytest.raises(ValueError, match=match):
         io.read_dma(path)
+
+
+def test_sweeps_out_of_frequency_order_are_sorted_and_said(tmp_path):
+    """Sweeps recorded high to low (or shuffled) are sorted within each temperature,
+    and the notes say so once; they were refused before."""
+    path = tmp_path / "dma.csv"
+    path.write_text("f,E_stor,E_loss,T\n2,3,0.2,20\n1,2,0.1,20\n1,2,0.1,0\n0.5,1,0.1,0\n")
+    table = io.read_dma(path)
+    np.testing.assert_allclose(table["omega"] / (2 * np.pi), [1, 2, 0.5, 1])
+    np.testing.assert_allclose(table["storage"], [2, 3, 1, 2])
+    np.testing.assert_array_equal(table["lines"], [3, 2, 5, 4])
+    assert table["temperature"].tolist() == [20, 20, 0, 0]
+    assert sum("sorted by frequency" in n for n in table["notes"]) == 1
 
 
 def test_rheology_command_writes_a_model_plots_and_a_card(tmp_path, capsys):

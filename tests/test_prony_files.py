@@ -116,7 +116,7 @@ def test_abaqus_card_with_long_term_modulus(tmp_path):
         ("a.mac", "TB,PRONY,1,1,2,SHEAR\nTBDATA,1,0.2,1e-4\n", {"E_0": 1.0}, "declares 2 terms"),
         ("a.mac", "MP,EX,1,1e6\nTB,PRONY,1,1,1,SHEAR\nTBDATA,1,0.2,-1\n", {}, "line 3"),
         ("a.csv", "tau,E_i\ns,MPa\n1,2\n", {}, "no long-term modulus"),
-        ("a.csv", "tau,E_i\ns,psi\n1,2\n", {}, r"line 2, column 'E_i': unknown unit 'psi'"),
+        ("a.csv", "tau,E_i\ns,bar\n1,2\n", {}, r"line 2, column 'E_i': unknown unit 'bar'"),
         ("a.csv", "tau,E_i\n1,abc\ninf,1\n", {}, r"line 2: column 'E_i' is not a number"),
         ("a.csv", "time,E_i\n1,2\n", {}, "needs a time column"),
         ("a.csv", "tau,g_i\n1,0.5\ninf,0.4\n", {}, "sum to 0.9"),

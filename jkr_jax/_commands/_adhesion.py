@@ -74,7 +74,7 @@ def _run_fit(args, data, *, eps_inf, sigma0, E_inf, outputs, truth=None):
     if shift is not None:
         kwargs |= {"temperature": data["temperature"], "shift": parse_shift(shift)}
     if getattr(args, "rheology", None) is not None:  # joint fit with rheometer data
-        dma = read_dma_for(args.rheology, args.modulus)
+        dma = read_dma_for(args.rheology, args)
         if (dma["sigma_storage"] is None) != (sigma is None):
             raise UserError(
                 f"give uncertainties in both files or in neither: {args.data} "

@@ -35,7 +35,7 @@ def rheology_command(args) -> int:
             )
         outputs["card"] = args.card
     files = output_set(outputs.values(), args.force)
-    table = read_dma_for(args.data, args.modulus)
+    table = read_dma_for(args.data, args)
     setup_jax()
     poisson = 0.5 if args.poisson is None else args.poisson
     stages = ["rheology: lambda scan, L-BFGS, Laplace covariance", "rheology: files and plots"]
@@ -110,9 +110,7 @@ def master_command(args) -> int:
     stem = output_stem(args.out, ".csv", "MASTER.csv")
     outputs = {"csv": stem + ".csv", "shift": stem + "_shift.csv", "png": stem + ".png"}
     files = output_set(outputs.values(), args.force)
-    table = io.read_dma(args.data, modulus=args.modulus)
-    if table["temperature"] is None:
-        raise UserError(f"{args.data}: no temperature column (T or temperature, °C)")
+    table = read_dma_for(args.data, args, sweeps="many")
     setup_jax()
     poisson = 0.5 if args.poisson is None else args.poisson
     stages = ["master: pairwise shifts, spectrum, joint refinement", "master: files and plots"]

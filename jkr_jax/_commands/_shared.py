@@ -218,17 +218,42 @@ def output_stem(out, suffix, example):
     return stem
 
 
-def read_dma_for(path, modulus):
-    """DMA data of a command: one temperature (or none), the kind of modulus settled."""
+def read_dma_for(path, args, *, sweeps: str = "one"):
+    """DMA data of a command (``--modulus``, ``--columns``, ``--temperature-tolerance``):
+    what was read is said on stdout, what was assumed, sorted or merged as notes.
+    ``sweeps="one"``: a file of several temperatures is refused (shift it first);
+    ``"many"``: a temperature column is required (``master``)."""
     from jkr_jax import io
 
-    table = io.read_dma(path, modulus=modulus)
+    columns = getattr(args, "columns", None)
+    table = io.read_dma(
+        path,
+        modulus=args.modulus,
+        columns=None if columns is None else [c.strip() for c in columns.split(",")],
+        temperature_tolerance=getattr(args, "temperature_tolerance", None),
+    )
     T = table["temperature"]
-    if T is not None and len(set(T.tolist())) > 1:
+    n_sweeps = len(table["sweeps"])
+    if sweeps == "one" and T is not None and n_sweeps > 1:
         raise UserError(
-            f"{path} holds sweeps at {len(set(T.tolist()))} temperatures: shift them onto "
+            f"{path} holds sweeps at {n_sweeps} temperatures: shift them onto "
             "one master curve first (jkr-jax master DATA --T-ref T --out MASTER.csv)"
         )
+    if sweeps == "many" and T is None:
+        raise UserError(f"{path}: no temperature column (T or temperature, °C)")
+    if not getattr(args, "quiet", False):
+        kind = {"E": "Young's", "G": "shear"}[table["modulus"]]
+        print(
+            f"read {path} ({table['format']}): {table['omega'].size} points, {kind} moduli"
+            + (f", {n_sweeps} sweep(s)" if T is not None else "")
+        )
+        for sweep in table["sweeps"] if n_sweeps > 1 or sweeps == "many" else ():
+            print(
+                f"  sweep at {sweep['T']:g} °C: {sweep['points']} points, measured "
+                f"{sweep['mean']:.6g} ± {sweep['spread'] / 2:.2g} °C"
+            )
+    for note in table["notes"]:
+        print(f"note: {path}: {note}", file=sys.stderr)
     return table
 
 
@@ -383,13 +408,25 @@ def model_arguments(p, *, k, E_inf):
 
 
 def rheometer_arguments(p):
-    """--modulus and --poisson of the rheometer data."""
+    """--modulus, --poisson, --columns and --temperature-tolerance of rheometer data."""
     p.add_argument(
         "--modulus",
         choices=["E", "G"],
         help="kind of the moduli when the columns do not say (E: Young's; G: shear)",
     )
     p.add_argument("--poisson", type=float, help="Poisson ratio (0.5)")
+    p.add_argument(
+        "--columns",
+        help="names of the columns of a DMA file without a header row, comma separated "
+        "(pyReSpect's omega G' G'': omega,Gp,Gpp)",
+    )
+    p.add_argument(
+        "--temperature-tolerance",
+        dest="temperature_tolerance",
+        type=float,
+        help="temperatures (°C) this close to a neighbour are one sweep, where the file "
+        "does not name its sweeps (0.5)",
+    )
 
 
 def parse_lam(value):

@@ -12,6 +12,7 @@ import numpy as np
 
 from .._runtime._checks import show
 from ._atomic import write_atomically
+from ._columns import UNIT_FACTORS
 
 CONTACT_LABELS = ("receding", "growing")
 
@@ -38,14 +39,15 @@ def write_table(path, columns, *, comments=(), force: bool = False) -> None:
 
 
 # Units a table's optional units row may give (pyvisco writes one under the header),
-# as factors to SI; "-" or an empty cell is a dimensionless column.
+# as factors to SI; "-" or an empty cell is a dimensionless column.  Temperatures in
+# °C only: K is an offset, which DMA tables handle (`jkr_jax.io.read_dma`).
 UNITS = {
-    "modulus": {"Pa": 1.0, "kPa": 1e3, "MPa": 1e6, "GPa": 1e9},
-    "time": {"s": 1.0, "ms": 1e-3, "min": 60.0, "h": 3600.0},
-    "frequency": {"Hz": 1.0, "1/s": 1.0, "kHz": 1e3},
-    "angular frequency": {"rad/s": 1.0},
-    "temperature": {"C": 1.0, "°C": 1.0, "degC": 1.0},
-    "dimensionless": {"-": 1.0, "": 1.0, "1": 1.0},
+    "modulus": UNIT_FACTORS["modulus"],
+    "time": UNIT_FACTORS["time"],
+    "frequency": UNIT_FACTORS["frequency"],
+    "angular frequency": UNIT_FACTORS["angular"],
+    "temperature": {u: 1.0 for u, offset in UNIT_FACTORS["temperature"].items() if not offset},
+    "dimensionless": UNIT_FACTORS["dimensionless"],
 }
 
 
