@@ -1,5 +1,8 @@
 """Relaxation Prony series in files: CSV tables, ANSYS and Abaqus cards, the CLI's --model."""
 
+import warnings
+from pathlib import Path
+
 import numpy as np
 import pytest
 from files import columns
@@ -56,7 +59,7 @@ def test_ansys_card_as_written_by_hand(tmp_path):
     card.write_text(
         "/PREP7\n"
         "! a rubber\n"
-        "MP,EX,2,9.9e9\n"  # another material: ignored when material=1
+        "MP,EX,2,9.9e9\n"  # another material: refused unless one is chosen
         "MP,EX,1,3.0e7   ! instantaneous Young's modulus\n"
         "MP,NUXY,1,0.4999\n"
         "TB,PRONY,1,1,4,SHEAR\n"
@@ -65,7 +68,9 @@ def test_ansys_card_as_written_by_hand(tmp_path):
         "TB,PRONY,1,1,1,BULK\n"
         "TBDATA,1,0.5,1.0\n"
     )
-    relax = io.read_prony(card)
+    with pytest.raises(ValueError, match=r"holds 2 materials \(1, 2\); choose one"):
+        io.read_prony(card)  # material 2's EX would have scaled material 1's terms
+    relax = io.read_prony(card, material=1)
     np.testing.assert_allclose(relax.rho, [1e-4, 1e-2, 1.0, 100.0])
     np.testing.assert_allclose(relax.E, 3e7 * np.array([0.2, 0.3, 0.1, 0.05]))
     np.testing.assert_allclose(relax.E_inf, 3e7 * 0.35)
@@ -153,3 +158,140 @@ def test_sweep_and_simulate_take_a_card(tmp_path, capsys):
     assert cycle["force"].size == 40
     # a JKR cycle of the card's material: compressive under load, tensile before separation
     assert np.nanmax(cycle["force"]) > 0 > np.nanmin(cycle["force"])
+
+
+DATA = Path(__file__).parent / "data"
+HAND_CARD = (  # the material of test_ansys_card_as_written_by_hand
+    "MP,EX,1,3.0e7\nMP,NUXY,1,0.499\nTB,PRONY,1,1,4,SHEAR\n"
+    "TBDATA,1,0.2,1e-4,0.3,1e-2,0.1,1.0\nTBDATA,7,0.05,100.0\n"
+)
+
+
+def test_ansys_card_as_mpwrite_and_tbft_write_it(tmp_path):
+    """`/COM` lines, a *SET material parameter, MPTEMP/MPDATA in the R5.0 form, the
+    abbreviated TB,PRON,...,SHEA with TBFIELD, TBIN: the same material as by hand."""
+    written = io.read_prony(DATA / "ansys_mpwrite.mac")
+    hand = tmp_path / "hand.mac"
+    hand.write_text(HAND_CARD)
+    _same_material(written, io.read_prony(hand))
+    assert (written.poisson, written.modulus) == (0.499, "E")
+    assert io.read_prony(DATA / "ansys_mpwrite.mac", temperature=20.0).E_0 == 3e7
+    with pytest.raises(ValueError, match=r"no TB,PRONY temperature 50; the file has 20"):
+        io.read_prony(DATA / "ansys_mpwrite.mac", temperature=50.0)
+
+
+def test_ansys_tables_at_several_temperatures_need_one_chosen(tmp_path):
+    card = tmp_path / "hot_cold.mac"
+    card.write_text(
+        "MP,EX,1,3.0e7\nTB,PRONY,1,2,1,SHEAR\n"
+        "TBTEMP,20\nTBDATA,1,0.2,1e-4\nTBTEMP,50\nTBDATA,1,0.4,1e-2\n"
+    )
+    with pytest.raises(ValueError, match=r"2 TB,PRONY temperatures \(20, 50\); choose one"):
+        io.read_prony(card)  # the last temperature used to win silently
+    cold, hot = (io.read_prony(card, temperature=t) for t in (20, 50))
+    np.testing.assert_allclose([cold.rho[0], hot.rho[0]], [1e-4, 1e-2])
+    np.testing.assert_allclose([cold.E[0], hot.E[0]], [0.2 * 3e7, 0.4 * 3e7])
+
+
+def test_abaqus_files_with_several_materials_or_elastic_blocks(tmp_path):
+    two = tmp_path / "two.inp"
+    two.write_text(
+        "*MATERIAL, NAME=STEEL\n*ELASTIC\n2.1e11, 0.3\n"
+        "*MATERIAL, NAME=RUBBER\n*ELASTIC, MODULI=INSTANTANEOUS\n3.0e7, 0.499\n"
+        "*VISCOELASTIC, TIME=PRONY\n0.2, 0.2, 1e-4\n0.3, 0.3, 1e-2\n"
+    )
+    with pytest.raises(ValueError, match=r"2 \*MATERIALs \(STEEL, RUBBER\); choose one"):
+        io.read_prony(two)
+    rubber = io.read_prony(two, material="rubber")
+    assert (rubber.E_0, rubber.poisson) == (3e7, 0.499)
+    with pytest.raises(ValueError, match="material STEEL has no \\*VISCOELASTIC"):
+        io.read_prony(two, material="STEEL")
+
+
+@pytest.mark.parametrize(
+    "name, text, kwargs, match",
+    [
+        (
+            "a.mac",
+            "MP,EX,1,1e6\nTB,PRONY,1,1,1,SHEAR\nTBDATA\n",
+            {},
+            r"line 3: TBDATA needs a start location",
+        ),
+        ("a.mac", "MP,EX,1,1e6\nTB,PRONY,1,1,inf,SHEAR\n", {}, r"line 2: TB,PRONY NPTS .* 'inf'"),
+        ("a.mac", "MP,EX,1,1e6\nTB,PRONY,1,1,1.5,SHEAR\n", {}, r"line 2: .*whole number.*'1.5'"),
+        (
+            "a.mac",
+            "MP,EX,1,1e6\nTB,PRONY,1,1,1,SHEAR\nTBDATA,1.7,0.2,1e-4\n",
+            {},
+            r"line 3: TBDATA start location must be a whole number",
+        ),
+        ("a.mac", HAND_CARD, {"E_0": 1e6}, r"line 1: the card gives the instantaneous modulus"),
+        ("a.mac", HAND_CARD, {"poisson": 0.3}, r"line 2: the card gives Poisson's ratio 0.499"),
+        ("a.mac", HAND_CARD, {"material": 2}, r"no material 2; the file has 1"),
+        (
+            "a.inp",
+            "*ELASTIC, TYPE=ENGINEERING CONSTANTS\n3e6, 3e6, 3e6, 0.4, 0.4, 0.4, 1e6, 1e6\n"
+            "*VISCOELASTIC, TIME=PRONY\n0.5, 0.5, 0.01\n",
+            {},
+            r"a.inp, line 1: \*ELASTIC, TYPE=ENGINEERING CONSTANTS is not read",
+        ),
+        (
+            "a.inp",
+            "*ELASTIC\n1e6, 0.49\n*ELASTIC\n2e6, 0.49\n*VISCOELASTIC, TIME=PRONY\n0.5, 0.5, 0.01\n",
+            {},
+            r"line 3: a second \*ELASTIC in one material \(the first at line 1\)",
+        ),
+        ("a.inp", "*ELASTIC\n,,\n*VISCOELASTIC, TIME=PRONY\n0.5, 0.5, 0.01\n", {}, "line 2"),
+        (
+            "a.inp",
+            "*ELASTIC\n1e6, 0.49\n*VISCOELASTIC, TIME=PRONY\n0.5, 0.5, 0.01\n",
+            {"E_0": 2e6},
+            r"line 1: the card's \*ELASTIC gives the modulus",
+        ),
+        ("a.csv", "tau,E_i\n1e-320,1\ninf,1\n", {}, r"line 2: relaxation time \S+ s is outside"),
+        ("a.csv", "tau,E_i\n1e300,1\ninf,1\n", {}, r"line 2: relaxation time 1e\+300 s"),
+        ("a.csv", "tau,tau,E_i\n1,2,1\ninf,inf,1\n", {}, "two columns named 'tau'"),
+        ("a.csv", "tau,E_i,G_i\n1,2,1\ninf,1,1\n", {}, r"two modulus columns \(E_i, G_i\)"),
+    ],
+)
+def test_bad_cards_name_the_file_and_line(tmp_path, name, text, kwargs, match):
+    path = tmp_path / name
+    path.write_text(text)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # an error, not an overflow warning
+        with pytest.raises(ValueError, match=match):
+            io.read_prony(path, **kwargs)
+
+
+def test_an_implausible_card_modulus_is_flagged(tmp_path):
+    """An mm-t-s card gives MPa: EX = 3.0 read as 3 Pa would give a contact of mm on a
+    2 mm sphere; it is read, with a warning that names the likely cause."""
+    card = tmp_path / "mm.mac"
+    card.write_text(HAND_CARD.replace("3.0e7", "3.0"))
+    with pytest.warns(UserWarning, match=r"EX of material 1 = 3 .*mm-t-s cards give MPa"):
+        relax = io.read_prony(card)
+    assert relax.E_0 == 3.0
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        io.read_prony(DATA / "ansys_mpwrite.mac")  # 30 MPa: no warning
+
+
+@pytest.mark.parametrize("modulus, poisson", [("E", 0.3), ("G", 0.45), ("reduced", 0.5)])
+def test_the_packages_own_table_round_trips_poisson_and_the_kind(tmp_path, modulus, poisson):
+    series = jj.RelaxationProny(
+        1.0e6, [2.0e6, 5.0e6], [1e-4, 1e-2], modulus=modulus, poisson=poisson
+    )
+    path = tmp_path / "series.csv"
+    io.write_prony(series, path)
+    back = io.read_prony(path)
+    assert (back.modulus, back.poisson) == (modulus, poisson)
+    np.testing.assert_allclose(back.E, series.E, rtol=1e-15)
+    for kind in ("E", "G", "reduced"):  # E∞* was 40 % off for ν = 0.3 before
+        np.testing.assert_allclose(
+            jj.complex_modulus(back, OMEGA, modulus=kind, poisson=poisson),
+            jj.complex_modulus(series, OMEGA, modulus=kind, poisson=poisson),
+            rtol=1e-13,
+        )
+    other = 0.25 if poisson != 0.25 else 0.3
+    with pytest.raises(ValueError, match=f"says poisson {poisson!r} in its first line"):
+        io.read_prony(path, poisson=other)

@@ -170,13 +170,16 @@ def model_from_args(args):
     if args.model is not None and not is_json(args.model):
         import jkr_jax as jj
 
-        relax = io.read_prony(
-            args.model,
-            modulus=args.modulus,
-            poisson=args.poisson,
-            E_inf=args.long_term,
-            E_0=args.instantaneous,
-        )
+        with printed_notes():  # an implausible modulus is read, with a note
+            relax = io.read_prony(
+                args.model,
+                modulus=args.modulus,
+                poisson=args.poisson,
+                E_inf=args.long_term,
+                E_0=args.instantaneous,
+                material=args.material,
+                temperature=args.card_temperature,
+            )
         model = jj.relaxation_to_creep(relax)
         print(
             f"{args.model}: {relax.E.size}-term relaxation Prony series ({relax.modulus} "
@@ -397,6 +400,16 @@ def model_arguments(p, *, k, E_inf):
         type=parse_positive_float,
         metavar="PA",
         help="Prony file with normalised terms: long-term modulus, Pa",
+    )
+    p.add_argument(
+        "--material",
+        help="FE card holding several materials: which (ANSYS number, Abaqus NAME)",
+    )
+    p.add_argument(
+        "--card-temperature",
+        dest="card_temperature",
+        type=float,
+        help="ANSYS table given at several temperatures (TBTEMP): which, °C",
     )
     p.add_argument(
         "--k", type=parse_positive_float, default=k, help=f"three-element E_inf/E_0 ({k})"
