@@ -48,7 +48,7 @@ from ._rheometer._fit import (
     rheology_problem_fields,
 )
 from ._rheometer._moduli import reduced_factor
-from ._rheometer._shift import MasterCurve, shift_function
+from ._rheometer._shift import MasterCurve, check_temperature, shift_function
 from ._runtime._arrays import as_array, x64
 from ._runtime._checks import check_positive, show
 from ._runtime._programs import stored
@@ -507,6 +507,11 @@ def prepare(
     known_noise = sigma is not None
     inv_s = G / inv.column("sigma", sigma, n) if known_noise else np.full(n, 1.0 / NOISE_GUESS)
     dma = _rheology_part(rheology, rheology_sigma, rheology_weight, modulus, poisson, known_noise)
+    if dma is not None and E_inf is not None:  # it would be silently replaced by the fit's
+        raise ValueError(
+            f"E_inf = {show(E_inf)} with rheometer data: the joint fit fits E_inf* to them "
+            "(FitResult.E_inf); drop E_inf, or fit without rheology"
+        )
     if dma is not None and sigma0 is not None and E_inf is None:
         E_inf = dma["E_star"]  # fitted: E_inf* of the rheometer data starts it
     zone = check_zone(zone)
@@ -754,7 +759,7 @@ def fit(
         if temperature is None or shift is None:
             raise ValueError("time-temperature superposition needs both temperature and shift")
         V = inv.column("V", V)
-        T = np.broadcast_to(np.asarray(temperature, np.float64), V.shape)
+        T = check_temperature("temperature", temperature, V.size)
         log_aT = np.asarray(shift_function(shift)(T), np.float64)
         V = V * 10.0**log_aT
     prepared = prepare(V, G, contact, **options)

@@ -21,6 +21,7 @@ import pytest
 
 import jkr_jax as jj
 from jkr_jax import io
+from jkr_jax.cli import main
 
 # --- reductions ---------------------------------------------------------------------
 
@@ -540,3 +541,71 @@ def test_fit_of_data_beyond_float64_dwell_times_fails_at_once(scale):
     d = io.read_adhesion(data.path("adhesion.csv"))
     with pytest.raises(ValueError, match=r"dwell times eps_inf/V .* beyond 1e±200 s"):
         jj.fit(d["velocity"] * scale, d["G"], d["contact"], eps_inf=1e-6)
+
+
+def test_outputs_that_are_devices_or_twice_the_same_file_are_refused(tmp_path, capsys):
+    """`--out /dev/null` was written into /dev (and with --force would have replaced the
+    device); `sweep --out s.png` wrote its table and then its plot over it."""
+    with pytest.raises(FileExistsError, match="/dev/null is not a regular file"):
+        io.OutputSet([os.devnull], force=True)
+    with pytest.raises(ValueError, match="s.png would be written twice"):
+        io.OutputSet([tmp_path / "s.png", tmp_path / "s.png"])
+    code = main(["sweep", "--k", "0.1", "--points", "3", "--out", str(tmp_path / "s.png")])
+    assert code == 2 and "would be written twice" in capsys.readouterr().err
+    assert not (tmp_path / "s.png").exists()
+    code = main(["sweep", "--k", "0.1", "--points", "3", "--out", os.devnull, "--force"])
+    assert code == 2 and "not a regular file" in capsys.readouterr().err
+
+
+def test_a_command_that_fails_before_writing_leaves_no_folder(tmp_path, capsys):
+    """`compare --out DIR` used to create DIR before reading its model; an error (or
+    Ctrl-C) there left an empty folder behind."""
+    out = tmp_path / "cmp"
+    code = main(["compare", "--model", str(tmp_path / "missing.json"), "--out", str(out)])
+    assert code != 0 and not out.exists()
+    staged = io.OutputSet([out / "x.csv"], folder=out)
+    assert not out.exists()  # made when the block starts, not when the set is checked
+    with staged:
+        assert out.is_dir()
+        io.write_table(out / "x.csv", {"a": [1.0]})
+    assert (out / "x.csv").exists()
+
+
+def test_a_modulus_the_joint_fit_would_replace_is_refused(tmp_path, capsys):
+    """`fit --rheology DMA --E-inf 5e6` fitted E_inf* and ignored 5e6 without a word."""
+    from jkr_jax import data
+
+    args = ["fit", str(data.path("adhesion.csv")), "--eps-inf", "1e-6", "--E-inf", "5e6"]
+    code = main([*args, "--rheology", str(data.path("dma.csv")), "--out", str(tmp_path / "r")])
+    assert code == 2 and "drop --E-inf" in capsys.readouterr().err
+    table = io.read_dma(data.path("dma.csv"))
+    rheology = jj.RheologyData(table["omega"], table["storage"], table["loss"])
+    with pytest.raises(ValueError, match=r"E_inf = 5000000.0 with rheometer data"):
+        jj.fit([1e-6, 1e-5], [0.1, 0.2], "receding", eps_inf=1e-6, E_inf=5e6, rheology=rheology)
+
+
+@pytest.mark.parametrize(
+    "T_ref, temperature, match",
+    [
+        (float("nan"), None, r"T_ref must be a finite temperature .* got nan"),
+        (-300.0, None, r"T_ref must be a finite temperature above absolute zero"),
+        (20.0, "nan", r"temperature\[0\] must be a finite temperature"),
+    ],
+)
+def test_master_curve_and_shifted_fits_name_the_bad_temperature(T_ref, temperature, match):
+    """`master --T-ref nan` said "omega must be positive"; NaN temperatures in a shifted
+    fit said "V must be positive"; a wrong-length temperature was a broadcast error."""
+    from jkr_jax import data
+
+    t = io.read_dma(data.path("dma_sweeps.csv"))
+    T = t["temperature"] if temperature is None else np.full(t["omega"].size, np.nan)
+    with pytest.raises(ValueError, match=match):
+        jj.fit_master_curve(T, t["omega"], t["storage"], t["loss"], T_ref=T_ref)
+    a = io.read_adhesion(data.path("adhesion.csv"))
+    shift = ("wlf", 8.86, 101.6, 20.0)
+    with pytest.raises(ValueError, match=r"temperature\[0\] must be a finite temperature"):
+        jj.fit(a["velocity"], a["G"], a["contact"], eps_inf=1e-6,
+               temperature=np.full(a["velocity"].size, np.nan), shift=shift)  # fmt: skip
+    with pytest.raises(ValueError, match=r"temperature has 3 values; give one per point"):
+        jj.fit(a["velocity"], a["G"], a["contact"], eps_inf=1e-6, temperature=[20.0] * 3,
+               shift=shift)  # fmt: skip

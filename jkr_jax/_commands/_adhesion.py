@@ -305,6 +305,11 @@ def fit_command(args) -> int:
         raise UserError(
             "--sigma0 needs --E-inf (the reduced relaxed modulus, Pa) or --rheology DMA.csv"
         )
+    if args.E_inf is not None and args.rheology is not None:  # it used to be ignored
+        raise UserError(
+            f"--E-inf {args.E_inf:g} with --rheology: the joint fit fits E_inf* to the "
+            "rheometer data; drop --E-inf"
+        )
     stem = args.out[:-5] if args.out.endswith(".json") else args.out
     if args.out.endswith(("/", os.sep)) or os.path.isdir(args.out) or not os.path.basename(stem):
         raise UserError(

@@ -16,6 +16,10 @@ def _check_target(path, force):
     """Refuse, before any work, an output that cannot or must not be written."""
     if path.endswith(("/", os.sep)) or os.path.isdir(path):
         raise IsADirectoryError(f"{path} is a folder; give a file name (e.g. {path}/result.json)")
+    if os.path.exists(path) and not os.path.isfile(path):  # /dev/null, a pipe, a socket
+        raise FileExistsError(
+            f"{path} is not a regular file (a device or a pipe); give a file name to write"
+        )
     if os.path.exists(path) and not force:
         raise FileExistsError(f"{path} exists; pass --force (force=True) to overwrite it")
     directory = os.path.dirname(os.path.abspath(path))
@@ -85,33 +89,44 @@ class OutputSet:
     exit the staged files replace the targets (files they replace are kept aside
     until all are in place, and put back if any rename fails); on an error or an
     interrupt the temporaries are deleted and nothing the user had is touched.
-    ``folder``: created for the set if missing, and removed again if it stays empty.
+    ``folder``: created for the set when the block starts (not before: an error or an
+    interrupt before it leaves nothing behind), removed again if it stays empty.  Two
+    paths naming one file are refused (``--out s.png`` for a table and its plot).
     """
 
     def __init__(self, paths, *, force: bool = False, folder=None):
         self.force = force
         self.folder = None if folder is None else os.fspath(folder)
-        self._made_folder = False
+        self._made_folder = self._pending_folder = False
         if self.folder is not None and not os.path.isdir(self.folder):
             if os.path.exists(self.folder):
                 raise NotADirectoryError(f"{self.folder} exists and is not a folder")
             parent = os.path.dirname(os.path.abspath(self.folder))
             if not os.path.isdir(parent):
                 raise FileNotFoundError(f"cannot create {self.folder}: {parent} does not exist")
-            os.makedirs(self.folder)
-            self._made_folder = True
+            self._pending_folder = True
         self.paths = [os.fspath(p) for p in paths]
-        self.targets = {os.path.abspath(p): p for p in self.paths}
+        self.targets = {}
+        for p in self.paths:
+            if os.path.abspath(p) in self.targets:
+                raise ValueError(
+                    f"{p} would be written twice: two outputs of this job have that name "
+                    "(a table named .png?); give the output another name"
+                )
+            self.targets[os.path.abspath(p)] = p
         self._staged = {}  # absolute target -> temporary
-        try:
-            folders = {_check_target(path, force) for path in self.paths}
-            for directory in folders:  # writable? (a real file: os.access lies for root)
-                fd, probe = _temporary(directory, "probe")
-                os.close(fd)
-                _remove(probe)
-        except BaseException:
-            self._cleanup_folder()
-            raise
+        pending = os.path.abspath(self.folder) if self._pending_folder else None
+        folders = set()
+        for path in self.paths:
+            directory = os.path.dirname(os.path.abspath(path))
+            if directory == pending:  # inside the folder still to make: its parent is probed
+                folders.add(os.path.dirname(pending))
+            else:
+                folders.add(_check_target(path, force))
+        for directory in folders:  # writable? (a real file: os.access lies for root)
+            fd, probe = _temporary(directory, "probe")
+            os.close(fd)
+            _remove(probe)
 
     def stage(self, path, content):
         target = os.path.abspath(path)
@@ -120,6 +135,9 @@ class OutputSet:
         self._staged[target] = _write_temporary(path, content)
 
     def __enter__(self):
+        if self._pending_folder and not os.path.isdir(self.folder):
+            os.makedirs(self.folder)
+            self._made_folder = True
         self._token = _ACTIVE_SET.set(self)
         return self
 

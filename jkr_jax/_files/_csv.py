@@ -154,24 +154,24 @@ def read_table(
             if j >= len(row):
                 raise ValueError(f"{path}, line {line}: no value in column {show(name)}")
             cell = row[j].strip()
-            if name in text:
-                cells.append(cell)
-                continue
-            try:
-                value = float(cell)
-            except ValueError:
-                raise ValueError(
-                    f"{path}, line {line}, column {show(name)}: not a number: {show(cell)}"
-                ) from None
-            if not math.isfinite(value):
-                raise ValueError(
-                    f"{path}, line {line}, column {show(name)}: not finite: {show(cell)}"
-                )
-            cells.append(value)
+            cells.append(cell if name in text else finite_cell(path, line, name, cell))
         out[name] = np.asarray(cells, dtype=str if name in text else np.float64)
         if name in factors:
             out[name] = out[name] * factors[name]
     return out
+
+
+def finite_cell(path, line, name, cell: str) -> float:
+    """A table cell as a finite float; a ValueError names the file, line and column."""
+    try:
+        value = float(cell)
+    except ValueError:
+        raise ValueError(
+            f"{path}, line {line}, column {show(name)}: not a number: {show(cell)}"
+        ) from None
+    if not math.isfinite(value):
+        raise ValueError(f"{path}, line {line}, column {show(name)}: not finite: {show(cell)}")
+    return value
 
 
 def read_text(path) -> str:

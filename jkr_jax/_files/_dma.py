@@ -35,7 +35,7 @@ from ._columns import (
     column_meaning,
     unit_factor,
 )
-from ._csv import is_number, read_text
+from ._csv import finite_cell, is_number, read_text
 
 KELVIN_OFFSET = 273.15
 # readings of one sweep wander by a few 0.01 K: temperatures closer than this (sorted,
@@ -118,6 +118,17 @@ def _read_delimited(path, text, columns):
     return _Raw("table", [h.strip() for h in header], units, units_line, body)
 
 
+def _block_names(path, number, names, cells, block):
+    """A block's column names, which must be the first block's (one table per file)."""
+    found = [c.strip() for c in cells]
+    if names is not None and found != names:
+        raise ValueError(
+            f"{path}, line {number}: {block} has other columns than the first; export the "
+            "steps one file each"
+        )
+    return found
+
+
 _STEP = re.compile(r"^\s*\[step\]\s*$", re.I)
 
 
@@ -140,13 +151,7 @@ def _read_trios(path, text):
             continue
         expect_name = False
         if head == "variables":
-            found = [c.strip() for c in cells[1:]]
-            if names is not None and found != names:
-                raise ValueError(
-                    f"{path}, line {number}: the step {step!r} has other variables than "
-                    "the first; export the steps one file each"
-                )
-            names = found
+            names = _block_names(path, number, names, cells[1:], f"the step {step!r}")
         elif head == "units":
             units, units_line = cells[1:], number
         elif head == "number of points" or head.startswith(("filename", "instrument")):
@@ -183,13 +188,7 @@ def _read_rheocompass(path, text):
                 step = " ".join(c.strip() for c in cells[1:] if c.strip())
             continue
         if _INTERVAL.match(cells[0]):
-            found = [c.strip() for c in cells[1:]]
-            if names is not None and found != names:
-                raise ValueError(
-                    f"{path}, line {number}: an interval with other columns than the "
-                    "first; export the intervals one file each"
-                )
-            names = found
+            names = _block_names(path, number, names, cells[1:], "an interval")
             units = None
             continue
         if names is not None and units is None and not _has_number(cells[1:]):
@@ -240,17 +239,7 @@ def _values(path, raw: _Raw, j: int, column: Column):
         cell = cells[j].strip() if j < len(cells) else ""
         if not cell:
             raise ValueError(f"{path}, line {line}: no value in column {show(column.name)}")
-        try:
-            value = float(cell)
-        except ValueError:
-            raise ValueError(
-                f"{path}, line {line}, column {show(column.name)}: not a number: {show(cell)}"
-            ) from None
-        if not math.isfinite(value):
-            raise ValueError(
-                f"{path}, line {line}, column {show(column.name)}: not finite: {show(cell)}"
-            )
-        out[i] = value
+        out[i] = finite_cell(path, line, column.name, cell)
     return out * factor + offset, written
 
 

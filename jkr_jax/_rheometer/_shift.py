@@ -29,13 +29,30 @@ from .. import _inverse as inv
 from .._inverse import IdentifiabilityWarning
 from .._inverse._knobs import SpectrumGrid
 from .._runtime._arrays import is_concrete, x64
-from .._runtime._checks import check_finite, show
+from .._runtime._checks import show
 from .._runtime._xla import fast_jit
 from ._fit import RheologyFit, fit_rheology, rheology_columns
 
 R_GAS = 8.314462618  # J/(mol K)
 KELVIN = 273.15
 SHIFTS = ("wlf", "arrhenius", "free")
+
+
+def check_temperature(name: str, T, size: int | None = None) -> np.ndarray:
+    """``T`` (°C) as a float64 array, finite and above absolute zero, with ``size``
+    values (or one, broadcast) when given; a ValueError names the first bad value."""
+    values = np.asarray(T, np.float64)
+    flat = values.reshape(-1)
+    if size is not None and flat.size not in (1, size):
+        raise ValueError(f"{name} has {flat.size} values; give one per point ({size}) or one")
+    bad = np.flatnonzero(~(np.isfinite(flat) & (flat > -KELVIN)))
+    if bad.size:
+        i = int(bad[0])
+        where = f"{name}[{i}]" if flat.size > 1 else name
+        raise ValueError(
+            f"{where} must be a finite temperature above absolute zero (°C), got {show(flat[i])}"
+        )
+    return values if size is None else np.broadcast_to(flat, (size,)) if flat.size == 1 else flat
 
 
 def wlf_shift(T, C1, C2, T_ref):
@@ -319,7 +336,8 @@ def fit_master_curve(
     T = np.asarray(temperature, np.float64).reshape(-1)
     if T.size != omega.size:
         raise ValueError(f"temperature has {T.size} values but omega has {omega.size}")
-    check_finite("temperature", T)
+    check_temperature("temperature", T)
+    check_temperature("T_ref", T_ref)
     T_ref = float(T_ref)
     temps, group = _groups(T, omega)
     if shift == "free" and T_ref not in temps:
