@@ -176,11 +176,11 @@ MUTATIONS = (
     ),
     Mutation(
         "unit-mpa",
-        "jkr_jax/_files/_csv.py",
-        '"modulus": {"Pa": 1.0, "kPa": 1e3, "MPa": 1e6, "GPa": 1e9}',
-        '"modulus": {"Pa": 1.0, "kPa": 1e3, "MPa": 1e3, "GPa": 1e9}',
+        "jkr_jax/_files/_columns.py",
+        '"Pa": 1.0, "kPa": 1e3, "MPa": 1e6, "GPa": 1e9,',
+        '"Pa": 1.0, "kPa": 1e3, "MPa": 1e3, "GPa": 1e9,',
         "MPa read as kPa in a column's unit",
-        ("tests/test_io.py", "tests/test_cli_rheometer.py", "tests/test_prony_files.py"),
+        ("tests/test_io.py", "tests/test_dma_files.py", "tests/test_prony_files.py"),
     ),
     Mutation(
         "abaqus-tau-column",

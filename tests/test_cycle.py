@@ -402,7 +402,8 @@ def test_a_penetration_of_metres_slides_at_the_growing_band_end_and_replays():
     progress", at 1.4 ms).  Slaved (h = 0), it rides the band's end to the hold, and
     the replay repeats it."""
     model = jj.ThreeElement(**MATERIAL)
-    res = cycle(model, METRES, "displacement")
+    with pytest.warns(UserWarning, match=r"reaches .* 22 R .*assumes a << R"):
+        res = cycle(model, METRES, "displacement")  # metres on a 2 mm sphere: said
     assert [e[1] for e in res.events] == ["contact", "separation"]
     loading = (res.time > 0.01) & (res.time < METRES[0][1])
     assert set(res.mode[loading]) == {"slaved"}

@@ -99,6 +99,18 @@ def test_unit_suffixed_names_set_kind_and_units_and_repeats_are_merged():
         io.read_dma(_path("unit_suffixed_sweeps.csv"), modulus="E")
 
 
+def test_eplexor_export_reads_youngs_moduli_and_skips_points_without_values():
+    table = io.read_dma(_path("eplexor_export.csv"))
+    assert table["modulus"] == "E"  # E', E'' name Young's moduli
+    assert [s["points"] for s in table["sweeps"]] == [7, 7, 7]
+    assert "1 point without a value (---) left out: line 24" in table["notes"]
+    assert [round(s["T"], 6) for s in table["sweeps"]] == [129.99, 149.99, 169.99]  # means
+    # the fixture's moduli are the set points' (130, 150, 170 °C); E = 3G; f to 6 digits
+    storage, loss = _exact(dict(table, temperature=np.round(table["temperature"])))
+    np.testing.assert_allclose(table["storage"], 3 * storage, rtol=1e-6)
+    np.testing.assert_allclose(table["loss"], 3 * loss, rtol=1e-5)
+
+
 def test_headerless_files_need_their_columns_named():
     with pytest.raises(ValueError, match=r"line 2: no header row.*columns="):
         io.read_dma(_path("respect_gst.dat"))
@@ -125,6 +137,12 @@ def test_complex_modulus_with_phase_angle_or_tan_delta():
         ("omega,G',tan_delta\n1,2.0,0.5\n2,3.0,0.25\n", [2.0, 3.0], [1.0, 0.75]),
         ("omega,|G*|,tan(delta)\n1,5.0,0.75\n2,13.0,2.4\n", [4.0, 5.0], [3.0, 12.0]),
         ("omega;G' [kPa];G'' [kPa]\n1;2,0;1\n", None, None),
+        (  # TRIOS's plain CSV: names over a units row, columns we do not read
+            "Angular frequency,Storage modulus,Loss modulus,Oscillation strain,Step time\n"
+            "rad/s,kPa,kPa,%,s\n1,2.0,1.0,0.5,10\n2,3.0,0.5,0.5,20\n",
+            [2e3, 3e3],
+            [1e3, 0.5e3],
+        ),
     ],
 )
 def test_other_column_pairs_and_delimiters(tmp_path, text, storage, loss):
@@ -176,3 +194,10 @@ def test_master_command_reads_a_trios_export_as_it_comes(tmp_path, capsys):
     shift = io.read_table(tmp_path / "M_shift.csv", ["T", "log_aT"])
     exact = _make.log_shift(shift["T"])
     np.testing.assert_allclose(shift["log_aT"], exact, atol=0.03)
+
+
+def test_the_rheology_command_asks_for_the_columns_of_a_headerless_file(tmp_path, capsys):
+    args = ["rheology", _path("respect_gst.dat"), "--out", str(tmp_path / "R.json")]
+    assert main(args) == 2
+    err = capsys.readouterr().err
+    assert "no header row" in err and "--columns" in err and not (tmp_path / "R.json").exists()

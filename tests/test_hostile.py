@@ -609,3 +609,24 @@ def test_master_curve_and_shifted_fits_name_the_bad_temperature(T_ref, temperatu
     with pytest.raises(ValueError, match=r"temperature has 3 values; give one per point"):
         jj.fit(a["velocity"], a["G"], a["contact"], eps_inf=1e-6, temperature=[20.0] * 3,
                shift=shift)  # fmt: skip
+
+
+def test_out_of_range_frequencies_are_refused_before_building_a_grid():
+    """ω = 1e-300 rad/s built a grid of ~1000 modes and ran for minutes."""
+    with pytest.raises(ValueError, match=r"omega\[0\] = 1e-300 rad/s is outside 1e-15\.\.1e\+15"):
+        jj.fit_rheology(np.array([1e-300, 1.0, 2.0]), [1e6, 1e6, 1e6], [1e5, 1e5, 1e5])
+
+
+@pytest.mark.slow
+def test_an_mm_t_s_card_gets_a_note_and_its_oversized_contact_a_warning(tmp_path, capsys):
+    """EX = 3.0 of an mm-t-s card (MPa) read as Pa: E* = 0.79 Pa and a 7 mm contact on a
+    2 mm sphere went by without a word."""
+    card = tmp_path / "mm.mac"
+    card.write_text(
+        "MP,EX,1,3.0\nMP,NUXY,1,0.499\nTB,PRONY,1,1,2,SHEAR\nTBDATA,1,0.4,1e-2,0.3,1.0\n"
+    )
+    out = tmp_path / "cycle.csv"
+    assert main(["simulate", "--model", str(card), "--out", str(out), "--quiet"]) == 0
+    err = capsys.readouterr().err
+    assert "note: " in err and "mm-t-s cards give MPa" in err
+    assert re.search(r"note: the contact radius reaches [\d.e-]+ m, [\d.]+ R .*a << R", err)

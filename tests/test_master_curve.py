@@ -211,7 +211,11 @@ def test_adhesion_data_at_several_temperatures_shift_onto_one_curve():
         (lambda T, w: (np.full_like(T, 20.0), w), {}, "2 or more temperatures"),
         (lambda T, w: (T, w), {"T_ref": 25.0, "shift": "free"}, "T_ref must be a measured"),
         (lambda T, w: (T, w), {"shift": "williams"}, "shift must be one of"),
-        (lambda T, w: (np.where(T == -20, np.nan, T), w), {}, "temperature must be finite"),
+        (
+            lambda T, w: (np.where(T == -20, np.nan, T), w),
+            {},
+            r"temperature\[\d+\] must be a finite temperature",
+        ),
     ],
 )
 def test_bad_sweeps_are_named(change, kwargs, match):

@@ -515,7 +515,7 @@ def simulate(args) -> int:
         values = [0.0, 2e-3, 2e-3, -3e-3]
     if len(times) != len(values):
         raise UserError(f"--times has {len(times)} values but --values has {len(values)}")
-    with progress_bar(args, total=1, desc="simulate", unit="cycle") as bar:
+    with progress_bar(args, total=1, desc="simulate", unit="cycle") as bar, printed_notes():
         res = jj.jkr_cycle(
             model,
             times,

@@ -2,6 +2,7 @@
 segments, folds, jumps and separation along an imposed history."""
 
 import math
+import warnings
 
 import diffrax as dfx
 import numpy as np
@@ -49,6 +50,7 @@ from ._scene import (
 from ._segment import integrate_segment, runaway_tail, settle
 
 MAX_SEGMENTS = 10_000
+SMALL_CONTACT = 0.5  # a contact radius beyond this fraction of R is warned of
 STALL_LIMIT = 200  # segments in a row that barely advance: the cycle is stuck
 # a slow segment pauses after SLAVE_BUDGET steps, or starts after SLAVE_CHATTER segments
 # in a row that barely advanced; if there the edge's relaxation rate −∂h/∂ln a
@@ -182,7 +184,21 @@ def jkr_cycle(
             zone,
         )  # fmt: skip
         scene = scene_for(model, setting, lanes=lane_bucket(n_save))
-        return _simulate(scene, setting, n_save, rtol, atol, max_steps)
+        result = _simulate(scene, setting, n_save, rtol, atol, max_steps)
+    _check_small_contact(result, float(R))
+    return result
+
+
+def _check_small_contact(result, R):
+    """Warn where the contact outgrows the sphere: JKR's half-space takes a ≪ R, and a
+    radius beyond R is a modulus in the wrong unit (an mm-t-s card's MPa read as Pa)."""
+    a = np.nanmax(np.asarray(result.radius, np.float64), initial=0.0)
+    if a > SMALL_CONTACT * R:
+        warnings.warn(
+            f"the contact radius reaches {a:.3g} m, {a / R:.2g} R (R = {R:g} m): the JKR "
+            "theory assumes a << R; is the modulus (E_inf*) in Pa?",
+            stacklevel=3,
+        )
 
 
 def _simulate(scene, setting, n_save, rtol, atol, max_steps):

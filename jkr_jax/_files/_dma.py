@@ -18,6 +18,7 @@ import re
 
 import numpy as np
 
+from .._rheometer._fit import OMEGA_RANGE
 from .._runtime._checks import show
 from ._columns import (
     ANGULAR,
@@ -43,8 +44,6 @@ KELVIN_OFFSET = 273.15
 TEMPERATURE_TOLERANCE = 0.5
 # frequencies of one sweep within this relative distance are one point, repeated
 REPEAT_TOLERANCE = 1e-3
-# data outside these ranges is a unit mistake or garbage, not a material
-OMEGA_RANGE = (1e-15, 1e15)  # rad/s, a master curve's reduced frequencies included
 
 
 @dataclasses.dataclass
@@ -340,9 +339,56 @@ def read_dma(path, *, modulus=None, columns=None, temperature_tolerance=None) ->
     return _assemble(path, raw, modulus, float(tolerance))
 
 
+# the pairs of columns that give storage and loss, in the order they are preferred
+_MODULUS_PAIRS = (
+    (STORAGE, LOSS),
+    (COMPLEX, PHASE),
+    (STORAGE, TAN_DELTA),
+    (COMPLEX, TAN_DELTA),
+    (LOSS, TAN_DELTA),
+)
+# what an instrument writes where it has no value (EPLEXOR: ---)
+NO_VALUE = ("---", "--", "n/a", "N/A")
+
+
+def _used(found: dict) -> dict:
+    """The columns the data are taken from: the frequencies, the first pair of moduli
+    the file has, temperature, sweep and sigma; other recognised columns (a tan δ
+    beside E′ and E″) are not read, so that their gaps do not matter."""
+    pair = next((p for p in _MODULUS_PAIRS if all(q in found for q in p)), ())
+    keep = {ANGULAR, FREQUENCY, TEMPERATURE, SWEEP, SIGMA_STORAGE, SIGMA_LOSS, *pair}
+    if not pair:  # the error names what is missing
+        keep |= {STORAGE, LOSS, COMPLEX}
+    return {q: v for q, v in found.items() if q in keep}
+
+
+def _drop_empty_points(raw: _Raw, found: dict, notes: list) -> _Raw:
+    """``raw`` without the points whose used cells say `NO_VALUE`, said in the notes."""
+    empty = [
+        any(j < len(cells) and cells[j].strip() in NO_VALUE for j, _ in found.values())
+        for _, cells in raw.rows
+    ]
+    if not any(empty):
+        return raw
+    lines = [line for (line, _), e in zip(raw.rows, empty) if e]
+    notes.append(
+        f"{len(lines)} point{'s' if len(lines) > 1 else ''} without a value ("
+        f"{'/'.join(NO_VALUE[:1])}) left out: line{'s' if len(lines) > 1 else ''} "
+        + ", ".join(map(str, lines[:5]))
+        + (" ..." if len(lines) > 5 else "")
+    )
+    keep = [not e for e in empty]
+    rows = [r for r, k in zip(raw.rows, keep) if k]
+    steps = None if raw.steps is None else [x for x, k in zip(raw.steps, keep) if k]
+    return dataclasses.replace(raw, rows=rows, steps=steps)
+
+
 def _assemble(path, raw: _Raw, modulus, tolerance):
     notes = []
-    found = _columns_of(path, raw)
+    found = _used(_columns_of(path, raw))
+    raw = _drop_empty_points(raw, found, notes)
+    if not raw.rows:
+        raise ValueError(f"{path}: no data rows with values")
     header = ", ".join(raw.names)
     values, units = {}, {}
     for quantity, (j, column) in found.items():

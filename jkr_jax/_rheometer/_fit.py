@@ -82,12 +82,24 @@ def plateaus_reached(theta, problem, cfg) -> tuple[bool, bool]:
     return bool(tan[0] <= PLATEAU_TAN * peak), bool(tan[-1] <= PLATEAU_TAN * peak)
 
 
+# the angular frequencies DMA data may have (rad/s), a master curve's reduced ones too
+OMEGA_RANGE = (1e-15, 1e15)
+
+
 def rheology_columns(omega, storage, loss, sigma_storage, sigma_loss, frequency=None):
     """Checked ``(ω, M′, M″, 1/s′, 1/s″, known_noise)`` of DMA data (NumPy, float64)."""
     omega = angular_frequency_host(omega, frequency).reshape(-1)
     n = omega.size
     if n < 2:
         raise ValueError(f"need at least 2 rheometer points, got {n}")
+    lo, hi = OMEGA_RANGE  # 1e-300 rad/s would build a grid of ~1000 modes, minutes long
+    outside = np.flatnonzero((omega < lo) | (omega > hi))
+    if outside.size:
+        i = int(outside[0])
+        raise ValueError(
+            f"omega[{i}] = {omega[i]:.6g} rad/s is outside {lo:g}..{hi:g} rad/s, where no "
+            "rheometer (or master curve) reaches: a unit mistake?"
+        )
     storage = inv.column("storage", storage, n, "omega")
     loss = inv.column("loss", loss, n, "omega")
     if (sigma_storage is None) != (sigma_loss is None):

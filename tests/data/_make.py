@@ -131,6 +131,25 @@ def complex_and_phase():
     _write("complex_phase.csv", "\n".join(rows) + "\n")
 
 
+def eplexor():
+    """A Netzsch Gabo EPLEXOR export saved as CSV, as pyvisco reads it: names f, E',
+    E'', |E*|, tan delta, T over a units row (Hz, MPa, °C), '---' where the instrument
+    has no value, Young's moduli (E = 3G)."""
+    rows = ["f,E',E'',|E*|,tan delta,T", "Hz,MPa,MPa,MPa,-,°C"]
+    f = np.logspace(-1, 2, 7)
+    for T in SET_POINTS:
+        storage, loss = shear(2 * math.pi * f, T)
+        storage, loss = 3 * storage / 1e6, 3 * loss / 1e6
+        for i in range(f.size):
+            reading = T - 0.04 + 0.01 * i
+            rows.append(
+                f"{f[i]:.6g},{storage[i]:.9g},{loss[i]:.9g},"
+                f"{math.hypot(storage[i], loss[i]):.9g},{loss[i] / storage[i]:.6g},{reading:.2f}"
+            )
+    rows.append(f"{f[-1] * 2:.6g},{storage[-1]:.9g},---,---,---,{SET_POINTS[-1]:.2f}")
+    _write("eplexor_export.csv", "\n".join(rows) + "\n")
+
+
 if __name__ == "__main__":
     import jax
 
@@ -140,3 +159,4 @@ if __name__ == "__main__":
     unit_suffixed()
     headerless()
     complex_and_phase()
+    eplexor()
