@@ -27,7 +27,7 @@ import numpy as np
 from jaxtyping import Array, ArrayLike, Float
 
 from ._quadrature import composite, normal_rule
-from ._runtime._arrays import as_array, host_or_traced, is_concrete
+from ._runtime._arrays import as_array, host_or_traced, is_concrete, tracing
 from ._runtime._buckets import zero_padded_modes
 from ._runtime._checks import check_constraints, positive_finite
 
@@ -205,7 +205,7 @@ def mode_padded(model):
     of nearby mode counts share one compiled program (a few padded modes run as fast;
     a new mode count would compile `g_eff` anew).  Anything else, or a traced Prony, is
     returned as it is."""
-    if type(model) is not Prony or not is_concrete(model):
+    if type(model) is not Prony or not is_concrete(model) or tracing():
         return model
     padded = zero_padded_modes(model.c, model.tau)
     return model if padded is None else Prony(*padded, model.E_inf)

@@ -80,8 +80,11 @@ def test_rheology_command_writes_a_model_plots_and_a_card(tmp_path, capsys):
     assert "--force" in capsys.readouterr().err
     sweep = tmp_path / "sweep.csv"
     assert (
-        main(["sweep", "--model", str(out), "--points", "3", "--out", str(sweep), "--quiet"]) == 0
-    )
+        main(["sweep", "--model", str(out), "--points", "3", "--out", str(sweep), "--quiet"]) == 2
+    )  # a rheology model is in pascals: eps0 = 1 would be a metre-sized zone
+    assert "give --eps-inf M" in capsys.readouterr().err
+    argv = ["sweep", "--model", str(out), "--eps-inf", "1e-6", "--points", "3", "--out"]
+    assert main([*argv, str(sweep), "--quiet"]) == 0
     assert columns(sweep)["g_eff_receding"].size == 3
 
 
@@ -151,3 +154,10 @@ def test_fit_shifts_adhesion_data_measured_at_several_temperatures(tmp_path, cap
         assert saved.k == pytest.approx(demo.k, abs=0.01 * demo.k_sd)
     assert main([*base, "--shift", "wlf:1,2", "--out", str(tmp_path / "d.json")]) == 2
     assert "wlf:C1,C2,T_ref" in capsys.readouterr().err
+
+
+def test_rheology_has_no_sampling_option_to_ignore(capsys):
+    """`rheology --uncertainty sample` was accepted and silently gave Laplace bands."""
+    with pytest.raises(SystemExit):
+        main(["rheology", str(data.path("dma.csv")), "--out", "r.json", "--uncertainty", "sample"])
+    assert "unrecognized arguments: --uncertainty sample" in capsys.readouterr().err

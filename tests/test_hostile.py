@@ -630,3 +630,51 @@ def test_an_mm_t_s_card_gets_a_note_and_its_oversized_contact_a_warning(tmp_path
     err = capsys.readouterr().err
     assert "note: " in err and "mm-t-s cards give MPa" in err
     assert re.search(r"note: the contact radius reaches [\d.e-]+ m, [\d.]+ R .*a << R", err)
+
+
+def test_interconversions_of_a_closed_over_material_jit():
+    """`jax.jit(lambda: jj.relaxation_to_creep(r).c)()` raised TracerArrayConversionError
+    (also creep_to_relaxation, relaxation_modulus at traced t, g_eff of a conversion):
+    the eager mode padding ran NumPy on the traced results."""
+    r = jj.RelaxationProny(1e6, [2e6, 5e6], [1e-4, 1e-2])
+    m = jj.Prony(c=np.array([0.3, 0.4]), tau=np.array([1e-3, 1.0]))
+    cases = [
+        (lambda: jj.relaxation_to_creep(r).c, lambda: jj.relaxation_to_creep(r).c),
+        (lambda: jj.creep_to_relaxation(m).E, lambda: jj.creep_to_relaxation(m).E),
+        (lambda: jj.relaxation_modulus(m, jnp.asarray(1.0)), lambda: jj.relaxation_modulus(m, 1.0)),
+        (
+            lambda: jj.g_eff(jj.relaxation_to_creep(r), jnp.asarray(1.0), eps0=1.0),
+            lambda: jj.g_eff(jj.relaxation_to_creep(r), 1.0, eps0=1.0),
+        ),
+    ]
+    for traced, eager in cases:
+        np.testing.assert_allclose(jax.jit(traced)(), eager(), rtol=1e-6)
+
+
+@pytest.mark.parametrize("dtype", [np.float64, np.float32])
+def test_an_ill_conditioned_interconversion_is_warned_of(dtype):
+    """k = 1e-14 after relaxation_to_creep gave moduli 35 % off (float64) silently: the
+    warning states the expected error, and it is of the size it says."""
+    k = 1e-14 if dtype == np.float64 else 1e-5
+    E = np.array([0.5, 0.5], dtype)
+    r = jj.RelaxationProny(dtype(k), E, np.array([1e-3, 1.0], dtype))
+    with pytest.warns(RuntimeWarning, match=r"k = M_inf/M0 = [\d.]+e-\d+ is too small"):
+        m = jj.relaxation_to_creep(r)
+    omega = np.logspace(-4, 4, 9).astype(dtype)
+    got, want = (np.asarray(jj.storage_modulus(x, omega, modulus="reduced")) for x in (m, r))
+    assert np.max(np.abs(got / want - 1)) > 1e-3  # the loss the warning announces
+    ok = jj.RelaxationProny(dtype(1e5 * k), E, np.array([1e-3, 1.0], dtype))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        jj.relaxation_to_creep(ok)  # well conditioned: no warning
+
+
+@pytest.mark.parametrize("command", ["sweep", "compare"])
+def test_a_model_in_pascals_needs_a_length_scale(tmp_path, capsys, command):
+    """`sweep` and `compare` of a card or rheology model without --eps-inf used eps0 =
+    1 m: cohesive zones of centimetres, G_eff of another material, in silence."""
+    card = tmp_path / "rubber.mac"
+    card.write_text("MP,EX,1,3.0e7\nMP,NUXY,1,0.499\nTB,PRONY,1,1,1,SHEAR\nTBDATA,1,0.2,1e-4\n")
+    out = tmp_path / ("s.csv" if command == "sweep" else "cmp")
+    code = main([command, "--model", str(card), "--points", "3", "--out", str(out), "--quiet"])
+    assert code == 2 and "give --eps-inf M" in capsys.readouterr().err and not out.exists()

@@ -209,7 +209,13 @@ def test_adhesion_data_at_several_temperatures_shift_onto_one_curve():
     [
         (lambda T, w: (T, w[::-1].copy()), {}, "frequencies must increase within a temperature"),
         (lambda T, w: (np.full_like(T, 20.0), w), {}, "2 or more temperatures"),
-        (lambda T, w: (T, w), {"T_ref": 25.0, "shift": "free"}, "T_ref must be a measured"),
+        (lambda T, w: (T, w), {"T_ref": -25.0, "shift": "free"}, "T_ref must be a measured"),
+        (lambda T, w: (T, w), {}, r"WLF has two constants and 2 temperatures give one shift"),
+        (
+            lambda T, w: (T, w),
+            {"T_ref": 25.0, "shift": "arrhenius"},
+            r"T_ref = 25 °C is outside the measured -30\.\.-20 °C",
+        ),
         (lambda T, w: (T, w), {"shift": "williams"}, "shift must be one of"),
         (
             lambda T, w: (np.where(T == -20, np.nan, T), w),
@@ -224,3 +230,44 @@ def test_bad_sweeps_are_named(change, kwargs, match):
     options = {"T_ref": -30.0, "shift": "wlf", **kwargs}
     with pytest.raises(ValueError, match=match):
         jj.fit_master_curve(T, omega, S, L, **options)
+
+
+def test_temperatures_at_or_below_absolute_zero_are_refused():
+    """`arrhenius_shift(20, 1e5, -273.15)` was a ZeroDivisionError traceback."""
+    with pytest.raises(ValueError, match="T_ref must be a finite temperature above absolute"):
+        jj.arrhenius_shift(20.0, 1e5, -273.15)
+    with pytest.raises(ValueError, match=r"T\[1\] must be a finite temperature"):
+        jj.arrhenius_shift([20.0, -300.0], 1e5, 20.0)
+
+
+@pytest.mark.slow
+def test_wlf_constants_the_data_do_not_fix_are_flagged():
+    """Shifts linear in T (-0.12 decade/°C) fix only C1/C2: the refinement ran C1, C2
+    off to ~1e71 with converged=True and no word (the issue's -1.4e69 on real sweeps)."""
+    T, omega, S, L = _sweeps(lambda t: -0.12 * (t - T_REF))
+    with pytest.warns(jj.IdentifiabilityWarning, match="WLF constants are not identified"):
+        m = jj.fit_master_curve(T, omega, S, L, T_ref=T_REF, shift="wlf")
+    np.testing.assert_allclose(m.log_aT, -0.12 * (TEMPS - T_REF), atol=0.05)  # shifts fine
+
+
+@pytest.mark.slow
+def test_sweeps_whose_shifted_windows_do_not_overlap_are_flagged_per_pair():
+    """One decade per sweep, 1.5 decades of shift per 10 °C: no neighbour overlaps, so
+    each relative shift is the smoothness prior's, not the data's."""
+    rng = np.random.default_rng(0)
+    w = np.logspace(-0.5, 0.5, 8)
+    T, omega, S, L = [], [], [], []
+    for t in TEMPS:
+        reduced = w * 10.0 ** (-0.15 * (t - T_REF))
+        T.append(np.full(w.size, t))
+        omega.append(w)
+        S.append(np.asarray(jj.storage_modulus(TRUTH, reduced)) * (1 + 0.01 * rng.normal(size=8)))
+        L.append(np.asarray(jj.loss_modulus(TRUTH, reduced)) * (1 + 0.01 * rng.normal(size=8)))
+    columns = [np.concatenate(x) for x in (T, omega, S, L)]
+    with pytest.warns(jj.IdentifiabilityWarning, match="do not overlap") as record:
+        jj.fit_master_curve(*columns, T_ref=T_REF, shift="free")
+    message = next(str(r.message) for r in record if "overlap" in str(r.message))
+    assert "-30 and -20 °C (" in message and "10 and 20 °C (" in message
+    # a T_ref outside the data is refused unless asked for, then extrapolated
+    with pytest.raises(ValueError, match="pass extrapolate=True"):
+        jj.fit_master_curve(*columns, T_ref=30.0, shift="arrhenius")

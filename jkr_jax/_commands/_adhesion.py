@@ -32,6 +32,7 @@ from ._shared import (
     printed_notes,
     progress_bar,
     read_dma_for,
+    require_length,
     rheometer_arguments,
     setup_jax,
     stage_progress,
@@ -354,6 +355,7 @@ def sweep(args) -> int:
         png = os.path.splitext(args.out)[0] + ".png"
         files = output_set([args.out, png], args.force)
     model, fitted = model_from_args(args)
+    require_length(args, model, fitted)
     if args.eps0 is None and args.eps_inf is None and "eps_inf" in fitted:
         args.eps_inf = fitted["eps_inf"]  # a fit result knows its length scale
     length = {"eps_inf": args.eps_inf} if args.eps_inf is not None else {"eps0": args.eps0 or 1.0}

@@ -121,6 +121,7 @@ def master_command(args) -> int:
             table["storage"],
             table["loss"],
             T_ref=args.T_ref,
+            extrapolate=args.extrapolate,
             shift=args.shift,
             modulus=table["modulus"],
             poisson=poisson,
@@ -194,7 +195,7 @@ def add_commands(sub, common) -> None:
         "--card", metavar="FILE", help="also write the relaxation series: .inp, .mac or .csv"
     )
     rheometer_arguments(p)
-    fit_knobs(p, 3.0)
+    fit_knobs(p, 3.0, sampling=False)  # fit_rheology's bands are Laplace's only
     p.set_defaults(func=rheology_command)
 
     p = sub.add_parser(
@@ -209,6 +210,11 @@ def add_commands(sub, common) -> None:
     p.add_argument("data", help="the DMA CSV file (sweeps at several temperatures)")
     p.add_argument("--T-ref", dest="T_ref", type=float, required=True, help="reference T, C")
     p.add_argument("--shift", choices=["wlf", "arrhenius", "free"], default="wlf")
+    p.add_argument(
+        "--extrapolate",
+        action="store_true",
+        help="allow a --T-ref outside the measured temperatures (the shift law extrapolated)",
+    )
     p.add_argument("--out", required=True, metavar="MASTER.csv", help="master curve file")
     rheometer_arguments(p)
     p.set_defaults(func=master_command)

@@ -202,6 +202,19 @@ def model_from_args(args):
     return jj.ThreeElement(k=args.k, T=args.T, E_inf=args.E_inf if args.E_inf else 1.0), {}
 
 
+def require_length(args, model, fitted) -> None:
+    """Refuse a model in physical units (E_inf* not 1) with no length scale: ``eps0 = 1``
+    would then mean a cohesive zone of one metre (a fit result brings its own)."""
+    given = getattr(args, "eps_inf", None) is not None or getattr(args, "eps0", None) is not None
+    E_inf = float(model.E_inf)
+    if not given and "eps_inf" not in fitted and E_inf != 1.0:
+        raise UserError(
+            f"the model's E_inf* = {E_inf:.4g} Pa is in physical units: give --eps-inf M "
+            "(the cohesive-zone size at E_inf*, e.g. 1e-6); without it eps0 = 1 would be a "
+            "zone of one metre"
+        )
+
+
 def at_line(path, error, lines):
     """A library error about sample ``i`` of a column, as the file line it came from."""
     index = getattr(error, "index", None)
@@ -456,8 +469,9 @@ def parse_lam(value):
     return lam
 
 
-def fit_knobs(p, modes_per_decade):
-    """--lam, --modes-per-decade, --uncertainty and --seed of a fitting command."""
+def fit_knobs(p, modes_per_decade, *, sampling: bool = True):
+    """--lam, --modes-per-decade and, where the fit can draw from its posterior
+    (``sampling``), --uncertainty and --seed of a fitting command."""
     p.add_argument(
         "--lam",
         default="auto",
@@ -469,6 +483,8 @@ def fit_knobs(p, modes_per_decade):
         default=modes_per_decade,
         help=f"retardation-time grid density (default {modes_per_decade:g})",
     )
+    if not sampling:  # rheology's bands are Laplace's: no option that would be ignored
+        return
     p.add_argument(
         "--uncertainty",
         choices=["laplace", "sample"],

@@ -12,6 +12,7 @@ from ._shared import (
     output_set,
     parse_points,
     parse_positive_float,
+    require_length,
     setup_jax,
     text_table,
 )
@@ -53,6 +54,7 @@ def compare(args) -> int:
     csv, png = stem + ".csv", stem + ".png"
     files = output_set([csv, png], args.force, folder=args.out)
     model, fitted = model_from_args(args)
+    require_length(args, model, fitted)
     eps_inf = args.eps_inf or fitted.get("eps_inf") or float(model.k)  # default eps0 = 1
     a0 = args.a0 if args.a0 is not None else 2.0 * math.pi * eps_inf
     V = np.logspace(math.log10(args.vmin), math.log10(args.vmax), args.points)

@@ -33,6 +33,7 @@ pole.
 """
 
 import math
+import warnings
 
 import jax
 import jax.numpy as jnp
@@ -41,7 +42,7 @@ from jaxtyping import Array, ArrayLike, Float
 
 from .._creep import AbstractCreep, AbstractExponentialCreep, Prony, mode_padded
 from .._quadrature import FourierQuadrature
-from .._runtime._arrays import as_array, common_float_dtype, is_concrete
+from .._runtime._arrays import as_array, common_float_dtype, is_concrete, tracing
 from .._runtime._buckets import padded_lanes, unpadded, without_padded_modes
 from .._runtime._checks import check_positive
 from .._runtime._programs import stored
@@ -207,6 +208,29 @@ def _relaxation_to_creep(reduced: RelaxationProny):
     return c[::-1], jnp.exp(-minus_log_tau[::-1]), E_inf
 
 
+# the interconversion's moduli are off by eps/k to 16 eps/k (eps: the dtype's epsilon;
+# 3.6e-7 at k = 1e-8 and 35 % at k = 1e-14 in float64, two modes): warned of where
+# eps/k passes ACCURACY (a 40-mode float32 series at k = 1e-3 still round-trips to 1e-5)
+ACCURACY = 1e-3
+
+
+def _check_conditioning(relaxation: RelaxationProny) -> None:
+    """Warn where ``k = M∞/M0`` is too small for the dtype (host values only)."""
+    if not is_concrete(relaxation) or tracing():
+        return
+    E = np.asarray(relaxation.E)
+    eps = float(np.finfo(np.result_type(E.dtype, np.float32)).eps)
+    k = float(relaxation.E_inf) / (float(relaxation.E_inf) + float(np.sum(E)))
+    if eps / k > ACCURACY:
+        warnings.warn(
+            f"relaxation_to_creep: k = M_inf/M0 = {k:.3g} is too small for {E.dtype}: the "
+            f"creep model's moduli can be off by eps/k = {eps / k:.2g} to 16 times that, "
+            "relatively" + (" (use float64)" if E.dtype != np.float64 else ""),
+            RuntimeWarning,
+            stacklevel=3,
+        )
+
+
 def relaxation_to_creep(relaxation: RelaxationProny) -> Prony:
     """The creep `Prony` (retardation spectrum, reduced moduli) of a relaxation series.
 
@@ -219,6 +243,7 @@ def relaxation_to_creep(relaxation: RelaxationProny) -> Prony:
         raise TypeError(
             f"relaxation_to_creep needs a jkr_jax.RelaxationProny; got {type(relaxation).__name__}"
         )
+    _check_conditioning(relaxation)
     # eager: padded before the change of modulus, whose products compile per shape too
     padded = relaxation_padded(relaxation)
     c, tau, E_inf = _relaxation_to_creep(padded.in_modulus("reduced"))

@@ -31,7 +31,7 @@ from jaxtyping import Array, ArrayLike, Complex, Float
 
 from .._creep import AbstractCreep, AbstractExponentialCreep, mode_padded, mode_response
 from .._quadrature import FourierQuadrature
-from .._runtime._arrays import as_array, common_float_dtype, is_concrete, traced
+from .._runtime._arrays import as_array, common_float_dtype, is_concrete, traced, tracing
 from .._runtime._buckets import padded_lanes, unpadded, zero_padded_modes
 from .._runtime._checks import check_constraints, check_positive, positive_finite, show
 from .._runtime._xla import fast_jit
@@ -231,7 +231,7 @@ def relaxation_padded(relaxation: RelaxationProny) -> RelaxationProny:
     by zero-strength copies of its last mode (the same material, as `mode_padded`
     pads a creep `Prony`), so that eager calls for series of nearby mode counts share
     one compiled program.  A traced series is returned as it is."""
-    if not is_concrete(relaxation):
+    if not is_concrete(relaxation) or tracing():
         return relaxation
     padded = zero_padded_modes(relaxation.E, relaxation.rho)
     if padded is None:

@@ -31,7 +31,7 @@ from .._inverse._knobs import SpectrumGrid
 from .._runtime._arrays import is_concrete, x64
 from .._runtime._checks import show
 from .._runtime._xla import fast_jit
-from ._fit import RheologyFit, fit_rheology, rheology_columns
+from ._fit import OMEGA_RANGE, RheologyFit, fit_rheology, rheology_columns
 
 R_GAS = 8.314462618  # J/(mol K)
 KELVIN = 273.15
@@ -74,7 +74,11 @@ def wlf_shift(T, C1, C2, T_ref):
 
 
 def arrhenius_shift(T, activation_energy, T_ref):
-    """``log10 a_T = E_a/(R ln 10) (1/T − 1/T_ref)`` with T, T_ref in °C (E_a in J/mol)."""
+    """``log10 a_T = E_a/(R ln 10) (1/T − 1/T_ref)`` with T, T_ref in °C (E_a in J/mol);
+    temperatures at or below absolute zero are an error (host values)."""
+    if is_concrete(T, T_ref):
+        check_temperature("T", T)
+        check_temperature("T_ref", T_ref)
     T = np.asarray(T, np.float64) if not isinstance(T, jax.Array) else T
     return activation_energy / (R_GAS * math.log(10.0)) * (1 / (T + KELVIN) - 1 / (T_ref + KELVIN))
 
@@ -230,6 +234,57 @@ def _regress_wlf(dT, log_a):
     return 8.86, max(101.6, float(-dT.min()) + 10.0)
 
 
+# WLF's C2 beyond this many times the data's temperature span makes log a_T linear in T
+# over the data: only C1/C2 is then fixed
+WLF_DEGENERATE_SPAN = 20.0
+
+
+def _check_wlf(C1, C1_sd, C2, C2_sd, dT):
+    """Warn where the data do not fix C1 and C2 (see `fit_master_curve`)."""
+    span = float(np.ptp(dT))
+    reasons = []
+    if not (C1 > 0 and C2 > 0):
+        reasons.append(f"C1 = {C1:.3g} and C2 = {C2:.3g} must both be positive")
+    elif C2 > WLF_DEGENERATE_SPAN * span:
+        reasons.append(
+            f"C2 = {C2:.3g} °C is over {WLF_DEGENERATE_SPAN:g}x the data's {span:g} °C span: "
+            f"the shifts are linear in T there, only C1/C2 = {C1 / C2:.4g} /°C is fixed"
+        )
+    elif C1_sd > 0.5 * C1 or C2_sd > 0.5 * C2:
+        reasons.append(f"C1 = {C1:.3g} ± {C1_sd:.2g}, C2 = {C2:.3g} ± {C2_sd:.2g}")
+    if reasons:
+        warnings.warn(
+            "fit_master_curve: the WLF constants are not identified ("
+            + "; ".join(reasons)
+            + "); use shift='arrhenius' (one constant) or 'free', or measure a wider range",
+            IdentifiabilityWarning,
+            stacklevel=3,
+        )
+
+
+def _check_overlap(temps, group, log_omega10, log_a):
+    """Warn of neighbouring sweeps whose shifted windows (decades) do not overlap."""
+    windows = [
+        (log_omega10[group == g].min() + log_a[g], log_omega10[group == g].max() + log_a[g])
+        for g in range(temps.size)
+    ]
+    gaps = []
+    for g in range(temps.size - 1):
+        (lo_a, hi_a), (lo_b, hi_b) = windows[g], windows[g + 1]
+        gap = max(lo_a, lo_b) - min(hi_a, hi_b)
+        if gap > 0:
+            gaps.append(f"{temps[g]:g} and {temps[g + 1]:g} °C ({gap:.2g} decades apart)")
+    if gaps:
+        warnings.warn(
+            "fit_master_curve: shifted sweeps that do not overlap: "
+            + ", ".join(gaps)
+            + "; their relative shift is the spectrum's smoothness prior, not data: add "
+            "temperatures between them, or fix the shift law (shift='wlf' or 'arrhenius')",
+            IdentifiabilityWarning,
+            stacklevel=3,
+        )
+
+
 class _ShiftFit(eqx.Module):
     """The joint refinement's data (arrays) and structure (static): the residuals are
     module-level functions of it, so a second master curve of the same shapes reuses
@@ -297,6 +352,7 @@ def fit_master_curve(
     modes_per_decade: float = 3.0,
     max_steps: int = 2000,
     tolerance: float = 1e-5,
+    extrapolate: bool = False,
 ) -> MasterCurve:
     """Shift DMA sweeps at several temperatures onto one master curve at ``T_ref``.
 
@@ -323,6 +379,17 @@ def fit_master_curve(
         prior) in a few steps, where Levenberg–Marquardt's damping made them creep on
         for hundreds (the measured step counts are in the commit that made the change,
         fd35318).  A refinement that runs out of steps warns (RuntimeWarning).
+    extrapolate
+        Allow a ``T_ref`` outside the measured temperatures (the shift law is then
+        extrapolated; refused by default).
+
+    Warns
+    -----
+    IdentifiabilityWarning
+        WLF constants the data do not fix (the shifts are linear in T over the data:
+        only C1/C2 is determined, C1 and C2 run off together), and neighbouring sweeps
+        whose shifted frequency windows do not overlap (their relative shift is set by
+        the spectrum's smoothness prior, not by data).
 
     Returns
     -------
@@ -340,6 +407,17 @@ def fit_master_curve(
     check_temperature("T_ref", T_ref)
     T_ref = float(T_ref)
     temps, group = _groups(T, omega)
+    if shift == "wlf" and temps.size < 3:
+        raise ValueError(
+            f"WLF has two constants and {temps.size} temperatures give one shift: use "
+            "shift='arrhenius' or 'free', or add a sweep at a third temperature"
+        )
+    if not extrapolate and not temps[0] <= T_ref <= temps[-1]:
+        raise ValueError(
+            f"T_ref = {T_ref:g} °C is outside the measured {temps[0]:g}..{temps[-1]:g} °C: "
+            "the shift law would be extrapolated; choose T_ref inside, or pass "
+            "extrapolate=True (--extrapolate)"
+        )
     if shift == "free" and T_ref not in temps:
         raise ValueError(
             "with free shifts T_ref must be a measured temperature ("
@@ -427,7 +505,18 @@ def fit_master_curve(
             RuntimeWarning,
             stacklevel=2,
         )
+    if shift == "wlf":
+        _check_wlf(C1, C1_sd, C2, C2_sd, dT)
+    _check_overlap(temps, group, np.log10(omega), log_a)
     reduced = omega * 10.0 ** log_a[group]
+    lo, hi = OMEGA_RANGE
+    if not (lo <= reduced.min() and reduced.max() <= hi):  # shifts run off: not data's
+        raise ValueError(
+            f"fit_master_curve: the fitted shifts (log10 a_T {log_a.min():.3g} .. "
+            f"{log_a.max():.3g}) put the reduced frequencies at {reduced.min():.3g} .. "
+            f"{reduced.max():.3g} rad/s, outside {lo:g}..{hi:g}: the data do not fix the "
+            "shifts; fix the shift law (shift='wlf' or 'arrhenius') or add temperatures"
+        )
     order = np.argsort(reduced)
     master = fit_rheology(
         reduced[order], storage[order], loss[order], modulus=modulus, poisson=poisson,

@@ -24,6 +24,12 @@ def is_concrete(*xs) -> bool:
     return not any(isinstance(leaf, jax.core.Tracer) for leaf in jax.tree.leaves(xs))
 
 
+def tracing() -> bool:
+    """True inside a staging trace (`jax.jit`), where a concrete closure's eager-only
+    work (host-side mode padding and trimming) must not run: its results are tracers."""
+    return isinstance(jnp.zeros(()), jax.core.Tracer)
+
+
 def host_or_traced(x):
     """``(numpy, x as a NumPy array)`` for a concrete ``x``, else ``(jax.numpy, x)``.
 
