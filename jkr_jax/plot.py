@@ -11,7 +11,7 @@ from __future__ import annotations
 import io as _bytes_io
 
 import numpy as np
-from matplotlib import ticker
+from matplotlib import cm, colormaps, colors, ticker
 from matplotlib.figure import Figure
 
 from . import paper
@@ -307,12 +307,16 @@ def master_curve(curve, *, path=None, force=False) -> Figure:
     fig = Figure(figsize=(10, 4))
     ax1, ax2 = fig.add_subplot(1, 2, 1), fig.add_subplot(1, 2, 2)
     temps = curve.temperatures
-    colours = [f"C{i % 10}" for i in range(temps.size)]
-    for T, colour in zip(temps, colours):
-        sel = curve.temperature == T
-        ax1.plot(curve.omega_reduced[sel], curve.storage[sel], "o", ms=3, color=colour,
-                 label=f"{T:g} °C")  # fmt: skip
+    # one colour per temperature on a sequential map with a colour bar: ten cycled
+    # colours made sweeps of 18 temperatures share them
+    cmap = colormaps["viridis"]
+    norm = colors.Normalize(float(temps.min()), float(temps.max()))
+    for T in temps:
+        sel, colour = curve.temperature == T, cmap(norm(T))
+        ax1.plot(curve.omega_reduced[sel], curve.storage[sel], "o", ms=3, color=colour)
         ax1.plot(curve.omega_reduced[sel], curve.loss[sel], "^", ms=3, color=colour)
+    bar = fig.colorbar(cm.ScalarMappable(norm=norm, cmap=cmap), ax=ax1, pad=0.02)
+    bar.set_label("T (°C)")
     grid = np.geomspace(curve.omega_reduced.min(), curve.omega_reduced.max(), CURVE_POINTS)
     ax1.plot(grid, curve.rheology.storage_modulus(grid).value, color="k", lw=1, label="fit ′")
     ax1.plot(grid, curve.rheology.loss_modulus(grid).value, color="k", ls="--", lw=1,
@@ -321,8 +325,8 @@ def master_curve(curve, *, path=None, force=False) -> Figure:
     ax1.set(xscale="log", yscale="log", xlabel="reduced frequency ω a_T (rad/s)",
             ylabel="modulus (Pa)", title=title)  # fmt: skip
     ax1.legend(fontsize=7, ncol=2)
-    ax2.errorbar(temps, curve.log_aT, yerr=2 * curve.log_aT_sd, fmt="o", color="k",
-                 label="shift factors")  # fmt: skip
+    ax2.errorbar(temps, curve.log_aT, yerr=2 * curve.log_aT_sd, fmt="o", ms=3, color="k",
+                 ecolor="tab:blue", elinewidth=2, capsize=3, label="shift factors")  # fmt: skip
     if curve.shift != "free":
         T = np.linspace(temps.min(), temps.max(), CURVE_POINTS)
         ax2.plot(T, curve.log_shift(T), color="tab:red", label=curve.shift.upper())

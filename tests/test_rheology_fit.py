@@ -222,3 +222,31 @@ def test_joint_fit_needs_the_noise_of_both_parts_or_neither():
             jj.fit(V, G, "receding", eps_inf=EPS, rheology=(omega, S))
     with pytest.raises(ValueError, match="fit_many does not take rheometer data"):
         jj.fit_many([(V, G, "receding")], eps_inf=EPS, rheology=(omega, S, L))
+
+
+def test_a_kramers_kronig_inconsistency_is_named_and_the_trade_is_the_users():
+    """E″ raised by 60 % over the lowest third of the frequencies: no spectrum follows
+    both moduli there.  The fit says where and by how much, and `weights` chooses
+    which modulus to keep (a storage-weighted fit keeps E′ within its noise)."""
+    import warnings
+
+    from jkr_jax import data, io
+
+    table = io.read_dma(data.path("dma.csv"))
+    consistent = jj.fit_rheology(table["omega"], table["storage"], table["loss"])
+    assert consistent.inconsistent is None
+    assert consistent.misfit["storage"] < 0.025 and consistent.misfit["loss"] < 0.025  # 2 %
+    loss = table["loss"].copy()
+    cut = np.quantile(table["omega"], 0.35)
+    loss[table["omega"] < cut] *= 1.6
+    with pytest.warns(jj.IdentifiabilityWarning, match="not Kramers-Kronig consistent"):
+        raised = jj.fit_rheology(table["omega"], table["storage"], loss)
+    lo, hi, storage_off, loss_off = raised.inconsistent
+    assert hi < 3 * cut  # named where it is
+    assert max(abs(storage_off), abs(loss_off)) > 0.05
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", jj.IdentifiabilityWarning)
+        kept = jj.fit_rheology(table["omega"], table["storage"], loss, weights=(10.0, 1.0))
+    assert kept.misfit["storage"] < 0.025 < 0.1 < kept.misfit["loss"]
+    with pytest.raises(ValueError, match="weights must be positive and finite"):
+        jj.fit_rheology(table["omega"], table["storage"], loss, weights=(1.0, 0.0))

@@ -3,6 +3,8 @@
 
 from __future__ import annotations
 
+import argparse
+import math
 import os
 
 from ._shared import (
@@ -19,6 +21,17 @@ from ._shared import (
 )
 
 CARD_FORMATS = {".inp": "abaqus", ".mac": "ansys", ".ans": "ansys", ".csv": "csv"}
+
+
+def parse_weights(text):
+    """``--weights S,L``: two positive numbers."""
+    try:
+        weights = tuple(float(x) for x in text.split(","))
+    except ValueError:
+        weights = ()
+    if len(weights) != 2 or not all(math.isfinite(w) and w > 0 for w in weights):
+        raise argparse.ArgumentTypeError(f"give two positive numbers S,L; got {text!r}")
+    return weights
 
 
 def rheology_command(args) -> int:
@@ -51,6 +64,7 @@ def rheology_command(args) -> int:
             sigma_loss=table["sigma_loss"],
             lam=args.lam,
             grid=jj.SpectrumGrid(modes_per_decade=args.modes_per_decade),
+            weights=args.weights,
         )
         in_summary.update(result.warnings)
         next_stage()
@@ -79,6 +93,8 @@ def _rheology_summary(result) -> str:
         f"E_inf*  = {float(result.model.E_inf):.5g} Pa (reduced, for the contact theory)",
         f"chi2/N  = {result.chi2:.4g}/{result.residuals.size} (reduced "
         f"{result.reduced_chi2:.3g}, {result.dof:.1f} effective parameters)",
+        f"misfit  = {100 * result.misfit['storage']:.3g} % ({m}'), "
+        f"{100 * result.misfit['loss']:.3g} % ({m}'') rms",
         f"lambda  = {result.lam:.3g} ({result.lam_rule}); converged: {result.converged}",
         "noise   = "
         + (
@@ -196,6 +212,14 @@ def add_commands(sub, common) -> None:
     )
     rheometer_arguments(p)
     fit_knobs(p, 3.0, sampling=False)  # fit_rheology's bands are Laplace's only
+    p.add_argument(
+        "--weights",
+        type=parse_weights,
+        default=(1.0, 1.0),
+        metavar="S,L",
+        help="weights of the storage and loss residuals (1,1): where the data are not "
+        "Kramers-Kronig consistent, 10,1 fits M' (what FE cards are judged on)",
+    )
     p.set_defaults(func=rheology_command)
 
     p = sub.add_parser(

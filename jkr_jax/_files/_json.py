@@ -315,6 +315,8 @@ def rheology_to_dict(result, *, t=None, omega=None, settings: Mapping | None = N
         "dof": result.dof,
         "n_points": int(result.residuals.shape[0]),
         "reduced_chi2": result.reduced_chi2,
+        "misfit": dict(result.misfit),
+        "inconsistent": None if result.inconsistent is None else list(result.inconsistent),
         "relative_noise": result.relative_noise,
         "lam": result.lam,
         "lam_rule": result.lam_rule,

@@ -113,6 +113,44 @@ def rheology_columns(omega, storage, loss, sigma_storage, sigma_loss, frequency=
     return omega, storage, loss, inv_s, inv_s_loss, known
 
 
+# a window's mean misfit is systematic beyond this many standard errors and 5 % (2-3 %
+# at the ends of consistent sweeps: the smoothness prior's bias where data stop)
+SYSTEMATIC_SE, SYSTEMATIC_FLOOR = 4.0, 0.05
+
+
+def systematic_misfit(omega, log_misfit):
+    """Where a fit misses the data most systematically: ``(ω_lo, ω_hi, storage offset,
+    loss offset)`` of the decade-wide window (5 points or more) whose mean
+    ``ln M_model − ln M`` of either modulus most exceeds `SYSTEMATIC_SE` standard errors
+    and `SYSTEMATIC_FLOOR`; None where no window does.  The noise is estimated
+    from neighbouring points' differences (blind to a smooth systematic misfit, which a
+    noise from the residuals themselves would absorb).
+
+    The fitted spectrum is Kramers–Kronig consistent, so a storage and a loss modulus it
+    cannot both follow (within the noise) are the data's inconsistency, or a weighting
+    that favours one of them."""
+    order = np.argsort(omega)
+    x, r = np.log10(omega[order]), log_misfit[order]
+    v = np.broadcast_to(0.5 * np.mean(np.diff(r, axis=0) ** 2, axis=0), r.shape)
+    worst, worst_excess = None, 1.0
+    for i in range(x.size):
+        window = (x >= x[i]) & (x <= x[i] + 1.0)
+        n = int(window.sum())
+        if n < 5:
+            continue
+        mean = r[window].mean(axis=0)
+        bound = np.maximum(SYSTEMATIC_SE * np.sqrt(v[window].sum(axis=0)) / n, SYSTEMATIC_FLOOR)
+        excess = float(np.max(np.abs(mean) / bound))
+        if excess > worst_excess:
+            worst, worst_excess = (window, mean), excess
+    if worst is None:
+        return None
+    window, mean = worst
+    offset = np.expm1(mean)  # the model's relative offset from the data there
+    w = omega[order][window]
+    return float(w[0]), float(w[-1]), float(offset[0]), float(offset[1])
+
+
 def tau_window(omega, modes_per_decade, margin_decades, n_modes=None):
     """``(lo, hi, n)`` of log-spaced retardation times spanning ``[1/ω_max, 1/ω_min]``
     ± margin (without ``n_modes``, widened to a bucketed mode count: `default_window`)."""
@@ -153,6 +191,13 @@ class RheologyFit:
         `FitResult`).
     residuals
         ``(ln M_model − ln M)/s`` of the storage (column 0) and loss (column 1) moduli.
+    misfit
+        ``{"storage": rms, "loss": rms}`` of ``ln M_model − ln M`` (relative misfit).
+    inconsistent
+        ``(ω_lo, ω_hi, storage, loss)``: the decade of frequency where the fitted
+        spectrum, Kramers–Kronig consistent by construction, misses the storage or loss
+        modulus most systematically (the mean relative misfit of each there), beyond
+        the noise and 2 %; None where it fits both (`systematic_misfit`).
     chi2, dof, reduced_chi2, noise, relative_noise
         As `FitResult` (``relative_noise``: the estimated relative noise of the
         moduli when no sigma was given).
@@ -196,6 +241,12 @@ class RheologyFit:
         self.scan = scan_table(problem, s)
         rows = inv.rheometer_rows(problem)  # less the padding
         self.residuals = np.asarray(s.rheology_residuals).reshape(-1, 2)[rows]
+        inv_s_rows = np.asarray(problem.inv_s_M).reshape(-1, 2)[rows]
+        log_misfit = self.residuals / inv_s_rows  # ln M_model − ln M
+        self.misfit = {
+            "storage": float(np.sqrt(np.mean(log_misfit[:, 0] ** 2))),
+            "loss": float(np.sqrt(np.mean(log_misfit[:, 1] ** 2))),
+        }
         self.chi2 = float(np.sum(self.residuals**2))
         self.dof = float(s.scan.dof[s.index])
         self.reduced_chi2 = self.chi2 / max(self.residuals.size - self.dof, 1.0)
@@ -224,6 +275,16 @@ class RheologyFit:
                 f"E_inf is not identified ({self.E_inf:.3g} ± {self.E_inf_sd:.2g}): the data "
                 "do not reach the rubbery plateau; measure at lower frequency (the value and "
                 "band beyond it are the smoothness prior's extrapolation)"
+            )
+        self.inconsistent = systematic_misfit(self.omega, log_misfit)
+        if self.inconsistent is not None:
+            lo, hi, storage_off, loss_off = self.inconsistent
+            notes.append(
+                f"the spectrum misses the storage modulus by {storage_off:+.1%} and the loss "
+                f"modulus by {loss_off:+.1%} (mean) between {lo:.3g} and {hi:.3g} rad/s, "
+                "beyond the noise: one material cannot have both there (they are not "
+                "Kramers-Kronig consistent), or the storage/loss weighting (weights=) "
+                "trades one for the other"
             )
         note = optimiser_note(s.minimum, problem)  # None when converged
         if note is not None:
@@ -298,6 +359,7 @@ def fit_rheology(
     ridge: float = 1e-6,
     grid: SpectrumGrid | None = None,
     optimiser: Optimiser | None = None,
+    weights: tuple[float, float] = (1.0, 1.0),
     **deprecated,
 ) -> RheologyFit:
     """Fit a retardation spectrum (and E∞*) to storage and loss moduli from a rheometer.
@@ -325,6 +387,11 @@ def fit_rheology(
     optimiser
         An `Optimiser` (no ``w_init``/``k_init`` here); the defaults are 2 starts and 500
         L-BFGS iterations × 8 rounds.
+    weights
+        ``(storage, loss)``: factors on the residuals of each (default equal).  Data a
+        spectrum cannot follow in both (`RheologyFit.inconsistent`) force a trade: a
+        larger storage weight fits M′ at the cost of M″ (FE cards are usually judged
+        on M′), and the other way round.
     **deprecated
         The knob objects' keywords (``modes_per_decade=``, ``max_iter=``, ...) still work
         for one release, with a DeprecationWarning.
@@ -351,6 +418,7 @@ def fit_rheology(
         lam=lam,
         lam_grid=lam_grid,
         ridge=ridge,
+        weights=weights,
         **knobs,
     )
     issue_warnings(result)
@@ -383,6 +451,7 @@ def _fit_rheology(
     patience: int = 10,
     memory: int | None = None,
     callback=None,
+    weights=(1.0, 1.0),
 ) -> RheologyFit:
     """`fit_rheology` with its knobs as flat keywords."""
     if storage is None or loss is None:
@@ -390,6 +459,15 @@ def _fit_rheology(
     factor = reduced_factor(modulus, poisson)
     columns = rheology_columns(omega, storage, loss, sigma_storage, sigma_loss, frequency)
     omega, storage, loss, inv_s, inv_s_loss, known = columns
+    try:
+        w_storage, w_loss = (float(w) for w in weights)
+    except (TypeError, ValueError):
+        raise ValueError(
+            f"weights must be (storage, loss), two numbers; got {show(weights)}"
+        ) from None
+    if not all(math.isfinite(w) and w > 0 for w in (w_storage, w_loss)):
+        raise ValueError(f"weights must be positive and finite, got {show(weights)}")
+    inv_s, inv_s_loss = inv_s * w_storage, inv_s_loss * w_loss
     if tau is not None:
         grid = np.asarray(tau, np.float64)
         check_positive("tau", grid)
