@@ -209,3 +209,17 @@ def test_the_readmes_round_trip_gives_the_numbers_it_quotes(tmp_path, capsys):
                             values=[-1e-6, 6e-6, 6e-6, -12e-6], f=1e-4,
                             sample_times=np.linspace(0.0, 10.0, 1000))  # fmt: skip
     assert round(1e3 * truth["pull_off"], len(pull_true.split(".")[1])) == float(pull_true)
+
+
+def test_sweep_gives_g_eff_in_joules_and_a_peel_force_with_w(tmp_path, capsys):
+    """With --w the sweep writes G = w g_eff (J/m²), with --angle the peel force per width
+    G/(1 − cos θ) of the receding edge; an angle without w is refused."""
+    out = tmp_path / "s.csv"
+    argv = ["sweep", "--k", "0.1", "--points", "4", "--w", "0.05", "--angle", "60"]
+    assert main([*argv, "--out", str(out), "--quiet"]) == 0
+    table = columns(out)
+    np.testing.assert_allclose(table["G_receding"], 0.05 * table["g_eff_receding"], rtol=1e-15)
+    np.testing.assert_allclose(table["G_growing"], 0.05 * table["g_eff_growing"], rtol=1e-15)
+    np.testing.assert_allclose(table["peel_force_per_width"], table["G_receding"] / 0.5, rtol=1e-12)
+    assert main(["sweep", "--k", "0.1", "--angle", "90", "--quiet"]) == 2
+    assert "--angle needs --w" in capsys.readouterr().err

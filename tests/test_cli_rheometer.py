@@ -1,6 +1,7 @@
 """DMA tables and the rheometer commands (rheology, master, fit --rheology) end to end."""
 
 import json
+import re
 
 import numpy as np
 import pytest
@@ -161,3 +162,16 @@ def test_rheology_has_no_sampling_option_to_ignore(capsys):
     with pytest.raises(SystemExit):
         main(["rheology", str(data.path("dma.csv")), "--out", "r.json", "--uncertainty", "sample"])
     assert "unrecognized arguments: --uncertainty sample" in capsys.readouterr().err
+
+
+@pytest.mark.slow
+def test_rheology_writes_a_card_of_n_terms_and_prints_its_cost(tmp_path, capsys):
+    card = tmp_path / "R.inp"
+    args = ["rheology", str(data.path("dma.csv")), "--out", str(tmp_path / "R.json")]
+    assert main([*args, "--card", str(card), "--card-terms", "4", "--quiet"]) == 0
+    printed = capsys.readouterr().out
+    cost = r"card    = 4 terms within .* s: misfit against the fit [\d.]+ % \(E'\)"
+    assert re.search(cost, printed)
+    assert io.read_prony(card).E.size == 4
+    assert main([*args, "--card-terms", "4", "--force"]) == 2
+    assert "--card-terms N needs --card FILE" in capsys.readouterr().err

@@ -250,3 +250,36 @@ def test_a_kramers_kronig_inconsistency_is_named_and_the_trade_is_the_users():
     assert kept.misfit["storage"] < 0.025 < 0.1 < kept.misfit["loss"]
     with pytest.raises(ValueError, match="weights must be positive and finite"):
         jj.fit_rheology(table["omega"], table["storage"], loss, weights=(1.0, 0.0))
+
+
+def test_an_fe_card_of_few_terms_inside_the_data_window_and_its_cost(tmp_path):
+    """What FE analysts ask for: N terms whose times lie where the material was measured
+    (the full series has a term per grid mode, 40 here, many outside the data).  Three
+    terms reproduce the bundled 3-mode material's fit to 0.2 % (M′) and 0.5 % (M″); one
+    term cannot, and says so through its misfit."""
+    import warnings
+
+    from jkr_jax import data, io
+
+    table = io.read_dma(data.path("dma.csv"))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", jj.IdentifiabilityWarning)
+        result = jj.fit_rheology(table["omega"], table["storage"], table["loss"])
+    assert result.relaxation.E.size > 20
+    card = result.card(3)
+    lo, hi = card.window
+    rho = np.asarray(card.relaxation.rho)
+    assert card.relaxation.E.size == 3 and np.all((rho >= 1 / hi) & (rho <= 1 / lo))
+    assert card.misfit["storage"] < 0.005 and card.misfit["loss"] < 0.01
+    omega = np.geomspace(lo, hi, 31)
+    np.testing.assert_allclose(
+        jj.storage_modulus(card.relaxation, omega, modulus="E"),
+        result.storage_modulus(omega).value,
+        rtol=0.02,
+    )
+    assert result.card(1).misfit["loss"] > 0.5  # one term: a cost the user sees
+    path = tmp_path / "card.inp"
+    io.write_prony(card.relaxation, path, format="abaqus")
+    np.testing.assert_allclose(io.read_prony(path).rho, rho, rtol=1e-12)
+    with pytest.raises(ValueError, match="n_terms must be a positive integer"):
+        result.card(0)

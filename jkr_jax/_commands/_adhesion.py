@@ -356,6 +356,12 @@ def sweep(args) -> int:
         files = output_set([args.out, png], args.force)
     model, fitted = model_from_args(args)
     require_length(args, model, fitted)
+    w = args.w if args.w is not None else fitted.get("w")
+    if args.angle is not None:
+        if w is None:
+            raise UserError("--angle needs --w (J/m^2) or a fit result's w: G = w g_eff")
+        if not 0.0 < args.angle <= 180.0:
+            raise UserError(f"--angle must lie in (0, 180] degrees, got {args.angle:g}")
     if args.eps0 is None and args.eps_inf is None and "eps_inf" in fitted:
         args.eps_inf = fitted["eps_inf"]  # a fit result knows its length scale
     length = {"eps_inf": args.eps_inf} if args.eps_inf is not None else {"eps0": args.eps0 or 1.0}
@@ -385,6 +391,15 @@ def sweep(args) -> int:
         "zone_size_receding",
         "coupling_growing",
     ]
+    if w is not None:  # G_eff in J/m^2, and the peel force of the receding edge
+        for contact in ("receding", "growing"):
+            table[f"G_{contact}"] = w * table[f"g_eff_{contact}"]
+        shown[1:3] = ["G_receding", "G_growing"]
+        if args.angle is not None:
+            table["peel_force_per_width"] = table["G_receding"] / (
+                1.0 - math.cos(math.radians(args.angle))
+            )
+            shown.insert(3, "peel_force_per_width")
     print(
         f"{type(model).__name__}: G_eff/w (Eq_Effective_Adhesion_Receding/_Growing), dwell "
         f"time t_r, zone size eps and coupling C for {length}"
@@ -396,6 +411,8 @@ def sweep(args) -> int:
         units = (
             "velocity m/s (or eps/T units with the default eps0 = 1); g_eff = G_eff/w; "
             "dwell_time s; zone_size m; coupling 1/Pa (2/E_inf receding, phi0(t_r) growing)"
+            + ("" if w is None else f"; G = w g_eff J/m^2 with w = {w!r}")
+            + ("" if args.angle is None else f"; peel_force_per_width N/m at {args.angle:g} deg")
         )
         with files:
             io.write_table(
@@ -633,6 +650,16 @@ def add_commands(sub, common) -> None:
     p.add_argument("--vmax", type=parse_positive_float, default=1e4, help="highest V (1e4)")
     p.add_argument("--points", type=parse_points, default=17, help="number of velocities (17)")
     zone_argument(p, "a fit result's, else double-hertz")
+    p.add_argument(
+        "--w",
+        type=parse_positive_float,
+        help="adhesion energy w, J/m^2 (a fit result's by default): adds G_eff in J/m^2",
+    )
+    p.add_argument(
+        "--angle",
+        type=float,
+        help="peel angle, degrees (needs a w): adds the peel force per width G/(1 - cos angle)",
+    )
     p.add_argument("--out", metavar="CSV", help="write every column here (and a .png beside it)")
     p.set_defaults(func=sweep)
 

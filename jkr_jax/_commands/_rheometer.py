@@ -47,6 +47,8 @@ def rheology_command(args) -> int:
                 f"--card {args.card}: name it .inp (Abaqus), .mac (ANSYS) or .csv (table)"
             )
         outputs["card"] = args.card
+    if args.card_terms is not None and (args.card is None or args.card_terms < 1):
+        raise UserError("--card-terms N needs --card FILE and N >= 1")
     files = output_set(outputs.values(), args.force)
     table = read_dma_for(args.data, args)
     setup_jax()
@@ -74,9 +76,20 @@ def rheology_command(args) -> int:
             result, table["omega"], table["storage"], table["loss"], path=outputs["png"],
             force=args.force,
         )  # fmt: skip
-        if args.card is not None:
+        card = None
+        if args.card is not None and args.card_terms is not None:
+            card = result.card(args.card_terms)
+            io.write_prony(card.relaxation, args.card, format=kind, force=args.force)
+        elif args.card is not None:
             io.write_prony(result.relaxation, args.card, format=kind, force=args.force)
     print(_rheology_summary(result))
+    if card is not None:
+        lo, hi = card.window
+        print(
+            f"card    = {card.relaxation.E.size} terms within {1 / hi:.3g} .. {1 / lo:.3g} s: "
+            f"misfit against the fit {100 * card.misfit['storage']:.3g} % ({result.modulus}'), "
+            f"{100 * card.misfit['loss']:.3g} % ({result.modulus}'') rms"
+        )
     print("\nwrote " + ", ".join(outputs.values()))
     return 0
 
@@ -209,6 +222,14 @@ def add_commands(sub, common) -> None:
     p.add_argument("--out", required=True, metavar="R.json", help="result file")
     p.add_argument(
         "--card", metavar="FILE", help="also write the relaxation series: .inp, .mac or .csv"
+    )
+    p.add_argument(
+        "--card-terms",
+        dest="card_terms",
+        type=int,
+        metavar="N",
+        help="the card with N terms inside the data window (its misfit is printed), not "
+        "the full series",
     )
     rheometer_arguments(p)
     fit_knobs(p, 3.0, sampling=False)  # fit_rheology's bands are Laplace's only

@@ -42,6 +42,7 @@ from .._runtime._arrays import x64
 from .._runtime._checks import check_positive, show
 from .._runtime._programs import stored
 from .._runtime._xla import fast_jit
+from ._card import CardSeries, card_series
 from ._interconvert import creep_to_relaxation
 from ._moduli import angular_frequency_host, reduced_factor
 
@@ -315,6 +316,12 @@ class RheologyFit:
     def loss_modulus(self, omega, level: float = 0.95, simultaneous: bool = False) -> Band:
         """Fitted loss modulus ``M″(ω)`` with its band."""
         return self._moduli(omega, level, 1, simultaneous)
+
+    def card(self, n_terms: int) -> CardSeries:
+        """An FE card of ``n_terms`` relaxation terms inside the data window, fitted to
+        this spectrum's moduli (non-negative strengths), with its ``misfit`` (rms of
+        ``ln M_card − ln M_fit`` over the window): `jkr_jax._rheometer._card`."""
+        return card_series(self, n_terms)
 
     def creep(self, t, level: float = 0.95, simultaneous: bool = False) -> Band:
         """Recovered normalised creep function ``ψ(t)`` with its band (capped at 1;
