@@ -192,15 +192,19 @@ def read_text(path) -> str:
         ) from None
 
 
-def require_positive(path, table, name):
-    values = table[name]
-    bad = np.flatnonzero(~(values > 0))
+def require(path, lines, name, values, ok, rule):
+    """Raise a ValueError naming the file, line and column of the first of ``values``
+    for which ``ok`` is False (``lines``: the file line of each value)."""
+    bad = np.flatnonzero(~ok(values))
     if bad.size:
         i = int(bad[0])
         raise ValueError(
-            f"{path}, line {table['_lines'][i]}, column {show(name)}: must be positive, "
-            f"got {show(values[i])}"
+            f"{path}, line {lines[i]}, column {show(name)}: {rule}, got {show(values[i])}"
         )
+
+
+def require_positive(path, table, name):
+    require(path, table["_lines"], name, table[name], lambda x: x > 0, "must be positive")
 
 
 def read_adhesion(path) -> dict:

@@ -36,7 +36,7 @@ from ._columns import (
     column_meaning,
     unit_factor,
 )
-from ._csv import finite_cell, is_number, read_text
+from ._csv import finite_cell, is_number, read_text, require
 
 KELVIN_OFFSET = 273.15
 # readings of one sweep wander by a few 0.01 K: temperatures closer than this (sorted,
@@ -243,12 +243,7 @@ def _values(path, raw: _Raw, j: int, column: Column):
 
 
 def _require(path, raw, name, values, ok, rule):
-    bad = np.flatnonzero(~ok(values))
-    if bad.size:
-        i = int(bad[0])
-        raise ValueError(
-            f"{path}, line {raw.rows[i][0]}, column {show(name)}: {rule}, got {show(values[i])}"
-        )
+    require(path, [line for line, _ in raw.rows], name, values, ok, rule)
 
 
 _SET_POINT = re.compile(r"(-?\d+(?:\.\d*)?)\s*(?:°\s*C|℃|deg\s*C|C\b)", re.I)
