@@ -78,9 +78,11 @@ __all__ = [
     "fit_many",
     "keep_compiled_programs",
     "CycleData",
+    "CycleFit",
     "CycleResult",
     "CycleTrace",
     "jkr_cycle",
+    "fit_cycles",
     "EdgeKinetics",
     "GROWING",
     "JUMP_IN",
@@ -152,6 +154,8 @@ __all__ = [
 # would slow every `import jkr_jax` and every command line run.
 _LAZY = {
     "CycleData": "._cycle",
+    "CycleFit": "._cyclefit",
+    "fit_cycles": "._cyclefit",
     "CycleResult": "._cycle",
     "CycleTrace": "._cycle",
     "jkr_cycle": "._cycle",

@@ -1,0 +1,403 @@
+"""`fit_cycles`: w and the retardation spectrum straight from raw JKR cycles.
+
+Each measured cycle (`CycleData`: force and/or contact radius against time, with the
+imposed history) is simulated for the current parameters (`jkr_cycle`) and compared
+sample by sample; the Jacobian of the simulated samples comes from the cycle's
+differentiable replay (`CycleResult.replay`, forward mode in the spectrum, in w and
+in nothing else), never from finite differences.  The parameters and the smoothness
+prior are `fit`'s: θ = (ln w, z_1…z_M), the softmax-with-slack spectrum on a log grid
+of retardation times, Tikhonov smoothness of the second differences of z with weight
+λ and a whisper of ridge; E∞* and the cohesive-zone length ε∞ are given.
+
+The minimisation is Levenberg–Marquardt on the host: every trial step simulates the
+cycles anew, so the sequence of events (contact, jump-in, snap-off, separation) is
+the one the trial parameters give, and the Jacobian is the replay of that sequence;
+the result counts how often the sequence changed between accepted steps.  λ is
+chosen by the Laplace evidence over a descending grid (warm starts), as `fit`'s.
+"""
+
+import dataclasses
+import math
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from . import _inverse as inv
+from ._cycle import CycleData, jkr_cycle
+from ._cycle._replay import replay_key
+from ._inverse import Band, creep_band, fitted_prony
+from ._runtime._arrays import x64
+from ._runtime._checks import check_positive, show
+
+# the default λ grid (descending: smooth first, then warm starts)
+CYCLE_LAM_GRID = (1e2, 1e1, 1.0, 1e-1, 1e-2, 1e-3)
+
+
+class SpectrumSetting(NamedTuple):
+    """What `fit`'s parameterisation and prior read of a problem (`inv.spectrum`,
+    `inv.model_of`, `inv.prior_precision`): the grid, the given E∞* and the ridge."""
+
+    log_tau: jax.Array
+    E_inf: jax.Array
+    ridge: jax.Array
+
+
+_CFG = inv.FitConfig(receding=True, growing=True, length="eps_inf", free_tau=False, memory=0)
+
+
+def noise_of(values) -> float:
+    """A record's noise level from neighbouring samples' differences, robust to the
+    jumps a cycle has (snap-off, separation): ``1.4826 median|Δ|/√2``."""
+    step = np.abs(np.diff(values))
+    return float(1.4826 * np.median(step) / math.sqrt(2.0))
+
+
+@dataclasses.dataclass(frozen=True)
+class CycleFit:
+    """w and a retardation spectrum fitted to raw JKR cycles (`fit_cycles`).
+
+    Attributes
+    ----------
+    model
+        The fitted creep `Prony` (reduced moduli, E∞* as given).
+    w, w_sd, k, k_sd
+        Adhesion energy (J/m²), ``k = E∞/E0`` and their standard deviations (Laplace).
+    theta, covariance, tau
+        The parameter vector ``(ln w, z…)``, its covariance and the grid of times.
+    lam, scan
+        The chosen λ and ``{"lam", "chi2", "log_evidence"}`` over the scanned grid.
+    chi2, n_points, reduced_chi2
+        ``Σ residuals²`` over all recorded samples, their number and ``chi2/(n − dof)``.
+    sigma
+        Per cycle, ``{"force": σ, "radius": σ}`` as used (given, or estimated from the
+        record's neighbouring differences).
+    cycles
+        The fitted cycles (`CycleResult`), one per record.
+    iterations, converged, sequence_changes
+        Levenberg–Marquardt steps accepted over the scan, whether the chosen λ's
+        minimisation met its tolerance, and how often the simulated sequence of events
+        changed between accepted steps (each time the replay follows the new one).
+    """
+
+    model: object
+    w: float
+    w_sd: float
+    k: float
+    k_sd: float
+    theta: np.ndarray
+    covariance: np.ndarray
+    tau: np.ndarray
+    lam: float
+    scan: dict
+    chi2: float
+    n_points: int
+    reduced_chi2: float
+    sigma: tuple
+    cycles: tuple
+    iterations: int
+    converged: bool
+    sequence_changes: int
+    _setting: SpectrumSetting = dataclasses.field(repr=False)
+
+    def creep(self, t, level: float = 0.95) -> Band:
+        """Fitted normalised creep function ψ(t) with its band (Laplace, capped at 1)."""
+        return creep_band(self.theta, self._setting, _CFG, self.covariance, t, level)
+
+
+def _sequence(result) -> tuple:
+    """What fixes a simulated cycle's replay: its pieces' modes, starts, ends and jumps."""
+    return replay_key(result)
+
+
+class _Cycles:
+    """The records and what simulating them for a θ needs."""
+
+    def __init__(self, cycles, R, eps_inf, zone, setting, n_save):
+        self.cycles, self.R, self.eps_inf, self.zone = cycles, R, eps_inf, zone
+        self.setting, self.n_save = setting, n_save
+        self.sigma = []
+        for data in cycles:
+            sigma = {}
+            for name in ("force", "radius"):
+                column = getattr(data, name)
+                if column is None:
+                    continue
+                given = getattr(data, f"sigma_{name}")
+                estimate = noise_of(column)
+                if given is None and not estimate > 0:
+                    raise ValueError(
+                        f"fit_cycles: the {name} record has no noise to estimate (identical "
+                        f"neighbours): give sigma_{name}"
+                    )
+                sigma[name] = given if given is not None else np.full(column.size, estimate)
+            self.sigma.append(sigma)
+
+    def model(self, theta):
+        return fitted_prony(*inv.spectrum(theta, self.setting, _CFG)[1::2], self.setting.E_inf)
+
+    def simulate(self, theta):
+        with x64():
+            model = self.model(jnp.asarray(theta, jnp.float64))
+        w = math.exp(float(theta[0]))
+        return [
+            jkr_cycle(
+                model,
+                d.times,
+                d.values,
+                control=d.control,
+                R=self.R,
+                w=w,
+                eps_inf=self.eps_inf,
+                zone=self.zone,
+                n_save=self.n_save,
+            )  # fmt: skip
+            for d in self.cycles
+        ]
+
+    def residuals(self, theta, results, jacobian: bool):
+        """Residuals of every recorded sample (and their Jacobian in θ)."""
+        rows, jacs = [], []
+        for data, sigma, result in zip(self.cycles, self.sigma, results):
+
+            def sampled(th, result=result, data=data, sigma=sigma):
+                model = self.model(th)
+                trace = result.replay(model, w=jnp.exp(th[0]))
+                out = {}
+                for name in sigma:
+                    simulated = getattr(trace, name)
+                    out[name] = jnp.interp(data.time, result.time, simulated)
+                return out
+
+            with x64():
+                th = jnp.asarray(theta, jnp.float64)
+                values = sampled(th)
+                jac = jax.jacfwd(sampled)(th) if jacobian else None
+            for name in sigma:
+                value = np.asarray(values[name])
+                measured = getattr(data, name)
+                ok = np.isfinite(value)  # load control after separation: no force
+                rows.append(np.where(ok, (value - measured) / sigma[name], 0.0))
+                if jacobian:
+                    J = np.asarray(jac[name]) / sigma[name][:, None]
+                    jacs.append(np.where(ok[:, None], J, 0.0))
+        r = np.concatenate(rows)
+        return r, (np.vstack(jacs) if jacobian else None)
+
+
+def _prior(theta, lam, setting, P):
+    with x64():
+        L, Q = inv.prior_precision(lam, setting, P, jnp.float64, _CFG)
+    return np.asarray(L), np.asarray(Q)
+
+
+def _objective(r, theta, Q):
+    return float(r @ r + theta @ Q @ theta)
+
+
+def _minimise(problem, theta, lam, max_iter, tolerance):
+    """Levenberg–Marquardt at one λ from ``theta``: ``(θ, results, r, J, steps,
+    converged, changes)``; converged when the Newton decrement is below ``tolerance``
+    (or no damped step lowers the objective)."""
+    P = theta.size
+    _, Q = _prior(theta, lam, problem.setting, P)
+    results = problem.simulate(theta)
+    r, J = problem.residuals(theta, results, jacobian=True)
+    value = _objective(r, theta, Q)
+    damping, steps, changes, converged = 1e-3, 0, 0, False
+    for _ in range(max_iter):
+        H = J.T @ J + Q
+        g = J.T @ r + Q @ theta
+        if float(g @ np.linalg.solve(H, g)) < tolerance:  # Newton decrement (χ² units)
+            converged = True
+            break
+        accepted = False
+        while damping < 1e10:
+            step = -np.linalg.solve(H + damping * np.diag(np.maximum(np.diag(H), 1e-12)), g)
+            trial = theta + step
+            try:
+                trial_results = problem.simulate(trial)
+                r_trial, _ = problem.residuals(trial, trial_results, jacobian=False)
+                trial_value = _objective(r_trial, trial, Q)
+            except (RuntimeError, ValueError):  # a cycle the trial cannot complete
+                trial_value = math.inf
+            if trial_value < value:
+                accepted = True
+                break
+            damping *= 10.0
+        if not accepted:
+            converged = True  # no step lowers the objective: a minimum to the damping's
+            break
+        changes += [_sequence(a) for a in trial_results] != [_sequence(a) for a in results]
+        theta, results, value = trial, trial_results, trial_value
+        r, J = problem.residuals(theta, results, jacobian=True)
+        damping = max(damping / 10.0, 1e-7)
+        steps += 1
+    return theta, results, r, J, steps, converged, changes
+
+
+# the start's scan: w below the elastic pull-off's (viscous losses raise the pull-off
+# force above 3πwR/2, by a factor that grows with the rate) and k across its range
+START_W_FACTORS = (1.0, 0.5, 0.25, 0.125)
+START_K = (0.02, 0.1, 0.3)
+
+
+def _start(problem, w_init, k_init, M, R):
+    """θ to start from: the given w and k, else the best χ² over `START_W_FACTORS` of
+    the most tensile recorded force's elastic w, ``−2F/(3πR)``, and `START_K` (one
+    simulation of the cycles each)."""
+    forces = [c.force for c in problem.cycles if c.force is not None]
+    tensile = min((float(np.min(f)) for f in forces), default=0.0)
+    elastic = -2.0 * tensile / (3.0 * math.pi * R) if tensile < 0 else 0.05
+    ws = [w_init] if w_init is not None else [elastic * f for f in START_W_FACTORS]
+    ks = [k_init] if k_init is not None else list(START_K)
+    best, best_chi2 = None, math.inf
+    for w in ws:
+        for k in ks:
+            theta = inv.theta_from(float(w), float(k), M, False)
+            try:
+                r, _ = problem.residuals(theta, problem.simulate(theta), jacobian=False)
+            except (RuntimeError, ValueError):
+                continue
+            if float(r @ r) < best_chi2:
+                best, best_chi2 = theta, float(r @ r)
+    if best is None:
+        raise ValueError(
+            "fit_cycles: no start simulates the cycles (w from "
+            f"{min(ws):.3g} to {max(ws):.3g} J/m^2); give w_init and k_init"
+        )
+    return best
+
+
+def fit_cycles(
+    cycles,
+    *,
+    R: float,
+    eps_inf: float,
+    E_inf: float,
+    zone: str = "double-hertz",
+    w_init: float | None = None,
+    k_init: float | None = None,
+    tau=None,
+    modes_per_decade: float = 3.0,
+    lam="auto",
+    lam_grid=CYCLE_LAM_GRID,
+    ridge: float = 1e-6,
+    max_iter: int = 30,
+    tolerance: float = 1e-3,
+    n_save: int | None = None,
+) -> CycleFit:
+    """Fit w and a retardation spectrum to measured JKR cycles.
+
+    Parameters
+    ----------
+    cycles
+        One `CycleData` or a sequence of them (cycles of different rates and holds
+        are fitted jointly).
+    R, eps_inf, E_inf
+        Sphere radius (m), cohesive-zone size at the relaxed modulus (m) and the
+        reduced relaxed modulus E∞* (Pa): given, held fixed.
+    zone
+        The cohesive zone (as `jkr_cycle`).
+    w_init, k_init
+        Start of w and k (default: the best of a few, `_start`: w below the most
+        tensile recorded force's elastic ``−2F/(3πR)``, k from 0.02 to 0.3).
+    tau, modes_per_decade
+        The grid of retardation times, or its density over the default window (a
+        decade below the shortest sample spacing to a decade above the longest record).
+    lam, lam_grid, ridge
+        ``"auto"`` (Laplace evidence over ``lam_grid``, descending with warm starts) or
+        a fixed λ; the ridge as `fit`'s.
+    max_iter, tolerance
+        Levenberg–Marquardt steps per λ, and the Newton decrement ``gᵀH⁻¹g`` (the
+        objective's predicted decrease, in χ² units) below which a minimisation has
+        converged.
+    n_save
+        Samples of each simulated cycle (default: twice the record's, at least 1000);
+        the simulation is interpolated linearly to the recorded times.
+
+    Returns
+    -------
+    CycleFit
+    """
+    if isinstance(cycles, CycleData):
+        cycles = [cycles]
+    cycles = list(cycles)
+    if not cycles or not all(isinstance(c, CycleData) for c in cycles):
+        raise ValueError(f"fit_cycles needs CycleData records, got {show(cycles)}")
+    for name, value in (("R", R), ("eps_inf", eps_inf), ("E_inf", E_inf)):
+        check_positive(name, value)
+    if tau is None:
+        shortest = min(float(np.min(np.diff(c.time))) for c in cycles)
+        longest = max(c.duration for c in cycles)
+        lo, hi = math.log10(shortest) - 1.0, math.log10(longest) + 1.0
+        tau = np.logspace(lo, hi, max(3, math.ceil((hi - lo) * modes_per_decade) + 1))
+    tau = np.asarray(tau, np.float64)
+    check_positive("tau", tau)
+    M = tau.size
+    if n_save is None:
+        n_save = max(1000, 2 * max(c.time.size for c in cycles))
+    setting = SpectrumSetting(
+        jnp.asarray(np.log(tau)), jnp.asarray(float(E_inf)), jnp.asarray(float(ridge))
+    )
+    problem = _Cycles(cycles, float(R), float(eps_inf), zone, setting, n_save)
+    rule, lams = inv.rule_and_lams(lam, lam_grid, True)
+    theta = _start(problem, w_init, k_init, M, R)
+    P = theta.size
+    eig = inv.smoothness_eigenvalues(M, P, _CFG)
+    scan, best = {"lam": [], "chi2": [], "log_evidence": []}, None
+    iterations, changes = 0, 0
+    for lam_value in lams:
+        theta, results, r, J, steps, converged, changed = _minimise(
+            problem, theta, float(lam_value), max_iter, tolerance
+        )
+        iterations, changes = iterations + steps, changes + changed
+        _, Q = _prior(theta, float(lam_value), setting, P)
+        H = J.T @ J + Q
+        chi2 = float(r @ r)
+        log_ev = -0.5 * (chi2 + theta @ Q @ theta)
+        log_ev += 0.5 * float(np.sum(np.log(lam_value * eig + ridge)))
+        log_ev -= 0.5 * float(np.linalg.slogdet(H)[1])
+        scan["lam"].append(float(lam_value))
+        scan["chi2"].append(chi2)
+        scan["log_evidence"].append(log_ev)
+        if rule == "fixed" and lam_value != lams[-1]:
+            continue
+        if best is None or rule == "fixed" or log_ev > best[0]:
+            best = (log_ev, float(lam_value), theta, results, r, H, converged)
+    _, lam_chosen, theta, results, r, H, converged = best
+    covariance = np.linalg.inv(H)
+    covariance = 0.5 * (covariance + covariance.T)
+    with x64():
+        model = problem.model(jnp.asarray(theta))
+        grad_log_k = np.asarray(
+            jax.grad(lambda th: inv.spectrum(th, setting, _CFG)[2])(jnp.asarray(theta))
+        )
+    w = math.exp(float(theta[0]))
+    k = float(model.k)
+    n = r.size
+    dof = float(np.trace(np.linalg.solve(H, H - _prior(theta, lam_chosen, setting, P)[1])))
+    return CycleFit(
+        model=model,
+        w=w,
+        w_sd=w * math.sqrt(max(float(covariance[0, 0]), 0.0)),
+        k=k,
+        k_sd=k * math.sqrt(max(float(grad_log_k @ covariance @ grad_log_k), 0.0)),
+        theta=np.asarray(theta),
+        covariance=covariance,
+        tau=tau,
+        lam=lam_chosen,
+        scan={key: np.asarray(v) for key, v in scan.items()},
+        chi2=float(r @ r),
+        n_points=n,
+        reduced_chi2=float(r @ r) / max(n - dof, 1.0),
+        sigma=tuple(
+            {name: float(np.median(s)) for name, s in sigma.items()} for sigma in problem.sigma
+        ),
+        cycles=tuple(results),
+        iterations=iterations,
+        converged=converged,
+        sequence_changes=changes,
+        _setting=setting,
+    )
