@@ -25,14 +25,24 @@ import jax.numpy as jnp
 import numpy as np
 
 from . import _inverse as inv
-from ._cycle import CycleData, jkr_cycle
+from ._cycle import CycleData, jkr_cycle, noise_of
 from ._cycle._replay import replay_key
 from ._inverse import Band, creep_band, fitted_prony
 from ._runtime._arrays import x64
 from ._runtime._checks import check_positive, show
 
-# the default λ grid (descending: smooth first, then warm starts)
+# the default λ grid (descending: smooth first, then warm starts), and how many λ past
+# the evidence's best the scan goes on (each costs a minimisation of the cycles)
 CYCLE_LAM_GRID = (1e2, 1e1, 1.0, 1e-1, 1e-2, 1e-3)
+EVIDENCE_PAST_PEAK = 1
+
+
+# the events whose time depends on the parameters, and the samples either side of one
+# left out of χ² (in the record's median sample spacings; `_Cycles.guard`)
+MOVING_EVENTS = ("jump-in", "snap-off", "separation")
+GUARD = 5.0
+# the default grid: decades beyond the shortest sample spacing and the longest record
+WINDOW_MARGIN = 1.0
 
 
 class SpectrumSetting(NamedTuple):
@@ -45,13 +55,6 @@ class SpectrumSetting(NamedTuple):
 
 
 _CFG = inv.FitConfig(receding=True, growing=True, length="eps_inf", free_tau=False, memory=0)
-
-
-def noise_of(values) -> float:
-    """A record's noise level from neighbouring samples' differences, robust to the
-    jumps a cycle has (snap-off, separation): ``1.4826 median|Δ|/√2``."""
-    step = np.abs(np.diff(values))
-    return float(1.4826 * np.median(step) / math.sqrt(2.0))
 
 
 @dataclasses.dataclass(frozen=True)
@@ -75,10 +78,14 @@ class CycleFit:
         record's neighbouring differences).
     cycles
         The fitted cycles (`CycleResult`), one per record.
-    iterations, converged, sequence_changes
+    iterations, converged, decrement, sequence_changes
         Levenberg–Marquardt steps accepted over the scan, whether the chosen λ's
-        minimisation met its tolerance, and how often the simulated sequence of events
-        changed between accepted steps (each time the replay follows the new one).
+        minimisation met its tolerance, its last Newton decrement (the χ² + prior
+        decrease a full Gauss–Newton step predicts) and how often the simulated
+        sequence of events changed between accepted steps (each time the replay
+        follows the new one).
+    R, eps_inf, zone
+        The given sphere radius, cohesive-zone size at E∞* and zone.
     """
 
     model: object
@@ -98,17 +105,26 @@ class CycleFit:
     cycles: tuple
     iterations: int
     converged: bool
+    decrement: float
     sequence_changes: int
+    R: float
+    eps_inf: float
+    zone: str
     _setting: SpectrumSetting = dataclasses.field(repr=False)
+
+    def weights(self) -> tuple[np.ndarray, np.ndarray]:
+        """Mode weights ``c_i`` on ``tau`` and their marginal standard deviations
+        (Laplace; strongly correlated, as `FitResult.weights`')."""
+        with x64():
+            theta = jnp.asarray(self.theta, jnp.float64)
+            c = np.asarray(inv.spectrum(theta, self._setting, _CFG)[1])
+            jac = np.asarray(jax.jacfwd(lambda th: inv.spectrum(th, self._setting, _CFG)[1])(theta))
+        var = np.einsum("ij,jk,ik->i", jac, self.covariance, jac)
+        return c, np.sqrt(np.maximum(var, 0.0))
 
     def creep(self, t, level: float = 0.95) -> Band:
         """Fitted normalised creep function ψ(t) with its band (Laplace, capped at 1)."""
         return creep_band(self.theta, self._setting, _CFG, self.covariance, t, level)
-
-
-def _sequence(result) -> tuple:
-    """What fixes a simulated cycle's replay: its pieces' modes, starts, ends and jumps."""
-    return replay_key(result)
 
 
 class _Cycles:
@@ -156,34 +172,56 @@ class _Cycles:
             for d in self.cycles
         ]
 
-    def residuals(self, theta, results, jacobian: bool):
-        """Residuals of every recorded sample (and their Jacobian in θ)."""
-        rows, jacs = [], []
-        for data, sigma, result in zip(self.cycles, self.sigma, results):
+    def guard(self, results) -> list:
+        """Per record, the samples kept in χ²: all but those within `GUARD` sample
+        spacings of a jump the simulated cycles make at a time θ moves (jump-in,
+        snap-off, separation).  There a sample's simulated value jumps when the event
+        crosses it, and just before a fold it varies as the square root of the time
+        left: no linearisation holds, and the minimisation would stall against the
+        sample the event cannot cross.  The level and the timing of the jump are still
+        fitted from the samples around the guard."""
+        kept = []
+        for data, result in zip(self.cycles, results):
+            spacing = float(np.median(np.diff(data.time)))
+            keep = np.ones(data.time.size, bool)
+            for t_event, kind, _, _ in result.events:
+                if kind in MOVING_EVENTS:
+                    keep &= np.abs(data.time - t_event) > GUARD * spacing
+            kept.append(keep)
+        return kept
+
+    def residuals(self, theta, results, jacobian: bool, kept):
+        """Residuals of the recorded samples ``kept`` (0 elsewhere), their Jacobian in
+        θ (None unless asked) and how many samples they count."""
+        rows, jacs, count = [], [], 0
+        for data, sigma, result, keep in zip(self.cycles, self.sigma, results, kept):
 
             def sampled(th, result=result, data=data, sigma=sigma):
                 model = self.model(th)
                 trace = result.replay(model, w=jnp.exp(th[0]))
-                out = {}
-                for name in sigma:
-                    simulated = getattr(trace, name)
-                    out[name] = jnp.interp(data.time, result.time, simulated)
-                return out
+                return {name: interp(getattr(trace, name)) for name in sigma}
 
-            with x64():
-                th = jnp.asarray(theta, jnp.float64)
-                values = sampled(th)
-                jac = jax.jacfwd(sampled)(th) if jacobian else None
+            # values from the simulation itself (the replay repeats it to the solver's
+            # tolerance), the Jacobian from the replay's forward mode
+            def interp(simulated, result=result, data=data):
+                return jnp.interp(data.time, result.time, simulated)
+
+            values = {name: np.interp(data.time, result.time, getattr(result, name))
+                      for name in sigma}  # fmt: skip
+            if jacobian:
+                with x64():
+                    jac = jax.jacfwd(sampled)(jnp.asarray(theta, jnp.float64))
             for name in sigma:
                 value = np.asarray(values[name])
                 measured = getattr(data, name)
-                ok = np.isfinite(value)  # load control after separation: no force
+                ok = np.isfinite(value) & keep  # load control after separation: no force
                 rows.append(np.where(ok, (value - measured) / sigma[name], 0.0))
+                count += int(np.count_nonzero(ok))
                 if jacobian:
                     J = np.asarray(jac[name]) / sigma[name][:, None]
                     jacs.append(np.where(ok[:, None], J, 0.0))
         r = np.concatenate(rows)
-        return r, (np.vstack(jacs) if jacobian else None)
+        return r, (np.vstack(jacs) if jacobian else None), count
 
 
 def _prior(theta, lam, setting, P):
@@ -197,44 +235,76 @@ def _objective(r, theta, Q):
 
 
 def _minimise(problem, theta, lam, max_iter, tolerance):
-    """Levenberg–Marquardt at one λ from ``theta``: ``(θ, results, r, J, steps,
-    converged, changes)``; converged when the Newton decrement is below ``tolerance``
-    (or no damped step lowers the objective)."""
+    """Levenberg–Marquardt with geodesic acceleration at one λ from ``theta``:
+    ``(θ, results, r, J, n, steps, converged, decrement, changes)``.
+
+    The step is ``v + a/2``: v the damped Gauss–Newton step, a its geodesic
+    acceleration from the residuals' second derivative along v (one extra simulation
+    at ``θ + hv``), accepted while ``2|a| ≤ 0.75 |v|`` (Transtrum & Sethna) — the
+    cycles' residuals curve strongly along the weakly determined directions, where
+    plain LM creeps.  Damping as Nielsen's from the gain ratio.  Converged when the
+    Newton decrement ``gᵀH⁻¹g`` (the predicted decrease of χ² + prior) is below
+    ``tolerance``; a stall (no damped step lowers the objective) is not convergence."""
     P = theta.size
     _, Q = _prior(theta, lam, problem.setting, P)
     results = problem.simulate(theta)
-    r, J = problem.residuals(theta, results, jacobian=True)
+    kept = problem.guard(results)
+    r, J, n = problem.residuals(theta, results, True, kept)
     value = _objective(r, theta, Q)
-    damping, steps, changes, converged = 1e-3, 0, 0, False
+    mu, nu, steps, changes = 1e-3, 2.0, 0, 0
+
+    def trial_value(trial):
+        try:
+            trial_results = problem.simulate(trial)
+            r_trial, _, _ = problem.residuals(trial, trial_results, False, kept)
+        except (RuntimeError, ValueError):  # a cycle the trial cannot complete
+            return math.inf, None, None
+        return _objective(r_trial, trial, Q), r_trial, trial_results
+
     for _ in range(max_iter):
         H = J.T @ J + Q
         g = J.T @ r + Q @ theta
-        if float(g @ np.linalg.solve(H, g)) < tolerance:  # Newton decrement (χ² units)
-            converged = True
+        decrement = float(g @ np.linalg.solve(H, g))
+        if decrement < tolerance:
             break
+        D = np.diag(np.maximum(np.diag(H), 1e-12 * np.max(np.diag(H))))
         accepted = False
-        while damping < 1e10:
-            step = -np.linalg.solve(H + damping * np.diag(np.maximum(np.diag(H), 1e-12)), g)
-            trial = theta + step
-            try:
-                trial_results = problem.simulate(trial)
-                r_trial, _ = problem.residuals(trial, trial_results, jacobian=False)
-                trial_value = _objective(r_trial, trial, Q)
-            except (RuntimeError, ValueError):  # a cycle the trial cannot complete
-                trial_value = math.inf
-            if trial_value < value:
-                accepted = True
+        while mu < 1e8:
+            A = H + mu * D
+            v = -np.linalg.solve(A, g)
+            _, r_h, _ = trial_value(theta + GEODESIC_H * v)
+            if r_h is None:
+                mu, nu = mu * nu, 2 * nu
+                continue
+            r_vv = (2.0 / GEODESIC_H) * ((r_h - r) / GEODESIC_H - J @ v)
+            a = -np.linalg.solve(A, J.T @ r_vv)
+            if 2.0 * math.sqrt(a @ D @ a) > 0.75 * math.sqrt(v @ D @ v):
+                mu, nu = mu * nu, 2 * nu
+                continue
+            step = v + 0.5 * a
+            predicted = -(2.0 * g @ v + v @ H @ v)  # of the Gauss–Newton part
+            new_value, _, new_results = trial_value(theta + step)
+            gain = (value - new_value) / predicted if predicted > 0 else -1.0
+            if gain > 0:
+                mu *= max(1.0 / 3.0, 1.0 - (2.0 * gain - 1.0) ** 3)
+                nu, accepted = 2.0, True
                 break
-            damping *= 10.0
+            mu, nu = mu * nu, 2 * nu
         if not accepted:
-            converged = True  # no step lowers the objective: a minimum to the damping's
             break
-        changes += [_sequence(a) for a in trial_results] != [_sequence(a) for a in results]
-        theta, results, value = trial, trial_results, trial_value
-        r, J = problem.residuals(theta, results, jacobian=True)
-        damping = max(damping / 10.0, 1e-7)
+        changes += [replay_key(x) for x in new_results] != [replay_key(x) for x in results]
+        theta, results = theta + step, new_results
+        kept = problem.guard(results)  # the guard follows the events (`_Cycles.guard`)
+        r, J, n = problem.residuals(theta, results, True, kept)
+        value = _objective(r, theta, Q)
         steps += 1
-    return theta, results, r, J, steps, converged, changes
+    g = J.T @ r + Q @ theta  # where the minimisation ended, whatever ended it
+    decrement = float(g @ np.linalg.solve(J.T @ J + Q, g))
+    return theta, results, r, J, n, steps, decrement < tolerance, decrement, changes
+
+
+# the step along v at which the residuals' second derivative is estimated
+GEODESIC_H = 0.1
 
 
 # the start's scan: w below the elastic pull-off's (viscous losses raise the pull-off
@@ -257,7 +327,8 @@ def _start(problem, w_init, k_init, M, R):
         for k in ks:
             theta = inv.theta_from(float(w), float(k), M, False)
             try:
-                r, _ = problem.residuals(theta, problem.simulate(theta), jacobian=False)
+                results = problem.simulate(theta)
+                r, _, _ = problem.residuals(theta, results, False, problem.guard(results))
             except (RuntimeError, ValueError):
                 continue
             if float(r @ r) < best_chi2:
@@ -280,12 +351,12 @@ def fit_cycles(
     w_init: float | None = None,
     k_init: float | None = None,
     tau=None,
-    modes_per_decade: float = 3.0,
+    modes_per_decade: float = 2.0,
     lam="auto",
     lam_grid=CYCLE_LAM_GRID,
     ridge: float = 1e-6,
     max_iter: int = 30,
-    tolerance: float = 1e-3,
+    tolerance: float = 1.0,
     n_save: int | None = None,
 ) -> CycleFit:
     """Fit w and a retardation spectrum to measured JKR cycles.
@@ -331,7 +402,7 @@ def fit_cycles(
     if tau is None:
         shortest = min(float(np.min(np.diff(c.time))) for c in cycles)
         longest = max(c.duration for c in cycles)
-        lo, hi = math.log10(shortest) - 1.0, math.log10(longest) + 1.0
+        lo, hi = math.log10(shortest) - WINDOW_MARGIN, math.log10(longest) + WINDOW_MARGIN
         tau = np.logspace(lo, hi, max(3, math.ceil((hi - lo) * modes_per_decade) + 1))
     tau = np.asarray(tau, np.float64)
     check_positive("tau", tau)
@@ -343,13 +414,15 @@ def fit_cycles(
     )
     problem = _Cycles(cycles, float(R), float(eps_inf), zone, setting, n_save)
     rule, lams = inv.rule_and_lams(lam, lam_grid, True)
+    if rule == "gcv":
+        raise ValueError("fit_cycles chooses lam by the evidence ('auto') or takes a number")
     theta = _start(problem, w_init, k_init, M, R)
     P = theta.size
     eig = inv.smoothness_eigenvalues(M, P, _CFG)
     scan, best = {"lam": [], "chi2": [], "log_evidence": []}, None
     iterations, changes = 0, 0
     for lam_value in lams:
-        theta, results, r, J, steps, converged, changed = _minimise(
+        theta, results, r, J, n, steps, converged, decrement, changed = _minimise(
             problem, theta, float(lam_value), max_iter, tolerance
         )
         iterations, changes = iterations + steps, changes + changed
@@ -365,8 +438,10 @@ def fit_cycles(
         if rule == "fixed" and lam_value != lams[-1]:
             continue
         if best is None or rule == "fixed" or log_ev > best[0]:
-            best = (log_ev, float(lam_value), theta, results, r, H, converged)
-    _, lam_chosen, theta, results, r, H, converged = best
+            best = (log_ev, float(lam_value), theta, results, r, n, H, converged, decrement)
+        elif len(scan["lam"]) - scan["lam"].index(best[1]) > EVIDENCE_PAST_PEAK:
+            break  # the evidence has fallen at the last λs after its peak: past it
+    _, lam_chosen, theta, results, r, n, H, converged, decrement = best
     covariance = np.linalg.inv(H)
     covariance = 0.5 * (covariance + covariance.T)
     with x64():
@@ -376,7 +451,6 @@ def fit_cycles(
         )
     w = math.exp(float(theta[0]))
     k = float(model.k)
-    n = r.size
     dof = float(np.trace(np.linalg.solve(H, H - _prior(theta, lam_chosen, setting, P)[1])))
     return CycleFit(
         model=model,
@@ -398,6 +472,10 @@ def fit_cycles(
         cycles=tuple(results),
         iterations=iterations,
         converged=converged,
+        decrement=decrement,
         sequence_changes=changes,
+        R=float(R),
+        eps_inf=float(eps_inf),
+        zone=zone,
         _setting=setting,
     )

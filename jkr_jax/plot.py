@@ -226,6 +226,30 @@ def cycle(result, *, path=None, force=False) -> Figure:
     return _finish(fig, path, force)
 
 
+def cycle_fit(fit, cycles, *, names=None, path=None, force=False) -> Figure:
+    """Each measured cycle (`CycleData`: force and radius against time, dots) with the
+    cycle `fit_cycles` fitted over it (lines): one row per cycle."""
+    n = len(cycles)
+    fig = Figure(figsize=(9, 3.0 * n))
+    for i, (data, result) in enumerate(zip(cycles, fit.cycles)):
+        name = names[i] if names is not None else f"cycle {i + 1}"
+        for j, (column, scale, label) in enumerate(
+            (("force", 1e3, "force F (mN)"), ("radius", 1e6, "contact radius a (µm)"))
+        ):
+            ax = fig.add_subplot(n, 2, 2 * i + j + 1)
+            measured = getattr(data, column)
+            if measured is not None:
+                ax.plot(data.time, scale * measured, ".", ms=2, color="0.55", label="measured")
+            ax.plot(result.time, scale * getattr(result, column), color="k", lw=1, label="fitted")
+            ax.set(xlabel="time (s)", ylabel=label, title=f"{name}: {column}")
+            if i == 0 and j == 0:
+                ax.legend(frameon=False, fontsize=8)
+    fig.suptitle(
+        f"fit_cycles: w = {fit.w:.4g} J/m², k = {fit.k:.3g}, reduced χ² = {fit.reduced_chi2:.3g}"
+    )
+    return _finish(fig, path, force)
+
+
 def paper_figure(number: int, data: dict, *, path=None, force=False) -> Figure:
     """One of the paper's figures 3–7 from `jkr_jax.paper.figure_data`."""
     fig = Figure(figsize=(5.5, 4.2))

@@ -15,6 +15,7 @@ from types import SimpleNamespace
 
 from .._inverse._host import MODES_PER_DECADE
 from .._runtime._checks import show
+from ._cycles import cycle_fit_command
 from ._shared import (
     DEMO_DATA,
     UserError,
@@ -303,6 +304,11 @@ def demo(args) -> int:
 
 def fit_command(args) -> int:
     from jkr_jax import io
+
+    if args.cycles:
+        return cycle_fit_command(args)
+    if args.data is None:
+        raise UserError("give a G(V) file (DATA.csv) or raw JKR records with --cycle FILE")
 
     if (args.eps_inf is None) == (args.sigma0 is None):
         raise UserError("give either --eps-inf METRES or --sigma0 PA with --E-inf PA")
@@ -662,7 +668,31 @@ def add_commands(sub, common) -> None:
         "[J/m^2]).  Writes RESULT.json and, beside it, RESULT_adhesion.csv, "
         "RESULT_creep.csv and RESULT_{adhesion,creep,spectrum}.png.",
     )
-    p.add_argument("data", help="the G(V) CSV file")
+    p.add_argument("data", nargs="?", help="the G(V) CSV file (or --cycle)")
+    p.add_argument(
+        "--cycle",
+        dest="cycles",
+        action="append",
+        metavar="RAW.csv",
+        help="fit raw JKR records instead (repeat for several cycles): columns time, force "
+        "and/or radius, and penetration (or --times/--values) for the imposed history; "
+        "needs --R, --E-inf and --eps-inf",
+    )
+    p.add_argument("--R", type=parse_positive_float, help="--cycle: sphere radius, m")
+    p.add_argument(
+        "--times", type=parse_float_list, help="--cycle: history knots, s, comma separated"
+    )
+    p.add_argument(
+        "--values",
+        type=parse_float_list,
+        help="--cycle: penetration (m) or force (N) at the knots; write --values=-1e-6,...",
+    )
+    p.add_argument(
+        "--control",
+        choices=["displacement", "load"],
+        default="displacement",
+        help="--cycle: what the history imposes (displacement)",
+    )
     p.add_argument(
         "--eps-inf",
         dest="eps_inf",

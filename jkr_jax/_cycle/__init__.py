@@ -44,13 +44,21 @@ finite-speed state there (``docs/theory.md``).
 Modules: `_scene` (the traced algebra and rates), `_segment` (integration in t and
 in r), `_host` (event logic and the slaved march in NumPy), `_simulation` (the loop,
 `jkr_cycle`), `_result` (`CycleResult`), `_replay` (`CycleTrace`, the
-differentiable replay), `_data` (`CycleData`, a measured cycle).
+differentiable replay), `_data` (`CycleData`, a measured cycle; `history_from_record`).
 """
 
-from ._data import CycleData
+from ._data import CycleData, history_from_record, noise_of
 from ._replay import CycleTrace
 from ._result import CycleResult
 from ._scene import CONTROLS
 from ._simulation import jkr_cycle
 
-__all__ = ["CONTROLS", "CycleData", "CycleResult", "CycleTrace", "jkr_cycle"]
+__all__ = [
+    "CONTROLS",
+    "CycleData",
+    "CycleResult",
+    "CycleTrace",
+    "history_from_record",
+    "jkr_cycle",
+    "noise_of",
+]

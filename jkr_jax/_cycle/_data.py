@@ -156,3 +156,110 @@ class CycleData:
             f"{' and '.join(recorded)}, {self.control} control, "
             f"{self.times.size}-knot history)"
         )
+
+
+# the fewest samples a piece of a recorded history spans (`history_from_record`)
+MIN_PIECE = 8
+
+
+def history_from_record(time, values, *, tolerance: float | None = None) -> tuple:
+    """The knots of a piecewise-linear history (δ(t) or F(t)) recorded sample by
+    sample, as `jkr_cycle` and `CycleData` take them.
+
+    The record is split where it leaves a straight line by more than ``tolerance``
+    (Ramer–Douglas–Peucker), a line is fitted to each piece by least squares and the
+    knots are where consecutive lines cross: a corner between two samples is found
+    between them, not at the nearer one.
+
+    Parameters
+    ----------
+    time, values
+        The record (s; m or N), time strictly increasing.
+    tolerance
+        Largest departure from the knots' lines, in the values' unit (default: four
+        times the record's noise, estimated from neighbouring samples, and at least
+        3e-3 of its range).
+
+    Returns
+    -------
+    (times, values)
+        float64 knots spanning the record.
+    """
+    time = np.asarray(time, np.float64)
+    values = np.asarray(values, np.float64)
+    if time.ndim != 1 or time.shape != values.shape or time.size < 2:
+        raise ValueError(
+            f"history_from_record: time {time.shape} and values {values.shape} must be 1-D "
+            "of the same length, 2 or more samples"
+        )
+    for name, column in (("time", time), ("values", values)):
+        bad = np.flatnonzero(~np.isfinite(column))
+        if bad.size:
+            i = int(bad[0])
+            raise ValueError(f"history_from_record: {name}[{i}] = {show(column[i])} is not finite")
+    if np.any(np.diff(time) <= 0):
+        i = int(np.argmax(np.diff(time) <= 0)) + 1
+        raise ValueError(f"history_from_record: time[{i}] = {float(time[i])!r} does not increase")
+    span = float(np.ptp(values)) or 1.0
+    if tolerance is None:
+        tolerance = max(4.0 * noise_of(values), 3e-3 * span)
+    if not tolerance > 0:
+        raise ValueError(f"history_from_record: tolerance must be positive, got {show(tolerance)}")
+    corners = _simplified(time, values, float(tolerance))
+    # a corner between samples leaves the nearest sample off both lines: RDP then keeps
+    # a piece of a sample or two there, which the crossing of its neighbours replaces
+    kept = [corners[0]]
+    for c in corners[1:-1]:
+        if c - kept[-1] >= MIN_PIECE:
+            kept.append(c)
+    if len(kept) > 1 and corners[-1] - kept[-1] < MIN_PIECE:
+        kept.pop()
+    corners = kept + [corners[-1]]
+    lines = []  # (slope, intercept) of each piece, fitted away from its corners
+    for i, j in zip(corners[:-1], corners[1:]):
+        inner = np.arange(i, j + 1)
+        if inner.size >= 7:
+            inner = inner[2:-2]
+        slope, intercept = np.polyfit(time[inner], values[inner], 1)
+        lines.append((slope, intercept))
+    knot_t = [time[0]]
+    for (s0, c0), (s1, c1), lo, at, hi in zip(
+        lines[:-1], lines[1:], corners[:-2], corners[1:-1], corners[2:]
+    ):
+        crossing = (c1 - c0) / (s0 - s1) if s0 != s1 else np.nan
+        inside = time[lo] < crossing < time[hi] and knot_t[-1] < crossing
+        knot_t.append(crossing if inside else time[at])
+    knot_t.append(time[-1])
+    knot_t = np.asarray(knot_t)
+    knot_v = np.empty_like(knot_t)
+    for k, t in enumerate(knot_t):  # on the piece before the knot (after, for the first)
+        slope, intercept = lines[max(k - 1, 0)]
+        knot_v[k] = slope * t + intercept
+    return knot_t, knot_v
+
+
+def _simplified(time, values, tolerance) -> list:
+    """Indices of the corners Ramer–Douglas–Peucker keeps (the ends included)."""
+    keep, stack = {0, time.size - 1}, [(0, time.size - 1)]
+    while stack:
+        i, j = stack.pop()
+        if j - i < 2:
+            continue
+        t, v = time[i + 1 : j], values[i + 1 : j]
+        chord = values[i] + (values[j] - values[i]) * (t - time[i]) / (time[j] - time[i])
+        k = int(np.argmax(np.abs(v - chord)))
+        if abs(v[k] - chord[k]) > tolerance:
+            keep.add(i + 1 + k)
+            stack += [(i, i + 1 + k), (i + 1 + k, j)]
+    return sorted(keep)
+
+
+def noise_of(values) -> float:
+    """A record's noise level from neighbouring samples' differences, robust to the
+    jumps a cycle has (snap-off, separation) and to its slopes: ``1.4826 median|Δ²|/√6``
+    of the second differences (a straight or slowly curving record gives none)."""
+    values = np.asarray(values, np.float64)
+    if values.size < 3:
+        return 0.0
+    curvature = np.abs(np.diff(values, 2))
+    return float(1.4826 * np.median(curvature) / np.sqrt(6.0))

@@ -255,6 +255,42 @@ def fit_to_dict(result, *, t=None, settings: Mapping | None = None) -> dict:
     }
 
 
+def cycle_fit_to_dict(fit, *, t=None, settings: Mapping | None = None) -> dict:
+    """JSON-able summary of a `CycleFit` (`fit_cycles`), in the fit result's format:
+    `load_model` reads its spectrum, and the commands its w, ε∞ and zone."""
+    c, c_sd = fit.weights()
+    if t is None:
+        t = np.geomspace(float(fit.tau[0]), float(fit.tau[-1]), 61)
+    band = fit.creep(t)
+    return {
+        "format": FIT_FORMAT,
+        "fitted_to": "cycles",
+        "w": fit.w,
+        "w_sd": fit.w_sd,
+        "k": fit.k,
+        "k_sd": fit.k_sd,
+        "c": c.tolist(),
+        "c_sd": c_sd.tolist(),
+        "tau": np.asarray(fit.tau, dtype=float).tolist(),
+        "E_inf": float(fit.model.E_inf),
+        "eps_inf": fit.eps_inf,
+        "R": fit.R,
+        "zone": fit.zone,
+        "converged": fit.converged,
+        "decrement": fit.decrement,
+        "chi2": fit.chi2,
+        "n_points": fit.n_points,
+        "reduced_chi2": fit.reduced_chi2,
+        "sigma": [dict(s) for s in fit.sigma],
+        "lam": fit.lam,
+        "iterations": fit.iterations,
+        "sequence_changes": fit.sequence_changes,
+        "psi": _band_dict(band, "t", t),
+        "settings": dict(settings or {}),
+        "units": {"w": "J/m^2", "tau": "s", "E_inf": "Pa", "eps_inf": "m", "R": "m", "t": "s"},
+    }
+
+
 def save_fit(result, path, *, force: bool = False, t=None, settings=None) -> dict:
     """Write `fit_to_dict` of ``result`` to ``path`` as JSON (atomically); return the dict."""
     data = fit_to_dict(result, t=t, settings=settings)
