@@ -22,6 +22,7 @@ nav:
       - The paper's figures: notebooks/paper_figures.ipynb
       - Raw JKR records to a spectrum: notebooks/inverse_fit.ipynb
       - JKR cycles: notebooks/jkr_cycle.ipynb
+      - Fitting raw JKR cycles: notebooks/cycle_fit.ipynb
       - Rheometer to adhesion: notebooks/rheometer_to_adhesion.ipynb
       - Crack-tip theories: notebooks/theories.ipynb
   - Theory: theory.md

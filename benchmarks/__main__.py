@@ -5,7 +5,9 @@ gradient cost, scaling), fit (fits against scipy, sizes, fit_many), cycle (JKR-c
 knobs), bem (the cycle against boundary-element pull-off runs), rheology (DMA fits
 against pyvisco, interconversion, joint fit), theories (cost per velocity of each
 crack-tip theory, the Dugdale time quadrature), uncertainty (coverage of the fit's
-bands).  The full run takes about 45 minutes on 2 cores and, writing to
+bands), cyclefit (the fit from raw JKR cycles against reduce -> fit, over noise
+realisations: hours on 2 cores at its default 20).  The rest takes about 45 minutes on
+2 cores; the full run, writing to
 ``benchmarks/results/``, regenerates the measured block of ``docs/performance.md``; ``--quick`` is a
 smoke run (small sizes) into ``--out`` that leaves the page alone.
 """
@@ -19,6 +21,7 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
 NAMES = (
     "forward", "throughput", "fit", "cycle", "bem", "rheology", "theories", "uncertainty",
+    "cyclefit",
 )  # fmt: skip
 
 

@@ -180,6 +180,7 @@ def section(results=RESULTS) -> str:
     lines += _rheology_lines(results)
     lines += _theories_lines(results)
     lines += _bem_lines(results)
+    lines += _cyclefit_lines(results)
     lines += [
         "![speed against accuracy](results/pareto.png)",
         "",
@@ -426,6 +427,32 @@ def _bem_lines(results=RESULTS) -> list:
         ]
     lines += ["", "![JKR cycle against boundary elements](results/bem.png)", ""]
     return lines
+
+
+def _cyclefit_lines(results=RESULTS) -> list:
+    """The fit from raw JKR cycles against reduce -> fit (`benchmarks/cyclefit.py`)."""
+    summary = {r["method"]: r for r in _rows("cyclefit", results) if r["section"] == "summary"}
+    if not summary:
+        return []
+    lines = [
+        "Fitting raw JKR cycles against reducing them to G(V) and fitting that "
+        "(`benchmarks/cyclefit.py`: three displacement cycles of an eight-mode spectrum, "
+        "retraction in 1, 10 and 100 s, 1 % force and 0.5 µm radius noise; medians over "
+        "the noise realisations, coverage of the 95 % bands):",
+        "",
+        "| method | realisations | samples per cycle | ψ max error | w error | k error | "
+        "ψ coverage | w coverage | first s | s after | converged |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for method, r in summary.items():
+        lines.append(
+            f"| {method} | {r['realisations']} | {r.get('samples', '')} | "
+            f"{100 * _f(r, 'median_psi_max_rel_err'):.2g} % | "
+            f"{100 * _f(r, 'median_w_rel_err'):.2g} % | {100 * _f(r, 'median_k_rel_err'):.2g} % | "
+            f"{_f(r, 'psi_coverage'):.2f} | {_f(r, 'w_coverage'):.2f} | {_f(r, 'first_s'):.3g} | "
+            f"{_f(r, 'median_s_after_first'):.3g} | {r['converged']} |"
+        )
+    return lines + [""]
 
 
 def update_page(readme=PAGE, results=RESULTS) -> None:

@@ -130,9 +130,9 @@ class CycleFit:
 class _Cycles:
     """The records and what simulating them for a θ needs."""
 
-    def __init__(self, cycles, R, eps_inf, zone, setting, n_save):
+    def __init__(self, cycles, R, eps_inf, zone, setting):
         self.cycles, self.R, self.eps_inf, self.zone = cycles, R, eps_inf, zone
-        self.setting, self.n_save = setting, n_save
+        self.setting = setting
         self.sigma = []
         for data in cycles:
             sigma = {}
@@ -167,7 +167,7 @@ class _Cycles:
                 w=w,
                 eps_inf=self.eps_inf,
                 zone=self.zone,
-                n_save=self.n_save,
+                save_at=d.time,
             )  # fmt: skip
             for d in self.cycles
         ]
@@ -196,18 +196,14 @@ class _Cycles:
         rows, jacs, count = [], [], 0
         for data, sigma, result, keep in zip(self.cycles, self.sigma, results, kept):
 
-            def sampled(th, result=result, data=data, sigma=sigma):
-                model = self.model(th)
-                trace = result.replay(model, w=jnp.exp(th[0]))
-                return {name: interp(getattr(trace, name)) for name in sigma}
+            def sampled(th, result=result, sigma=sigma):
+                trace = result.replay(self.model(th), w=jnp.exp(th[0]))
+                return {name: getattr(trace, name) for name in sigma}
 
-            # values from the simulation itself (the replay repeats it to the solver's
-            # tolerance), the Jacobian from the replay's forward mode
-            def interp(simulated, result=result, data=data):
-                return jnp.interp(data.time, result.time, simulated)
-
-            values = {name: np.interp(data.time, result.time, getattr(result, name))
-                      for name in sigma}  # fmt: skip
+            # the cycles are simulated at the recorded times: values from the simulation
+            # itself (the replay repeats it to the solver's tolerance), the Jacobian from
+            # the replay's forward mode
+            values = {name: getattr(result, name) for name in sigma}
             if jacobian:
                 with x64():
                     jac = jax.jacfwd(sampled)(jnp.asarray(theta, jnp.float64))
@@ -357,7 +353,6 @@ def fit_cycles(
     ridge: float = 1e-6,
     max_iter: int = 30,
     tolerance: float = 1.0,
-    n_save: int | None = None,
 ) -> CycleFit:
     """Fit w and a retardation spectrum to measured JKR cycles.
 
@@ -384,9 +379,6 @@ def fit_cycles(
         Levenberg–Marquardt steps per λ, and the Newton decrement ``gᵀH⁻¹g`` (the
         objective's predicted decrease, in χ² units) below which a minimisation has
         converged.
-    n_save
-        Samples of each simulated cycle (default: twice the record's, at least 1000);
-        the simulation is interpolated linearly to the recorded times.
 
     Returns
     -------
@@ -407,12 +399,10 @@ def fit_cycles(
     tau = np.asarray(tau, np.float64)
     check_positive("tau", tau)
     M = tau.size
-    if n_save is None:
-        n_save = max(1000, 2 * max(c.time.size for c in cycles))
     setting = SpectrumSetting(
         jnp.asarray(np.log(tau)), jnp.asarray(float(E_inf)), jnp.asarray(float(ridge))
     )
-    problem = _Cycles(cycles, float(R), float(eps_inf), zone, setting, n_save)
+    problem = _Cycles(cycles, float(R), float(eps_inf), zone, setting)
     rule, lams = inv.rule_and_lams(lam, lam_grid, True)
     if rule == "gcv":
         raise ValueError("fit_cycles chooses lam by the evidence ('auto') or takes a number")

@@ -365,6 +365,9 @@ def test_a_replay_whose_integration_fails_is_an_error_not_nan():
         (dict(atol=np.inf), "atol must be finite"),
         (dict(max_steps=0), "max_steps must be a positive integer"),  # once an IndexError
         (dict(max_steps=2.5), "max_steps must be a positive integer"),
+        (dict(save_at=[0.5]), "save_at must be 2 or more finite times"),
+        (dict(save_at=[0.2, 0.1]), r"save_at\[1\] = 0.1 does not"),
+        (dict(save_at=[0.5, 2.0]), "outside the history's 0 .. 1 s"),
     ],
 )
 def test_bad_input_is_named(kwargs, match):
@@ -372,6 +375,26 @@ def test_bad_input_is_named(kwargs, match):
     args.update(kwargs)
     with pytest.raises(ValueError, match=match):
         jj.jkr_cycle(jj.ThreeElement(0.1, 1.0, E_inf=E), **args)
+
+
+def test_a_cycle_saved_at_given_times_is_the_cycle_at_those_times(approach_cycles):
+    """``save_at`` (a record's own sample times, unevenly spaced) gives the cycle there:
+    the same events, and the values a dense uniform run interpolates to, away from the
+    separation's jump; the replay repeats it."""
+    dense = approach_cycles[1.0]
+    rng = np.random.default_rng(2)
+    ts = np.sort(rng.uniform(0.5, 24.5, 150))
+    model = jj.ThreeElement(**MATERIAL)
+    at = jj.jkr_cycle(model, *APPROACH, R=R, w=W, eps_inf=EPS_INF, save_at=ts)
+    np.testing.assert_array_equal(at.time, ts)
+    assert [e[1] for e in at.events] == [e[1] for e in dense.events]
+    np.testing.assert_allclose([e[0] for e in at.events], [e[0] for e in dense.events], rtol=1e-6)
+    away = np.min(np.abs(ts[:, None] - np.asarray([e[0] for e in dense.events])), axis=1) > 0.3
+    span = np.ptp(dense.force)
+    gap = np.abs(np.interp(ts, dense.time, dense.force) - at.force)[away]
+    assert np.max(gap) < 2e-3 * span  # the dense run's own interpolation error
+    trace = at.replay(model)
+    np.testing.assert_allclose(np.asarray(trace.force), at.force, rtol=0, atol=1e-8 * span)
 
 
 def test_no_contact_to_start_from_is_an_error():

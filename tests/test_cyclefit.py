@@ -17,15 +17,15 @@ TRUTH = jj.Prony(c=jnp.asarray([0.2, 0.3, 0.3, 0.15]), tau=jnp.asarray([1e-2, 1e
 APPROACH = [0.0, 10.0, 15.0, 25.0], [-1e-6, 6e-6, 6e-6, -12e-6]
 
 
-def _records(seed=0, slowness=(1.0, 10.0), n=300, end=-12e-6):
-    """Cycles of TRUTH at two rates, force noise 0.1 % of its range, radius 0.5 µm."""
+def _records(seed=0, slowness=(1.0, 10.0), n=300, end=-12e-6, noise=1e-2):
+    """Cycles of TRUTH at two rates, force noise 1 % of its largest, radius 0.5 µm."""
     rng = np.random.default_rng(seed)
     records = []
     values = [*APPROACH[1][:3], end]
     for slow in slowness:
         times = [slow * t for t in APPROACH[0]]
         res = jj.jkr_cycle(TRUTH, times, values, R=R, w=W, eps_inf=EPS_INF, n_save=n)
-        s_force, s_radius = 1e-3 * float(np.max(np.abs(res.force))), 0.5e-6
+        s_force, s_radius = noise * float(np.max(np.abs(res.force))), 0.5e-6
         force = res.force + s_force * rng.normal(size=n)
         radius = np.maximum(res.radius + s_radius * rng.normal(size=n) * (res.radius > 0), 0.0)
         records.append(jj.CycleData(res.time, force, radius, times=times, values=values,

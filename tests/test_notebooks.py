@@ -10,8 +10,9 @@ from nbclient import NotebookClient
 NOTEBOOKS = sorted((pathlib.Path(__file__).parents[1] / "notebooks").glob("*.ipynb"))
 
 
-def test_the_five_notebooks_are_there():
+def test_the_six_notebooks_are_there():
     assert {p.name for p in NOTEBOOKS} == {
+        "cycle_fit.ipynb",
         "paper_figures.ipynb",
         "inverse_fit.ipynb",
         "jkr_cycle.ipynb",

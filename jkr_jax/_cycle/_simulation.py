@@ -110,6 +110,7 @@ def jkr_cycle(
     eps_inf: float | None = None,
     zone: AbstractZone | str = DOUBLE_HERTZ,
     n_save: int = 1000,
+    save_at=None,
     fast_tolerance: float = 1e-4,
     rtol: float = 1e-8,
     atol: float = 1e-10,
@@ -136,6 +137,9 @@ def jkr_cycle(
         The cohesive zone (`DoubleHertz` default, `Dugdale`; see `jkr_jax.g_eff`).
     n_save
         Number of equally spaced output times.
+    save_at
+        The output times themselves (s: increasing, inside the history), in place of
+        ``n_save`` equally spaced ones: a measured record's sample times, for instance.
     fast_tolerance
         ``f``: the edge is put on its fast branch (G held at ``w(1 − f)/k`` receding,
         ``k w (1 + f)`` growing) where G_eff is within ``f`` of its instantaneous
@@ -165,6 +169,9 @@ def jkr_cycle(
     check_positive("w", w)
     if isinstance(n_save, bool) or not isinstance(n_save, int) or n_save < 2:
         raise ValueError(f"n_save must be an integer >= 2, got {show(n_save)}")
+    ts = (
+        np.linspace(times[0], times[-1], n_save) if save_at is None else _save_times(save_at, times)
+    )
     if not 0 < fast_tolerance < 1:
         raise ValueError(f"fast_tolerance must lie in (0, 1), got {show(fast_tolerance)}")
     for name, value, low in (("rtol", rtol, 1e-14), ("atol", atol, 0.0)):
@@ -185,10 +192,26 @@ def jkr_cycle(
             float(length), length_name == "eps_inf", f, k * (1 + f) >= 1 or (1 - f) / k <= 1,
             zone,
         )  # fmt: skip
-        scene = scene_for(model, setting, lanes=lane_bucket(n_save))
-        result = _simulate(scene, setting, n_save, rtol, atol, max_steps)
+        scene = scene_for(model, setting, lanes=lane_bucket(ts.size))
+        result = _simulate(scene, setting, ts, rtol, atol, max_steps)
     _check_small_contact(result, float(R))
     return result
+
+
+def _save_times(save_at, times) -> np.ndarray:
+    """`jkr_cycle`'s ``save_at``, checked: 2 or more increasing times inside the history."""
+    ts = np.asarray(save_at, np.float64)
+    if ts.ndim != 1 or ts.size < 2 or not np.all(np.isfinite(ts)):
+        raise ValueError(f"save_at must be 2 or more finite times, got {show(save_at)}")
+    if np.any(np.diff(ts) <= 0):
+        i = int(np.argmax(np.diff(ts) <= 0)) + 1
+        raise ValueError(f"save_at must increase; save_at[{i}] = {float(ts[i])!r} does not")
+    if ts[0] < times[0] or ts[-1] > times[-1]:
+        raise ValueError(
+            f"save_at runs {ts[0]:g} .. {ts[-1]:g} s, outside the history's "
+            f"{times[0]:g} .. {times[-1]:g} s"
+        )
+    return ts
 
 
 def _check_small_contact(result, R):
@@ -203,10 +226,10 @@ def _check_small_contact(result, R):
         )
 
 
-def _simulate(scene, setting, n_save, rtol, atol, max_steps):
+def _simulate(scene, setting, ts, rtol, atol, max_steps):
     tolerances = (as_array(rtol), as_array(atol))
     times, values = np.asarray(setting.times), np.asarray(setting.values)
-    ts = np.linspace(times[0], times[-1], n_save)
+    n_save = ts.size
     lanes = lane_bucket(n_save)
     ts_lanes = as_array(sample_lanes(ts))
     t_end = float(times[-1])
