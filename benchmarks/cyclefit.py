@@ -136,6 +136,15 @@ def main(argv=None):
             row = {"section": "realisation", "seed": seed, "method": method, **run(cycles, t)}
             print_row(row)
             rows.append(row)
+        # written after every realisation: a long run stopped early keeps what it measured
+        write_results(rows + summaries(rows, n), args.out, note(n), "cyclefit",
+                      "Fit from raw JKR cycles vs reduce -> fit")  # fmt: skip
+    for row in summaries(rows, n):
+        print_row(row)
+
+
+def summaries(rows, n) -> list:
+    out = []
     for method in ("fit_cycles", "reduce_jkr + fit"):
         mine = [r for r in rows if r["method"] == method]
         summary = {"section": "summary", "method": method, "realisations": len(mine), "samples": n}
@@ -147,11 +156,13 @@ def main(argv=None):
         later = [r["seconds"] for r in mine[1:]]
         summary["median_s_after_first"] = float(np.median(later)) if later else float("nan")
         summary["converged"] = sum(bool(r["converged"]) for r in mine)
-        print_row(summary)
-        rows.append(summary)
-    note = (f"{machine_description()} Truth: {TRUTH.tau.size} modes, k = {float(TRUTH.k):.3g}; "
+        out.append(summary)
+    return out
+
+
+def note(n) -> str:
+    return (f"{machine_description()} Truth: {TRUTH.tau.size} modes, k = {float(TRUTH.k):.3g}; "
             f"{n} samples per cycle, retractions {RETRACTIONS} s.")  # fmt: skip
-    write_results(rows, args.out, note, "cyclefit", "Fit from raw JKR cycles vs reduce -> fit")
 
 
 if __name__ == "__main__":

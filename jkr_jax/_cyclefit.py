@@ -9,11 +9,16 @@ prior are `fit`'s: θ = (ln w, z_1…z_M), the softmax-with-slack spectrum on a 
 of retardation times, Tikhonov smoothness of the second differences of z with weight
 λ and a whisper of ridge; E∞* and the cohesive-zone length ε∞ are given.
 
-The minimisation is Levenberg–Marquardt on the host: every trial step simulates the
-cycles anew, so the sequence of events (contact, jump-in, snap-off, separation) is
-the one the trial parameters give, and the Jacobian is the replay of that sequence;
-the result counts how often the sequence changed between accepted steps.  λ is
-chosen by the Laplace evidence over a descending grid (warm starts), as `fit`'s.
+Each cycle is simulated at its record's own sample times (`jkr_cycle`'s ``save_at``:
+no interpolation).  Samples within `GUARD` sample spacings of a jump whose time the
+parameters move (jump-in, snap-off, separation) are left out of χ² (`_Cycles.guard`).
+
+The minimisation is Levenberg–Marquardt with geodesic acceleration on the host: every
+trial step simulates the cycles anew, so the sequence of events is the one the trial
+parameters give, and the Jacobian is the replay of that sequence; the result counts
+how often the sequence changed between accepted steps.  λ is chosen by the Laplace
+evidence over a descending grid (warm starts), as `fit`'s, the scan stopping once the
+evidence has fallen past its peak.
 """
 
 import dataclasses
@@ -230,7 +235,7 @@ def _objective(r, theta, Q):
     return float(r @ r + theta @ Q @ theta)
 
 
-def _minimise(problem, theta, lam, max_iter, tolerance):
+def _minimise(problem, theta, lam, max_iter, tolerance, callback=None):
     """Levenberg–Marquardt with geodesic acceleration at one λ from ``theta``:
     ``(θ, results, r, J, n, steps, converged, decrement, changes)``.
 
@@ -247,7 +252,7 @@ def _minimise(problem, theta, lam, max_iter, tolerance):
     kept = problem.guard(results)
     r, J, n = problem.residuals(theta, results, True, kept)
     value = _objective(r, theta, Q)
-    mu, nu, steps, changes = 1e-3, 2.0, 0, 0
+    mu, nu, steps, changes, slow = 1e-3, 2.0, 0, 0, 0
 
     def trial_value(trial):
         try:
@@ -261,6 +266,8 @@ def _minimise(problem, theta, lam, max_iter, tolerance):
         H = J.T @ J + Q
         g = J.T @ r + Q @ theta
         decrement = float(g @ np.linalg.solve(H, g))
+        if callback is not None:
+            callback(lam, steps, value, decrement)
         if decrement < tolerance:
             break
         D = np.diag(np.maximum(np.diag(H), 1e-12 * np.max(np.diag(H))))
@@ -289,18 +296,26 @@ def _minimise(problem, theta, lam, max_iter, tolerance):
         if not accepted:
             break
         changes += [replay_key(x) for x in new_results] != [replay_key(x) for x in results]
+        # a run of steps that each gain less than STALL of the tolerance: the objective's
+        # own resolution (the fast branches' tolerance) stops the descent, not the data
+        slow = slow + 1 if value - new_value < STALL * tolerance else 0
         theta, results = theta + step, new_results
         kept = problem.guard(results)  # the guard follows the events (`_Cycles.guard`)
         r, J, n = problem.residuals(theta, results, True, kept)
         value = _objective(r, theta, Q)
         steps += 1
+        if slow >= STALL_STEPS:
+            break
     g = J.T @ r + Q @ theta  # where the minimisation ended, whatever ended it
     decrement = float(g @ np.linalg.solve(J.T @ J + Q, g))
     return theta, results, r, J, n, steps, decrement < tolerance, decrement, changes
 
 
-# the step along v at which the residuals' second derivative is estimated
+# the step along v at which the residuals' second derivative is estimated; a stall:
+# STALL_STEPS accepted steps in a row that each lower the objective by less than
+# STALL × tolerance
 GEODESIC_H = 0.1
+STALL, STALL_STEPS = 0.01, 3
 
 
 # the start's scan: w below the elastic pull-off's (viscous losses raise the pull-off
@@ -353,6 +368,7 @@ def fit_cycles(
     ridge: float = 1e-6,
     max_iter: int = 30,
     tolerance: float = 1.0,
+    callback=None,
 ) -> CycleFit:
     """Fit w and a retardation spectrum to measured JKR cycles.
 
@@ -370,15 +386,24 @@ def fit_cycles(
         Start of w and k (default: the best of a few, `_start`: w below the most
         tensile recorded force's elastic ``−2F/(3πR)``, k from 0.02 to 0.3).
     tau, modes_per_decade
-        The grid of retardation times, or its density over the default window (a
-        decade below the shortest sample spacing to a decade above the longest record).
+        The grid of retardation times, or its density over the default window
+        (`WINDOW_MARGIN` decades below the shortest sample spacing and above the
+        longest record).
     lam, lam_grid, ridge
         ``"auto"`` (Laplace evidence over ``lam_grid``, descending with warm starts) or
         a fixed λ; the ridge as `fit`'s.
     max_iter, tolerance
         Levenberg–Marquardt steps per λ, and the Newton decrement ``gᵀH⁻¹g`` (the
         objective's predicted decrease, in χ² units) below which a minimisation has
-        converged.
+        converged: at 1, the minimum lies within one standard deviation along every
+        direction.  The simulated samples repeat to the fast branches' tolerance
+        (`jkr_cycle`'s ``fast_tolerance``, 1e-4 in G), which resolves χ² to about
+        0.01–1 on precise records: a far smaller tolerance cannot be met.  A
+        minimisation also stops (not converged) after `STALL_STEPS` steps in a row
+        that each gain less than ``STALL × tolerance``.
+    callback
+        Called as ``callback(lam, step, objective, decrement)`` before each step, to
+        report progress.
 
     Returns
     -------
@@ -413,7 +438,7 @@ def fit_cycles(
     iterations, changes = 0, 0
     for lam_value in lams:
         theta, results, r, J, n, steps, converged, decrement, changed = _minimise(
-            problem, theta, float(lam_value), max_iter, tolerance
+            problem, theta, float(lam_value), max_iter, tolerance, callback
         )
         iterations, changes = iterations + steps, changes + changed
         _, Q = _prior(theta, float(lam_value), setting, P)

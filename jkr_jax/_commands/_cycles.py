@@ -55,7 +55,9 @@ def read_cycle(path: str, args):
                 f"{path}: no '{imposed}' column to take the imposed history from: add one "
                 "or give --times and --values"
             )
-        times, values = jj.history_from_record(table["time"], column)
+        times, values = jj.history_from_record(
+            table["time"], column, from_contact=args.control == "displacement"
+        )
         source = f"its {imposed} column ({times.size} knots)"
         if args.control == "load":
             force = None  # imposed, not a response to fit

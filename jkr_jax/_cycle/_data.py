@@ -162,7 +162,9 @@ class CycleData:
 MIN_PIECE = 8
 
 
-def history_from_record(time, values, *, tolerance: float | None = None) -> tuple:
+def history_from_record(
+    time, values, *, tolerance: float | None = None, from_contact: bool = False
+) -> tuple:
     """The knots of a piecewise-linear history (δ(t) or F(t)) recorded sample by
     sample, as `jkr_cycle` and `CycleData` take them.
 
@@ -179,6 +181,11 @@ def history_from_record(time, values, *, tolerance: float | None = None) -> tupl
         Largest departure from the knots' lines, in the values' unit (default: four
         times the record's noise, estimated from neighbouring samples, and at least
         3e-3 of its range).
+    from_contact
+        A penetration record that begins in contact (δ > 0, approaching): extend its
+        first piece back to just below δ = 0, so that a simulation makes the contact
+        as the test did (a jump-in from a = 0) instead of starting at rest in relaxed
+        equilibrium, a state the test never had.
 
     Returns
     -------
@@ -235,6 +242,11 @@ def history_from_record(time, values, *, tolerance: float | None = None) -> tupl
     for k, t in enumerate(knot_t):  # on the piece before the knot (after, for the first)
         slope, intercept = lines[max(k - 1, 0)]
         knot_v[k] = slope * t + intercept
+    slope, intercept = lines[0]
+    if from_contact and knot_v[0] > 0 and slope > 0:
+        below = -1e-3 * span  # out of contact, just
+        knot_t = np.concatenate([[(below - intercept) / slope], knot_t])
+        knot_v = np.concatenate([[below], knot_v])
     return knot_t, knot_v
 
 
