@@ -57,6 +57,25 @@ def test_history_from_record_of_a_noisy_record():
     assert jj.history_from_record(t, delta, tolerance=1e-9)[0].size > 20
 
 
+def test_history_from_record_of_a_record_that_begins_in_contact():
+    """from_contact: the first piece extended back to just below δ = 0, so that the
+    simulation makes contact as the test did; a record that begins out of contact, or
+    retracting, is left as it is."""
+    t = np.linspace(2.0, 25.0, 800)  # the approach began at t = 0 from -1 µm
+    delta = np.interp(t, *APPROACH)
+    times, values = jj.history_from_record(t, delta, from_contact=True)
+    assert values[0] < 0 < values[1] and times[0] < t[0] == times[1]
+    slope = 7e-6 / 10.0  # the approach crosses δ = 0 at 10/7 s
+    assert values[0] == pytest.approx(-1e-3 * np.ptp(delta))
+    assert times[0] == pytest.approx(10.0 / 7.0 + values[0] / slope, rel=1e-9)
+    np.testing.assert_array_equal(jj.history_from_record(t, delta)[0], times[1:])
+    early = np.linspace(0.0, 25.0, 800)
+    np.testing.assert_array_equal(
+        jj.history_from_record(early, np.interp(early, *APPROACH), from_contact=True)[0],
+        jj.history_from_record(early, np.interp(early, *APPROACH))[0],
+    )
+
+
 @pytest.mark.parametrize(
     ("time", "values", "match"),
     [
