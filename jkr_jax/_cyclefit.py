@@ -17,8 +17,8 @@ The minimisation is Levenberg–Marquardt with geodesic acceleration on the host
 trial step simulates the cycles anew, so the sequence of events is the one the trial
 parameters give, and the Jacobian is the replay of that sequence; the result counts
 how often the sequence changed between accepted steps.  λ is chosen by the Laplace
-evidence over a descending grid (warm starts), as `fit`'s, the scan stopping once the
-evidence has fallen past its peak.
+evidence over a descending grid (warm starts), as `fit`'s, the scan going on to the
+undersmoothed λ (≤ λ/100) whose minimum gives the bands' smoothing bias.
 """
 
 import dataclasses
@@ -36,10 +36,10 @@ from ._inverse import Band, creep_band, fitted_prony
 from ._runtime._arrays import x64
 from ._runtime._checks import check_positive, show
 
-# the default λ grid (descending: smooth first, then warm starts), and how many λ past
-# the evidence's best the scan goes on (each costs a minimisation of the cycles)
+# the default λ grid (descending: smooth first, then warm starts); the scan stops at the
+# first λ ≤ its best/`inv.UNDERSMOOTH`, whose minimum gives the bands' smoothing bias
 CYCLE_LAM_GRID = (1e2, 1e1, 1.0, 1e-1, 1e-2, 1e-3)
-EVIDENCE_PAST_PEAK = 1
+_UNDER = (1.0 + 1e-9) / inv.UNDERSMOOTH  # a grid point at λ/UNDERSMOOTH to rounding
 
 
 # the events whose time depends on the parameters, and the samples either side of one
@@ -74,6 +74,9 @@ class CycleFit:
         Adhesion energy (J/m²), ``k = E∞/E0`` and their standard deviations (Laplace).
     theta, covariance, tau
         The parameter vector ``(ln w, z…)``, its covariance and the grid of times.
+    theta_under
+        The minimum at the first scanned λ ≤ λ/100 (UNDERSMOOTH: the bands' smoothing
+        bias; None with λ fixed).
     lam, scan
         The chosen λ and ``{"lam", "chi2", "log_evidence"}`` over the scanned grid.
     chi2, n_points, reduced_chi2
@@ -101,6 +104,7 @@ class CycleFit:
     theta: np.ndarray
     covariance: np.ndarray
     tau: np.ndarray
+    theta_under: np.ndarray | None
     lam: float
     scan: dict
     chi2: float
@@ -128,8 +132,12 @@ class CycleFit:
         return c, np.sqrt(np.maximum(var, 0.0))
 
     def creep(self, t, level: float = 0.95) -> Band:
-        """Fitted normalised creep function ψ(t) with its band (Laplace, capped at 1)."""
-        return creep_band(self.theta, self._setting, _CFG, self.covariance, t, level)
+        """Fitted normalised creep function ψ(t) with its band (Laplace, capped at 1),
+        widened by the smoothing bias: the change of ψ to the minimum at an
+        undersmoothed λ (``theta_under``; as `FitResult.creep`'s)."""
+        return creep_band(
+            self.theta, self._setting, _CFG, self.covariance, t, level, self.theta_under
+        )
 
 
 class _Cycles:
@@ -435,7 +443,7 @@ def fit_cycles(
     P = theta.size
     eig = inv.smoothness_eigenvalues(M, P, _CFG)
     scan, best = {"lam": [], "chi2": [], "log_evidence": []}, None
-    iterations, changes = 0, 0
+    iterations, changes, minima = 0, 0, []
     for lam_value in lams:
         theta, results, r, J, n, steps, converged, decrement, changed = _minimise(
             problem, theta, float(lam_value), max_iter, tolerance, callback
@@ -450,13 +458,18 @@ def fit_cycles(
         scan["lam"].append(float(lam_value))
         scan["chi2"].append(chi2)
         scan["log_evidence"].append(log_ev)
+        minima.append((float(lam_value), theta))
         if rule == "fixed" and lam_value != lams[-1]:
             continue
         if best is None or rule == "fixed" or log_ev > best[0]:
             best = (log_ev, float(lam_value), theta, results, r, n, H, converged, decrement)
-        elif len(scan["lam"]) - scan["lam"].index(best[1]) > EVIDENCE_PAST_PEAK:
-            break  # the evidence has fallen at the last λs after its peak: past it
+        elif lam_value <= best[1] * _UNDER:
+            break  # past the evidence's peak, at the undersmoothed λ
     _, lam_chosen, theta, results, r, n, H, converged, decrement = best
+    # the bands' smoothing bias: the minimum at the first λ ≤ λ/UNDERSMOOTH scanned (the
+    # last, where the grid ends before; none with λ fixed), as `fit`'s
+    under = [th for lam_value, th in minima if lam_value <= lam_chosen * _UNDER]
+    theta_under = None if rule == "fixed" else (under[0] if under else minima[-1][1])
     covariance = np.linalg.inv(H)
     covariance = 0.5 * (covariance + covariance.T)
     with x64():
@@ -476,6 +489,7 @@ def fit_cycles(
         theta=np.asarray(theta),
         covariance=covariance,
         tau=tau,
+        theta_under=None if theta_under is None else np.asarray(theta_under),
         lam=lam_chosen,
         scan={key: np.asarray(v) for key, v in scan.items()},
         chi2=float(r @ r),
