@@ -23,11 +23,11 @@ from ._shared import (
     adhesion_w,
     at_line,
     fit_knobs,
+    history_arguments,
     length_label,
     model_arguments,
     model_from_args,
     output_set,
-    parse_float_list,
     parse_fraction,
     parse_points,
     parse_positive_float,
@@ -679,20 +679,7 @@ def add_commands(sub, common) -> None:
         "needs --R, --E-inf and --eps-inf",
     )
     p.add_argument("--R", type=parse_positive_float, help="--cycle: sphere radius, m")
-    p.add_argument(
-        "--times", type=parse_float_list, help="--cycle: history knots, s, comma separated"
-    )
-    p.add_argument(
-        "--values",
-        type=parse_float_list,
-        help="--cycle: penetration (m) or force (N) at the knots; write --values=-1e-6,...",
-    )
-    p.add_argument(
-        "--control",
-        choices=["displacement", "load"],
-        default="displacement",
-        help="--cycle: what the history imposes (displacement)",
-    )
+    history_arguments(p, "--cycle: ")
     p.add_argument(
         "--eps-inf",
         dest="eps_inf",
@@ -773,14 +760,7 @@ def add_commands(sub, common) -> None:
         type=parse_positive_float,
         help="cohesive-zone size at E_inf, m (1e-6, or a fit result's)",
     )
-    p.add_argument("--control", choices=["displacement", "load"], default="displacement")
-    p.add_argument("--times", type=parse_float_list, help="history knots, s, comma separated")
-    p.add_argument(
-        "--values",
-        type=parse_float_list,
-        help="penetration (m) or force (N) at the knots, comma separated; write --values=-1e-6,... "
-        "when the first is negative",
-    )
+    history_arguments(p)
     p.add_argument("--samples", type=parse_points, default=1000, help="saved samples (1000)")
     p.add_argument(
         "--fast-tolerance",

@@ -375,6 +375,26 @@ class Parser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
 
 
+def history_arguments(p, prefix: str = "") -> None:
+    """--control, --times and --values: an imposed history (``prefix`` starts each help,
+    e.g. the option they go with)."""
+    p.add_argument(
+        "--control",
+        choices=["displacement", "load"],
+        default="displacement",
+        help=f"{prefix}what the history imposes (displacement)",
+    )
+    p.add_argument(
+        "--times", type=parse_float_list, help=f"{prefix}history knots, s, comma separated"
+    )
+    p.add_argument(
+        "--values",
+        type=parse_float_list,
+        help=f"{prefix}penetration (m) or force (N) at the knots, comma separated; write "
+        "--values=-1e-6,... when the first is negative",
+    )
+
+
 def zone_argument(p, default_note="double-hertz"):
     """--zone: the cohesive zone of the adhesion model."""
     p.add_argument(
