@@ -447,12 +447,19 @@ def _cyclefit_lines(results=RESULTS) -> list:
     for method, r in summary.items():
         lines.append(
             f"| {method} | {r['realisations']} | {r.get('samples', '')} | "
-            f"{100 * _f(r, 'median_psi_max_rel_err'):.2g} % | "
-            f"{100 * _f(r, 'median_w_rel_err'):.2g} % | {100 * _f(r, 'median_k_rel_err'):.2g} % | "
+            f"{100 * _f(r, 'median_psi_max_rel_err'):.3g} % | "
+            f"{100 * _f(r, 'median_w_rel_err'):.3g} % | {100 * _f(r, 'median_k_rel_err'):.3g} % | "
             f"{_f(r, 'psi_coverage'):.2f} | {_f(r, 'w_coverage'):.2f} | {_f(r, 'first_s'):.3g} | "
             f"{_f(r, 'median_s_after_first'):.3g} | {r['converged']} |"
         )
-    return lines + [""]
+    return lines + [
+        "",
+        "k (0.02) is the glassy end, set by modes faster than the records' sample spacing: "
+        "neither route identifies it, and the fits say so by its sd. ψ errors and coverage "
+        "are over the probed window (shortest sample spacing to longest record); first s "
+        "includes compilation.",
+        "",
+    ]
 
 
 def update_page(readme=PAGE, results=RESULTS) -> None:
