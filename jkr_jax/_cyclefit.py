@@ -154,7 +154,8 @@ class _Cycles:
                 if column is None:
                     continue
                 given = getattr(data, f"sigma_{name}")
-                estimate = noise_of(column)
+                # a radius record's zeros (out of contact) carry no noise to estimate
+                estimate = noise_of(column[column > 0] if name == "radius" else column)
                 if given is None and not estimate > 0:
                     raise ValueError(
                         f"fit_cycles: the {name} record has no noise to estimate (identical "
@@ -424,6 +425,10 @@ def fit_cycles(
         raise ValueError(f"fit_cycles needs CycleData records, got {show(cycles)}")
     for name, value in (("R", R), ("eps_inf", eps_inf), ("E_inf", E_inf)):
         check_positive(name, value)
+    if w_init is not None:
+        check_positive("w_init", w_init)
+    if k_init is not None and not 0.0 < k_init < 1.0:
+        raise ValueError(f"k_init must lie in (0, 1), got {show(k_init)}")
     if tau is None:
         shortest = min(float(np.min(np.diff(c.time))) for c in cycles)
         longest = max(c.duration for c in cycles)

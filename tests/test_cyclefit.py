@@ -112,6 +112,13 @@ def test_a_fit_of_cycles_refuses_bad_settings():
         jj.fit_cycles(data, R=-1.0, eps_inf=EPS_INF, E_inf=E_INF)
     with pytest.raises(ValueError, match="evidence"):
         jj.fit_cycles(data, R=R, eps_inf=EPS_INF, E_inf=E_INF, lam="gcv")
+    with pytest.raises(ValueError, match="w_init"):
+        jj.fit_cycles(data, R=R, eps_inf=EPS_INF, E_inf=E_INF, w_init=-0.1)
+    with pytest.raises(ValueError, match=r"k_init must lie in \(0, 1\), got 1.5"):
+        jj.fit_cycles(data, R=R, eps_inf=EPS_INF, E_inf=E_INF, k_init=1.5)
+    flat = jj.CycleData([0.0, 1.0, 2.0], [1e-4] * 3, times=[0.0, 2.0], values=[0.0, 1e-6])
+    with pytest.raises(ValueError, match="no noise to estimate.*give sigma_force"):
+        jj.fit_cycles(flat, R=R, eps_inf=EPS_INF, E_inf=E_INF)
 
 
 # ------------------------------------------------------------------ recovery
