@@ -39,6 +39,8 @@ from ._runtime._checks import check_positive, show
 # the default λ grid (descending: smooth first, then warm starts); the scan stops at the
 # first λ ≤ its best/`inv.UNDERSMOOTH`, whose minimum gives the bands' smoothing bias
 CYCLE_LAM_GRID = (1e2, 1e1, 1.0, 1e-1, 1e-2, 1e-3)
+# the default grid density: coarser than fit's, the cycles' Jacobian being the cost
+CYCLE_MODES_PER_DECADE = 2.0
 _UNDER = (1.0 + 1e-9) / inv.UNDERSMOOTH  # a grid point at λ/UNDERSMOOTH to rounding
 
 
@@ -371,7 +373,7 @@ def fit_cycles(
     w_init: float | None = None,
     k_init: float | None = None,
     tau=None,
-    modes_per_decade: float = 2.0,
+    modes_per_decade: float = CYCLE_MODES_PER_DECADE,
     lam="auto",
     lam_grid=CYCLE_LAM_GRID,
     ridge: float = 1e-6,

@@ -6,14 +6,20 @@ from __future__ import annotations
 import os
 
 from .._inverse._host import MODES_PER_DECADE
-from ._shared import UserError, at_line, output_set, printed_notes, setup_jax, stage_progress
+from ._shared import (
+    UserError,
+    at_line,
+    output_set,
+    output_stem,
+    printed_notes,
+    setup_jax,
+    stage_progress,
+)
 
 # the columns of a raw JKR record: time and at least one of radius and force; the
 # penetration (displacement control) or the force (load control) gives the history
 # when --times/--values do not
 RAW_COLUMNS = ("time", "radius", "force", "penetration")
-# fit_cycles' default grid density (the cycles' Jacobian is the costly part)
-CYCLE_MODES_PER_DECADE = 2.0
 
 
 def cycle_outputs(stem: str, json_path: str) -> dict:
@@ -86,9 +92,7 @@ def cycle_fit_command(args) -> int:
                if v is None]  # fmt: skip
     if missing:
         raise UserError(f"fit --cycle needs {', '.join(missing)} (held fixed in the fit)")
-    stem = args.out[:-5] if args.out.endswith(".json") else args.out
-    if args.out.endswith(("/", os.sep)) or os.path.isdir(args.out) or not os.path.basename(stem):
-        raise UserError(f"--out {args.out} is a folder or has no file name; give e.g. fit.json")
+    stem = output_stem(args.out, ".json", "fit.json")
     outputs = cycle_outputs(stem, args.out if args.out.endswith(".json") else stem + ".json")
     files = output_set(outputs.values(), args.force)
     cycles, names = [], []
@@ -101,9 +105,11 @@ def cycle_fit_command(args) -> int:
         lam = args.lam if args.lam == "auto" else float(args.lam)
     except ValueError:
         raise UserError(f"--lam with --cycle is auto or a number, got {args.lam}") from None
+    from jkr_jax._cyclefit import CYCLE_MODES_PER_DECADE
+
     # fit's grid default (4 per decade) is the G(V) fit's; the cycles' own is coarser
-    modes = CYCLE_MODES_PER_DECADE if args.modes_per_decade == MODES_PER_DECADE else None
-    modes = modes or args.modes_per_decade
+    given = args.modes_per_decade != MODES_PER_DECADE
+    modes = args.modes_per_decade if given else CYCLE_MODES_PER_DECADE
     setup_jax()
     zone = args.zone or "double-hertz"
     stages = ["fit: start, lambda scan (simulated cycles)", "fit: files and plots"]
