@@ -236,18 +236,19 @@ class _Cycles:
         return r, (np.vstack(jacs) if jacobian else None), count
 
 
-def _prior(theta, lam, setting, P):
+def _prior(lam, setting, P) -> np.ndarray:
+    """The prior's precision Q at λ (`inv.prior_precision`; it does not depend on θ)."""
     with x64():
-        L, Q = inv.prior_precision(lam, setting, P, jnp.float64, _CFG)
-    return np.asarray(L), np.asarray(Q)
+        return np.asarray(inv.prior_precision(lam, setting, P, jnp.float64, _CFG)[1])
 
 
 def _objective(r, theta, Q):
     return float(r @ r + theta @ Q @ theta)
 
 
-def _minimise(problem, theta, lam, max_iter, tolerance, callback=None):
-    """Levenberg–Marquardt with geodesic acceleration at one λ from ``theta``:
+def _minimise(problem, theta, lam, Q, max_iter, tolerance, callback=None):
+    """Levenberg–Marquardt with geodesic acceleration at one λ (prior precision Q)
+    from ``theta``:
     ``(θ, results, r, J, n, steps, converged, decrement, changes)``.
 
     The step is ``v + a/2``: v the damped Gauss–Newton step, a its geodesic
@@ -257,8 +258,6 @@ def _minimise(problem, theta, lam, max_iter, tolerance, callback=None):
     plain LM creeps.  Damping as Nielsen's from the gain ratio.  Converged when the
     Newton decrement ``gᵀH⁻¹g`` (the predicted decrease of χ² + prior) is below
     ``tolerance``; a stall (no damped step lowers the objective) is not convergence."""
-    P = theta.size
-    _, Q = _prior(theta, lam, problem.setting, P)
     results = problem.simulate(theta)
     kept = problem.guard(results)
     r, J, n = problem.residuals(theta, results, True, kept)
@@ -452,11 +451,11 @@ def fit_cycles(
     scan, best = {"lam": [], "chi2": [], "log_evidence": []}, None
     iterations, changes, minima = 0, 0, []
     for lam_value in lams:
+        Q = _prior(float(lam_value), setting, P)
         theta, results, r, J, n, steps, converged, decrement, changed = _minimise(
-            problem, theta, float(lam_value), max_iter, tolerance, callback
+            problem, theta, float(lam_value), Q, max_iter, tolerance, callback
         )
         iterations, changes = iterations + steps, changes + changed
-        _, Q = _prior(theta, float(lam_value), setting, P)
         H = J.T @ J + Q
         chi2 = float(r @ r)
         log_ev = -0.5 * (chi2 + theta @ Q @ theta)
@@ -469,10 +468,10 @@ def fit_cycles(
         if rule == "fixed" and lam_value != lams[-1]:
             continue
         if best is None or rule == "fixed" or log_ev > best[0]:
-            best = (log_ev, float(lam_value), theta, results, r, n, H, converged, decrement)
+            best = (log_ev, float(lam_value), theta, results, r, n, H, Q, converged, decrement)
         elif lam_value <= best[1] * _UNDER:
             break  # past the evidence's peak, at the undersmoothed λ
-    _, lam_chosen, theta, results, r, n, H, converged, decrement = best
+    _, lam_chosen, theta, results, r, n, H, Q, converged, decrement = best
     # the bands' smoothing bias: the minimum at the first λ ≤ λ/UNDERSMOOTH scanned (the
     # last, where the grid ends before; none with λ fixed), as `fit`'s
     under = [th for lam_value, th in minima if lam_value <= lam_chosen * _UNDER]
@@ -486,7 +485,7 @@ def fit_cycles(
         )
     w = math.exp(float(theta[0]))
     k = float(model.k)
-    dof = float(np.trace(np.linalg.solve(H, H - _prior(theta, lam_chosen, setting, P)[1])))
+    dof = float(np.trace(np.linalg.solve(H, H - Q)))
     return CycleFit(
         model=model,
         w=w,
