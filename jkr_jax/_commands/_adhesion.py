@@ -42,6 +42,7 @@ from ._shared import (
     setup_jax,
     stage_progress,
     text_table,
+    write_creep_csv,
     zone_argument,
 )
 
@@ -161,15 +162,7 @@ def _write_fit_files(args, result, saved, curves, data, outputs, truth):
     units = "velocity m/s, G J/m^2; lower/upper: 95 % credible band"
     io.write_table(outputs["adhesion_csv"], curves, comments=[units], force=args.force)
     psi = saved["psi"]
-    creep = {
-        "t": psi["t"],
-        "psi": psi["value"],
-        "psi_lower": psi["lower"],
-        "psi_upper": psi["upper"],
-    }
-    io.write_table(
-        outputs["creep_csv"], creep, comments=["t s, psi = phi(t)/phi(inf)"], force=args.force
-    )
+    write_creep_csv(outputs["creep_csv"], psi, args.force)
     plot.fit_adhesion(
         result, V, G, contact, sigma, curves=curves, path=outputs["adhesion_png"], force=args.force
     )

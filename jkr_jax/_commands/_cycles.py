@@ -14,6 +14,7 @@ from ._shared import (
     printed_notes,
     setup_jax,
     stage_progress,
+    write_creep_csv,
 )
 
 # the columns of a raw JKR record: time and at least one of radius and force; the
@@ -156,12 +157,7 @@ def _write_cycle_files(args, fit, cycles, names, saved, outputs):
                    comments=["time s, force N, radius m; *_fit: the fitted cycle at the samples"],
                    force=args.force)  # fmt: skip
     psi = saved["psi"]
-    io.write_table(
-        outputs["creep_csv"],
-        {"t": psi["t"], "psi": psi["value"], "psi_lower": psi["lower"], "psi_upper": psi["upper"]},
-        comments=["t s, psi = phi(t)/phi(inf), 95 % band"],
-        force=args.force,
-    )
+    write_creep_csv(outputs["creep_csv"], psi, args.force)
     plot.cycle_fit(fit, cycles, names=names, path=outputs["cycles_png"], force=args.force)
     window = (min(float(c.time[1] - c.time[0]) for c in cycles), max(c.duration for c in cycles))
     plot.creep_band(np.asarray(psi["t"]), np.asarray(psi["value"]), np.asarray(psi["lower"]),

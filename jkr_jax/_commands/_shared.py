@@ -375,6 +375,19 @@ class Parser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
 
 
+def write_creep_csv(path, psi: dict, force: bool) -> None:
+    """The ψ(t) band of a saved fit (its ``"psi"`` entry) as a CSV table."""
+    from jkr_jax import io
+
+    creep = {
+        "t": psi["t"],
+        "psi": psi["value"],
+        "psi_lower": psi["lower"],
+        "psi_upper": psi["upper"],
+    }
+    io.write_table(path, creep, comments=["t s, psi = phi(t)/phi(inf)"], force=force)
+
+
 def history_arguments(p, prefix: str = "") -> None:
     """--control, --times and --values: an imposed history (``prefix`` starts each help,
     e.g. the option they go with)."""
