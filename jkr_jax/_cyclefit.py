@@ -18,7 +18,8 @@ trial step simulates the cycles anew, so the sequence of events is the one the t
 parameters give, and the Jacobian is the replay of that sequence; the result counts
 how often the sequence changed between accepted steps.  λ is chosen by the Laplace
 evidence over a descending grid (warm starts), as `fit`'s, the scan going on to the
-undersmoothed λ (≤ λ/100) whose minimum gives the bands' smoothing bias.
+undersmoothed λ (≤ λ/100) whose minimum (its Gauss–Newton point) gives the bands'
+smoothing bias.
 """
 
 import dataclasses
@@ -73,12 +74,13 @@ class CycleFit:
     model
         The fitted creep `Prony` (reduced moduli, E∞* as given).
     w, w_sd, k, k_sd
-        Adhesion energy (J/m²), ``k = E∞/E0`` and their standard deviations (Laplace).
+        Adhesion energy (J/m²), ``k = E∞/E0`` and their standard deviations (Laplace,
+        with the smoothing bias in quadrature in ln w and ln k, as the bands).
     theta, covariance, tau
         The parameter vector ``(ln w, z…)``, its covariance and the grid of times.
     theta_under
-        The minimum at the first scanned λ ≤ λ/100 (UNDERSMOOTH: the bands' smoothing
-        bias; None with λ fixed).
+        The minimum at the first scanned λ ≤ λ/100 (UNDERSMOOTH; its Gauss–Newton
+        point, `_minimise`): the bands' smoothing bias; None with λ fixed.
     lam, scan
         The chosen λ and ``{"lam", "chi2", "log_evidence"}`` over the scanned grid.
     chi2, n_points, reduced_chi2
@@ -249,7 +251,8 @@ def _objective(r, theta, Q):
 def _minimise(problem, theta, lam, Q, max_iter, tolerance, callback=None):
     """Levenberg–Marquardt with geodesic acceleration at one λ (prior precision Q)
     from ``theta``:
-    ``(θ, results, r, J, n, steps, converged, decrement, changes)``.
+    ``(θ, results, r, J, n, steps, converged, decrement, changes, gauss_newton)``,
+    the last ``θ − H⁻¹g`` where it ended: the minimum of the quadratic model there.
 
     The step is ``v + a/2``: v the damped Gauss–Newton step, a its geodesic
     acceleration from the residuals' second derivative along v (one extra simulation
@@ -257,7 +260,13 @@ def _minimise(problem, theta, lam, Q, max_iter, tolerance, callback=None):
     cycles' residuals curve strongly along the weakly determined directions, where
     plain LM creeps.  Damping as Nielsen's from the gain ratio.  Converged when the
     Newton decrement ``gᵀH⁻¹g`` (the predicted decrease of χ² + prior) is below
-    ``tolerance``; a stall (no damped step lowers the objective) is not convergence."""
+    ``tolerance``; a stall (no damped step lowers the objective) is not convergence.
+
+    A decrement below 1 leaves θ within a standard deviation of the minimum, and a
+    warm start from a λ ten times larger is often there already: the scan's minima
+    then coincide, and the smoothing bias estimated from them is zero.  Their
+    Gauss–Newton points ``gauss_newton`` tell them apart, to the quadratic model's
+    accuracy (`fit_cycles`' ``theta_under``)."""
     results = problem.simulate(theta)
     kept = problem.guard(results)
     r, J, n = problem.residuals(theta, results, True, kept)
@@ -317,8 +326,9 @@ def _minimise(problem, theta, lam, Q, max_iter, tolerance, callback=None):
         if slow >= STALL_STEPS:
             break
     g = J.T @ r + Q @ theta  # where the minimisation ended, whatever ended it
-    decrement = float(g @ np.linalg.solve(J.T @ J + Q, g))
-    return theta, results, r, J, n, steps, decrement < tolerance, decrement, changes
+    newton = np.linalg.solve(J.T @ J + Q, g)
+    decrement = float(g @ newton)
+    return theta, results, r, J, n, steps, decrement < tolerance, decrement, changes, theta - newton
 
 
 # the step along v at which the residuals' second derivative is estimated; a stall:
@@ -452,7 +462,7 @@ def fit_cycles(
     iterations, changes, minima = 0, 0, []
     for lam_value in lams:
         Q = _prior(float(lam_value), setting, P)
-        theta, results, r, J, n, steps, converged, decrement, changed = _minimise(
+        theta, results, r, J, n, steps, converged, decrement, changed, gauss_newton = _minimise(
             problem, theta, float(lam_value), Q, max_iter, tolerance, callback
         )
         iterations, changes = iterations + steps, changes + changed
@@ -464,7 +474,7 @@ def fit_cycles(
         scan["lam"].append(float(lam_value))
         scan["chi2"].append(chi2)
         scan["log_evidence"].append(log_ev)
-        minima.append((float(lam_value), theta))
+        minima.append((float(lam_value), gauss_newton))
         if rule == "fixed" and lam_value != lams[-1]:
             continue
         if best is None or rule == "fixed" or log_ev > best[0]:
@@ -472,26 +482,36 @@ def fit_cycles(
         elif lam_value <= best[1] * _UNDER:
             break  # past the evidence's peak, at the undersmoothed λ
     _, lam_chosen, theta, results, r, n, H, Q, converged, decrement = best
-    # the bands' smoothing bias: the minimum at the first λ ≤ λ/UNDERSMOOTH scanned (the
-    # last, where the grid ends before; none with λ fixed), as `fit`'s
+    # the bands' smoothing bias: the Gauss–Newton point of the minimum at the first
+    # λ ≤ λ/UNDERSMOOTH scanned (the last, where the grid ends before; none with λ
+    # fixed), as `fit`'s.  Not the minimisation's end point: at tolerance 1 it often
+    # stops at its warm start, b = 0, and the ψ bands undercover (docs/theory.md §14)
     under = [th for lam_value, th in minima if lam_value <= lam_chosen * _UNDER]
     theta_under = None if rule == "fixed" else (under[0] if under else minima[-1][1])
     covariance = np.linalg.inv(H)
     covariance = 0.5 * (covariance + covariance.T)
     with x64():
         model = problem.model(jnp.asarray(theta))
-        grad_log_k = np.asarray(
-            jax.grad(lambda th: inv.spectrum(th, setting, _CFG)[2])(jnp.asarray(theta))
-        )
+
+        def log_k_of(th):
+            return inv.spectrum(jnp.asarray(th), setting, _CFG)[2]
+
+        grad_log_k = np.asarray(jax.grad(log_k_of)(jnp.asarray(theta)))
+        # the standard deviations carry the smoothing bias in quadrature, as the bands
+        # (and as `fit`'s): in ln w and in ln k
+        bias_w = bias_k = 0.0
+        if theta_under is not None:
+            bias_w = float(theta_under[0] - theta[0])
+            bias_k = float(log_k_of(theta_under) - log_k_of(theta))
     w = math.exp(float(theta[0]))
     k = float(model.k)
     dof = float(np.trace(np.linalg.solve(H, H - Q)))
     return CycleFit(
         model=model,
         w=w,
-        w_sd=w * math.sqrt(max(float(covariance[0, 0]), 0.0)),
+        w_sd=w * math.sqrt(max(float(covariance[0, 0]), 0.0) + bias_w**2),
         k=k,
-        k_sd=k * math.sqrt(max(float(grad_log_k @ covariance @ grad_log_k), 0.0)),
+        k_sd=k * math.sqrt(max(float(grad_log_k @ covariance @ grad_log_k), 0.0) + bias_k**2),
         theta=np.asarray(theta),
         covariance=covariance,
         tau=tau,

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 import jkr_jax as jj
-from jkr_jax import cli, io
+from jkr_jax import _cyclefit, cli, io
 
 R, W, EPS_INF, E_INF = 2e-3, 0.04, 1e-6, 1e6
 TRUTH = jj.Prony(c=jnp.asarray([0.2, 0.3, 0.3, 0.15]), tau=jnp.asarray([1e-2, 1e-1, 1.0, 10.0]),
@@ -119,6 +119,47 @@ def test_a_fit_of_cycles_refuses_bad_settings():
     flat = jj.CycleData([0.0, 1.0, 2.0], [1e-4] * 3, times=[0.0, 2.0], values=[0.0, 1e-6])
     with pytest.raises(ValueError, match="no noise to estimate.*give sigma_force"):
         jj.fit_cycles(flat, R=R, eps_inf=EPS_INF, E_inf=E_INF)
+
+
+# ------------------------------------------------------------------ the minimisation
+class _Linear:
+    """A stand-in for the cycles whose residuals are linear in θ, ``r = Aθ − y``: the
+    minimum of ``|r|² + θᵀQθ`` is known in closed form."""
+
+    def __init__(self, A, y):
+        self.A, self.y = A, y
+
+    def simulate(self, theta):
+        return []  # no cycles: no event sequence to follow
+
+    def guard(self, results):
+        return []
+
+    def residuals(self, theta, results, jacobian, kept):
+        r = self.A @ theta - self.y
+        return r, (self.A if jacobian else None), r.size
+
+
+@pytest.mark.parametrize("tolerance", [1.0, 1e-20])
+def test_minimise_returns_the_gauss_newton_point_of_where_it_stops(tolerance):
+    """Started within the tolerance of the minimum (a warm start from the scan's larger
+    λ), the minimisation takes no step; its Gauss–Newton point is the minimum itself,
+    which the smoothing bias needs.  With a tolerance it cannot meet at once, its steps
+    reach the minimum."""
+    rng = np.random.default_rng(0)
+    A, y, Q = rng.normal(size=(40, 3)), rng.normal(size=40), 0.1 * np.eye(3)
+    H = A.T @ A + Q
+    minimum = np.linalg.solve(H, A.T @ y)
+    start = minimum + 0.5 * np.linalg.cholesky(np.linalg.inv(H)) @ np.ones(3) / np.sqrt(3)
+    out = _cyclefit._minimise(_Linear(A, y), start, 1.0, Q, 30, tolerance)
+    theta, steps, converged, decrement, gauss_newton = out[0], out[5], out[6], out[7], out[9]
+    np.testing.assert_allclose(gauss_newton, minimum, rtol=1e-10)
+    if tolerance == 1.0:
+        assert steps == 0 and converged and decrement == pytest.approx(0.25)
+        np.testing.assert_array_equal(theta, start)
+    else:
+        assert steps >= 1
+        np.testing.assert_allclose(theta, minimum, rtol=1e-8)
 
 
 # ------------------------------------------------------------------ recovery
