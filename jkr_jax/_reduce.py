@@ -21,7 +21,7 @@ import warnings
 
 import numpy as np
 
-from ._runtime._checks import BadValueError, check_finite, check_positive, show
+from ._runtime._checks import BadValueError, check_finite, check_increasing, check_positive, show
 
 CONTACT_LABELS = ("receding", "growing")
 
@@ -138,15 +138,7 @@ def reduce_jkr(
     n = len(t)
     if n < 3:
         raise ValueError(f"need at least 3 samples, got {n}")
-    if np.any(np.diff(t) <= 0):
-        i = int(np.argmax(np.diff(t) <= 0))
-        raise BadValueError(
-            f"time must be strictly increasing; time[{i + 1}] = {float(t[i + 1])!r} "
-            f"follows time[{i}] = {float(t[i])!r}",
-            name="time",
-            index=(i + 1,),
-            value=float(t[i + 1]),
-        )
+    check_increasing("time", t)
     a = _column("radius", radius, positive=True, length=n)
     F = _column("force", force, length=n)
     R = _positive_scalar("R", R)

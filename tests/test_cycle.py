@@ -366,7 +366,8 @@ def test_a_replay_whose_integration_fails_is_an_error_not_nan():
         (dict(max_steps=0), "max_steps must be a positive integer"),  # once an IndexError
         (dict(max_steps=2.5), "max_steps must be a positive integer"),
         (dict(save_at=[0.5]), "save_at must be 2 or more finite times"),
-        (dict(save_at=[0.2, 0.1]), r"save_at\[1\] = 0.1 does not"),
+        (dict(save_at=[0.5, 0.5, 1.0]), r"save_at\[1\] = 0\.5 follows save_at\[0\] = 0\.5"),
+        (dict(save_at=[0.2, 0.1]), r"save_at must be strictly increasing; save_at\[1\] = 0\.1"),
         (dict(save_at=[0.5, 2.0]), "outside the history's 0 .. 1 s"),
     ],
 )
@@ -646,7 +647,8 @@ _RECORD = np.linspace(0.0, 25.0, 6)
         ({"force": None, "radius": None}, "give the recorded force, the contact radius or both"),
         (
             {"time": _RECORD[::-1]},
-            r"time must increase; time\[1\] = 20\.0 follows time\[0\] = 25\.0",
+            r"CycleData: time must be strictly increasing; time\[1\] = 20\.0 follows "
+            r"time\[0\] = 25\.0 \(sort the record",
         ),
         ({"force": np.ones(5)}, r"force has shape \(5,\); it needs one value per time \(6\)"),
         (

@@ -80,7 +80,11 @@ def test_history_from_record_of_a_record_that_begins_in_contact():
     ("time", "values", "match"),
     [
         ([0.0, 1.0, 2.0], [0.0, 1.0], "same length"),
-        ([0.0, 2.0, 1.0], [0.0, 1.0, 2.0], r"time\[2\] = 1.0 does not increase"),
+        (
+            [0.0, 2.0, 1.0],
+            [0.0, 1.0, 2.0],
+            r"history_from_record: time must be strictly increasing; time\[2\] = 1\.0",
+        ),
         ([0.0, 1.0, 2.0], [0.0, np.nan, 2.0], r"values\[1\] = nan is not finite"),
     ],
 )

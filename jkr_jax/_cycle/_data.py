@@ -5,7 +5,7 @@ import dataclasses
 
 import numpy as np
 
-from .._runtime._checks import show
+from .._runtime._checks import check_increasing, show
 from ._scene import CONTROLS
 from ._simulation import check_history
 
@@ -101,13 +101,9 @@ class CycleData:
                 f"CycleData: time must be 1-D with 2 or more samples, got {time.shape}"
             )
         time = _record("time", time, time.size)
-        steps = np.diff(time)
-        if np.any(steps <= 0):
-            i = int(np.argmax(steps <= 0)) + 1
-            raise ValueError(
-                f"CycleData: time must increase; time[{i}] = {float(time[i])!r} follows "
-                f"time[{i - 1}] = {float(time[i - 1])!r} (sort the record, drop repeated samples)"
-            )
+        check_increasing(
+            "time", time, owner="CycleData", hint="sort the record, drop repeated samples"
+        )
         try:
             times, values = check_history(times, values)
         except ValueError as error:
@@ -204,9 +200,7 @@ def history_from_record(
         if bad.size:
             i = int(bad[0])
             raise ValueError(f"history_from_record: {name}[{i}] = {show(column[i])} is not finite")
-    if np.any(np.diff(time) <= 0):
-        i = int(np.argmax(np.diff(time) <= 0)) + 1
-        raise ValueError(f"history_from_record: time[{i}] = {float(time[i])!r} does not increase")
+    check_increasing("time", time, owner="history_from_record")
     span = float(np.ptp(values)) or 1.0
     if tolerance is None:
         tolerance = max(4.0 * noise_of(values), 3e-3 * span)

@@ -12,7 +12,7 @@ from .._creep import AbstractCreep
 from .._kinetics import GROWING, RECEDING, REST
 from .._runtime._arrays import as_array, x64
 from .._runtime._buckets import lane_bucket
-from .._runtime._checks import check_finite, check_positive, show
+from .._runtime._checks import check_finite, check_increasing, check_positive, show
 from .._zone import DOUBLE_HERTZ, AbstractZone, check_zone
 from ._host import (
     SLAVE_EXIT,
@@ -74,13 +74,7 @@ def check_history(times, values):
         )
     check_finite("times", times)
     check_finite("values", values)
-    steps = np.diff(times)
-    if np.any(steps <= 0):
-        i = int(np.argmax(steps <= 0))
-        raise ValueError(
-            f"times must be strictly increasing; times[{i + 1}] = {float(times[i + 1])!r} "
-            f"follows times[{i}] = {float(times[i])!r}"
-        )
+    check_increasing("times", times)
     return times, values
 
 
@@ -203,9 +197,7 @@ def _save_times(save_at, times) -> np.ndarray:
     ts = np.asarray(save_at, np.float64)
     if ts.ndim != 1 or ts.size < 2 or not np.all(np.isfinite(ts)):
         raise ValueError(f"save_at must be 2 or more finite times, got {show(save_at)}")
-    if np.any(np.diff(ts) <= 0):
-        i = int(np.argmax(np.diff(ts) <= 0)) + 1
-        raise ValueError(f"save_at must increase; save_at[{i}] = {float(ts[i])!r} does not")
+    check_increasing("save_at", ts)
     if ts[0] < times[0] or ts[-1] > times[-1]:
         raise ValueError(
             f"save_at runs {ts[0]:g} .. {ts[-1]:g} s, outside the history's "

@@ -112,6 +112,24 @@ def check_finite(name: str, value):
     _raise_first_bad(name, arr, ~np.isfinite(arr), "finite")
 
 
+def check_increasing(name: str, values, *, owner: str = "", hint: str = ""):
+    """Raise `BadValueError` naming the first entry of the 1-D ``values`` that does not
+    exceed the one before it (times, grids: strictly increasing); the message begins
+    with ``owner: `` and ends with `` (hint)`` when given."""
+    values = np.asarray(values, dtype=np.float64)
+    bad = ~(np.diff(values) > 0)
+    if np.any(bad):
+        i = int(np.argmax(bad)) + 1
+        raise BadValueError(
+            (f"{owner}: " if owner else "")
+            + f"{name} must be strictly increasing; {name}[{i}] = {float(values[i])!r} "
+            f"follows {name}[{i - 1}] = {float(values[i - 1])!r}" + (f" ({hint})" if hint else ""),
+            name=name,
+            index=(i,),
+            value=float(values[i]),
+        )
+
+
 def broadcast_or_raise(**arrays):
     """Broadcast named arrays together, raising a ValueError that names their shapes."""
     shapes = {name: jnp.shape(a) for name, a in arrays.items()}
