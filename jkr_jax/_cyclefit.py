@@ -24,6 +24,8 @@ smoothing bias.
 
 import dataclasses
 import math
+import os
+from concurrent.futures import ThreadPoolExecutor
 from typing import NamedTuple
 
 import jax
@@ -147,9 +149,9 @@ class CycleFit:
 class _Cycles:
     """The records and what simulating them for a θ needs."""
 
-    def __init__(self, cycles, R, eps_inf, zone, setting):
+    def __init__(self, cycles, R, eps_inf, zone, setting, workers=1):
         self.cycles, self.R, self.eps_inf, self.zone = cycles, R, eps_inf, zone
-        self.setting = setting
+        self.setting, self.workers = setting, workers
         self.sigma = []
         for data in cycles:
             sigma = {}
@@ -171,24 +173,26 @@ class _Cycles:
     def model(self, theta):
         return fitted_prony(*inv.spectrum(theta, self.setting, _CFG)[1::2], self.setting.E_inf)
 
+    def each(self, f, *columns) -> list:
+        """``[f(*row) for row in zip(*columns)]``, the rows in `workers` threads: the
+        cycles' simulations and replays run compiled programs, which release the GIL,
+        and are independent of each other."""
+        rows = list(zip(*columns))
+        if self.workers <= 1 or len(rows) <= 1:
+            return [f(*row) for row in rows]
+        with ThreadPoolExecutor(min(self.workers, len(rows))) as pool:
+            return list(pool.map(lambda row: f(*row), rows))
+
     def simulate(self, theta):
         with x64():
             model = self.model(jnp.asarray(theta, jnp.float64))
         w = math.exp(float(theta[0]))
-        return [
-            jkr_cycle(
-                model,
-                d.times,
-                d.values,
-                control=d.control,
-                R=self.R,
-                w=w,
-                eps_inf=self.eps_inf,
-                zone=self.zone,
-                save_at=d.time,
-            )  # fmt: skip
-            for d in self.cycles
-        ]
+
+        def one(d):
+            return jkr_cycle(model, d.times, d.values, control=d.control, R=self.R, w=w,
+                             eps_inf=self.eps_inf, zone=self.zone, save_at=d.time)  # fmt: skip
+
+        return self.each(one, self.cycles)
 
     def guard(self, results) -> list:
         """Per record, the samples kept in χ²: all but those within `GUARD` sample
@@ -211,28 +215,32 @@ class _Cycles:
     def residuals(self, theta, results, jacobian: bool, kept):
         """Residuals of the recorded samples ``kept`` (0 elsewhere), their Jacobian in
         θ (None unless asked) and how many samples they count."""
-        rows, jacs, count = [], [], 0
-        for data, sigma, result, keep in zip(self.cycles, self.sigma, results, kept):
 
-            def sampled(th, result=result, sigma=sigma):
+        def jacobian_of(result, sigma):
+            def sampled(th):
                 trace = result.replay(self.model(th), w=jnp.exp(th[0]))
                 return {name: getattr(trace, name) for name in sigma}
 
-            # the cycles are simulated at the recorded times: values from the simulation
-            # itself (the replay repeats it to the solver's tolerance), the Jacobian from
-            # the replay's forward mode
-            values = {name: getattr(result, name) for name in sigma}
-            if jacobian:
-                with x64():
-                    jac = jax.jacfwd(sampled)(jnp.asarray(theta, jnp.float64))
+            with x64():
+                jac = jax.jacfwd(sampled)(jnp.asarray(theta, jnp.float64))
+            return {name: np.asarray(column) for name, column in jac.items()}
+
+        # the cycles are simulated at the recorded times: values from the simulation
+        # itself (the replay repeats it to the solver's tolerance), the Jacobian from
+        # the replay's forward mode
+        jacs_of = self.each(jacobian_of, results, self.sigma) if jacobian else None
+        rows, jacs, count = [], [], 0
+        for i, (data, sigma, result, keep) in enumerate(
+            zip(self.cycles, self.sigma, results, kept)
+        ):
             for name in sigma:
-                value = np.asarray(values[name])
+                value = np.asarray(getattr(result, name))
                 measured = getattr(data, name)
                 ok = np.isfinite(value) & keep  # load control after separation: no force
                 rows.append(np.where(ok, (value - measured) / sigma[name], 0.0))
                 count += int(np.count_nonzero(ok))
                 if jacobian:
-                    J = np.asarray(jac[name]) / sigma[name][:, None]
+                    J = jacs_of[i][name] / sigma[name][:, None]
                     jacs.append(np.where(ok[:, None], J, 0.0))
         r = np.concatenate(rows)
         return r, (np.vstack(jacs) if jacobian else None), count
@@ -389,6 +397,7 @@ def fit_cycles(
     max_iter: int = 30,
     tolerance: float = 1.0,
     callback=None,
+    workers: int | None = None,
 ) -> CycleFit:
     """Fit w and a retardation spectrum to measured JKR cycles.
 
@@ -424,6 +433,10 @@ def fit_cycles(
     callback
         Called as ``callback(lam, step, objective, decrement)`` before each step, to
         report progress.
+    workers
+        How many cycles are simulated (and replayed for the Jacobian) at once, in
+        threads; default one per cycle up to the CPU count, 1 one after another.  The
+        result does not depend on it.
 
     Returns
     -------
@@ -451,7 +464,11 @@ def fit_cycles(
     setting = SpectrumSetting(
         jnp.asarray(np.log(tau)), jnp.asarray(float(E_inf)), jnp.asarray(float(ridge))
     )
-    problem = _Cycles(cycles, float(R), float(eps_inf), zone, setting)
+    if workers is None:
+        workers = min(len(cycles), os.cpu_count() or 1)
+    elif isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
+        raise ValueError(f"workers must be a positive integer, got {show(workers)}")
+    problem = _Cycles(cycles, float(R), float(eps_inf), zone, setting, workers)
     rule, lams = inv.rule_and_lams(lam, lam_grid, True)
     if rule == "gcv":
         raise ValueError("fit_cycles chooses lam by the evidence ('auto') or takes a number")

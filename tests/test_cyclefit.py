@@ -123,6 +123,9 @@ def test_a_fit_of_cycles_refuses_bad_settings():
     flat = jj.CycleData([0.0, 1.0, 2.0], [1e-4] * 3, times=[0.0, 2.0], values=[0.0, 1e-6])
     with pytest.raises(ValueError, match="no noise to estimate.*give sigma_force"):
         jj.fit_cycles(flat, R=R, eps_inf=EPS_INF, E_inf=E_INF)
+    for workers in (0, 2.5, True):
+        with pytest.raises(ValueError, match=f"workers must be a positive integer, got {workers}"):
+            jj.fit_cycles(data, R=R, eps_inf=EPS_INF, E_inf=E_INF, workers=workers)
 
 
 # ------------------------------------------------------------------ the minimisation
@@ -142,6 +145,35 @@ class _Linear:
     def residuals(self, theta, results, jacobian, kept):
         r = self.A @ theta - self.y
         return r, (self.A if jacobian else None), r.size
+
+
+def test_cycles_simulated_in_threads_are_the_cycles_simulated_in_turn():
+    """`workers` runs the cycles' simulations and replays side by side: the same
+    numbers, in the records' order, as one after another; a cycle that fails raises."""
+    records = _records(slowness=(1.0, 3.0, 10.0), n=120)
+    tau = np.logspace(-2, 1, 4)
+    setting = _cyclefit.SpectrumSetting(jnp.log(jnp.asarray(tau)), jnp.asarray(E_INF),
+                                        jnp.asarray(1e-6))  # fmt: skip
+    theta = _cyclefit.inv.theta_from(W, 0.1, tau.size, False)
+    out = {}
+    for workers in (1, 3):
+        problem = _cyclefit._Cycles(records, R, EPS_INF, "double-hertz", setting, workers)
+        results = problem.simulate(theta)
+        out[workers] = results, problem.residuals(theta, results, True, problem.guard(results))
+    for one, other in zip(out[1][0], out[3][0]):
+        np.testing.assert_array_equal(one.force, other.force)
+        np.testing.assert_array_equal(one.time, other.time)
+    for one, other in zip(out[1][1][:2], out[3][1][:2]):
+        np.testing.assert_array_equal(one, other)
+
+    def fails(i):
+        if i == 1:
+            raise RuntimeError("cycle 1 did not complete")
+        return i
+
+    with pytest.raises(RuntimeError, match="cycle 1 did not complete"):
+        problem.each(fails, range(3))
+    assert problem.each(lambda i, j: i * j, range(3), range(3)) == [0, 1, 4]
 
 
 @pytest.mark.parametrize("tolerance", [1.0, 1e-20])
