@@ -25,6 +25,7 @@ smoothing bias.
 import dataclasses
 import math
 import os
+import warnings
 from concurrent.futures import ThreadPoolExecutor
 from typing import NamedTuple
 
@@ -100,6 +101,11 @@ class CycleFit:
         follows the new one).
     R, eps_inf, zone
         The given sphere radius, cohesive-zone size at E∞* and zone.
+    warnings
+        What the fit says not to trust (also issued as RuntimeWarnings): a chosen λ's
+        minimisation that stopped short of its tolerance, and cycles that miss the
+        records by more than their noise (``reduced_chi2 > MISFIT``), where the bands
+        hold the noise and not the model's error.
     """
 
     model: object
@@ -125,6 +131,7 @@ class CycleFit:
     R: float
     eps_inf: float
     zone: str
+    warnings: tuple
     _setting: SpectrumSetting = dataclasses.field(repr=False)
 
     def weights(self) -> tuple[np.ndarray, np.ndarray]:
@@ -346,6 +353,32 @@ GEODESIC_H = 0.1
 STALL, STALL_STEPS = 0.01, 3
 
 
+# reduced χ² above which the fitted cycles do not describe the records to their noise:
+# its spread is sqrt(2/n) about 1, 0.03 at the 2 000 samples of two short records
+MISFIT = 1.5
+
+
+def _fit_warnings(converged, decrement, tolerance, lam, steps, reduced_chi2, sigma_given):
+    notes = []
+    if not converged:
+        notes.append(
+            f"fit_cycles: the minimisation at the chosen lam = {lam:g} stopped short of its "
+            f"tolerance (Newton decrement {decrement:.3g} > {tolerance:g}, {steps} steps): "
+            "the minimum and its bands are approximate; raise max_iter or give w_init and "
+            "k_init nearer the answer"
+        )
+    if reduced_chi2 > MISFIT:
+        source = "as given" if sigma_given else "estimated from neighbouring samples"
+        notes.append(
+            f"fit_cycles: the fitted cycles miss the records by more than their noise "
+            f"(chi2/dof = {reduced_chi2:.3g}, sigma {source}): the model (its grid of tau, "
+            "the zone, the history) does not describe them to that precision, and the "
+            "bands hold the noise, not that error; compare fit.cycles with the records, "
+            "or give sigma_force/sigma_radius for the error you accept"
+        )
+    return tuple(notes)
+
+
 # the start's scan: w below the elastic pull-off's (viscous losses raise the pull-off
 # force above 3πwR/2, by a factor that grows with the rate) and k across its range
 START_W_FACTORS = (1.0, 0.5, 0.25, 0.125)
@@ -495,10 +528,11 @@ def fit_cycles(
         if rule == "fixed" and lam_value != lams[-1]:
             continue
         if best is None or rule == "fixed" or log_ev > best[0]:
-            best = (log_ev, float(lam_value), theta, results, r, n, H, Q, converged, decrement)
+            best = (log_ev, float(lam_value), theta, results, r, n, H, Q, converged, decrement,
+                    steps)  # fmt: skip
         elif lam_value <= best[1] * _UNDER:
             break  # past the evidence's peak, at the undersmoothed λ
-    _, lam_chosen, theta, results, r, n, H, Q, converged, decrement = best
+    _, lam_chosen, theta, results, r, n, H, Q, converged, decrement, steps = best
     # the bands' smoothing bias: the Gauss–Newton point of the minimum at the first
     # λ ≤ λ/UNDERSMOOTH scanned (the last, where the grid ends before; none with λ
     # fixed), as `fit`'s.  Not the minimisation's end point: at tolerance 1 it often
@@ -523,6 +557,18 @@ def fit_cycles(
     w = math.exp(float(theta[0]))
     k = float(model.k)
     dof = float(np.trace(np.linalg.solve(H, H - Q)))
+    reduced_chi2 = float(r @ r) / max(n - dof, 1.0)
+    sigma_given = all(
+        getattr(d, f"sigma_{name}") is not None
+        for d in cycles
+        for name in ("force", "radius")
+        if getattr(d, name) is not None
+    )
+    notes = _fit_warnings(
+        converged, decrement, tolerance, lam_chosen, steps, reduced_chi2, sigma_given
+    )
+    for note in notes:
+        warnings.warn(note, RuntimeWarning, stacklevel=2)
     return CycleFit(
         model=model,
         w=w,
@@ -537,7 +583,7 @@ def fit_cycles(
         scan={key: np.asarray(v) for key, v in scan.items()},
         chi2=float(r @ r),
         n_points=n,
-        reduced_chi2=float(r @ r) / max(n - dof, 1.0),
+        reduced_chi2=reduced_chi2,
         sigma=tuple(
             {name: float(np.median(s)) for name, s in sigma.items()} for sigma in problem.sigma
         ),
@@ -549,5 +595,6 @@ def fit_cycles(
         R=float(R),
         eps_inf=float(eps_inf),
         zone=zone,
+        warnings=notes,
         _setting=setting,
     )

@@ -218,6 +218,30 @@ def test_fit_cycles_recovers_a_known_spectrum_from_noisy_cycles():
     assert np.mean((psi.lower <= truth) & (truth <= psi.upper)) >= 0.5
     assert len(fit.cycles) == 2 and fit.n_points <= 2 * 2 * 300
     assert fit.lam in fit.scan["lam"] and fit.scan["lam"][0] == 1e2
+    assert fit.warnings == ()  # converged, and the cycles describe the records to their noise
+
+
+@pytest.mark.slow
+def test_fit_cycles_says_when_not_to_trust_it():
+    """σ given five times too small (a model error the records show and their noise
+    does not) and a minimisation cut at two steps: both said, in the result and as
+    warnings; the bands then hold the given noise only."""
+    records = [
+        jj.CycleData(d.time, d.force, d.radius, times=d.times, values=d.values,
+                     sigma_force=d.sigma_force / 5, sigma_radius=d.sigma_radius / 5)
+        for d in _records(n=150)
+    ]  # fmt: skip
+    with pytest.warns(RuntimeWarning) as caught:
+        fit = jj.fit_cycles(records, R=R, eps_inf=EPS_INF, E_inf=E_INF, lam=100.0, max_iter=2)
+    said = [str(w.message) for w in caught if str(w.message).startswith("fit_cycles")]
+    assert not fit.converged and fit.reduced_chi2 > _cyclefit.MISFIT
+    assert said == list(fit.warnings) and len(said) == 2
+    assert re.search(
+        r"stopped short of its tolerance \(Newton decrement .* > 1, 2 steps\)", said[0]
+    )
+    assert re.search(r"miss the records by more than their noise \(chi2/dof = .*, sigma as given\)",
+                     said[1])  # fmt: skip
+    assert io.cycle_fit_to_dict(fit)["warnings"] == said
 
 
 @pytest.mark.slow

@@ -285,6 +285,7 @@ def cycle_fit_to_dict(fit, *, t=None, settings: Mapping | None = None) -> dict:
         "lam": fit.lam,
         "iterations": fit.iterations,
         "sequence_changes": fit.sequence_changes,
+        "warnings": list(fit.warnings),
         "psi": _band_dict(band, "t", t),
         "settings": dict(settings or {}),
         "units": {"w": "J/m^2", "tau": "s", "E_inf": "Pa", "eps_inf": "m", "R": "m", "t": "s"},
