@@ -159,7 +159,7 @@ class _Cycles:
     def __init__(self, cycles, R, eps_inf, zone, setting, workers=1):
         self.cycles, self.R, self.eps_inf, self.zone = cycles, R, eps_inf, zone
         self.setting, self.workers = setting, workers
-        self.sigma = []
+        self.sigma, self.sigma_given = [], True  # given for every recorded column
         for data in cycles:
             sigma = {}
             for name in ("force", "radius"):
@@ -175,6 +175,7 @@ class _Cycles:
                         f"neighbours): give sigma_{name}"
                     )
                 sigma[name] = given if given is not None else np.full(column.size, estimate)
+                self.sigma_given &= given is not None
             self.sigma.append(sigma)
 
     def model(self, theta):
@@ -558,14 +559,8 @@ def fit_cycles(
     k = float(model.k)
     dof = float(np.trace(np.linalg.solve(H, H - Q)))
     reduced_chi2 = float(r @ r) / max(n - dof, 1.0)
-    sigma_given = all(
-        getattr(d, f"sigma_{name}") is not None
-        for d in cycles
-        for name in ("force", "radius")
-        if getattr(d, name) is not None
-    )
     notes = _fit_warnings(
-        converged, decrement, tolerance, lam_chosen, steps, reduced_chi2, sigma_given
+        converged, decrement, tolerance, lam_chosen, steps, reduced_chi2, problem.sigma_given
     )
     for note in notes:
         warnings.warn(note, RuntimeWarning, stacklevel=2)
