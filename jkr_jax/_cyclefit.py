@@ -264,11 +264,29 @@ def _objective(r, theta, Q):
     return float(r @ r + theta @ Q @ theta)
 
 
-def _minimise(problem, theta, lam, Q, max_iter, tolerance, callback=None):
+class _Minimum(NamedTuple):
+    """Where `_minimise` ended at one λ: θ, its simulated cycles, residuals r, their
+    Jacobian J and count n; the Gauss–Newton Hessian ``H = JᵀJ + Q``; the accepted
+    steps, whether the Newton decrement met the tolerance, the decrement, how often the
+    event sequence changed; and ``gauss_newton = θ − H⁻¹g``, the minimum of the
+    quadratic model there."""
+
+    theta: np.ndarray
+    results: list
+    r: np.ndarray
+    J: np.ndarray
+    n: int
+    H: np.ndarray
+    steps: int
+    converged: bool
+    decrement: float
+    changes: int
+    gauss_newton: np.ndarray
+
+
+def _minimise(problem, theta, lam, Q, max_iter, tolerance, callback=None) -> _Minimum:
     """Levenberg–Marquardt with geodesic acceleration at one λ (prior precision Q)
-    from ``theta``:
-    ``(θ, results, r, J, n, steps, converged, decrement, changes, gauss_newton)``,
-    the last ``θ − H⁻¹g`` where it ended: the minimum of the quadratic model there.
+    from ``theta``.
 
     The step is ``v + a/2``: v the damped Gauss–Newton step, a its geodesic
     acceleration from the residuals' second derivative along v (one extra simulation
@@ -342,9 +360,11 @@ def _minimise(problem, theta, lam, Q, max_iter, tolerance, callback=None):
         if slow >= STALL_STEPS:
             break
     g = J.T @ r + Q @ theta  # where the minimisation ended, whatever ended it
-    newton = np.linalg.solve(J.T @ J + Q, g)
+    H = J.T @ J + Q
+    newton = np.linalg.solve(H, g)
     decrement = float(g @ newton)
-    return theta, results, r, J, n, steps, decrement < tolerance, decrement, changes, theta - newton
+    return _Minimum(theta, results, r, J, n, H, steps, decrement < tolerance, decrement,
+                    changes, theta - newton)  # fmt: skip
 
 
 # the step along v at which the residuals' second derivative is estimated; a stall:
@@ -359,12 +379,13 @@ STALL, STALL_STEPS = 0.01, 3
 MISFIT = 1.5
 
 
-def _fit_warnings(converged, decrement, tolerance, lam, steps, reduced_chi2, sigma_given):
+def _fit_warnings(chosen: _Minimum, tolerance, lam, reduced_chi2, sigma_given):
     notes = []
-    if not converged:
+    if not chosen.converged:
         notes.append(
             f"fit_cycles: the minimisation at the chosen lam = {lam:g} stopped short of its "
-            f"tolerance (Newton decrement {decrement:.3g} > {tolerance:g}, {steps} steps): "
+            f"tolerance (Newton decrement {chosen.decrement:.3g} > {tolerance:g}, "
+            f"{chosen.steps} steps): "
             "the minimum and its bands are approximate; raise max_iter or give w_init and "
             "k_init nearer the answer"
         )
@@ -513,27 +534,25 @@ def fit_cycles(
     iterations, changes, minima = 0, 0, []
     for lam_value in lams:
         Q = _prior(float(lam_value), setting, P)
-        theta, results, r, J, n, steps, converged, decrement, changed, gauss_newton = _minimise(
-            problem, theta, float(lam_value), Q, max_iter, tolerance, callback
-        )
-        iterations, changes = iterations + steps, changes + changed
-        H = J.T @ J + Q
-        chi2 = float(r @ r)
+        m = _minimise(problem, theta, float(lam_value), Q, max_iter, tolerance, callback)
+        theta = m.theta  # the next λ's warm start
+        iterations, changes = iterations + m.steps, changes + m.changes
+        chi2 = float(m.r @ m.r)
         log_ev = -0.5 * (chi2 + theta @ Q @ theta)
         log_ev += 0.5 * float(np.sum(np.log(lam_value * eig + ridge)))
-        log_ev -= 0.5 * float(np.linalg.slogdet(H)[1])
+        log_ev -= 0.5 * float(np.linalg.slogdet(m.H)[1])
         scan["lam"].append(float(lam_value))
         scan["chi2"].append(chi2)
         scan["log_evidence"].append(log_ev)
-        minima.append((float(lam_value), gauss_newton))
+        minima.append((float(lam_value), m.gauss_newton))
         if rule == "fixed" and lam_value != lams[-1]:
             continue
         if best is None or rule == "fixed" or log_ev > best[0]:
-            best = (log_ev, float(lam_value), theta, results, r, n, H, Q, converged, decrement,
-                    steps)  # fmt: skip
+            best = (log_ev, float(lam_value), Q, m)
         elif lam_value <= best[1] * _UNDER:
             break  # past the evidence's peak, at the undersmoothed λ
-    _, lam_chosen, theta, results, r, n, H, Q, converged, decrement, steps = best
+    _, lam_chosen, Q, chosen = best
+    theta, r, n, H = chosen.theta, chosen.r, chosen.n, chosen.H
     # the bands' smoothing bias: the Gauss–Newton point of the minimum at the first
     # λ ≤ λ/UNDERSMOOTH scanned (the last, where the grid ends before; none with λ
     # fixed), as `fit`'s.  Not the minimisation's end point: at tolerance 1 it often
@@ -559,9 +578,7 @@ def fit_cycles(
     k = float(model.k)
     dof = float(np.trace(np.linalg.solve(H, H - Q)))
     reduced_chi2 = float(r @ r) / max(n - dof, 1.0)
-    notes = _fit_warnings(
-        converged, decrement, tolerance, lam_chosen, steps, reduced_chi2, problem.sigma_given
-    )
+    notes = _fit_warnings(chosen, tolerance, lam_chosen, reduced_chi2, problem.sigma_given)
     for note in notes:
         warnings.warn(note, RuntimeWarning, stacklevel=2)
     return CycleFit(
@@ -582,10 +599,10 @@ def fit_cycles(
         sigma=tuple(
             {name: float(np.median(s)) for name, s in sigma.items()} for sigma in problem.sigma
         ),
-        cycles=tuple(results),
+        cycles=tuple(chosen.results),
         iterations=iterations,
-        converged=converged,
-        decrement=decrement,
+        converged=chosen.converged,
+        decrement=chosen.decrement,
         sequence_changes=changes,
         R=float(R),
         eps_inf=float(eps_inf),

@@ -188,7 +188,8 @@ def test_minimise_returns_the_gauss_newton_point_of_where_it_stops(tolerance):
     minimum = np.linalg.solve(H, A.T @ y)
     start = minimum + 0.5 * np.linalg.cholesky(np.linalg.inv(H)) @ np.ones(3) / np.sqrt(3)
     out = _cyclefit._minimise(_Linear(A, y), start, 1.0, Q, 30, tolerance)
-    theta, steps, converged, decrement, gauss_newton = out[0], out[5], out[6], out[7], out[9]
+    theta, steps, converged, decrement = out.theta, out.steps, out.converged, out.decrement
+    gauss_newton = out.gauss_newton
     np.testing.assert_allclose(gauss_newton, minimum, rtol=1e-10)
     if tolerance == 1.0:
         assert steps == 0 and converged and decrement == pytest.approx(0.25)
